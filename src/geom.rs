@@ -1,0 +1,174 @@
+//! Small geometry shared by every store: boxes, segments and the two exact predicates.
+//!
+//! Every store decides membership with [`point_in_ball`] and [`segment_enters_ball`], so that all
+//! stores return bit-for-bit the same sets as the brute-force oracle. Stores only prune; pruning
+//! is conservative by [`Aabb::inflated_sphere_bounds`], whose margin is far larger than the
+//! rounding error of the predicates.
+
+use glam::{DVec3, Vec3};
+
+/// An axis-aligned box. `min > max` on some axis means empty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Aabb {
+    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x || self.min.y > self.max.y || self.min.z > self.max.z
+    }
+
+    pub fn union(&self, o: &Aabb) -> Aabb {
+        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+    }
+
+    pub fn extent(&self) -> Vec3 {
+        self.max - self.min
+    }
+
+    pub fn contains(&self, p: Vec3) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
+
+    /// Bounds of the ball (c, r), grown by `margin` plus a few ulps, so that every point that
+    /// [`point_in_ball`] or [`segment_enters_ball`] accepts lies inside, whatever the rounding.
+    pub fn inflated_sphere_bounds(c: Vec3, r: f32, margin: f32) -> Aabb {
+        let grow = r + margin;
+        let lo = c - Vec3::splat(grow);
+        let hi = c + Vec3::splat(grow);
+        Aabb { min: lo.to_array().map(down_ulps).into(), max: hi.to_array().map(up_ulps).into() }
+    }
+
+    /// Parameter range `[t0, t1]` where `o + t d` lies in the box, clipped to `[tmin, tmax]`;
+    /// `None` if the segment misses. The box is grown by `margin` to stay conservative.
+    pub fn clip_segment(&self, seg: &SegmentF64, margin: f64) -> Option<(f64, f64)> {
+        let mut t0 = seg.tmin;
+        let mut t1 = seg.tmax;
+        for a in 0..3 {
+            let lo = self.min[a] as f64 - margin;
+            let hi = self.max[a] as f64 + margin;
+            let o = seg.o[a];
+            let d = seg.d[a];
+            if d == 0.0 {
+                if o < lo || o > hi {
+                    return None;
+                }
+            } else {
+                let inv = 1.0 / d;
+                let (mut ta, mut tb) = ((lo - o) * inv, (hi - o) * inv);
+                if ta > tb {
+                    std::mem::swap(&mut ta, &mut tb);
+                }
+                t0 = t0.max(ta);
+                t1 = t1.min(tb);
+                if t0 > t1 {
+                    return None;
+                }
+            }
+        }
+        Some((t0, t1))
+    }
+}
+
+fn down_ulps(x: f32) -> f32 {
+    let y = x - x.abs() * 4.0 * f32::EPSILON;
+    y.next_down()
+}
+
+fn up_ulps(x: f32) -> f32 {
+    let y = x + x.abs() * 4.0 * f32::EPSILON;
+    y.next_up()
+}
+
+/// A query segment `o + t d`, `t` in `[tmin, tmax]`, as given by the caller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    pub origin: Vec3,
+    pub dir: Vec3,
+    pub tmin: f32,
+    pub tmax: f32,
+}
+
+impl Segment {
+    pub fn new(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Self {
+        Segment { origin, dir, tmin, tmax }
+    }
+
+    /// True when every component is finite and `tmin <= tmax`.
+    pub fn is_valid(&self) -> bool {
+        self.origin.is_finite() && self.dir.is_finite() && self.tmin.is_finite() && self.tmax.is_finite() && self.tmin <= self.tmax
+    }
+
+    pub fn to_f64(&self) -> SegmentF64 {
+        SegmentF64 { o: self.origin.as_dvec3(), d: self.dir.as_dvec3(), tmin: self.tmin as f64, tmax: self.tmax as f64 }
+    }
+}
+
+/// The segment in double precision: segment tests and grid walks run in f64 so that their error
+/// stays far below the pruning margin even for origins far outside the photons' bounds.
+#[derive(Clone, Copy, Debug)]
+pub struct SegmentF64 {
+    pub o: DVec3,
+    pub d: DVec3,
+    pub tmin: f64,
+    pub tmax: f64,
+}
+
+impl SegmentF64 {
+    pub fn at(&self, t: f64) -> DVec3 {
+        self.o + self.d * t
+    }
+}
+
+/// A photon found by a segment query: its id and the parameter where the segment enters its
+/// ball (`tmin` when the segment starts inside).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub struct SegmentHit {
+    pub id: u32,
+    pub t: f32,
+}
+
+/// The point predicate: closed ball, `|p - c|^2 <= r^2`, summed as `dx*dx + dy*dy + dz*dz` in f32.
+/// The SIMD kernels evaluate exactly these operations in this order.
+#[inline(always)]
+pub fn point_in_ball(p: Vec3, c: Vec3, r2: f32) -> bool {
+    let dx = p.x - c.x;
+    let dy = p.y - c.y;
+    let dz = p.z - c.z;
+    dx * dx + dy * dy + dz * dz <= r2
+}
+
+/// The segment predicate, in f64: the smallest `t` in `[tmin, tmax]` with `|o + t d - c| <= r`,
+/// or `None`. Closest approach first (stable for far origins), then the entry root.
+#[inline(always)]
+pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
+    let oc = s.o - c;
+    let q0 = oc + s.d * s.tmin;
+    if q0.dot(q0) <= r2 {
+        return Some(s.tmin);
+    }
+    let a = s.d.dot(s.d);
+    if a == 0.0 {
+        return None;
+    }
+    let tc = -s.d.dot(oc) / a;
+    let q = oc + s.d * tc;
+    let h2 = q.dot(q);
+    if h2 > r2 {
+        return None;
+    }
+    let te = tc - ((r2 - h2) / a).sqrt();
+    if te >= s.tmin && te <= s.tmax {
+        Some(te)
+    } else {
+        None
+    }
+}
+
+/// The margin every store adds to sphere bounds, relative to the extent of all sphere bounds.
+/// It dwarfs the f32 rounding of the point predicate and the f64 rounding of segment walks.
+pub const PRUNE_MARGIN_REL: f32 = 1e-5;

@@ -1,0 +1,17 @@
+//! # bpm: backward photon mapping
+//!
+//! Camera photons with integration spheres, stored in the tree of hash tables of Zhdanov et al.
+//! ("Using Multilevel Hash Tables to Speed up Rendering", 2023), and queried by points (light
+//! hits) and segments (light paths through media).
+//!
+//! - [`geom`]: boxes, segments and the two exact predicates every store shares.
+//! - [`store`]: the [`PhotonStore`] trait and its kinds: [`StoreKind::HashTree`] (the paper's),
+//!   [`StoreKind::KdTree`], [`StoreKind::HashedGrid`] and [`StoreKind::BruteForce`] (the oracle).
+//! - [`ffi`]: the C ABI (`include/bpm.h`).
+
+pub mod ffi;
+pub mod geom;
+pub mod store;
+
+pub use geom::{Segment, SegmentHit};
+pub use store::{build_store, BuildError, PhotonStore, StoreKind, StoreParams, StoreStats};

@@ -1,0 +1,326 @@
+//! Building the tree of hash tables (paper, section 3).
+//!
+//! 1. Bounds: the union of all sphere bounds is the root cell, so every ball lies inside it.
+//! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); sorted by it (in
+//!    parallel), every kd node is a run of photons sharing a key prefix, and a node splits where
+//!    the next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
+//!    is a leaf; empty halves are simply absent (the paper's case 1). Leaf counters per depth
+//!    come out of this pass.
+//! 3. Leaf bounds: the box of the leaf photons' balls, grown by the pruning margin (parallel).
+//! 4. Levels: a table for node `N` is laid on the depth below `N` holding the most leaves of `N`'s
+//!    subtree, no deeper than `max_table_depth` (the paper's rule), and only as deep as keeps the
+//!    estimated entries within `table_entry_budget` per leaf: a leaf `k` levels above the table
+//!    covers `2^k` cells, so a too-deep table in a sparse region would explode. Ties go to the
+//!    deeper level. Inner nodes at the table's depth get next-level tables while `max_table_levels`
+//!    allows (case 2); otherwise their leaves are listed in their cell.
+//! 5. Fill: every leaf is inserted into each cell of a table that its sphere bounds overlap,
+//!    descending into next-level tables (cases 3 and 4, plus the spill-over of spheres into
+//!    neighbouring cells); too many cells go to the table's overflow list instead.
+//! 6. Tables: entries sorted by (table, key) become cell lists and bucketed hash tables.
+//!
+//! Every step is a pure function of the input, so the structure is the same for any thread count.
+
+use super::levels::{Levels, MAX_DEPTH};
+use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
+use super::{HashTree, Table};
+use crate::store::{Input, PhotonSoa, StoreParams};
+use crate::geom::Aabb;
+use glam::Vec3;
+use rayon::prelude::*;
+
+const NONE: u32 = u32::MAX;
+
+struct KdNode {
+    depth: u8,
+    start: u32,
+    children: [u32; 2],
+    /// Leaf id, or `NONE` for an inner node.
+    leaf: u32,
+}
+
+struct Kd<'a> {
+    keys: &'a [u64],
+    leaf_size: usize,
+    nodes: Vec<KdNode>,
+    leaves: Vec<(u32, u32)>,
+    max_depth: usize,
+}
+
+impl Kd<'_> {
+    fn split(&mut self, start: usize, end: usize, depth: usize) -> u32 {
+        let id = self.nodes.len() as u32;
+        self.max_depth = self.max_depth.max(depth);
+        let len = end - start;
+        self.nodes.push(KdNode { depth: depth as u8, start: start as u32, children: [NONE; 2], leaf: NONE });
+        if len <= self.leaf_size || depth == MAX_DEPTH {
+            self.nodes[id as usize].leaf = self.leaves.len() as u32;
+            self.leaves.push((start as u32, len as u32));
+            return id;
+        }
+        let bit = 1u64 << (63 - depth);
+        let mid = start + self.keys[start..end].partition_point(|k| k & bit == 0);
+        if mid > start {
+            let c = self.split(start, mid, depth + 1);
+            self.nodes[id as usize].children[0] = c;
+        }
+        if end > mid {
+            let c = self.split(mid, end, depth + 1);
+            self.nodes[id as usize].children[1] = c;
+        }
+        id
+    }
+}
+
+/// A table while it is being planned.
+struct Plan {
+    depth: usize,
+    level: u8,
+    origin: [u32; 3],
+    delta: [u8; 3],
+    /// (local key, table) of the cells that are next-level tables, sorted by key.
+    subs: Vec<(u32, u32)>,
+}
+
+impl Plan {
+    fn key(&self, cell: [u32; 3]) -> u32 {
+        let l = [0, 1, 2].map(|a| cell[a] - self.origin[a]);
+        l[0] | l[1] << self.delta[0] | l[2] << (self.delta[0] + self.delta[1])
+    }
+}
+
+struct Planner<'a> {
+    kd: &'a Kd<'a>,
+    levels: &'a Levels,
+    params: &'a StoreParams,
+    plans: Vec<Plan>,
+}
+
+impl Planner<'_> {
+    /// Plans the table for kd node `node` (an inner node, or the root) and its subtables.
+    fn plan(&mut self, node: u32, level: u8) -> u32 {
+        let top = &self.kd.nodes[node as usize];
+        let dn = top.depth as usize;
+        // Leaves and inner nodes per relative depth in this subtree.
+        let mut leaves_at = vec![0u64; MAX_DEPTH + 1];
+        let mut inner_at = vec![0u64; MAX_DEPTH + 1];
+        let mut stack = vec![node];
+        while let Some(i) = stack.pop() {
+            let nd = &self.kd.nodes[i as usize];
+            let rel = nd.depth as usize - dn;
+            if nd.leaf != NONE {
+                leaves_at[rel] += 1;
+            } else {
+                inner_at[rel] += 1;
+                stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
+            }
+        }
+        let total_leaves: u64 = leaves_at.iter().sum();
+        let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
+        let max_rel = (self.params.max_table_depth as usize).min(deepest).min(MAX_DEPTH - dn);
+        let budget = self.params.table_entry_budget as f64 * total_leaves as f64;
+        let mut best = 0;
+        let mut best_leaves = 0;
+        let mut leaf_cells = leaves_at[0] as f64;
+        for rel in 1..=max_rel {
+            leaf_cells = leaf_cells * 2.0 + leaves_at[rel] as f64;
+            if rel > 1 && leaf_cells + inner_at[rel] as f64 > budget {
+                break;
+            }
+            if leaves_at[rel] >= best_leaves {
+                best = rel;
+                best_leaves = leaves_at[rel];
+            }
+        }
+        let depth = dn + best;
+        let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
+        let delta = self.levels.delta(dn, depth);
+        let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
+        let id = self.plans.len() as u32;
+        self.plans.push(Plan { depth, level, origin, delta, subs: Vec::new() });
+        if level as u32 + 1 < self.params.max_table_levels {
+            // Inner nodes at the table's depth become next-level tables.
+            let mut frontier = vec![node];
+            let mut inner = Vec::new();
+            while let Some(i) = frontier.pop() {
+                let nd = &self.kd.nodes[i as usize];
+                if nd.leaf != NONE {
+                    continue;
+                }
+                if nd.depth as usize == depth {
+                    inner.push(i);
+                } else {
+                    frontier.extend(nd.children.iter().copied().filter(|&c| c != NONE));
+                }
+            }
+            let mut subs = Vec::with_capacity(inner.len());
+            for i in inner {
+                let cell = self.levels.node_cell(self.kd.keys[self.kd.nodes[i as usize].start as usize], depth);
+                let key = self.plans[id as usize].key(cell);
+                let sub = self.plan(i, level + 1);
+                subs.push((key, sub));
+            }
+            subs.sort_unstable();
+            self.plans[id as usize].subs = subs;
+        }
+        id
+    }
+}
+
+/// Where one leaf goes: cell entries `(table, key, leaf)` and overflow entries `(table, leaf)`.
+#[derive(Default)]
+struct Placement {
+    cells: Vec<(u32, u32, u32)>,
+    overflow: Vec<(u32, u32)>,
+}
+
+fn place(plans: &[Plan], levels: &Levels, overflow_cells: u64, t: u32, lo_u: Vec3, hi_u: Vec3, leaf: u32, out: &mut Placement) {
+    let plan = &plans[t as usize];
+    let lo = levels.cell(lo_u, plan.depth);
+    let hi = levels.cell(hi_u, plan.depth);
+    let mut range = [(0u32, 0u32); 3];
+    let mut count = 1u64;
+    for a in 0..3 {
+        let first = lo[a].max(plan.origin[a]);
+        let last = hi[a].min(plan.origin[a] + ((1u32 << plan.delta[a]) - 1));
+        if first > last {
+            return;
+        }
+        range[a] = (first, last);
+        count *= (last - first + 1) as u64;
+    }
+    if count > overflow_cells {
+        out.overflow.push((t, leaf));
+        return;
+    }
+    for z in range[2].0..=range[2].1 {
+        for y in range[1].0..=range[1].1 {
+            for x in range[0].0..=range[0].1 {
+                let key = plan.key([x, y, z]);
+                match plan.subs.binary_search_by_key(&key, |s| s.0) {
+                    Ok(i) => place(plans, levels, overflow_cells, plan.subs[i].1, lo_u, hi_u, leaf, out),
+                    Err(_) => out.cells.push((t, key, leaf)),
+                }
+            }
+        }
+    }
+}
+
+pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
+    let n = input.centers.len();
+    let levels = Levels::new(if n > 0 { &input.bounds } else { &Aabb { min: Vec3::ZERO, max: Vec3::ONE } });
+    let mut tree = HashTree {
+        levels,
+        bounds: input.bounds,
+        tables: Vec::new(),
+        buckets: Vec::new(),
+        vals: Vec::new(),
+        cell_start: vec![0],
+        refs: Vec::new(),
+        leaves: Vec::new(),
+        photons: PhotonSoa::gather(input.centers, input.radii, &[]),
+        max_depth: 0,
+    };
+    if n == 0 {
+        return tree;
+    }
+    let levels = &tree.levels;
+
+    // 2. Split paths, sorted; the kd-tree over them.
+    let mut keyed: Vec<(u64, u32)> = (0..n as u32).into_par_iter().map(|i| (levels.path_key(input.center(i as usize)), i)).collect();
+    keyed.par_sort_unstable();
+    let keys: Vec<u64> = keyed.iter().map(|k| k.0).collect();
+    let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
+    drop(keyed);
+    let mut kd = Kd { keys: &keys, leaf_size: params.leaf_size as usize, nodes: Vec::new(), leaves: Vec::new(), max_depth: 0 };
+    kd.split(0, n, 0);
+    let photons = PhotonSoa::gather(input.centers, input.radii, &order);
+
+    // 3. Leaf sphere bounds, normalised.
+    let leaf_bounds: Vec<(Vec3, Vec3)> = kd
+        .leaves
+        .par_iter()
+        .map(|&(s, l)| {
+            let b = (s..s + l).fold(Aabb::EMPTY, |b, slot| b.union(&input.sphere_bounds(order[slot as usize] as usize)));
+            (levels.normalise(b.min), levels.normalise(b.max))
+        })
+        .collect();
+
+    // 4. Which depths get tables.
+    let mut planner = Planner { kd: &kd, levels, params, plans: Vec::new() };
+    planner.plan(0, 0);
+    let plans = planner.plans;
+
+    // 5. Every leaf into every cell its sphere bounds overlap.
+    let overflow_cells = params.overflow_cells as u64;
+    let placements: Vec<Placement> = leaf_bounds
+        .par_chunks(1024)
+        .enumerate()
+        .map(|(chunk, bounds)| {
+            let mut out = Placement::default();
+            for (k, &(lo, hi)) in bounds.iter().enumerate() {
+                place(&plans, levels, overflow_cells, 0, lo, hi, (chunk * 1024 + k) as u32, &mut out);
+            }
+            out
+        })
+        .collect();
+    let mut cells: Vec<(u32, u32, u32)> = Vec::with_capacity(placements.iter().map(|p| p.cells.len()).sum());
+    let mut overflow: Vec<(u32, u32)> = Vec::new();
+    for p in placements {
+        cells.extend(p.cells);
+        overflow.extend(p.overflow);
+    }
+    cells.par_sort_unstable();
+    overflow.sort_unstable();
+
+    // 6. Cell lists, overflow lists, and the bucketed tables.
+    let mut entries: Vec<Vec<(u32, u32)>> = plans.iter().map(|p| p.subs.iter().map(|&(k, s)| (k, s | SUBTABLE)).collect()).collect();
+    let mut refs = Vec::with_capacity(cells.len() + overflow.len());
+    let mut cell_start = vec![0u32];
+    for (k, &(t, key, leaf)) in cells.iter().enumerate() {
+        if k > 0 && (cells[k - 1].0, cells[k - 1].1) != (t, key) {
+            cell_start.push(refs.len() as u32);
+        }
+        if k == 0 || (cells[k - 1].0, cells[k - 1].1) != (t, key) {
+            entries[t as usize].push((key, cell_start.len() as u32 - 1));
+        }
+        refs.push(leaf);
+    }
+    cell_start.push(refs.len() as u32);
+    let mut tables = Vec::with_capacity(plans.len());
+    let mut buckets = Vec::new();
+    let mut vals = Vec::new();
+    for (t, plan) in plans.iter().enumerate() {
+        let of_start = refs.len() as u32;
+        refs.extend(overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
+        let e = &mut entries[t];
+        e.sort_unstable();
+        let count = table::bucket_count(e.len());
+        let start = buckets.len();
+        buckets.resize(start + count, Bucket { keys: [EMPTY; SLOTS] });
+        vals.resize(start + count, [0u32; SLOTS]);
+        table::insert_all(&mut buckets[start..], &mut vals[start..], e);
+        let bits = levels.bits[plan.depth];
+        tables.push(Table {
+            scale: bits.map(|b| (1u32 << b) as f32),
+            max_cell: bits.map(|b| (1u32 << b) - 1),
+            origin: plan.origin,
+            span: plan.delta.map(|d| (1u32 << d) - 1),
+            shift_y: plan.delta[0] as u32,
+            shift_z: (plan.delta[0] + plan.delta[1]) as u32,
+            bucket_start: start as u32,
+            bucket_count: count as u32,
+            overflow: (of_start, refs.len() as u32),
+            level: plan.level,
+        });
+    }
+
+    tree.max_depth = kd.max_depth as u32;
+    tree.leaves = kd.leaves;
+    tree.photons = photons;
+    tree.tables = tables;
+    tree.buckets = buckets;
+    tree.vals = vals;
+    tree.cell_start = cell_start;
+    tree.refs = refs;
+    tree
+}

@@ -1,0 +1,107 @@
+//! The regular grids that the kd levels form.
+//!
+//! Every split passes through the centre of its cell and the axis is the longest one of the cell
+//! (ties: x, then y, then z). All cells of one depth therefore have the same shape, and depth `d`
+//! is the regular grid of `2^bits[d][a]` cells along axis `a`. A point's cell at any depth comes
+//! from one normalised coordinate `u = (p - min) / extent`: `floor(u * 2^bits)`, clamped. Since
+//! scaling by a power of two is exact, the cell at a deeper level always lies inside the cell at
+//! a shallower one, bit for bit.
+
+use crate::geom::Aabb;
+use glam::Vec3;
+
+/// Deepest kd level (the split path of a photon is a 60-bit key).
+pub const MAX_DEPTH: usize = 60;
+/// No axis is split more often than this, so coordinates fit u32 and `2^bits` is exact in f32.
+pub const MAX_AXIS_BITS: u8 = 30;
+
+#[derive(Clone, Debug)]
+pub struct Levels {
+    pub min: Vec3,
+    /// `1 / extent` per axis, in f32: the point mapping of queries and of insertion.
+    pub inv_ext: Vec3,
+    /// Axis split at each depth (`MAX_DEPTH` entries; 3 = no axis left to split).
+    pub axis: [u8; MAX_DEPTH],
+    /// Splits per axis above each depth (`MAX_DEPTH + 1` entries).
+    pub bits: [[u8; 3]; MAX_DEPTH + 1],
+}
+
+impl Levels {
+    pub fn new(bounds: &Aabb) -> Levels {
+        let ext = bounds.extent().max(Vec3::splat(f32::MIN_POSITIVE));
+        let mut lv = Levels { min: bounds.min, inv_ext: ext.recip(), axis: [3; MAX_DEPTH], bits: [[0; 3]; MAX_DEPTH + 1] };
+        let mut cell = ext.as_dvec3();
+        for d in 0..MAX_DEPTH {
+            let mut bits = lv.bits[d];
+            let mut best = 3;
+            for a in 0..3 {
+                if bits[a] < MAX_AXIS_BITS && (best == 3 || cell[a] > cell[best]) {
+                    best = a;
+                }
+            }
+            if best < 3 {
+                bits[best] += 1;
+                cell[best] *= 0.5;
+            }
+            lv.axis[d] = best as u8;
+            lv.bits[d + 1] = bits;
+        }
+        lv
+    }
+
+    /// Normalised coordinates of a point (f32: the mapping every lookup uses).
+    #[inline(always)]
+    pub fn normalise(&self, p: Vec3) -> Vec3 {
+        (p - self.min) * self.inv_ext
+    }
+
+    /// Cell of normalised `u` at `depth`, per axis.
+    #[inline(always)]
+    pub fn cell(&self, u: Vec3, depth: usize) -> [u32; 3] {
+        let b = self.bits[depth];
+        [0, 1, 2].map(|a| {
+            let g = u[a] * (1u32 << b[a]) as f32;
+            (g.max(0.0) as u32).min((1u32 << b[a]) - 1)
+        })
+    }
+
+    /// The photon's split path: bit `63 - d` says on which side of the split at depth `d` the
+    /// centre lies. Computed in f64; only the tree's shape depends on it, never a query's answer.
+    pub fn path_key(&self, c: Vec3) -> u64 {
+        let u = (c.as_dvec3() - self.min.as_dvec3()) * self.inv_ext.as_dvec3();
+        let full = self.bits[MAX_DEPTH];
+        let q: [u64; 3] = [0, 1, 2].map(|a| {
+            let n = 1u64 << full[a];
+            ((u[a] * n as f64).max(0.0) as u64).min(n - 1)
+        });
+        let mut key = 0u64;
+        for d in 0..MAX_DEPTH {
+            let a = self.axis[d] as usize;
+            if a == 3 {
+                break;
+            }
+            // The split at depth d decides bit number bits[d+1][a] of axis a, counted from the top.
+            let bit = (q[a] >> (full[a] - self.bits[d + 1][a])) & 1;
+            key |= bit << (63 - d);
+        }
+        key
+    }
+
+    /// Cell coordinates at `depth` of a node whose photons share `key`'s first `depth` bits.
+    pub fn node_cell(&self, key: u64, depth: usize) -> [u32; 3] {
+        let mut c = [0u32; 3];
+        for d in 0..depth {
+            let a = self.axis[d] as usize;
+            if a < 3 {
+                c[a] = (c[a] << 1) | ((key >> (63 - d)) & 1) as u32;
+            }
+        }
+        c
+    }
+
+    /// Extra splits per axis from `from` down to `to`.
+    pub fn delta(&self, from: usize, to: usize) -> [u8; 3] {
+        [0, 1, 2].map(|a| self.bits[to][a] - self.bits[from][a])
+    }
+
+}

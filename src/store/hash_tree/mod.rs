@@ -1,0 +1,245 @@
+//! The paper's photon store: a kd-tree split at cell centres, overlaid with a tree of hash tables.
+//!
+//! # Structure
+//! The kd-tree splits every cell at its centre along its longest axis, so each depth is a regular
+//! grid ([`levels`]). Hash tables are laid on chosen depths: the root table addresses the cells
+//! of one depth directly; a table cell holds either a list of leaves or a next-level table for
+//! the kd node at that cell, with its own depth ([`build`] explains the choice). A point query
+//! normalises the point once, hashes its cell at the root table's depth, probes eight keys at a
+//! time ([`table`]), descends into a next-level table if it finds one, and tests the photons of
+//! the listed leaves eight lanes at a time.
+//!
+//! # Spheres that cross cell borders
+//! Integration spheres reach beyond their leaf's cell. Every table cell therefore lists every
+//! leaf whose *sphere bounds* (the box of its photons' balls, grown by the pruning margin)
+//! overlap the cell, not only the leaf that lies inside it: per-cell references to overlapping
+//! leaves, 4 bytes each, with the photons themselves stored once. A query reads one list and is
+//! complete, however large the spheres. A leaf whose bounds would cover more than
+//! `overflow_cells` cells of a table (a huge sphere) is put once on that table's overflow list
+//! instead, which every query reaching the table tests. We chose leaf references over
+//! duplicating photons into cells because a leaf is one contiguous 8-lane block: a reference
+//! costs 4 bytes instead of 20 per photon, at the price of testing whole leaves. `StoreStats`
+//! reports the cost as `refs_per_photon` (photon tests a full scan of all cell lists would do,
+//! per photon); the benchmark prints bytes per photon beside the kd-tree's.
+//!
+//! # Segments
+//! A segment query clips the segment to the bounds, walks the root table's cells with 3D-DDA,
+//! walks a next-level table inside the parent cell's parameter range, and continues in the parent
+//! after it, until `tmax`. A per-thread mailbox makes each leaf tested once per query.
+
+mod build;
+mod levels;
+mod table;
+
+use super::dda::{Dda, Grid};
+use super::scratch::{with_mailbox, Mailbox};
+use super::{digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats};
+use crate::geom::{Aabb, Segment, SegmentF64, SegmentHit};
+use glam::Vec3;
+use levels::Levels;
+use table::{Bucket, SLOTS, SUBTABLE};
+
+/// One table of the tree, as queries read it.
+#[derive(Clone, Copy, Debug)]
+struct Table {
+    /// `2^bits` per axis at this table's depth: cell = floor(u * scale).
+    scale: [f32; 3],
+    /// Largest cell coordinate per axis at this depth.
+    max_cell: [u32; 3],
+    /// Global coordinates of this table's local cell (0, 0, 0).
+    origin: [u32; 3],
+    /// Cells per axis of this table (`2^delta`), minus one.
+    span: [u32; 3],
+    /// Bit offsets of the local y and z coordinates in a key.
+    shift_y: u32,
+    shift_z: u32,
+    /// Buckets `bucket_start .. bucket_start + bucket_count`.
+    bucket_start: u32,
+    bucket_count: u32,
+    /// Overflow leaves: `refs[overflow.0 .. overflow.1]`.
+    overflow: (u32, u32),
+    /// Level in the tree of tables (0 = root).
+    level: u8,
+}
+
+pub struct HashTree {
+    levels: Levels,
+    bounds: Aabb,
+    tables: Vec<Table>,
+    buckets: Vec<Bucket>,
+    vals: Vec<[u32; SLOTS]>,
+    /// Cell list `c` is `refs[cell_start[c] .. cell_start[c + 1]]`, leaf ids.
+    cell_start: Vec<u32>,
+    refs: Vec<u32>,
+    /// Leaf `l` holds photon slots `leaves[l].0 .. leaves[l].0 + leaves[l].1`.
+    leaves: Vec<(u32, u32)>,
+    photons: PhotonSoa,
+    max_depth: u32,
+}
+
+enum Entry<'a> {
+    Leaves(&'a [u32]),
+    Table(usize),
+}
+
+impl HashTree {
+    pub(crate) fn build(input: &Input, params: &StoreParams) -> Self {
+        build::build(input, params)
+    }
+
+    #[inline(always)]
+    fn local_key(&self, t: &Table, cell: [u32; 3]) -> u32 {
+        let l = [0, 1, 2].map(|a| cell[a].wrapping_sub(t.origin[a]));
+        l[0] | l[1] << t.shift_y | l[2] << t.shift_z
+    }
+
+    #[inline(always)]
+    fn lookup(&self, t: &Table, key: u32) -> Option<Entry<'_>> {
+        let range = t.bucket_start as usize..(t.bucket_start + t.bucket_count) as usize;
+        let (v, _) = table::probe(&self.buckets[range.clone()], &self.vals[range], key);
+        v.map(|v| if v & SUBTABLE != 0 { Entry::Table((v & !SUBTABLE) as usize) } else { Entry::Leaves(self.cell_refs(v as usize)) })
+    }
+
+    #[inline(always)]
+    fn cell_refs(&self, c: usize) -> &[u32] {
+        &self.refs[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
+    }
+
+    #[inline(always)]
+    fn collect_leaves_point(&self, leaves: &[u32], p: Vec3, out: &mut Vec<u32>) {
+        for &l in leaves {
+            let (start, len) = self.leaves[l as usize];
+            self.photons.collect_point(start as usize, len as usize, p, out);
+        }
+    }
+
+    #[inline(always)]
+    fn segment_leaves(&self, leaves: &[u32], s: &SegmentF64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+        for &l in leaves {
+            if mail.first_visit(l as usize) {
+                let (start, len) = self.leaves[l as usize];
+                self.photons.collect_segment(start as usize, len as usize, s, out);
+            }
+        }
+    }
+
+    fn walk_segment(&self, t: usize, s: &SegmentF64, ta: f64, tb: f64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+        let tab = &self.tables[t];
+        self.segment_leaves(&self.refs[tab.overflow.0 as usize..tab.overflow.1 as usize], s, mail, out);
+        let inv = self.levels.inv_ext.as_dvec3();
+        let grid = Grid {
+            origin: self.levels.min.as_dvec3().to_array(),
+            scale: [0, 1, 2].map(|a| inv[a] * tab.scale[a] as f64),
+            lo: tab.origin.map(|o| o as i64),
+            hi: [0, 1, 2].map(|a| (tab.origin[a] + tab.span[a]) as i64),
+        };
+        for step in Dda::new(&grid, s, ta, tb) {
+            let key = self.local_key(tab, step.cell.map(|c| c as u32));
+            match self.lookup(tab, key) {
+                None => {}
+                Some(Entry::Leaves(leaves)) => self.segment_leaves(leaves, s, mail, out),
+                Some(Entry::Table(sub)) => self.walk_segment(sub, s, step.t_in, step.t_out, mail, out),
+            }
+        }
+    }
+}
+
+impl PhotonStore for HashTree {
+    fn kind(&self) -> StoreKind {
+        StoreKind::HashTree
+    }
+
+    fn len(&self) -> usize {
+        self.photons.len()
+    }
+
+    fn query_point(&self, p: Vec3, out: &mut Vec<u32>) {
+        if self.tables.is_empty() || !self.bounds.contains(p) {
+            return;
+        }
+        let u = self.levels.normalise(p);
+        let mut t = 0;
+        loop {
+            let tab = &self.tables[t];
+            if tab.overflow.0 != tab.overflow.1 {
+                self.collect_leaves_point(&self.refs[tab.overflow.0 as usize..tab.overflow.1 as usize], p, out);
+            }
+            let cell = [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
+            match self.lookup(tab, self.local_key(tab, cell)) {
+                None => return,
+                Some(Entry::Leaves(leaves)) => return self.collect_leaves_point(leaves, p, out),
+                Some(Entry::Table(sub)) => t = sub,
+            }
+        }
+    }
+
+    fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>) {
+        if self.tables.is_empty() || !seg.is_valid() {
+            return;
+        }
+        let s = seg.to_f64();
+        let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else { return };
+        with_mailbox(self.leaves.len(), |mail| self.walk_segment(0, &s, t0, t1, mail, out));
+    }
+
+    fn stats(&self) -> StoreStats {
+        let n = self.photons.len();
+        let mut per_level = [0u32; 4];
+        let (mut probes, mut keys, mut max_probe) = (0u64, 0u64, 0u32);
+        for tab in &self.tables {
+            per_level[tab.level as usize] += 1;
+            let range = tab.bucket_start as usize..(tab.bucket_start + tab.bucket_count) as usize;
+            for b in &self.buckets[range.clone()] {
+                for &k in b.keys.iter().filter(|&&k| k != table::EMPTY) {
+                    let (_, p) = table::probe(&self.buckets[range.clone()], &self.vals[range.clone()], k as u32);
+                    probes += p as u64;
+                    keys += 1;
+                    max_probe = max_probe.max(p);
+                }
+            }
+        }
+        let photon_refs: u64 = self.refs.iter().map(|&l| self.leaves[l as usize].1 as u64).sum();
+        StoreStats {
+            bytes: vec_bytes(&self.tables) + vec_bytes(&self.buckets) + vec_bytes(&self.vals) + vec_bytes(&self.cell_start) + vec_bytes(&self.refs) + vec_bytes(&self.leaves) + self.photons.bytes(),
+            photons: n,
+            leaves: self.leaves.len(),
+            max_depth: self.max_depth,
+            tables_per_level: per_level,
+            mean_probe: if keys > 0 { probes as f32 / keys as f32 } else { 0.0 },
+            max_probe,
+            refs_per_photon: if n > 0 { photon_refs as f32 / n as f32 } else { 0.0 },
+            digest: digest_words(
+                0,
+                self.buckets
+                    .iter()
+                    .flat_map(|b| b.keys.map(|k| k as u32 as u64))
+                    .chain(self.vals.iter().flat_map(|v| v.map(|x| x as u64)))
+                    .chain(self.refs.iter().map(|&r| r as u64))
+                    .chain(self.leaves.iter().map(|&(s, l)| (s as u64) << 32 | l as u64))
+                    .chain(self.photons.ids.iter().map(|&i| i as u64)),
+            ),
+        }
+    }
+}
+
+impl HashTree {
+    /// Builds a hash tree directly (the same as [`crate::build_store`] with `StoreKind::HashTree`).
+    pub fn new(centers: &[[f32; 3]], radii: &[f32], params: &StoreParams) -> Result<HashTree, super::BuildError> {
+        let input = super::validate(centers, radii, params)?;
+        Ok(super::with_threads(params.threads, || HashTree::build(&input, params)))
+    }
+
+    /// Depths of the tables, one per table, root first.
+    pub fn table_depths(&self) -> Vec<u32> {
+        self.tables.iter().map(|t| t.scale.iter().map(|s| (*s as u32).trailing_zeros()).sum()).collect()
+    }
+
+    /// Coordinates along `axis` of the cell faces at `depth` (at most `limit` of them): the
+    /// split planes of that level, for boundary tests.
+    pub fn cell_faces(&self, axis: usize, depth: usize, limit: usize) -> Vec<f32> {
+        let cells = 1u64 << self.levels.bits[depth.min(levels::MAX_DEPTH)][axis];
+        let ext = 1.0 / self.levels.inv_ext[axis];
+        let step = (cells as usize / limit.max(1)).max(1);
+        (0..=cells as usize).step_by(step).map(|k| self.levels.min[axis] + ext * (k as f32 / cells as f32)).collect()
+    }
+}

@@ -1,0 +1,273 @@
+//! Photon stores: one trait, four kinds.
+//!
+//! A store holds `n` camera photons, each a centre and an integration radius; a photon's id is its
+//! index in the input. It answers two queries exactly (the same set as [`brute::BruteForce`]):
+//! every ball that contains a point, and every ball that a segment meets, with the entry
+//! parameter. Stores are immutable after build, `Send + Sync`, and allocate nothing per query
+//! once the caller's output vectors and the thread's scratch have grown to size.
+
+pub mod brute;
+pub mod hash_tree;
+pub mod hashed_grid;
+pub mod kd_tree;
+mod dda;
+mod photons;
+mod scratch;
+
+use crate::geom::{Aabb, Segment, SegmentHit, PRUNE_MARGIN_REL};
+use glam::Vec3;
+pub use photons::PhotonSoa;
+
+/// Which structure a store uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum StoreKind {
+    /// The paper's kd-tree split at cell centres, overlaid with multi-level hash tables.
+    HashTree = 0,
+    /// A binary kd-tree over the centres with sphere bounds per node (the paper's baseline).
+    KdTree = 1,
+    /// One uniform grid stored as a hash table (pbrt's SPPM grid).
+    HashedGrid = 2,
+    /// Every photon tested: the oracle.
+    BruteForce = 3,
+}
+
+impl StoreKind {
+    pub const ALL: [StoreKind; 4] = [StoreKind::HashTree, StoreKind::KdTree, StoreKind::HashedGrid, StoreKind::BruteForce];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            StoreKind::HashTree => "hash-tree",
+            StoreKind::KdTree => "kd-tree",
+            StoreKind::HashedGrid => "hashed-grid",
+            StoreKind::BruteForce => "brute-force",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<StoreKind> {
+        StoreKind::ALL.into_iter().find(|k| k.name() == s)
+    }
+}
+
+impl TryFrom<u32> for StoreKind {
+    type Error = u32;
+    fn try_from(v: u32) -> Result<Self, u32> {
+        StoreKind::ALL.into_iter().find(|k| *k as u32 == v).ok_or(v)
+    }
+}
+
+/// Build parameters. Each kind reads the fields that concern it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StoreParams {
+    pub kind: StoreKind,
+    /// Hash tree and kd-tree: a node with at most this many photons becomes a leaf.
+    pub leaf_size: u32,
+    /// Hash tree: how many levels of tables at most (1 = a single table).
+    pub max_table_levels: u32,
+    /// Hash tree: the deepest level, relative to its node, that a table may be laid on (<= 30).
+    pub max_table_depth: u32,
+    /// Hash tree: a table level is admissible while its estimated cell entries stay within this
+    /// many per leaf of the subtree (guards against shallow leaves covering 2^k cells).
+    pub table_entry_budget: f32,
+    /// Hash tree: a leaf whose sphere bounds cover more cells of a table than this goes into the
+    /// table's overflow list (tested by every query reaching that table) instead.
+    pub overflow_cells: u32,
+    /// Hashed grid: cell edge as a multiple of the largest radius (pbrt uses 1).
+    pub grid_cell_scale: f32,
+    /// Build threads; 0 uses rayon's global pool. The structure does not depend on it.
+    pub threads: u32,
+}
+
+impl StoreParams {
+    pub fn new(kind: StoreKind) -> Self {
+        StoreParams {
+            kind,
+            leaf_size: 8,
+            max_table_levels: 2,
+            max_table_depth: 24,
+            table_entry_budget: 4.0,
+            overflow_cells: 512,
+            grid_cell_scale: 1.0,
+            threads: 0,
+        }
+    }
+}
+
+impl Default for StoreParams {
+    fn default() -> Self {
+        StoreParams::new(StoreKind::HashTree)
+    }
+}
+
+/// What a store reports about itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StoreStats {
+    /// Heap bytes held by the store.
+    pub bytes: usize,
+    pub photons: usize,
+    /// Leaves (kd kinds), non-empty cells (grid), 1 (brute force).
+    pub leaves: usize,
+    pub max_depth: u32,
+    /// Hash tree: tables per level (index 0 = the root table). Grid: 1 table at level 0.
+    pub tables_per_level: [u32; 4],
+    /// Mean and longest probe, in buckets, over the stored keys of the hash tables.
+    pub mean_probe: f32,
+    pub max_probe: u32,
+    /// Cell-to-photon references per photon (a photon counted once per cell list it is on,
+    /// through its leaf for the hash tree).
+    pub refs_per_photon: f32,
+    /// Fingerprint of the built structure: equal for equal input, whatever the thread count.
+    pub digest: u64,
+}
+
+/// A photon store. Output vectors are appended to, never cleared, so one vector can collect
+/// several queries; results come in no particular order.
+pub trait PhotonStore: Send + Sync {
+    fn kind(&self) -> StoreKind;
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Appends every id with `|p - c_i|^2 <= r_i^2`.
+    fn query_point(&self, p: Vec3, out: &mut Vec<u32>);
+    /// Appends every id whose ball the segment meets, with the entry parameter.
+    /// The segment must satisfy [`Segment::is_valid`]; otherwise nothing is appended.
+    fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>);
+    fn stats(&self) -> StoreStats;
+}
+
+/// Why a build was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BuildError {
+    LengthMismatch { centers: usize, radii: usize },
+    TooManyPhotons(usize),
+    NonFiniteCenter(usize),
+    InvalidRadius(usize),
+    InvalidParams(&'static str),
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BuildError::LengthMismatch { centers, radii } => write!(f, "{centers} centres but {radii} radii"),
+            BuildError::TooManyPhotons(n) => write!(f, "{n} photons exceed the limit of {}", MAX_PHOTONS),
+            BuildError::NonFiniteCenter(i) => write!(f, "photon {i} has a centre coordinate that is NaN, infinite or beyond +-{MAX_COORD:e}"),
+            BuildError::InvalidRadius(i) => write!(f, "photon {i} has a radius that is NaN, <= 0 or above {MAX_COORD:e}"),
+            BuildError::InvalidParams(why) => write!(f, "invalid store parameters: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+/// Largest accepted |coordinate| and radius: squared distances of accepted photons stay finite
+/// in f32, so the predicates agree with the geometry that stores prune by.
+pub const MAX_COORD: f32 = 1e18;
+
+/// Ids are u32 and one id value is kept free.
+pub const MAX_PHOTONS: usize = u32::MAX as usize - 1;
+
+/// Validated photons, shared by every builder.
+pub(crate) struct Input<'a> {
+    pub centers: &'a [[f32; 3]],
+    pub radii: &'a [f32],
+    /// Union of the inflated sphere bounds; `EMPTY` for no photons.
+    pub bounds: Aabb,
+    /// The pruning margin in absolute units (see [`PRUNE_MARGIN_REL`]).
+    pub margin: f32,
+}
+
+impl<'a> Input<'a> {
+    pub fn center(&self, i: usize) -> Vec3 {
+        Vec3::from_array(self.centers[i])
+    }
+
+    pub fn sphere_bounds(&self, i: usize) -> Aabb {
+        Aabb::inflated_sphere_bounds(self.center(i), self.radii[i], self.margin)
+    }
+}
+
+pub(crate) fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32], params: &StoreParams) -> Result<Input<'a>, BuildError> {
+    use rayon::prelude::*;
+    if centers.len() != radii.len() {
+        return Err(BuildError::LengthMismatch { centers: centers.len(), radii: radii.len() });
+    }
+    if centers.len() > MAX_PHOTONS {
+        return Err(BuildError::TooManyPhotons(centers.len()));
+    }
+    if params.leaf_size == 0 || params.leaf_size > 65_536 {
+        return Err(BuildError::InvalidParams("leaf_size must be in 1..=65536"));
+    }
+    if params.max_table_levels == 0 || params.max_table_levels > 4 {
+        return Err(BuildError::InvalidParams("max_table_levels must be in 1..=4"));
+    }
+    if params.max_table_depth == 0 || params.max_table_depth > 30 {
+        return Err(BuildError::InvalidParams("max_table_depth must be in 1..=30"));
+    }
+    if !(params.table_entry_budget.is_finite() && params.table_entry_budget >= 1.0) {
+        return Err(BuildError::InvalidParams("table_entry_budget must be finite and >= 1"));
+    }
+    if params.overflow_cells == 0 {
+        return Err(BuildError::InvalidParams("overflow_cells must be >= 1"));
+    }
+    if !(params.grid_cell_scale.is_finite() && params.grid_cell_scale > 0.0) {
+        return Err(BuildError::InvalidParams("grid_cell_scale must be finite and > 0"));
+    }
+    if let Some(i) = centers.par_iter().position_first(|c| !c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD)) {
+        return Err(BuildError::NonFiniteCenter(i));
+    }
+    if let Some(i) = radii.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0 && *r <= MAX_COORD)) {
+        return Err(BuildError::InvalidRadius(i));
+    }
+    // Bounds without margin first, then the margin relative to their extent.
+    let raw = (0..centers.len())
+        .into_par_iter()
+        .map(|i| Aabb::inflated_sphere_bounds(Vec3::from_array(centers[i]), radii[i], 0.0))
+        .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
+    let margin = if raw.is_empty() { 0.0 } else { (raw.extent().max_element() * PRUNE_MARGIN_REL).max(f32::MIN_POSITIVE) };
+    let bounds = if raw.is_empty() {
+        raw
+    } else {
+        Aabb { min: raw.min - Vec3::splat(margin * 2.0), max: raw.max + Vec3::splat(margin * 2.0) }
+    };
+    Ok(Input { centers, radii, bounds, margin })
+}
+
+/// Runs `f` on a pool of `threads` threads, or on the global pool for 0.
+pub(crate) fn with_threads<T: Send>(threads: u32, f: impl FnOnce() -> T + Send) -> T {
+    if threads == 0 {
+        return f();
+    }
+    match rayon::ThreadPoolBuilder::new().num_threads(threads as usize).build() {
+        Ok(pool) => pool.install(f),
+        Err(_) => f(),
+    }
+}
+
+/// Builds a store of `params.kind` over the photons (centres, radii; id = index).
+pub fn build_store(centers: &[[f32; 3]], radii: &[f32], params: &StoreParams) -> Result<Box<dyn PhotonStore>, BuildError> {
+    let input = validate(centers, radii, params)?;
+    let params = *params;
+    Ok(with_threads(params.threads, move || -> Box<dyn PhotonStore> {
+        match params.kind {
+            StoreKind::HashTree => Box::new(hash_tree::HashTree::build(&input, &params)),
+            StoreKind::KdTree => Box::new(kd_tree::KdTree::build(&input, &params)),
+            StoreKind::HashedGrid => Box::new(hashed_grid::HashedGrid::build(&input, &params)),
+            StoreKind::BruteForce => Box::new(brute::BruteForce::build(&input)),
+        }
+    }))
+}
+
+/// FNV-1a over a sequence of words, for structure digests.
+pub(crate) fn digest_words(seed: u64, words: impl IntoIterator<Item = u64>) -> u64 {
+    let mut h = seed ^ 0xcbf2_9ce4_8422_2325;
+    for w in words {
+        h ^= w;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+pub(crate) fn vec_bytes<T>(v: &Vec<T>) -> usize {
+    v.capacity() * std::mem::size_of::<T>()
+}

@@ -1,0 +1,160 @@
+//! Seeded photon distributions for the oracle tests and the benchmark.
+#![allow(dead_code)]
+
+/// SplitMix64: small, seeded, good enough for test data.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    pub fn f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        lo + (hi - lo) * self.f32()
+    }
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+    pub fn gauss(&mut self) -> f32 {
+        let u1 = self.f32().max(1e-7);
+        let u2 = self.f32();
+        (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    }
+    pub fn unit_vec(&mut self) -> [f32; 3] {
+        loop {
+            let v = [self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0)];
+            let l2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            if l2 > 1e-4 && l2 <= 1.0 {
+                let l = l2.sqrt();
+                return v.map(|x| x / l);
+            }
+        }
+    }
+}
+
+pub struct Photons {
+    pub name: &'static str,
+    pub centers: Vec<[f32; 3]>,
+    pub radii: Vec<f32>,
+}
+
+/// Uniform in the unit cube; radii 0.5..2 times the mean spacing times `k`.
+pub fn uniform(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let spacing = (1.0 / n.max(1) as f32).cbrt();
+    let centers = (0..n).map(|_| [rng.f32(), rng.f32(), rng.f32()]).collect();
+    let radii = (0..n).map(|_| spacing * rng.range(0.75, 1.5)).collect();
+    Photons { name: "uniform", centers, radii }
+}
+
+/// Gaussian clusters of different widths.
+pub fn clusters(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let k = 6;
+    let centres: Vec<([f32; 3], f32)> = (0..k).map(|i| ([rng.f32(), rng.f32(), rng.f32()], 0.01 * (1 << i) as f32)).collect();
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for i in 0..n {
+        let (c, s) = centres[i % k];
+        centers.push([c[0] + s * rng.gauss(), c[1] + s * rng.gauss(), c[2] + s * rng.gauss()]);
+        radii.push(s * 0.05 * rng.range(0.5, 2.0));
+    }
+    Photons { name: "clusters", centers, radii }
+}
+
+/// Camera photons of a room: points on the six faces of a 4 x 2.6 x 5 box, seen from a camera
+/// inside it, radius = footprint at the photon's distance (as in backward photon mapping).
+pub fn room(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let size = [4.0f32, 2.6, 5.0];
+    let cam = [2.0f32, 1.3, 0.4];
+    let area = 2.0 * (size[0] * size[1] + size[1] * size[2] + size[0] * size[2]);
+    // Footprint such that a sphere holds about 10 other photons at the mean distance.
+    let spacing = (area / n.max(1) as f32).sqrt();
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    let faces = [(0usize, 1usize, 2usize, 0.0f32), (0, 1, 2, 1.0), (1, 0, 2, 0.0), (1, 0, 2, 1.0), (2, 0, 1, 0.0), (2, 0, 1, 1.0)];
+    let weights: Vec<f32> = faces.iter().map(|f| size[f.1] * size[f.2]).collect();
+    let wsum: f32 = weights.iter().sum();
+    for _ in 0..n {
+        let mut pick = rng.f32() * wsum;
+        let mut f = 0;
+        while f + 1 < faces.len() && pick >= weights[f] {
+            pick -= weights[f];
+            f += 1;
+        }
+        let (fixed, a, b, side) = faces[f];
+        let mut p = [0.0f32; 3];
+        p[fixed] = side * size[fixed];
+        p[a] = rng.f32() * size[a];
+        p[b] = rng.f32() * size[b];
+        let d = ((p[0] - cam[0]).powi(2) + (p[1] - cam[1]).powi(2) + (p[2] - cam[2]).powi(2)).sqrt();
+        centers.push(p);
+        radii.push(1.8 * spacing * (d / 2.5).clamp(0.3, 3.0));
+    }
+    Photons { name: "room", centers, radii }
+}
+
+/// A caustic: half the photons in a tight focus with tiny radii, half a sparse background on a
+/// floor with radii up to 1000 times larger.
+pub fn caustic(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    let half = n / 2;
+    let focus_sigma = 0.02f32;
+    let focus_spacing = focus_sigma * 2.0 / (half.max(1) as f32).sqrt();
+    let floor_spacing = 4.0 / ((n - half).max(1) as f32).sqrt();
+    for i in 0..n {
+        if i < half {
+            let (gx, gz) = (rng.gauss(), rng.gauss());
+            centers.push([0.5 + focus_sigma * gx, 0.0, 0.5 + focus_sigma * gz]);
+            let rho = (-(gx * gx + gz * gz) / 2.0).exp();
+            radii.push(focus_spacing * 2.0 / rho.sqrt().max(0.05));
+        } else {
+            centers.push([rng.range(-1.5, 2.5), 0.0, rng.range(-1.5, 2.5)]);
+            radii.push(floor_spacing * rng.range(1.5, 3.0));
+        }
+    }
+    Photons { name: "caustic", centers, radii }
+}
+
+/// Uniform centres, radii log-uniform over a 1000x range.
+pub fn wide_radii(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let spacing = (1.0 / n.max(1) as f32).cbrt();
+    let centers = (0..n).map(|_| [rng.f32(), rng.f32(), rng.f32()]).collect();
+    let radii = (0..n).map(|_| spacing * 0.05 * 1000f32.powf(rng.f32())).collect();
+    Photons { name: "wide-radii", centers, radii }
+}
+
+/// Every photon at the same point.
+pub fn one_point(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    Photons { name: "one-point", centers: vec![[0.25, -3.0, 7.5]; n], radii: (0..n).map(|_| rng.range(0.01, 0.2)).collect() }
+}
+
+/// Photons on the plane z = 0.5 (no extent along z).
+pub fn plane(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let spacing = (1.0 / n.max(1) as f32).sqrt();
+    let centers = (0..n).map(|_| [rng.f32(), rng.f32(), 0.5]).collect();
+    let radii = (0..n).map(|_| spacing * rng.range(1.0, 2.5)).collect();
+    Photons { name: "plane", centers, radii }
+}
+
+/// Photons on an integer lattice (many centres exactly on cell faces), with duplicates.
+pub fn lattice(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let side = ((n as f32).cbrt().ceil() as usize).max(1);
+    let centers = (0..n).map(|i| [(i % side) as f32, ((i / side) % side) as f32, (i / (side * side) % side) as f32]).collect();
+    let radii = (0..n).map(|_| [0.5f32, 1.0, 1.5][rng.below(3)]).collect();
+    Photons { name: "lattice", centers, radii }
+}

@@ -1,0 +1,293 @@
+//! Every store against the brute-force oracle, as sets, on seeded distributions and edge cases.
+
+mod common;
+use common::datasets::{self, Photons, Rng};
+
+use bpm::store::hash_tree::HashTree;
+use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
+use glam::Vec3;
+
+const KINDS: [StoreKind; 3] = [StoreKind::HashTree, StoreKind::KdTree, StoreKind::HashedGrid];
+
+fn sorted_ids(store: &dyn PhotonStore, p: Vec3) -> Vec<u32> {
+    let mut v = Vec::new();
+    store.query_point(p, &mut v);
+    v.sort_unstable();
+    v
+}
+
+fn sorted_hits(store: &dyn PhotonStore, s: &Segment) -> Vec<(u32, u32)> {
+    let mut v: Vec<SegmentHit> = Vec::new();
+    store.query_segment(s, &mut v);
+    let mut v: Vec<(u32, u32)> = v.iter().map(|h| (h.id, h.t.to_bits())).collect();
+    v.sort_unstable();
+    v
+}
+
+/// Query points: random in and around the bounds, photon centres, points on sphere surfaces
+/// along the axes, and points on the hash tree's cell faces.
+fn query_points(ph: &Photons, tree: &HashTree, rng: &mut Rng, count: usize) -> Vec<Vec3> {
+    let n = ph.centers.len();
+    let (mut lo, mut hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
+    if n > 0 {
+        lo = Vec3::splat(f32::INFINITY);
+        hi = Vec3::splat(f32::NEG_INFINITY);
+        for (c, r) in ph.centers.iter().zip(&ph.radii) {
+            lo = lo.min(Vec3::from(*c) - *r);
+            hi = hi.max(Vec3::from(*c) + *r);
+        }
+    }
+    let ext = (hi - lo).max(Vec3::splat(1e-3));
+    let mut pts = Vec::new();
+    for _ in 0..count {
+        pts.push(lo - ext * 0.1 + ext * 1.2 * Vec3::new(rng.f32(), rng.f32(), rng.f32()));
+    }
+    for _ in 0..count.min(n) {
+        let i = rng.below(n);
+        let c = Vec3::from(ph.centers[i]);
+        let r = ph.radii[i];
+        pts.push(c);
+        let a = rng.below(3);
+        let mut e = Vec3::ZERO;
+        e[a] = if rng.f32() < 0.5 { r } else { -r };
+        pts.push(c + e);
+    }
+    let depths = tree.table_depths();
+    for &d in depths.iter().take(3) {
+        for a in 0..3 {
+            for f in tree.cell_faces(a, d as usize, 8) {
+                for _ in 0..2 {
+                    let base = if n > 0 { Vec3::from(ph.centers[rng.below(n)]) } else { Vec3::ZERO };
+                    let mut p = base;
+                    p[a] = f;
+                    pts.push(p);
+                }
+            }
+        }
+    }
+    pts.push(Vec3::splat(1e30));
+    pts.push(Vec3::splat(-1e30));
+    pts
+}
+
+fn query_segments(ph: &Photons, rng: &mut Rng, count: usize) -> Vec<Segment> {
+    let n = ph.centers.len();
+    let pick = |rng: &mut Rng| if n > 0 { Vec3::from(ph.centers[rng.below(n)]) } else { Vec3::ZERO };
+    let mut segs = Vec::new();
+    for k in 0..count {
+        let a = pick(rng);
+        let b = pick(rng);
+        let jitter = Vec3::from(rng.unit_vec()) * 0.05;
+        match k % 6 {
+            // Between two photons, slightly off.
+            0 => segs.push(Segment::new(a + jitter, b - a, 0.0, 1.0)),
+            // Along an axis through a photon.
+            1 => {
+                let mut d = Vec3::ZERO;
+                d[rng.below(3)] = 1.0;
+                segs.push(Segment::new(a - d * 2.0, d, 0.0, 4.0));
+            }
+            // Zero length, at a photon or near it.
+            2 => segs.push(Segment::new(a + jitter * 0.1, Vec3::from(rng.unit_vec()), 0.5, 0.5)),
+            // Starting inside a sphere, random direction, with tmin > 0.
+            3 => segs.push(Segment::new(a, Vec3::from(rng.unit_vec()), 0.0, rng.range(0.0, 2.0))),
+            // From far outside, through the data.
+            4 => {
+                let d = Vec3::from(rng.unit_vec());
+                segs.push(Segment::new(a - d * 1000.0, d, 990.0, 1010.0));
+            }
+            // Zero direction vector.
+            _ => segs.push(Segment::new(a, Vec3::ZERO, 0.0, 1.0)),
+        }
+    }
+    // Diagonals through the corners of the bounds.
+    if n > 0 {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for (c, r) in ph.centers.iter().zip(&ph.radii) {
+            lo = lo.min(Vec3::from(*c) - *r);
+            hi = hi.max(Vec3::from(*c) + *r);
+        }
+        segs.push(Segment::new(lo, hi - lo, 0.0, 1.0));
+        segs.push(Segment::new(hi, lo - hi, -0.5, 1.5));
+        segs.push(Segment::new(Vec3::new(lo.x, hi.y, lo.z), Vec3::new(hi.x - lo.x, lo.y - hi.y, hi.z - lo.z), 0.0, 1.0));
+    }
+    segs
+}
+
+fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
+    let oracle = build_store(&ph.centers, &ph.radii, &StoreParams::new(StoreKind::BruteForce)).unwrap();
+    let tree = HashTree::new(&ph.centers, &ph.radii, &params).unwrap();
+    let mut rng = Rng(seed);
+    let pts = query_points(ph, &tree, &mut rng, count);
+    let segs = query_segments(ph, &mut rng, count / 2);
+    let mut found = 0usize;
+    for kind in KINDS {
+        let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..params }).unwrap();
+        assert_eq!(store.len(), ph.centers.len());
+        for (q, p) in pts.iter().enumerate() {
+            let want = sorted_ids(oracle.as_ref(), *p);
+            found += want.len();
+            let got = sorted_ids(store.as_ref(), *p);
+            assert_eq!(got, want, "{} {}: point query {q} at {p:?}", ph.name, kind.name());
+        }
+        for (q, s) in segs.iter().enumerate() {
+            let want = sorted_hits(oracle.as_ref(), s);
+            found += want.len();
+            let got = sorted_hits(store.as_ref(), s);
+            assert_eq!(got, want, "{} {}: segment query {q} {s:?}", ph.name, kind.name());
+        }
+    }
+    if ph.centers.len() > 2 {
+        assert!(found > 0, "{}: the queries found nothing, so they test nothing", ph.name);
+    }
+}
+
+fn default_params() -> StoreParams {
+    StoreParams::new(StoreKind::HashTree)
+}
+
+#[test]
+fn uniform_cube() {
+    check(&datasets::uniform(20_000, 1), default_params(), 11, 600);
+}
+
+#[test]
+fn gaussian_clusters() {
+    check(&datasets::clusters(20_000, 2), default_params(), 12, 600);
+}
+
+#[test]
+fn room_surfaces() {
+    check(&datasets::room(20_000, 3), default_params(), 13, 600);
+}
+
+#[test]
+fn caustic_mix() {
+    check(&datasets::caustic(20_000, 4), default_params(), 14, 600);
+}
+
+#[test]
+fn radii_over_1000x() {
+    check(&datasets::wide_radii(10_000, 5), default_params(), 15, 600);
+}
+
+#[test]
+fn all_at_one_point() {
+    check(&datasets::one_point(100, 6), default_params(), 16, 100);
+}
+
+#[test]
+fn photons_on_one_plane() {
+    check(&datasets::plane(5_000, 7), default_params(), 17, 400);
+}
+
+#[test]
+fn lattice_on_cell_faces_with_duplicates() {
+    let mut ph = datasets::lattice(4_096, 8);
+    let extra: Vec<[f32; 3]> = ph.centers[..500].to_vec();
+    ph.centers.extend(extra);
+    ph.radii.extend(ph.radii[..500].to_vec());
+    check(&ph, default_params(), 18, 400);
+}
+
+#[test]
+fn zero_one_and_two_photons() {
+    for n in 0..=2 {
+        let ph = datasets::uniform(n, 9);
+        check(&ph, default_params(), 19, 50);
+    }
+}
+
+#[test]
+fn huge_and_tiny_radii() {
+    let mut rng = Rng(10);
+    let mut ph = datasets::uniform(2_000, 10);
+    for r in ph.radii.iter_mut().take(50) {
+        *r = if rng.f32() < 0.5 { 1e-30 } else { 5.0 };
+    }
+    ph.radii[60] = 1e17;
+    ph.centers[61] = [1e17, -1e17, 0.0];
+    check(&ph, default_params(), 20, 300);
+}
+
+#[test]
+fn out_of_range_input_is_refused() {
+    let params = default_params();
+    for kind in StoreKind::ALL {
+        let p = StoreParams { kind, ..params };
+        assert!(build_store(&[[0.0, f32::NAN, 0.0]], &[1.0], &p).is_err());
+        assert!(build_store(&[[0.0, 2e18, 0.0]], &[1.0], &p).is_err());
+        assert!(build_store(&[[0.0, 0.0, 0.0]], &[2e18], &p).is_err());
+        assert!(build_store(&[[0.0, 0.0, 0.0]], &[0.0], &p).is_err());
+        assert!(build_store(&[[0.0, 0.0, 0.0]], &[-1.0], &p).is_err());
+        assert!(build_store(&[[0.0, 0.0, 0.0]], &[1.0, 2.0], &p).is_err());
+        assert!(build_store(&[[0.0, 0.0, 0.0]], &[1.0], &StoreParams { leaf_size: 0, ..p }).is_err());
+    }
+}
+
+#[test]
+fn hash_tree_knobs_keep_answers_exact() {
+    let ph = datasets::caustic(8_000, 21);
+    for (levels, depth, leaf, overflow) in [(1, 24, 8, 512), (1, 6, 4, 512), (2, 10, 16, 8), (3, 8, 1, 64), (4, 30, 32, 1)] {
+        let params = StoreParams { max_table_levels: levels, max_table_depth: depth, leaf_size: leaf, overflow_cells: overflow, ..default_params() };
+        check(&ph, params, 22, 200);
+    }
+}
+
+#[test]
+fn hash_tree_uses_two_levels_on_a_caustic() {
+    let ph = datasets::caustic(50_000, 23);
+    let store = build_store(&ph.centers, &ph.radii, &default_params()).unwrap();
+    let st = store.stats();
+    assert!(st.tables_per_level[0] == 1 && st.tables_per_level[1] > 0, "{st:?}");
+    assert!(st.mean_probe >= 1.0 && st.max_probe >= 1, "{st:?}");
+    assert!(st.refs_per_photon >= 1.0, "{st:?}");
+}
+
+#[test]
+fn same_structure_for_any_thread_count() {
+    let ph = datasets::room(60_000, 24);
+    for kind in KINDS {
+        let digests: Vec<u64> = [1u32, 2, 4]
+            .iter()
+            .map(|&threads| build_store(&ph.centers, &ph.radii, &StoreParams { kind, threads, ..default_params() }).unwrap().stats().digest)
+            .collect();
+        assert!(digests.windows(2).all(|w| w[0] == w[1]), "{}: {digests:?}", kind.name());
+    }
+}
+
+#[test]
+fn eight_threads_agree_with_one() {
+    let ph = datasets::room(30_000, 25);
+    let mut rng = Rng(26);
+    let pts: Vec<Vec3> = (0..4_000).map(|_| Vec3::new(rng.range(0.0, 4.0), rng.range(0.0, 2.6), rng.range(0.0, 5.0))).collect();
+    let segs = query_segments(&ph, &mut rng, 400);
+    for kind in KINDS {
+        let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..default_params() }).unwrap();
+        let one: Vec<Vec<u32>> = pts.iter().map(|p| sorted_ids(store.as_ref(), *p)).collect();
+        let one_s: Vec<Vec<(u32, u32)>> = segs.iter().map(|s| sorted_hits(store.as_ref(), s)).collect();
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..8)
+                .map(|t| {
+                    let store = store.as_ref();
+                    let (pts, segs, one, one_s) = (&pts, &segs, &one, &one_s);
+                    scope.spawn(move || {
+                        // Each thread walks the queries in its own order.
+                        for k in 0..pts.len() {
+                            let q = (k * 7 + t * 131) % pts.len();
+                            assert_eq!(sorted_ids(store, pts[q]), one[q]);
+                        }
+                        for k in 0..segs.len() {
+                            let q = (k * 3 + t * 17) % segs.len();
+                            assert_eq!(sorted_hits(store, &segs[q]), one_s[q]);
+                        }
+                    })
+                })
+                .collect();
+            for h in handles {
+                h.join().expect("query thread panicked");
+            }
+        });
+    }
+}
