@@ -25,13 +25,34 @@ struct Row {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let arg = |name: &str, default: &str| -> String {
-        args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)).cloned().unwrap_or_else(|| default.to_string())
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+            .unwrap_or_else(|| default.to_string())
     };
-    let sizes: Vec<usize> = arg("--sizes", "100000,1000000").split(',').map(|s| s.parse().expect("size")).collect();
-    let dists: Vec<String> = arg("--dists", "room,caustic,uniform").split(',').map(String::from).collect();
+    let sizes: Vec<usize> = arg("--sizes", "100000,1000000")
+        .split(',')
+        .map(|s| s.parse().expect("size"))
+        .collect();
+    let dists: Vec<String> = arg("--dists", "room,caustic,uniform")
+        .split(',')
+        .map(String::from)
+        .collect();
     let points: usize = arg("--points", "200000").parse().unwrap();
     let segments: usize = arg("--segments", "20000").parse().unwrap();
     let threads: usize = arg("--build-threads", "0").parse().unwrap();
+    let kinds: Vec<StoreKind> = arg("--kinds", "hash-tree,kd-tree,hashed-grid,brute-force")
+        .split(',')
+        .map(|k| StoreKind::from_name(k).expect("kind"))
+        .collect();
+    let mut base = StoreParams::default();
+    base.leaf_size = arg("--leaf-size", "8").parse().unwrap();
+    base.max_table_depth = arg("--table-depth", "24").parse().unwrap();
+    base.max_table_levels = arg("--table-levels", "2").parse().unwrap();
+    base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();
+    base.threads = threads as u32;
+    let peer = !args.iter().any(|a| a == "--no-peer");
 
     println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -40,7 +61,9 @@ fn main() {
             let ph = make(d, n, 1);
             let probe = make(d, points.max(segments), 2);
             let mut rng = Rng(3);
-            let pts: Vec<Vec3> = (0..points).map(|i| Vec3::from(probe.centers[i % probe.centers.len()])).collect();
+            let pts: Vec<Vec3> = (0..points)
+                .map(|i| Vec3::from(probe.centers[i % probe.centers.len()]))
+                .collect();
             let segs: Vec<Segment> = (0..segments)
                 .map(|_| {
                     let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
@@ -49,13 +72,23 @@ fn main() {
                 })
                 .collect();
             let mut rows = Vec::new();
-            for kind in [StoreKind::HashTree, StoreKind::KdTree, StoreKind::HashedGrid, StoreKind::BruteForce] {
-                rows.push(measure(&ph, kind, threads as u32, &pts, &segs));
+            rows.extend(measure_all(&ph, &kinds, base, &pts, &segs));
+            if peer {
+                rows.push(measure_kiddo(&ph, &pts));
             }
-            rows.push(measure_kiddo(&ph, &pts));
-            let kd = rows.iter().find(|r| r.kind == "kd-tree").map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps)).unwrap();
+            let kd = rows
+                .iter()
+                .find(|r| r.kind == "kd-tree")
+                .map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps))
+                .unwrap_or((1.0, 1.0, 1.0, 1.0));
             for r in &rows {
-                let ratio = |a: f64, b: f64| if a.is_finite() && b > 0.0 && a > 0.0 { format!("{:.2}", a / b) } else { "-".into() };
+                let ratio = |a: f64, b: f64| {
+                    if a.is_finite() && b > 0.0 && a > 0.0 {
+                        format!("{:.2}", a / b)
+                    } else {
+                        "-".into()
+                    }
+                };
                 println!(
                     "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} |",
                     r.kind,
@@ -72,10 +105,17 @@ fn main() {
                 );
             }
             // The answers must agree: same number of hits over the same queries.
-            let reference = rows.iter().find(|r| r.kind == "kd-tree").unwrap().check;
+            let reference = rows
+                .iter()
+                .find(|r| r.kind == "kd-tree")
+                .map(|r| r.check)
+                .unwrap_or(rows[0].check);
             for r in &rows {
                 if r.check != reference && r.kind != "kiddo (peer)" && r.kind != "brute-force" {
-                    println!("MISMATCH: {} checksum {} != kd-tree {}", r.kind, r.check, reference);
+                    println!(
+                        "MISMATCH: {} checksum {} != kd-tree {}",
+                        r.kind, r.check, reference
+                    );
                 }
             }
         }
@@ -103,53 +143,86 @@ fn fmt_rate(r: f64) -> String {
     }
 }
 
-fn measure(ph: &Photons, kind: StoreKind, threads: u32, pts: &[Vec3], segs: &[Segment]) -> Row {
-    let params = StoreParams { kind, threads, ..StoreParams::new(kind) };
-    // Best of three builds: the machine is shared.
-    let mut build_ms = f64::INFINITY;
-    let mut store: Option<Box<dyn PhotonStore>> = None;
-    for _ in 0..3 {
-        let t = Instant::now();
-        let s = build_store(&ph.centers, &ph.radii, &params).expect("build");
-        build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
-        store = Some(s);
+/// Best of `ROUNDS` runs over the same queries; the rounds of all kinds are interleaved so that
+/// load from elsewhere on this shared machine hits every kind alike.
+const ROUNDS: usize = 5;
+
+fn measure_all(
+    ph: &Photons,
+    kinds: &[StoreKind],
+    base: StoreParams,
+    pts: &[Vec3],
+    segs: &[Segment],
+) -> Vec<Row> {
+    let mut stores = Vec::new();
+    let mut rows = Vec::new();
+    for &kind in kinds {
+        let params = StoreParams { kind, ..base };
+        let mut build_ms = f64::INFINITY;
+        let mut store: Option<Box<dyn PhotonStore>> = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let s = build_store(&ph.centers, &ph.radii, &params).expect("build");
+            build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
+            store = Some(s);
+        }
+        let store = store.unwrap();
+        rows.push(Row {
+            kind: kind.name().into(),
+            build_ms,
+            bytes_per_photon: store.stats().bytes as f64 / ph.centers.len() as f64,
+            point_qps: 0.0,
+            seg_qps: 0.0,
+            hits_point: 0.0,
+            hits_seg: 0.0,
+            check: 0,
+        });
+        stores.push(store);
     }
-    let store = store.unwrap();
-    // The oracle is O(n) per query: give it a slice of the queries.
-    let n_pts = if kind == StoreKind::BruteForce { (pts.len() / 200).max(50) } else { pts.len() };
-    let n_segs = if kind == StoreKind::BruteForce { (segs.len() / 50).max(20) } else { segs.len() };
-    let mut out: Vec<u32> = Vec::with_capacity(1024);
-    let mut check = 0u64;
-    let mut hits = 0usize;
-    let t = Instant::now();
-    for p in &pts[..n_pts] {
-        out.clear();
-        store.query_point(*p, &mut out);
-        hits += out.len();
+    let mut out: Vec<u32> = Vec::with_capacity(4096);
+    let mut sout: Vec<SegmentHit> = Vec::with_capacity(4096);
+    for _ in 0..ROUNDS {
+        for (store, row) in stores.iter().zip(rows.iter_mut()) {
+            // The oracle is O(n) per query: give it a slice of the queries.
+            let brute = store.kind() == StoreKind::BruteForce;
+            let pts = if brute {
+                &pts[..(pts.len() / 200).max(50)]
+            } else {
+                pts
+            };
+            let segs = if brute {
+                &segs[..(segs.len() / 50).max(20)]
+            } else {
+                segs
+            };
+            let t = Instant::now();
+            let mut hits = 0usize;
+            for p in pts {
+                out.clear();
+                store.query_point(*p, &mut out);
+                hits += out.len();
+            }
+            row.point_qps = row
+                .point_qps
+                .max(pts.len() as f64 / t.elapsed().as_secs_f64());
+            row.hits_point = hits as f64 / pts.len() as f64;
+            let t = Instant::now();
+            let mut shits = 0usize;
+            for s in segs {
+                sout.clear();
+                store.query_segment(s, &mut sout);
+                shits += sout.len();
+            }
+            row.seg_qps = row
+                .seg_qps
+                .max(segs.len() as f64 / t.elapsed().as_secs_f64());
+            row.hits_seg = shits as f64 / segs.len() as f64;
+            row.check = (hits as u64)
+                .wrapping_mul(1_000_003)
+                .wrapping_add(shits as u64);
+        }
     }
-    let point_qps = n_pts as f64 / t.elapsed().as_secs_f64();
-    check += hits as u64;
-    let hits_point = hits as f64 / n_pts as f64;
-    let mut sout: Vec<SegmentHit> = Vec::with_capacity(1024);
-    let mut shits = 0usize;
-    let t = Instant::now();
-    for s in &segs[..n_segs] {
-        sout.clear();
-        store.query_segment(s, &mut sout);
-        shits += sout.len();
-    }
-    let seg_qps = n_segs as f64 / t.elapsed().as_secs_f64();
-    check = check.wrapping_mul(1_000_003).wrapping_add(shits as u64);
-    Row {
-        kind: kind.name().into(),
-        build_ms,
-        bytes_per_photon: store.stats().bytes as f64 / ph.centers.len() as f64,
-        point_qps,
-        seg_qps,
-        hits_point,
-        hits_seg: shits as f64 / n_segs as f64,
-        check,
-    }
+    rows
 }
 
 /// kiddo's kd-tree as an outside peer: centres only, queried with the largest radius, then
@@ -162,12 +235,25 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
     let r2: Vec<f32> = ph.radii.iter().map(|r| r * r).collect();
     let max_r2 = r2.iter().cloned().fold(0.0, f32::max);
     let mut hits = 0usize;
-    let t = Instant::now();
-    for p in pts {
-        let found = tree.within_unsorted::<SquaredEuclidean>(&p.to_array(), max_r2);
-        hits += found.iter().filter(|nb| bpm::geom::point_in_ball(*p, Vec3::from(ph.centers[nb.item as usize]), r2[nb.item as usize])).count();
+    let mut point_qps = 0.0f64;
+    for _ in 0..ROUNDS {
+        hits = 0;
+        let t = Instant::now();
+        for p in pts {
+            let found = tree.within_unsorted::<SquaredEuclidean>(&p.to_array(), max_r2);
+            hits += found
+                .iter()
+                .filter(|nb| {
+                    bpm::geom::point_in_ball(
+                        *p,
+                        Vec3::from(ph.centers[nb.item as usize]),
+                        r2[nb.item as usize],
+                    )
+                })
+                .count();
+        }
+        point_qps = point_qps.max(pts.len() as f64 / t.elapsed().as_secs_f64());
     }
-    let point_qps = pts.len() as f64 / t.elapsed().as_secs_f64();
     Row {
         kind: "kiddo (peer)".into(),
         build_ms,

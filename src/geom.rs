@@ -15,14 +15,20 @@ pub struct Aabb {
 }
 
 impl Aabb {
-    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
 
     pub fn is_empty(&self) -> bool {
         self.min.x > self.max.x || self.min.y > self.max.y || self.min.z > self.max.z
     }
 
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
 
     pub fn extent(&self) -> Vec3 {
@@ -39,7 +45,10 @@ impl Aabb {
         let grow = r + margin;
         let lo = c - Vec3::splat(grow);
         let hi = c + Vec3::splat(grow);
-        Aabb { min: lo.to_array().map(down_ulps).into(), max: hi.to_array().map(up_ulps).into() }
+        Aabb {
+            min: lo.to_array().map(down_ulps).into(),
+            max: hi.to_array().map(up_ulps).into(),
+        }
     }
 
     /// Parameter range `[t0, t1]` where `o + t d` lies in the box, clipped to `[tmin, tmax]`;
@@ -94,16 +103,30 @@ pub struct Segment {
 
 impl Segment {
     pub fn new(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Self {
-        Segment { origin, dir, tmin, tmax }
+        Segment {
+            origin,
+            dir,
+            tmin,
+            tmax,
+        }
     }
 
     /// True when every component is finite and `tmin <= tmax`.
     pub fn is_valid(&self) -> bool {
-        self.origin.is_finite() && self.dir.is_finite() && self.tmin.is_finite() && self.tmax.is_finite() && self.tmin <= self.tmax
+        self.origin.is_finite()
+            && self.dir.is_finite()
+            && self.tmin.is_finite()
+            && self.tmax.is_finite()
+            && self.tmin <= self.tmax
     }
 
     pub fn to_f64(&self) -> SegmentF64 {
-        SegmentF64 { o: self.origin.as_dvec3(), d: self.dir.as_dvec3(), tmin: self.tmin as f64, tmax: self.tmax as f64 }
+        SegmentF64 {
+            o: self.origin.as_dvec3(),
+            d: self.dir.as_dvec3(),
+            tmin: self.tmin as f64,
+            tmax: self.tmax as f64,
+        }
     }
 }
 

@@ -11,7 +11,9 @@ pub struct BruteForce {
 impl BruteForce {
     pub(crate) fn build(input: &Input) -> Self {
         let order: Vec<u32> = (0..input.centers.len() as u32).collect();
-        BruteForce { photons: PhotonSoa::gather(input.centers, input.radii, &order) }
+        BruteForce {
+            photons: PhotonSoa::gather(input.centers, input.radii, &order),
+        }
     }
 }
 
@@ -32,7 +34,8 @@ impl PhotonStore for BruteForce {
         if !seg.is_valid() {
             return;
         }
-        self.photons.collect_segment(0, self.photons.len(), &seg.to_f64(), out);
+        self.photons
+            .collect_segment(0, self.photons.len(), &seg.to_f64(), out);
     }
 
     fn stats(&self) -> StoreStats {

@@ -48,7 +48,13 @@ impl Dda {
             d.gd[a] = seg.d[a] * grid.scale[a];
             let g = d.g0[a] + t0 * d.gd[a];
             d.cell[a] = (g.floor() as i64).clamp(grid.lo[a], grid.hi[a]);
-            d.step[a] = if d.gd[a] > 0.0 { 1 } else if d.gd[a] < 0.0 { -1 } else { 0 };
+            d.step[a] = if d.gd[a] > 0.0 {
+                1
+            } else if d.gd[a] < 0.0 {
+                -1
+            } else {
+                0
+            };
             d.t_next[a] = d.crossing(a);
         }
         d
@@ -87,7 +93,11 @@ impl Iterator for Dda {
             2
         };
         let t_out = self.t_next[a].min(self.t_end).max(self.t);
-        let step = Step { cell: self.cell, t_in: self.t, t_out };
+        let step = Step {
+            cell: self.cell,
+            t_in: self.t,
+            t_out,
+        };
         if self.t_next[a] >= self.t_end {
             self.done = true;
         } else {

@@ -8,7 +8,9 @@
 
 use super::dda::{Dda, Grid};
 use super::scratch::with_mailbox;
-use super::{digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats};
+use super::{
+    digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats,
+};
 use crate::geom::{Aabb, Segment, SegmentHit};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -47,9 +49,19 @@ impl HashedGrid {
         let n = input.centers.len();
         let max_r = input.radii.par_iter().cloned().reduce(|| 0.0, f32::max);
         let cell = (max_r * params.grid_cell_scale).max(input.margin);
-        let ext = if n > 0 { input.bounds.extent() } else { Vec3::ONE };
-        let res = ext.to_array().map(|e| ((e / cell).ceil() as u32).clamp(1, MAX_RES));
-        let inv_cell = Vec3::new(res[0] as f32 / ext.x, res[1] as f32 / ext.y, res[2] as f32 / ext.z);
+        let ext = if n > 0 {
+            input.bounds.extent()
+        } else {
+            Vec3::ONE
+        };
+        let res = ext
+            .to_array()
+            .map(|e| ((e / cell).ceil() as u32).clamp(1, MAX_RES));
+        let inv_cell = Vec3::new(
+            res[0] as f32 / ext.x,
+            res[1] as f32 / ext.y,
+            res[2] as f32 / ext.z,
+        );
         let mut grid = HashedGrid {
             photons: PhotonSoa::default(),
             bounds: input.bounds,
@@ -64,7 +76,10 @@ impl HashedGrid {
             mean_probe: 0.0,
         };
         // Slots in order of the centre's cell, ties by id.
-        let mut order: Vec<(u64, u32)> = (0..n as u32).into_par_iter().map(|i| (pack(grid.cell_of(input.center(i as usize))), i)).collect();
+        let mut order: Vec<(u64, u32)> = (0..n as u32)
+            .into_par_iter()
+            .map(|i| (pack(grid.cell_of(input.center(i as usize))), i))
+            .collect();
         order.par_sort_unstable();
         let order: Vec<u32> = order.into_iter().map(|(_, i)| i).collect();
         grid.photons = PhotonSoa::gather(input.centers, input.radii, &order);
@@ -76,7 +91,11 @@ impl HashedGrid {
             .flat_map_iter(|(slot, &id)| {
                 let b = input.sphere_bounds(id as usize);
                 let (lo, hi) = (grid.cell_of(b.min), grid.cell_of(b.max));
-                (lo[2]..=hi[2]).flat_map(move |z| (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| (pack([x, y, z]), slot as u32))))
+                (lo[2]..=hi[2]).flat_map(move |z| {
+                    (lo[1]..=hi[1]).flat_map(move |y| {
+                        (lo[0]..=hi[0]).map(move |x| (pack([x, y, z]), slot as u32))
+                    })
+                })
             })
             .collect();
         pairs.par_sort_unstable();
@@ -115,7 +134,11 @@ impl HashedGrid {
             total += probe as u64;
             self.max_probe = self.max_probe.max(probe);
         }
-        self.mean_probe = if cell_keys.is_empty() { 0.0 } else { total as f32 / cell_keys.len() as f32 };
+        self.mean_probe = if cell_keys.is_empty() {
+            0.0
+        } else {
+            total as f32 / cell_keys.len() as f32
+        };
     }
 
     #[inline(always)]
@@ -172,7 +195,9 @@ impl PhotonStore for HashedGrid {
             return;
         }
         let s = seg.to_f64();
-        let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else { return };
+        let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
+            return;
+        };
         let grid = Grid {
             origin: self.bounds.min.as_dvec3().to_array(),
             scale: self.inv_cell.as_dvec3().to_array(),
@@ -199,15 +224,30 @@ impl PhotonStore for HashedGrid {
         let n = self.photons.len();
         let cells = self.cell_start.len() - 1;
         StoreStats {
-            bytes: self.photons.bytes() + vec_bytes(&self.keys) + vec_bytes(&self.vals) + vec_bytes(&self.cell_start) + vec_bytes(&self.refs),
+            bytes: self.photons.bytes()
+                + vec_bytes(&self.keys)
+                + vec_bytes(&self.vals)
+                + vec_bytes(&self.cell_start)
+                + vec_bytes(&self.refs),
             photons: n,
             leaves: cells,
             max_depth: 0,
             tables_per_level: [u32::from(cells > 0), 0, 0, 0],
             mean_probe: self.mean_probe,
             max_probe: self.max_probe,
-            refs_per_photon: if n > 0 { self.refs.len() as f32 / n as f32 } else { 0.0 },
-            digest: digest_words(2, self.keys.iter().copied().chain(self.refs.iter().map(|&r| r as u64)).chain(self.photons.ids.iter().map(|&i| i as u64))),
+            refs_per_photon: if n > 0 {
+                self.refs.len() as f32 / n as f32
+            } else {
+                0.0
+            },
+            digest: digest_words(
+                2,
+                self.keys
+                    .iter()
+                    .copied()
+                    .chain(self.refs.iter().map(|&r| r as u64))
+                    .chain(self.photons.ids.iter().map(|&i| i as u64)),
+            ),
         }
     }
 }

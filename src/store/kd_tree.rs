@@ -5,7 +5,9 @@
 //! whose bounds it meets, with an explicit stack. Nodes are 32 bytes, in depth-first order with
 //! the left child next to its parent.
 
-use super::{digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats};
+use super::{
+    digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats,
+};
 use crate::geom::{Aabb, Segment, SegmentHit};
 use glam::Vec3;
 
@@ -23,11 +25,19 @@ struct Node {
 impl Node {
     #[inline(always)]
     fn contains(&self, p: Vec3) -> bool {
-        p.x >= self.min[0] && p.x <= self.max[0] && p.y >= self.min[1] && p.y <= self.max[1] && p.z >= self.min[2] && p.z <= self.max[2]
+        p.x >= self.min[0]
+            && p.x <= self.max[0]
+            && p.y >= self.min[1]
+            && p.y <= self.max[1]
+            && p.z >= self.min[2]
+            && p.z <= self.max[2]
     }
 
     fn bounds(&self) -> Aabb {
-        Aabb { min: self.min.into(), max: self.max.into() }
+        Aabb {
+            min: self.min.into(),
+            max: self.max.into(),
+        }
     }
 }
 
@@ -47,7 +57,12 @@ impl KdTree {
         let mut order: Vec<u32> = (0..n as u32).collect();
         partition(input, &mut order, params.leaf_size as usize);
         let photons = PhotonSoa::gather(input.centers, input.radii, &order);
-        let mut tree = KdTree { nodes: Vec::with_capacity(2 * n / params.leaf_size.max(1) as usize + 1), photons, max_depth: 0, leaves: 0 };
+        let mut tree = KdTree {
+            nodes: Vec::with_capacity(2 * n / params.leaf_size.max(1) as usize + 1),
+            photons,
+            max_depth: 0,
+            leaves: 0,
+        };
         if n > 0 {
             tree.emit(input, 0, n, 0, params.leaf_size as usize);
         }
@@ -55,15 +70,29 @@ impl KdTree {
     }
 
     /// Appends the node over slots `start..start+len` and its subtree; returns its index.
-    fn emit(&mut self, input: &Input, start: usize, len: usize, depth: u32, leaf_size: usize) -> usize {
+    fn emit(
+        &mut self,
+        input: &Input,
+        start: usize,
+        len: usize,
+        depth: u32,
+        leaf_size: usize,
+    ) -> usize {
         let index = self.nodes.len();
-        self.nodes.push(Node { min: [0.0; 3], a: 0, max: [0.0; 3], count: 0 });
+        self.nodes.push(Node {
+            min: [0.0; 3],
+            a: 0,
+            max: [0.0; 3],
+            count: 0,
+        });
         self.max_depth = self.max_depth.max(depth);
         let bounds = if len <= leaf_size {
             self.leaves += 1;
             self.nodes[index].a = start as u32;
             self.nodes[index].count = len as u32;
-            (start..start + len).fold(Aabb::EMPTY, |b, s| b.union(&input.sphere_bounds(self.photons.ids[s] as usize)))
+            (start..start + len).fold(Aabb::EMPTY, |b, s| {
+                b.union(&input.sphere_bounds(self.photons.ids[s] as usize))
+            })
         } else {
             let half = len / 2;
             let left = self.emit(input, start, half, depth + 1, leaf_size);
@@ -87,15 +116,26 @@ fn partition(input: &Input, order: &mut [u32], leaf_size: usize) {
         b.union(&Aabb { min: c, max: c })
     });
     let e = b.extent();
-    let axis = if e.x >= e.y && e.x >= e.z { 0 } else if e.y >= e.z { 1 } else { 2 };
+    let axis = if e.x >= e.y && e.x >= e.z {
+        0
+    } else if e.y >= e.z {
+        1
+    } else {
+        2
+    };
     let half = order.len() / 2;
     // Ties broken by id: the order, hence the tree, depends on the input only.
     order.select_nth_unstable_by(half, |&i, &j| {
-        input.centers[i as usize][axis].total_cmp(&input.centers[j as usize][axis]).then(i.cmp(&j))
+        input.centers[i as usize][axis]
+            .total_cmp(&input.centers[j as usize][axis])
+            .then(i.cmp(&j))
     });
     let (lo, hi) = order.split_at_mut(half);
     if lo.len() > 4096 {
-        rayon::join(|| partition(input, lo, leaf_size), || partition(input, hi, leaf_size));
+        rayon::join(
+            || partition(input, lo, leaf_size),
+            || partition(input, hi, leaf_size),
+        );
     } else {
         partition(input, lo, leaf_size);
         partition(input, hi, leaf_size);
@@ -122,7 +162,8 @@ impl PhotonStore for KdTree {
             let i = stack[sp] as usize;
             let node = &self.nodes[i];
             if node.count > 0 {
-                self.photons.collect_point(node.a as usize, node.count as usize, p, out);
+                self.photons
+                    .collect_point(node.a as usize, node.count as usize, p, out);
                 continue;
             }
             for child in [i + 1, node.a as usize] {
@@ -149,7 +190,8 @@ impl PhotonStore for KdTree {
             let i = stack[sp] as usize;
             let node = &self.nodes[i];
             if node.count > 0 {
-                self.photons.collect_segment(node.a as usize, node.count as usize, &s, out);
+                self.photons
+                    .collect_segment(node.a as usize, node.count as usize, &s, out);
                 continue;
             }
             for child in [i + 1, node.a as usize] {
@@ -171,7 +213,17 @@ impl PhotonStore for KdTree {
             refs_per_photon: if n > 0 { 1.0 } else { 0.0 },
             digest: digest_words(
                 1,
-                self.nodes.iter().flat_map(|nd| [nd.a as u64, nd.count as u64, nd.min[0].to_bits() as u64, nd.max[2].to_bits() as u64]).chain(self.photons.ids.iter().map(|&i| i as u64)),
+                self.nodes
+                    .iter()
+                    .flat_map(|nd| {
+                        [
+                            nd.a as u64,
+                            nd.count as u64,
+                            nd.min[0].to_bits() as u64,
+                            nd.max[2].to_bits() as u64,
+                        ]
+                    })
+                    .chain(self.photons.ids.iter().map(|&i| i as u64)),
             ),
             ..Default::default()
         }

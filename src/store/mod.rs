@@ -7,10 +7,10 @@
 //! once the caller's output vectors and the thread's scratch have grown to size.
 
 pub mod brute;
+mod dda;
 pub mod hash_tree;
 pub mod hashed_grid;
 pub mod kd_tree;
-mod dda;
 mod photons;
 mod scratch;
 
@@ -33,7 +33,12 @@ pub enum StoreKind {
 }
 
 impl StoreKind {
-    pub const ALL: [StoreKind; 4] = [StoreKind::HashTree, StoreKind::KdTree, StoreKind::HashedGrid, StoreKind::BruteForce];
+    pub const ALL: [StoreKind; 4] = [
+        StoreKind::HashTree,
+        StoreKind::KdTree,
+        StoreKind::HashedGrid,
+        StoreKind::BruteForce,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -187,10 +192,17 @@ impl<'a> Input<'a> {
     }
 }
 
-pub(crate) fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32], params: &StoreParams) -> Result<Input<'a>, BuildError> {
+pub(crate) fn validate<'a>(
+    centers: &'a [[f32; 3]],
+    radii: &'a [f32],
+    params: &StoreParams,
+) -> Result<Input<'a>, BuildError> {
     use rayon::prelude::*;
     if centers.len() != radii.len() {
-        return Err(BuildError::LengthMismatch { centers: centers.len(), radii: radii.len() });
+        return Err(BuildError::LengthMismatch {
+            centers: centers.len(),
+            radii: radii.len(),
+        });
     }
     if centers.len() > MAX_PHOTONS {
         return Err(BuildError::TooManyPhotons(centers.len()));
@@ -199,24 +211,38 @@ pub(crate) fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32], params: &S
         return Err(BuildError::InvalidParams("leaf_size must be in 1..=65536"));
     }
     if params.max_table_levels == 0 || params.max_table_levels > 4 {
-        return Err(BuildError::InvalidParams("max_table_levels must be in 1..=4"));
+        return Err(BuildError::InvalidParams(
+            "max_table_levels must be in 1..=4",
+        ));
     }
     if params.max_table_depth == 0 || params.max_table_depth > 30 {
-        return Err(BuildError::InvalidParams("max_table_depth must be in 1..=30"));
+        return Err(BuildError::InvalidParams(
+            "max_table_depth must be in 1..=30",
+        ));
     }
     if !(params.table_entry_budget.is_finite() && params.table_entry_budget >= 1.0) {
-        return Err(BuildError::InvalidParams("table_entry_budget must be finite and >= 1"));
+        return Err(BuildError::InvalidParams(
+            "table_entry_budget must be finite and >= 1",
+        ));
     }
     if params.overflow_cells == 0 {
         return Err(BuildError::InvalidParams("overflow_cells must be >= 1"));
     }
     if !(params.grid_cell_scale.is_finite() && params.grid_cell_scale > 0.0) {
-        return Err(BuildError::InvalidParams("grid_cell_scale must be finite and > 0"));
+        return Err(BuildError::InvalidParams(
+            "grid_cell_scale must be finite and > 0",
+        ));
     }
-    if let Some(i) = centers.par_iter().position_first(|c| !c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD)) {
+    if let Some(i) = centers
+        .par_iter()
+        .position_first(|c| !c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD))
+    {
         return Err(BuildError::NonFiniteCenter(i));
     }
-    if let Some(i) = radii.par_iter().position_first(|r| !(r.is_finite() && *r > 0.0 && *r <= MAX_COORD)) {
+    if let Some(i) = radii
+        .par_iter()
+        .position_first(|r| !(r.is_finite() && *r > 0.0 && *r <= MAX_COORD))
+    {
         return Err(BuildError::InvalidRadius(i));
     }
     // Bounds without margin first, then the margin relative to their extent.
@@ -224,13 +250,25 @@ pub(crate) fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32], params: &S
         .into_par_iter()
         .map(|i| Aabb::inflated_sphere_bounds(Vec3::from_array(centers[i]), radii[i], 0.0))
         .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
-    let margin = if raw.is_empty() { 0.0 } else { (raw.extent().max_element() * PRUNE_MARGIN_REL).max(f32::MIN_POSITIVE) };
+    let margin = if raw.is_empty() {
+        0.0
+    } else {
+        (raw.extent().max_element() * PRUNE_MARGIN_REL).max(f32::MIN_POSITIVE)
+    };
     let bounds = if raw.is_empty() {
         raw
     } else {
-        Aabb { min: raw.min - Vec3::splat(margin * 2.0), max: raw.max + Vec3::splat(margin * 2.0) }
+        Aabb {
+            min: raw.min - Vec3::splat(margin * 2.0),
+            max: raw.max + Vec3::splat(margin * 2.0),
+        }
     };
-    Ok(Input { centers, radii, bounds, margin })
+    Ok(Input {
+        centers,
+        radii,
+        bounds,
+        margin,
+    })
 }
 
 /// Runs `f` on a pool of `threads` threads, or on the global pool for 0.
@@ -238,24 +276,34 @@ pub(crate) fn with_threads<T: Send>(threads: u32, f: impl FnOnce() -> T + Send) 
     if threads == 0 {
         return f();
     }
-    match rayon::ThreadPoolBuilder::new().num_threads(threads as usize).build() {
+    match rayon::ThreadPoolBuilder::new()
+        .num_threads(threads as usize)
+        .build()
+    {
         Ok(pool) => pool.install(f),
         Err(_) => f(),
     }
 }
 
 /// Builds a store of `params.kind` over the photons (centres, radii; id = index).
-pub fn build_store(centers: &[[f32; 3]], radii: &[f32], params: &StoreParams) -> Result<Box<dyn PhotonStore>, BuildError> {
+pub fn build_store(
+    centers: &[[f32; 3]],
+    radii: &[f32],
+    params: &StoreParams,
+) -> Result<Box<dyn PhotonStore>, BuildError> {
     let input = validate(centers, radii, params)?;
     let params = *params;
-    Ok(with_threads(params.threads, move || -> Box<dyn PhotonStore> {
-        match params.kind {
-            StoreKind::HashTree => Box::new(hash_tree::HashTree::build(&input, &params)),
-            StoreKind::KdTree => Box::new(kd_tree::KdTree::build(&input, &params)),
-            StoreKind::HashedGrid => Box::new(hashed_grid::HashedGrid::build(&input, &params)),
-            StoreKind::BruteForce => Box::new(brute::BruteForce::build(&input)),
-        }
-    }))
+    Ok(with_threads(
+        params.threads,
+        move || -> Box<dyn PhotonStore> {
+            match params.kind {
+                StoreKind::HashTree => Box::new(hash_tree::HashTree::build(&input, &params)),
+                StoreKind::KdTree => Box::new(kd_tree::KdTree::build(&input, &params)),
+                StoreKind::HashedGrid => Box::new(hashed_grid::HashedGrid::build(&input, &params)),
+                StoreKind::BruteForce => Box::new(brute::BruteForce::build(&input)),
+            }
+        },
+    ))
 }
 
 /// FNV-1a over a sequence of words, for structure digests.

@@ -59,7 +59,11 @@ impl PhotonSoa {
 
     pub fn bytes(&self) -> usize {
         use super::vec_bytes;
-        vec_bytes(&self.x) + vec_bytes(&self.y) + vec_bytes(&self.z) + vec_bytes(&self.r2) + vec_bytes(&self.ids)
+        vec_bytes(&self.x)
+            + vec_bytes(&self.y)
+            + vec_bytes(&self.z)
+            + vec_bytes(&self.r2)
+            + vec_bytes(&self.ids)
     }
 
     pub fn center(&self, slot: usize) -> Vec3 {
@@ -113,13 +117,26 @@ impl PhotonSoa {
     /// Segment test of one slot.
     #[inline(always)]
     pub fn slot_segment(&self, slot: usize, seg: &SegmentF64) -> Option<SegmentHit> {
-        let c = DVec3::new(self.x[slot] as f64, self.y[slot] as f64, self.z[slot] as f64);
-        segment_enters_ball(seg, c, self.r2[slot] as f64).map(|t| SegmentHit { id: self.ids[slot], t: t as f32 })
+        let c = DVec3::new(
+            self.x[slot] as f64,
+            self.y[slot] as f64,
+            self.z[slot] as f64,
+        );
+        segment_enters_ball(seg, c, self.r2[slot] as f64).map(|t| SegmentHit {
+            id: self.ids[slot],
+            t: t as f32,
+        })
     }
 
     /// Appends the hits of slots `start..start+len` on the segment.
     #[inline]
-    pub fn collect_segment(&self, start: usize, len: usize, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {
+    pub fn collect_segment(
+        &self,
+        start: usize,
+        len: usize,
+        seg: &SegmentF64,
+        out: &mut Vec<SegmentHit>,
+    ) {
         for slot in start..start + len {
             if let Some(h) = self.slot_segment(slot, seg) {
                 out.push(h);

@@ -22,13 +22,26 @@
 
 use super::levels::{Levels, MAX_DEPTH};
 use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
+use super::refs::RefBlock;
 use super::{HashTree, Table};
-use crate::store::{Input, PhotonSoa, StoreParams};
 use crate::geom::Aabb;
+use crate::store::{Input, PhotonSoa, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 
 const NONE: u32 = u32::MAX;
+
+/// A kd node at a table's depth gets a next-level table only if its subtree has at least this
+/// many leaves; smaller ones are cheaper listed in their cell than probed a second time.
+const SUBTABLE_MIN_LEAVES: u32 = 32;
+
+/// A leaf while building: its photon slots and the bounds of their spheres.
+struct Leaf {
+    min: [f32; 3],
+    start: u32,
+    max: [f32; 3],
+    len: u32,
+}
 
 struct KdNode {
     depth: u8,
@@ -36,6 +49,8 @@ struct KdNode {
     children: [u32; 2],
     /// Leaf id, or `NONE` for an inner node.
     leaf: u32,
+    /// Leaves in this subtree.
+    leaves: u32,
 }
 
 struct Kd<'a> {
@@ -51,7 +66,13 @@ impl Kd<'_> {
         let id = self.nodes.len() as u32;
         self.max_depth = self.max_depth.max(depth);
         let len = end - start;
-        self.nodes.push(KdNode { depth: depth as u8, start: start as u32, children: [NONE; 2], leaf: NONE });
+        self.nodes.push(KdNode {
+            depth: depth as u8,
+            start: start as u32,
+            children: [NONE; 2],
+            leaf: NONE,
+            leaves: 1,
+        });
         if len <= self.leaf_size || depth == MAX_DEPTH {
             self.nodes[id as usize].leaf = self.leaves.len() as u32;
             self.leaves.push((start as u32, len as u32));
@@ -59,6 +80,7 @@ impl Kd<'_> {
         }
         let bit = 1u64 << (63 - depth);
         let mid = start + self.keys[start..end].partition_point(|k| k & bit == 0);
+        let before = self.leaves.len();
         if mid > start {
             let c = self.split(start, mid, depth + 1);
             self.nodes[id as usize].children[0] = c;
@@ -67,6 +89,7 @@ impl Kd<'_> {
             let c = self.split(mid, end, depth + 1);
             self.nodes[id as usize].children[1] = c;
         }
+        self.nodes[id as usize].leaves = (self.leaves.len() - before) as u32;
         id
     }
 }
@@ -90,6 +113,8 @@ impl Plan {
 
 struct Planner<'a> {
     kd: &'a Kd<'a>,
+    /// Normalised sphere bounds of every leaf.
+    leaf_u: &'a [(Vec3, Vec3)],
     levels: &'a Levels,
     params: &'a StoreParams,
     plans: Vec<Plan>,
@@ -100,30 +125,31 @@ impl Planner<'_> {
     fn plan(&mut self, node: u32, level: u8) -> u32 {
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
-        // Leaves and inner nodes per relative depth in this subtree.
+        // Leaves per relative depth in this subtree, and the leaves themselves.
         let mut leaves_at = vec![0u64; MAX_DEPTH + 1];
-        let mut inner_at = vec![0u64; MAX_DEPTH + 1];
+        let mut subtree_leaves = Vec::new();
         let mut stack = vec![node];
         while let Some(i) = stack.pop() {
             let nd = &self.kd.nodes[i as usize];
-            let rel = nd.depth as usize - dn;
             if nd.leaf != NONE {
-                leaves_at[rel] += 1;
+                leaves_at[nd.depth as usize - dn] += 1;
+                subtree_leaves.push(nd.leaf);
             } else {
-                inner_at[rel] += 1;
                 stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
             }
         }
-        let total_leaves: u64 = leaves_at.iter().sum();
         let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
         let max_rel = (self.params.max_table_depth as usize).min(deepest).min(MAX_DEPTH - dn);
-        let budget = self.params.table_entry_budget as f64 * total_leaves as f64;
+        let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
+        let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
         let mut best = 0;
         let mut best_leaves = 0;
-        let mut leaf_cells = leaves_at[0] as f64;
         for rel in 1..=max_rel {
-            leaf_cells = leaf_cells * 2.0 + leaves_at[rel] as f64;
-            if rel > 1 && leaf_cells + inner_at[rel] as f64 > budget {
+            // Cell references the subtree's leaves would need at this depth.
+            let delta = self.levels.delta(dn, dn + rel);
+            let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
+            let refs: u64 = subtree_leaves.iter().map(|&l| cells_covered(self.levels, self.leaf_u[l as usize], dn + rel, origin, delta)).sum();
+            if rel > 1 && refs as f64 > budget {
                 break;
             }
             if leaves_at[rel] >= best_leaves {
@@ -132,11 +158,16 @@ impl Planner<'_> {
             }
         }
         let depth = dn + best;
-        let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
         let delta = self.levels.delta(dn, depth);
         let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
         let id = self.plans.len() as u32;
-        self.plans.push(Plan { depth, level, origin, delta, subs: Vec::new() });
+        self.plans.push(Plan {
+            depth,
+            level,
+            origin,
+            delta,
+            subs: Vec::new(),
+        });
         if level as u32 + 1 < self.params.max_table_levels {
             // Inner nodes at the table's depth become next-level tables.
             let mut frontier = vec![node];
@@ -147,14 +178,19 @@ impl Planner<'_> {
                     continue;
                 }
                 if nd.depth as usize == depth {
-                    inner.push(i);
+                    if nd.leaves >= SUBTABLE_MIN_LEAVES {
+                        inner.push(i);
+                    }
                 } else {
                     frontier.extend(nd.children.iter().copied().filter(|&c| c != NONE));
                 }
             }
             let mut subs = Vec::with_capacity(inner.len());
             for i in inner {
-                let cell = self.levels.node_cell(self.kd.keys[self.kd.nodes[i as usize].start as usize], depth);
+                let cell = self.levels.node_cell(
+                    self.kd.keys[self.kd.nodes[i as usize].start as usize],
+                    depth,
+                );
                 let key = self.plans[id as usize].key(cell);
                 let sub = self.plan(i, level + 1);
                 subs.push((key, sub));
@@ -166,6 +202,34 @@ impl Planner<'_> {
     }
 }
 
+/// Cells of the table at `depth` (local region `origin`, `2^delta` cells per axis) that the
+/// normalised box `b` overlaps.
+fn cells_covered(levels: &Levels, b: (Vec3, Vec3), depth: usize, origin: [u32; 3], delta: [u8; 3]) -> u64 {
+    let lo = levels.cell(b.0, depth);
+    let hi = levels.cell(b.1, depth);
+    let mut count = 1u64;
+    for a in 0..3 {
+        let first = lo[a].max(origin[a]);
+        let last = hi[a].min(origin[a] + ((1u32 << delta[a]) - 1));
+        if first > last {
+            return 0;
+        }
+        count *= (last - first + 1) as u64;
+    }
+    count
+}
+
+/// Appends the leaves as blocks of eight, the last one padded with empty lanes.
+fn push_blocks(blocks: &mut Vec<RefBlock>, leaves: &[Leaf], ids: impl Iterator<Item = u32>) {
+    for (k, id) in ids.enumerate() {
+        if k % 8 == 0 {
+            blocks.push(RefBlock::EMPTY);
+        }
+        let leaf = &leaves[id as usize];
+        blocks.last_mut().expect("pushed above").set(k % 8, id, &Aabb { min: leaf.min.into(), max: leaf.max.into() });
+    }
+}
+
 /// Where one leaf goes: cell entries `(table, key, leaf)` and overflow entries `(table, leaf)`.
 #[derive(Default)]
 struct Placement {
@@ -173,7 +237,16 @@ struct Placement {
     overflow: Vec<(u32, u32)>,
 }
 
-fn place(plans: &[Plan], levels: &Levels, overflow_cells: u64, t: u32, lo_u: Vec3, hi_u: Vec3, leaf: u32, out: &mut Placement) {
+fn place(
+    plans: &[Plan],
+    levels: &Levels,
+    overflow_cells: u64,
+    t: u32,
+    lo_u: Vec3,
+    hi_u: Vec3,
+    leaf: u32,
+    out: &mut Placement,
+) {
     let plan = &plans[t as usize];
     let lo = levels.cell(lo_u, plan.depth);
     let hi = levels.cell(hi_u, plan.depth);
@@ -197,7 +270,16 @@ fn place(plans: &[Plan], levels: &Levels, overflow_cells: u64, t: u32, lo_u: Vec
             for x in range[0].0..=range[0].1 {
                 let key = plan.key([x, y, z]);
                 match plan.subs.binary_search_by_key(&key, |s| s.0) {
-                    Ok(i) => place(plans, levels, overflow_cells, plan.subs[i].1, lo_u, hi_u, leaf, out),
+                    Ok(i) => place(
+                        plans,
+                        levels,
+                        overflow_cells,
+                        plan.subs[i].1,
+                        lo_u,
+                        hi_u,
+                        leaf,
+                        out,
+                    ),
                     Err(_) => out.cells.push((t, key, leaf)),
                 }
             }
@@ -207,15 +289,21 @@ fn place(plans: &[Plan], levels: &Levels, overflow_cells: u64, t: u32, lo_u: Vec
 
 pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let n = input.centers.len();
-    let levels = Levels::new(if n > 0 { &input.bounds } else { &Aabb { min: Vec3::ZERO, max: Vec3::ONE } });
+    let levels = Levels::new(if n > 0 {
+        &input.bounds
+    } else {
+        &Aabb {
+            min: Vec3::ZERO,
+            max: Vec3::ONE,
+        }
+    });
     let mut tree = HashTree {
         levels,
         bounds: input.bounds,
         tables: Vec::new(),
         buckets: Vec::new(),
         vals: Vec::new(),
-        cell_start: vec![0],
-        refs: Vec::new(),
+        blocks: Vec::new(),
         leaves: Vec::new(),
         photons: PhotonSoa::gather(input.centers, input.radii, &[]),
         max_depth: 0,
@@ -226,44 +314,77 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let levels = &tree.levels;
 
     // 2. Split paths, sorted; the kd-tree over them.
-    let mut keyed: Vec<(u64, u32)> = (0..n as u32).into_par_iter().map(|i| (levels.path_key(input.center(i as usize)), i)).collect();
+    let mut keyed: Vec<(u64, u32)> = (0..n as u32)
+        .into_par_iter()
+        .map(|i| (levels.path_key(input.center(i as usize)), i))
+        .collect();
     keyed.par_sort_unstable();
     let keys: Vec<u64> = keyed.iter().map(|k| k.0).collect();
     let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
     drop(keyed);
-    let mut kd = Kd { keys: &keys, leaf_size: params.leaf_size as usize, nodes: Vec::new(), leaves: Vec::new(), max_depth: 0 };
+    let mut kd = Kd {
+        keys: &keys,
+        leaf_size: params.leaf_size as usize,
+        nodes: Vec::new(),
+        leaves: Vec::new(),
+        max_depth: 0,
+    };
     kd.split(0, n, 0);
     let photons = PhotonSoa::gather(input.centers, input.radii, &order);
 
     // 3. Leaf sphere bounds, normalised.
-    let leaf_bounds: Vec<(Vec3, Vec3)> = kd
+    let leaves: Vec<Leaf> = kd
         .leaves
         .par_iter()
-        .map(|&(s, l)| {
-            let b = (s..s + l).fold(Aabb::EMPTY, |b, slot| b.union(&input.sphere_bounds(order[slot as usize] as usize)));
-            (levels.normalise(b.min), levels.normalise(b.max))
+        .map(|&(start, len)| {
+            let b = (start..start + len).fold(Aabb::EMPTY, |b, slot| {
+                b.union(&input.sphere_bounds(order[slot as usize] as usize))
+            });
+            Leaf {
+                min: b.min.to_array(),
+                start,
+                max: b.max.to_array(),
+                len,
+            }
         })
         .collect();
 
     // 4. Which depths get tables.
-    let mut planner = Planner { kd: &kd, levels, params, plans: Vec::new() };
+    let leaf_u: Vec<(Vec3, Vec3)> = leaves.par_iter().map(|l| (levels.normalise(l.min.into()), levels.normalise(l.max.into()))).collect();
+    let mut planner = Planner {
+        kd: &kd,
+        leaf_u: &leaf_u,
+        levels,
+        params,
+        plans: Vec::new(),
+    };
     planner.plan(0, 0);
     let plans = planner.plans;
 
     // 5. Every leaf into every cell its sphere bounds overlap.
     let overflow_cells = params.overflow_cells as u64;
-    let placements: Vec<Placement> = leaf_bounds
+    let placements: Vec<Placement> = leaf_u
         .par_chunks(1024)
         .enumerate()
         .map(|(chunk, bounds)| {
             let mut out = Placement::default();
             for (k, &(lo, hi)) in bounds.iter().enumerate() {
-                place(&plans, levels, overflow_cells, 0, lo, hi, (chunk * 1024 + k) as u32, &mut out);
+                place(
+                    &plans,
+                    levels,
+                    overflow_cells,
+                    0,
+                    lo,
+                    hi,
+                    (chunk * 1024 + k) as u32,
+                    &mut out,
+                );
             }
             out
         })
         .collect();
-    let mut cells: Vec<(u32, u32, u32)> = Vec::with_capacity(placements.iter().map(|p| p.cells.len()).sum());
+    let mut cells: Vec<(u32, u32, u32)> =
+        Vec::with_capacity(placements.iter().map(|p| p.cells.len()).sum());
     let mut overflow: Vec<(u32, u32)> = Vec::new();
     for p in placements {
         cells.extend(p.cells);
@@ -272,32 +393,35 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     cells.par_sort_unstable();
     overflow.sort_unstable();
 
-    // 6. Cell lists, overflow lists, and the bucketed tables.
-    let mut entries: Vec<Vec<(u32, u32)>> = plans.iter().map(|p| p.subs.iter().map(|&(k, s)| (k, s | SUBTABLE)).collect()).collect();
-    let mut refs = Vec::with_capacity(cells.len() + overflow.len());
-    let mut cell_start = vec![0u32];
-    for (k, &(t, key, leaf)) in cells.iter().enumerate() {
-        if k > 0 && (cells[k - 1].0, cells[k - 1].1) != (t, key) {
-            cell_start.push(refs.len() as u32);
-        }
-        if k == 0 || (cells[k - 1].0, cells[k - 1].1) != (t, key) {
-            entries[t as usize].push((key, cell_start.len() as u32 - 1));
-        }
-        refs.push(leaf);
+    // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
+    let mut entries: Vec<Vec<(u32, u64)>> = plans.iter().map(|p| p.subs.iter().map(|&(k, s)| (k, s as u64 | SUBTABLE)).collect()).collect();
+    let mut blocks: Vec<RefBlock> = Vec::new();
+    let mut k = 0;
+    while k < cells.len() {
+        let (t, key, _) = cells[k];
+        let end = k + cells[k..].partition_point(|c| (c.0, c.1) == (t, key));
+        let first = blocks.len() as u32;
+        push_blocks(&mut blocks, &leaves, cells[k..end].iter().map(|c| c.2));
+        entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first)));
+        k = end;
     }
-    cell_start.push(refs.len() as u32);
     let mut tables = Vec::with_capacity(plans.len());
     let mut buckets = Vec::new();
     let mut vals = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
-        let of_start = refs.len() as u32;
-        refs.extend(overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
+        let of_start = blocks.len() as u32;
+        push_blocks(&mut blocks, &leaves, overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
         let e = &mut entries[t];
         e.sort_unstable();
         let count = table::bucket_count(e.len());
         let start = buckets.len();
-        buckets.resize(start + count, Bucket { keys: [EMPTY; SLOTS] });
-        vals.resize(start + count, [0u32; SLOTS]);
+        buckets.resize(
+            start + count,
+            Bucket {
+                keys: [EMPTY; SLOTS],
+            },
+        );
+        vals.resize(start + count, [0u64; SLOTS]);
         table::insert_all(&mut buckets[start..], &mut vals[start..], e);
         let bits = levels.bits[plan.depth];
         tables.push(Table {
@@ -309,18 +433,17 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             shift_z: (plan.delta[0] + plan.delta[1]) as u32,
             bucket_start: start as u32,
             bucket_count: count as u32,
-            overflow: (of_start, refs.len() as u32),
+            overflow: (of_start, blocks.len() as u32),
             level: plan.level,
         });
     }
 
     tree.max_depth = kd.max_depth as u32;
-    tree.leaves = kd.leaves;
+    tree.leaves = leaves.iter().map(|l| (l.start, l.len)).collect();
     tree.photons = photons;
     tree.tables = tables;
     tree.buckets = buckets;
     tree.vals = vals;
-    tree.cell_start = cell_start;
-    tree.refs = refs;
+    tree.blocks = blocks;
     tree
 }

@@ -29,7 +29,12 @@ pub struct Levels {
 impl Levels {
     pub fn new(bounds: &Aabb) -> Levels {
         let ext = bounds.extent().max(Vec3::splat(f32::MIN_POSITIVE));
-        let mut lv = Levels { min: bounds.min, inv_ext: ext.recip(), axis: [3; MAX_DEPTH], bits: [[0; 3]; MAX_DEPTH + 1] };
+        let mut lv = Levels {
+            min: bounds.min,
+            inv_ext: ext.recip(),
+            axis: [3; MAX_DEPTH],
+            bits: [[0; 3]; MAX_DEPTH + 1],
+        };
         let mut cell = ext.as_dvec3();
         for d in 0..MAX_DEPTH {
             let mut bits = lv.bits[d];
@@ -103,5 +108,4 @@ impl Levels {
     pub fn delta(&self, from: usize, to: usize) -> [u8; 3] {
         [0, 1, 2].map(|a| self.bits[to][a] - self.bits[from][a])
     }
-
 }

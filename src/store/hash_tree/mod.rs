@@ -29,6 +29,7 @@
 
 mod build;
 mod levels;
+mod refs;
 mod table;
 
 use super::dda::{Dda, Grid};
@@ -37,7 +38,9 @@ use super::{digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, S
 use crate::geom::{Aabb, Segment, SegmentF64, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
+use refs::{RefBlock, NO_LEAF};
 use table::{Bucket, SLOTS, SUBTABLE};
+use wide::f32x8;
 
 /// One table of the tree, as queries read it.
 #[derive(Clone, Copy, Debug)]
@@ -56,7 +59,7 @@ struct Table {
     /// Buckets `bucket_start .. bucket_start + bucket_count`.
     bucket_start: u32,
     bucket_count: u32,
-    /// Overflow leaves: `refs[overflow.0 .. overflow.1]`.
+    /// Overflow leaves: blocks `overflow.0 .. overflow.1`.
     overflow: (u32, u32),
     /// Level in the tree of tables (0 = root).
     level: u8,
@@ -67,18 +70,17 @@ pub struct HashTree {
     bounds: Aabb,
     tables: Vec<Table>,
     buckets: Vec<Bucket>,
-    vals: Vec<[u32; SLOTS]>,
-    /// Cell list `c` is `refs[cell_start[c] .. cell_start[c + 1]]`, leaf ids.
-    cell_start: Vec<u32>,
-    refs: Vec<u32>,
+    vals: Vec<[u64; SLOTS]>,
+    /// Every cell list and overflow list, each a run of blocks.
+    blocks: Vec<RefBlock>,
     /// Leaf `l` holds photon slots `leaves[l].0 .. leaves[l].0 + leaves[l].1`.
     leaves: Vec<(u32, u32)>,
     photons: PhotonSoa,
     max_depth: u32,
 }
 
-enum Entry<'a> {
-    Leaves(&'a [u32]),
+enum Entry {
+    Blocks(usize, usize),
     Table(usize),
 }
 
@@ -94,30 +96,45 @@ impl HashTree {
     }
 
     #[inline(always)]
-    fn lookup(&self, t: &Table, key: u32) -> Option<Entry<'_>> {
+    fn lookup(&self, t: &Table, key: u32) -> Option<Entry> {
         let range = t.bucket_start as usize..(t.bucket_start + t.bucket_count) as usize;
         let (v, _) = table::probe(&self.buckets[range.clone()], &self.vals[range], key);
-        v.map(|v| if v & SUBTABLE != 0 { Entry::Table((v & !SUBTABLE) as usize) } else { Entry::Leaves(self.cell_refs(v as usize)) })
+        v.map(|v| {
+            if v & SUBTABLE != 0 {
+                Entry::Table((v & !SUBTABLE) as usize)
+            } else {
+                let first = (v & 0xFFFF_FFFF) as usize;
+                Entry::Blocks(first, first + (v >> 32) as usize)
+            }
+        })
     }
 
+    /// Tests the photons of every listed leaf whose bounds contain `p`.
     #[inline(always)]
-    fn cell_refs(&self, c: usize) -> &[u32] {
-        &self.refs[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
-    }
-
-    #[inline(always)]
-    fn collect_leaves_point(&self, leaves: &[u32], p: Vec3, out: &mut Vec<u32>) {
-        for &l in leaves {
-            let (start, len) = self.leaves[l as usize];
-            self.photons.collect_point(start as usize, len as usize, p, out);
+    fn collect_blocks_point(&self, first: usize, end: usize, p: Vec3, out: &mut Vec<u32>) {
+        let ps = [f32x8::splat(p.x), f32x8::splat(p.y), f32x8::splat(p.z)];
+        for block in &self.blocks[first..end] {
+            let mut mask = block.containing(&ps);
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (start, len) = self.leaves[block.leaf[lane] as usize];
+                self.photons.collect_point(start as usize, len as usize, p, out);
+            }
         }
     }
 
+    /// Tests the photons of every listed leaf, not yet seen by this query, whose bounds the
+    /// segment meets.
     #[inline(always)]
-    fn segment_leaves(&self, leaves: &[u32], s: &SegmentF64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
-        for &l in leaves {
-            if mail.first_visit(l as usize) {
-                let (start, len) = self.leaves[l as usize];
+    fn collect_blocks_segment(&self, first: usize, end: usize, s: &SegmentF64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+        for block in &self.blocks[first..end] {
+            for lane in 0..8 {
+                let leaf = block.leaf[lane];
+                if leaf == NO_LEAF || !mail.first_visit(leaf as usize) || block.bounds(lane).clip_segment(s, 0.0).is_none() {
+                    continue;
+                }
+                let (start, len) = self.leaves[leaf as usize];
                 self.photons.collect_segment(start as usize, len as usize, s, out);
             }
         }
@@ -125,7 +142,7 @@ impl HashTree {
 
     fn walk_segment(&self, t: usize, s: &SegmentF64, ta: f64, tb: f64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
         let tab = &self.tables[t];
-        self.segment_leaves(&self.refs[tab.overflow.0 as usize..tab.overflow.1 as usize], s, mail, out);
+        self.collect_blocks_segment(tab.overflow.0 as usize, tab.overflow.1 as usize, s, mail, out);
         let inv = self.levels.inv_ext.as_dvec3();
         let grid = Grid {
             origin: self.levels.min.as_dvec3().to_array(),
@@ -137,7 +154,7 @@ impl HashTree {
             let key = self.local_key(tab, step.cell.map(|c| c as u32));
             match self.lookup(tab, key) {
                 None => {}
-                Some(Entry::Leaves(leaves)) => self.segment_leaves(leaves, s, mail, out),
+                Some(Entry::Blocks(first, end)) => self.collect_blocks_segment(first, end, s, mail, out),
                 Some(Entry::Table(sub)) => self.walk_segment(sub, s, step.t_in, step.t_out, mail, out),
             }
         }
@@ -162,12 +179,12 @@ impl PhotonStore for HashTree {
         loop {
             let tab = &self.tables[t];
             if tab.overflow.0 != tab.overflow.1 {
-                self.collect_leaves_point(&self.refs[tab.overflow.0 as usize..tab.overflow.1 as usize], p, out);
+                self.collect_blocks_point(tab.overflow.0 as usize, tab.overflow.1 as usize, p, out);
             }
             let cell = [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => return,
-                Some(Entry::Leaves(leaves)) => return self.collect_leaves_point(leaves, p, out),
+                Some(Entry::Blocks(first, end)) => return self.collect_blocks_point(first, end, p, out),
                 Some(Entry::Table(sub)) => t = sub,
             }
         }
@@ -198,9 +215,9 @@ impl PhotonStore for HashTree {
                 }
             }
         }
-        let photon_refs: u64 = self.refs.iter().map(|&l| self.leaves[l as usize].1 as u64).sum();
+        let photon_refs: u64 = self.blocks.iter().flat_map(|b| b.leaf).filter(|&l| l != NO_LEAF).map(|l| self.leaves[l as usize].1 as u64).sum();
         StoreStats {
-            bytes: vec_bytes(&self.tables) + vec_bytes(&self.buckets) + vec_bytes(&self.vals) + vec_bytes(&self.cell_start) + vec_bytes(&self.refs) + vec_bytes(&self.leaves) + self.photons.bytes(),
+            bytes: vec_bytes(&self.tables) + vec_bytes(&self.buckets) + vec_bytes(&self.vals) + vec_bytes(&self.blocks) + vec_bytes(&self.leaves) + self.photons.bytes(),
             photons: n,
             leaves: self.leaves.len(),
             max_depth: self.max_depth,
@@ -213,8 +230,8 @@ impl PhotonStore for HashTree {
                 self.buckets
                     .iter()
                     .flat_map(|b| b.keys.map(|k| k as u32 as u64))
-                    .chain(self.vals.iter().flat_map(|v| v.map(|x| x as u64)))
-                    .chain(self.refs.iter().map(|&r| r as u64))
+                    .chain(self.vals.iter().flat_map(|v| *v))
+                    .chain(self.blocks.iter().flat_map(|b| b.leaf.map(|l| l as u64)))
                     .chain(self.leaves.iter().map(|&(s, l)| (s as u64) << 32 | l as u64))
                     .chain(self.photons.ids.iter().map(|&i| i as u64)),
             ),
@@ -224,14 +241,23 @@ impl PhotonStore for HashTree {
 
 impl HashTree {
     /// Builds a hash tree directly (the same as [`crate::build_store`] with `StoreKind::HashTree`).
-    pub fn new(centers: &[[f32; 3]], radii: &[f32], params: &StoreParams) -> Result<HashTree, super::BuildError> {
+    pub fn new(
+        centers: &[[f32; 3]],
+        radii: &[f32],
+        params: &StoreParams,
+    ) -> Result<HashTree, super::BuildError> {
         let input = super::validate(centers, radii, params)?;
-        Ok(super::with_threads(params.threads, || HashTree::build(&input, params)))
+        Ok(super::with_threads(params.threads, || {
+            HashTree::build(&input, params)
+        }))
     }
 
     /// Depths of the tables, one per table, root first.
     pub fn table_depths(&self) -> Vec<u32> {
-        self.tables.iter().map(|t| t.scale.iter().map(|s| (*s as u32).trailing_zeros()).sum()).collect()
+        self.tables
+            .iter()
+            .map(|t| t.scale.iter().map(|s| (*s as u32).trailing_zeros()).sum())
+            .collect()
     }
 
     /// Coordinates along `axis` of the cell faces at `depth` (at most `limit` of them): the
@@ -240,6 +266,9 @@ impl HashTree {
         let cells = 1u64 << self.levels.bits[depth.min(levels::MAX_DEPTH)][axis];
         let ext = 1.0 / self.levels.inv_ext[axis];
         let step = (cells as usize / limit.max(1)).max(1);
-        (0..=cells as usize).step_by(step).map(|k| self.levels.min[axis] + ext * (k as f32 / cells as f32)).collect()
+        (0..=cells as usize)
+            .step_by(step)
+            .map(|k| self.levels.min[axis] + ext * (k as f32 / cells as f32))
+            .collect()
     }
 }

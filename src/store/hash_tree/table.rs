@@ -11,7 +11,12 @@ pub const EMPTY: i32 = -1;
 pub const SLOTS: usize = 8;
 
 /// Value flag: the entry is a next-level table, not a cell list.
-pub const SUBTABLE: u32 = 1 << 31;
+pub const SUBTABLE: u64 = 1 << 63;
+
+/// A value: a cell list (first block, block count) or `SUBTABLE | table`.
+pub fn cell_value(first_block: u32, blocks: u32) -> u64 {
+    first_block as u64 | (blocks as u64) << 32
+}
 
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
@@ -32,7 +37,7 @@ pub fn bucket_count(entries: usize) -> usize {
 /// Looks `key` up among `buckets` (a power-of-two slice) and returns its value and the number
 /// of buckets probed.
 #[inline(always)]
-pub fn probe(buckets: &[Bucket], vals: &[[u32; SLOTS]], key: u32) -> (Option<u32>, u32) {
+pub fn probe(buckets: &[Bucket], vals: &[[u64; SLOTS]], key: u32) -> (Option<u64>, u32) {
     let mask = buckets.len() as u32 - 1;
     let want = i32x8::splat(key as i32);
     let empty = i32x8::splat(EMPTY);
@@ -42,7 +47,10 @@ pub fn probe(buckets: &[Bucket], vals: &[[u32; SLOTS]], key: u32) -> (Option<u32
         let keys = i32x8::from(buckets[b as usize].keys);
         let hit = keys.cmp_eq(want).move_mask();
         if hit != 0 {
-            return (Some(vals[b as usize][hit.trailing_zeros() as usize]), probes);
+            return (
+                Some(vals[b as usize][hit.trailing_zeros() as usize]),
+                probes,
+            );
         }
         if keys.cmp_eq(empty).move_mask() != 0 {
             return (None, probes);
@@ -53,7 +61,7 @@ pub fn probe(buckets: &[Bucket], vals: &[[u32; SLOTS]], key: u32) -> (Option<u32
 }
 
 /// Fills `buckets`/`vals` (already sized, all keys `EMPTY`) with the entries, in order.
-pub fn insert_all(buckets: &mut [Bucket], vals: &mut [[u32; SLOTS]], entries: &[(u32, u32)]) {
+pub fn insert_all(buckets: &mut [Bucket], vals: &mut [[u64; SLOTS]], entries: &[(u32, u64)]) {
     let mask = buckets.len() as u32 - 1;
     for &(key, val) in entries {
         let mut b = home(key, mask) as usize;

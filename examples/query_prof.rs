@@ -1,0 +1,37 @@
+//! Runs many point (or segment) queries on one store, for profilers.
+//! `cargo run --release --example query_prof -- hash-tree room 100000 point`
+#[path = "../tests/common/datasets.rs"]
+mod datasets;
+use bpm::*;
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let kind = StoreKind::from_name(&a[1]).unwrap();
+    let n: usize = a[3].parse().unwrap();
+    let (ph, probe) = match a[2].as_str() {
+        "room" => (datasets::room(n, 1), datasets::room(50_000, 2)),
+        _ => (datasets::caustic(n, 1), datasets::caustic(50_000, 2)),
+    };
+    let leaf = a.get(5).map(|s| s.parse().unwrap()).unwrap_or(8);
+    let s = build_store(&ph.centers, &ph.radii, &StoreParams { kind, leaf_size: leaf, ..StoreParams::default() }).unwrap();
+    let mut out = Vec::new();
+    let mut hits = 0;
+    let t = std::time::Instant::now();
+    if a[4] == "point" {
+        for _ in 0..std::env::var("REPS").map(|v| v.parse().unwrap()).unwrap_or(20) {
+            for c in &probe.centers {
+                out.clear();
+                s.query_point(glam::Vec3::from(*c), &mut out);
+                hits += out.len();
+            }
+        }
+    } else {
+        let mut sout = Vec::new();
+        for k in 0..2000 {
+            let (p, q) = (glam::Vec3::from(probe.centers[k]), glam::Vec3::from(probe.centers[k + 2000]));
+            sout.clear();
+            s.query_segment(&Segment::new(p, q - p, 0.0, 1.0), &mut sout);
+            hits += sout.len();
+        }
+    }
+    println!("{hits} hits in {:?}", t.elapsed());
+}
