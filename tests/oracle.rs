@@ -7,7 +7,11 @@ use bpm::store::hash_tree::HashTree;
 use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
 use glam::Vec3;
 
-const KINDS: [StoreKind; 3] = [StoreKind::HashTree, StoreKind::KdTree, StoreKind::HashedGrid];
+const KINDS: [StoreKind; 3] = [
+    StoreKind::HashTree,
+    StoreKind::KdTree,
+    StoreKind::HashedGrid,
+];
 
 fn sorted_ids(store: &dyn PhotonStore, p: Vec3) -> Vec<u32> {
     let mut v = Vec::new();
@@ -57,7 +61,11 @@ fn query_points(ph: &Photons, tree: &HashTree, rng: &mut Rng, count: usize) -> V
         for a in 0..3 {
             for f in tree.cell_faces(a, d as usize, 8) {
                 for _ in 0..2 {
-                    let base = if n > 0 { Vec3::from(ph.centers[rng.below(n)]) } else { Vec3::ZERO };
+                    let base = if n > 0 {
+                        Vec3::from(ph.centers[rng.below(n)])
+                    } else {
+                        Vec3::ZERO
+                    };
                     let mut p = base;
                     p[a] = f;
                     pts.push(p);
@@ -72,7 +80,13 @@ fn query_points(ph: &Photons, tree: &HashTree, rng: &mut Rng, count: usize) -> V
 
 fn query_segments(ph: &Photons, rng: &mut Rng, count: usize) -> Vec<Segment> {
     let n = ph.centers.len();
-    let pick = |rng: &mut Rng| if n > 0 { Vec3::from(ph.centers[rng.below(n)]) } else { Vec3::ZERO };
+    let pick = |rng: &mut Rng| {
+        if n > 0 {
+            Vec3::from(ph.centers[rng.below(n)])
+        } else {
+            Vec3::ZERO
+        }
+    };
     let mut segs = Vec::new();
     for k in 0..count {
         let a = pick(rng);
@@ -88,9 +102,19 @@ fn query_segments(ph: &Photons, rng: &mut Rng, count: usize) -> Vec<Segment> {
                 segs.push(Segment::new(a - d * 2.0, d, 0.0, 4.0));
             }
             // Zero length, at a photon or near it.
-            2 => segs.push(Segment::new(a + jitter * 0.1, Vec3::from(rng.unit_vec()), 0.5, 0.5)),
+            2 => segs.push(Segment::new(
+                a + jitter * 0.1,
+                Vec3::from(rng.unit_vec()),
+                0.5,
+                0.5,
+            )),
             // Starting inside a sphere, random direction, with tmin > 0.
-            3 => segs.push(Segment::new(a, Vec3::from(rng.unit_vec()), 0.0, rng.range(0.0, 2.0))),
+            3 => segs.push(Segment::new(
+                a,
+                Vec3::from(rng.unit_vec()),
+                0.0,
+                rng.range(0.0, 2.0),
+            )),
             // From far outside, through the data.
             4 => {
                 let d = Vec3::from(rng.unit_vec());
@@ -110,13 +134,23 @@ fn query_segments(ph: &Photons, rng: &mut Rng, count: usize) -> Vec<Segment> {
         }
         segs.push(Segment::new(lo, hi - lo, 0.0, 1.0));
         segs.push(Segment::new(hi, lo - hi, -0.5, 1.5));
-        segs.push(Segment::new(Vec3::new(lo.x, hi.y, lo.z), Vec3::new(hi.x - lo.x, lo.y - hi.y, hi.z - lo.z), 0.0, 1.0));
+        segs.push(Segment::new(
+            Vec3::new(lo.x, hi.y, lo.z),
+            Vec3::new(hi.x - lo.x, lo.y - hi.y, hi.z - lo.z),
+            0.0,
+            1.0,
+        ));
     }
     segs
 }
 
 fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
-    let oracle = build_store(&ph.centers, &ph.radii, &StoreParams::new(StoreKind::BruteForce)).unwrap();
+    let oracle = build_store(
+        &ph.centers,
+        &ph.radii,
+        &StoreParams::new(StoreKind::BruteForce),
+    )
+    .unwrap();
     let tree = HashTree::new(&ph.centers, &ph.radii, &params).unwrap();
     let mut rng = Rng(seed);
     let pts = query_points(ph, &tree, &mut rng, count);
@@ -129,17 +163,33 @@ fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
             let want = sorted_ids(oracle.as_ref(), *p);
             found += want.len();
             let got = sorted_ids(store.as_ref(), *p);
-            assert_eq!(got, want, "{} {}: point query {q} at {p:?}", ph.name, kind.name());
+            assert_eq!(
+                got,
+                want,
+                "{} {}: point query {q} at {p:?}",
+                ph.name,
+                kind.name()
+            );
         }
         for (q, s) in segs.iter().enumerate() {
             let want = sorted_hits(oracle.as_ref(), s);
             found += want.len();
             let got = sorted_hits(store.as_ref(), s);
-            assert_eq!(got, want, "{} {}: segment query {q} {s:?}", ph.name, kind.name());
+            assert_eq!(
+                got,
+                want,
+                "{} {}: segment query {q} {s:?}",
+                ph.name,
+                kind.name()
+            );
         }
     }
     if ph.centers.len() > 2 {
-        assert!(found > 0, "{}: the queries found nothing, so they test nothing", ph.name);
+        assert!(
+            found > 0,
+            "{}: the queries found nothing, so they test nothing",
+            ph.name
+        );
     }
 }
 
@@ -222,15 +272,32 @@ fn out_of_range_input_is_refused() {
         assert!(build_store(&[[0.0, 0.0, 0.0]], &[0.0], &p).is_err());
         assert!(build_store(&[[0.0, 0.0, 0.0]], &[-1.0], &p).is_err());
         assert!(build_store(&[[0.0, 0.0, 0.0]], &[1.0, 2.0], &p).is_err());
-        assert!(build_store(&[[0.0, 0.0, 0.0]], &[1.0], &StoreParams { leaf_size: 0, ..p }).is_err());
+        assert!(build_store(
+            &[[0.0, 0.0, 0.0]],
+            &[1.0],
+            &StoreParams { leaf_size: 0, ..p }
+        )
+        .is_err());
     }
 }
 
 #[test]
 fn hash_tree_knobs_keep_answers_exact() {
     let ph = datasets::caustic(8_000, 21);
-    for (levels, depth, leaf, overflow) in [(1, 24, 8, 512), (1, 6, 4, 512), (2, 10, 16, 8), (3, 8, 1, 64), (4, 30, 32, 1)] {
-        let params = StoreParams { max_table_levels: levels, max_table_depth: depth, leaf_size: leaf, overflow_cells: overflow, ..default_params() };
+    for (levels, depth, leaf, overflow) in [
+        (1, 24, 8, 512),
+        (1, 6, 4, 512),
+        (2, 10, 16, 8),
+        (3, 8, 1, 64),
+        (4, 30, 32, 1),
+    ] {
+        let params = StoreParams {
+            max_table_levels: levels,
+            max_table_depth: depth,
+            leaf_size: leaf,
+            overflow_cells: overflow,
+            ..default_params()
+        };
         check(&ph, params, 22, 200);
     }
 }
@@ -240,7 +307,10 @@ fn hash_tree_uses_two_levels_on_a_caustic() {
     let ph = datasets::caustic(50_000, 23);
     let store = build_store(&ph.centers, &ph.radii, &default_params()).unwrap();
     let st = store.stats();
-    assert!(st.tables_per_level[0] == 1 && st.tables_per_level[1] > 0, "{st:?}");
+    assert!(
+        st.tables_per_level[0] == 1 && st.tables_per_level[1] > 0,
+        "{st:?}"
+    );
     assert!(st.mean_probe >= 1.0 && st.max_probe >= 1, "{st:?}");
     assert!(st.refs_per_photon >= 1.0, "{st:?}");
 }
@@ -251,9 +321,26 @@ fn same_structure_for_any_thread_count() {
     for kind in KINDS {
         let digests: Vec<u64> = [1u32, 2, 4]
             .iter()
-            .map(|&threads| build_store(&ph.centers, &ph.radii, &StoreParams { kind, threads, ..default_params() }).unwrap().stats().digest)
+            .map(|&threads| {
+                build_store(
+                    &ph.centers,
+                    &ph.radii,
+                    &StoreParams {
+                        kind,
+                        threads,
+                        ..default_params()
+                    },
+                )
+                .unwrap()
+                .stats()
+                .digest
+            })
             .collect();
-        assert!(digests.windows(2).all(|w| w[0] == w[1]), "{}: {digests:?}", kind.name());
+        assert!(
+            digests.windows(2).all(|w| w[0] == w[1]),
+            "{}: {digests:?}",
+            kind.name()
+        );
     }
 }
 
@@ -261,12 +348,31 @@ fn same_structure_for_any_thread_count() {
 fn eight_threads_agree_with_one() {
     let ph = datasets::room(30_000, 25);
     let mut rng = Rng(26);
-    let pts: Vec<Vec3> = (0..4_000).map(|_| Vec3::new(rng.range(0.0, 4.0), rng.range(0.0, 2.6), rng.range(0.0, 5.0))).collect();
+    let pts: Vec<Vec3> = (0..4_000)
+        .map(|_| {
+            Vec3::new(
+                rng.range(0.0, 4.0),
+                rng.range(0.0, 2.6),
+                rng.range(0.0, 5.0),
+            )
+        })
+        .collect();
     let segs = query_segments(&ph, &mut rng, 400);
     for kind in KINDS {
-        let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..default_params() }).unwrap();
+        let store = build_store(
+            &ph.centers,
+            &ph.radii,
+            &StoreParams {
+                kind,
+                ..default_params()
+            },
+        )
+        .unwrap();
         let one: Vec<Vec<u32>> = pts.iter().map(|p| sorted_ids(store.as_ref(), *p)).collect();
-        let one_s: Vec<Vec<(u32, u32)>> = segs.iter().map(|s| sorted_hits(store.as_ref(), s)).collect();
+        let one_s: Vec<Vec<(u32, u32)>> = segs
+            .iter()
+            .map(|s| sorted_hits(store.as_ref(), s))
+            .collect();
         std::thread::scope(|scope| {
             let handles: Vec<_> = (0..8)
                 .map(|t| {

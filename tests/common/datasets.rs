@@ -29,7 +29,11 @@ impl Rng {
     }
     pub fn unit_vec(&mut self) -> [f32; 3] {
         loop {
-            let v = [self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0)];
+            let v = [
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+            ];
             let l2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             if l2 > 1e-4 && l2 <= 1.0 {
                 let l = l2.sqrt();
@@ -51,22 +55,36 @@ pub fn uniform(n: usize, seed: u64) -> Photons {
     let spacing = (1.0 / n.max(1) as f32).cbrt();
     let centers = (0..n).map(|_| [rng.f32(), rng.f32(), rng.f32()]).collect();
     let radii = (0..n).map(|_| spacing * rng.range(0.75, 1.5)).collect();
-    Photons { name: "uniform", centers, radii }
+    Photons {
+        name: "uniform",
+        centers,
+        radii,
+    }
 }
 
 /// Gaussian clusters of different widths.
 pub fn clusters(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
     let k = 6;
-    let centres: Vec<([f32; 3], f32)> = (0..k).map(|i| ([rng.f32(), rng.f32(), rng.f32()], 0.01 * (1 << i) as f32)).collect();
+    let centres: Vec<([f32; 3], f32)> = (0..k)
+        .map(|i| ([rng.f32(), rng.f32(), rng.f32()], 0.01 * (1 << i) as f32))
+        .collect();
     let mut centers = Vec::with_capacity(n);
     let mut radii = Vec::with_capacity(n);
     for i in 0..n {
         let (c, s) = centres[i % k];
-        centers.push([c[0] + s * rng.gauss(), c[1] + s * rng.gauss(), c[2] + s * rng.gauss()]);
+        centers.push([
+            c[0] + s * rng.gauss(),
+            c[1] + s * rng.gauss(),
+            c[2] + s * rng.gauss(),
+        ]);
         radii.push(s * 0.05 * rng.range(0.5, 2.0));
     }
-    Photons { name: "clusters", centers, radii }
+    Photons {
+        name: "clusters",
+        centers,
+        radii,
+    }
 }
 
 /// Camera photons of a room: points on the six faces of a 4 x 2.6 x 5 box, seen from a camera
@@ -80,7 +98,14 @@ pub fn room(n: usize, seed: u64) -> Photons {
     let spacing = (area / n.max(1) as f32).sqrt();
     let mut centers = Vec::with_capacity(n);
     let mut radii = Vec::with_capacity(n);
-    let faces = [(0usize, 1usize, 2usize, 0.0f32), (0, 1, 2, 1.0), (1, 0, 2, 0.0), (1, 0, 2, 1.0), (2, 0, 1, 0.0), (2, 0, 1, 1.0)];
+    let faces = [
+        (0usize, 1usize, 2usize, 0.0f32),
+        (0, 1, 2, 1.0),
+        (1, 0, 2, 0.0),
+        (1, 0, 2, 1.0),
+        (2, 0, 1, 0.0),
+        (2, 0, 1, 1.0),
+    ];
     let weights: Vec<f32> = faces.iter().map(|f| size[f.1] * size[f.2]).collect();
     let wsum: f32 = weights.iter().sum();
     for _ in 0..n {
@@ -95,11 +120,16 @@ pub fn room(n: usize, seed: u64) -> Photons {
         p[fixed] = side * size[fixed];
         p[a] = rng.f32() * size[a];
         p[b] = rng.f32() * size[b];
-        let d = ((p[0] - cam[0]).powi(2) + (p[1] - cam[1]).powi(2) + (p[2] - cam[2]).powi(2)).sqrt();
+        let d =
+            ((p[0] - cam[0]).powi(2) + (p[1] - cam[1]).powi(2) + (p[2] - cam[2]).powi(2)).sqrt();
         centers.push(p);
         radii.push(1.8 * spacing * (d / 2.5).clamp(0.3, 3.0));
     }
-    Photons { name: "room", centers, radii }
+    Photons {
+        name: "room",
+        centers,
+        radii,
+    }
 }
 
 /// A caustic: half the photons in a tight focus with tiny radii, half a sparse background on a
@@ -123,7 +153,11 @@ pub fn caustic(n: usize, seed: u64) -> Photons {
             radii.push(floor_spacing * rng.range(1.5, 3.0));
         }
     }
-    Photons { name: "caustic", centers, radii }
+    Photons {
+        name: "caustic",
+        centers,
+        radii,
+    }
 }
 
 /// Uniform centres, radii log-uniform over a 1000x range.
@@ -131,14 +165,24 @@ pub fn wide_radii(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
     let spacing = (1.0 / n.max(1) as f32).cbrt();
     let centers = (0..n).map(|_| [rng.f32(), rng.f32(), rng.f32()]).collect();
-    let radii = (0..n).map(|_| spacing * 0.05 * 1000f32.powf(rng.f32())).collect();
-    Photons { name: "wide-radii", centers, radii }
+    let radii = (0..n)
+        .map(|_| spacing * 0.05 * 1000f32.powf(rng.f32()))
+        .collect();
+    Photons {
+        name: "wide-radii",
+        centers,
+        radii,
+    }
 }
 
 /// Every photon at the same point.
 pub fn one_point(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
-    Photons { name: "one-point", centers: vec![[0.25, -3.0, 7.5]; n], radii: (0..n).map(|_| rng.range(0.01, 0.2)).collect() }
+    Photons {
+        name: "one-point",
+        centers: vec![[0.25, -3.0, 7.5]; n],
+        radii: (0..n).map(|_| rng.range(0.01, 0.2)).collect(),
+    }
 }
 
 /// Photons on the plane z = 0.5 (no extent along z).
@@ -147,14 +191,30 @@ pub fn plane(n: usize, seed: u64) -> Photons {
     let spacing = (1.0 / n.max(1) as f32).sqrt();
     let centers = (0..n).map(|_| [rng.f32(), rng.f32(), 0.5]).collect();
     let radii = (0..n).map(|_| spacing * rng.range(1.0, 2.5)).collect();
-    Photons { name: "plane", centers, radii }
+    Photons {
+        name: "plane",
+        centers,
+        radii,
+    }
 }
 
 /// Photons on an integer lattice (many centres exactly on cell faces), with duplicates.
 pub fn lattice(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
     let side = ((n as f32).cbrt().ceil() as usize).max(1);
-    let centers = (0..n).map(|i| [(i % side) as f32, ((i / side) % side) as f32, (i / (side * side) % side) as f32]).collect();
+    let centers = (0..n)
+        .map(|i| {
+            [
+                (i % side) as f32,
+                ((i / side) % side) as f32,
+                (i / (side * side) % side) as f32,
+            ]
+        })
+        .collect();
     let radii = (0..n).map(|_| [0.5f32, 1.0, 1.5][rng.below(3)]).collect();
-    Photons { name: "lattice", centers, radii }
+    Photons {
+        name: "lattice",
+        centers,
+        radii,
+    }
 }
