@@ -4,7 +4,7 @@ use bpm::*;
 use std::sync::atomic::Ordering::Relaxed;
 fn main() {
     let leaf: u32 = std::env::args().nth(1).unwrap().parse().unwrap();
-    for ph in [datasets::room(100000, 1), datasets::caustic(100000, 1)] {
+    for ph in [datasets::room(1000000, 1), datasets::caustic(1000000, 1)] {
         let probe = if ph.name == "room" {
             datasets::room(20000, 2)
         } else {
@@ -44,7 +44,7 @@ fn main() {
                 bpm::store::CNT[1].load(Relaxed) as f64 / q,
                 bpm::store::CNT[2].load(Relaxed) as f64 / q,
                 hits as f64 / q,
-                s.stats().bytes as f64 / 1e5
+                s.stats().bytes as f64 / 1e6
             );
         }
     }

@@ -11,6 +11,10 @@ fn main() {
         "room" => (datasets::room(n, 1), datasets::room(50_000, 2)),
         _ => (datasets::caustic(n, 1), datasets::caustic(50_000, 2)),
     };
+    let mut probe = probe;
+    if std::env::var("SORTED").is_ok() {
+        probe.centers.sort_by(|a, b| (a[2] * 8.0).floor().total_cmp(&(b[2] * 8.0).floor()).then((a[1] * 8.0).floor().total_cmp(&(b[1] * 8.0).floor())).then(a[0].total_cmp(&b[0])));
+    }
     let leaf = a.get(5).map(|s| s.parse().unwrap()).unwrap_or(8);
     let s = build_store(&ph.centers, &ph.radii, &StoreParams { kind, leaf_size: leaf, ..StoreParams::default() }).unwrap();
     let mut out = Vec::new();

@@ -40,7 +40,10 @@ fn payload_message(payload: &(dyn Any + Send)) -> &str {
 
 /// Records a caught panic as the last error and disposes of its payload.
 pub(crate) fn record_panic(payload: Box<dyn Any + Send>) {
-    set_last_error(&format!("internal error (a panic was caught at the C boundary; please report it): {}", payload_message(payload.as_ref())));
+    set_last_error(&format!(
+        "internal error (a panic was caught at the C boundary; please report it): {}",
+        payload_message(payload.as_ref())
+    ));
     // Dropping a payload may itself panic; such a second payload is leaked rather than dropped.
     if let Err(second) = catch_unwind(AssertUnwindSafe(move || drop(payload))) {
         std::mem::forget(second);
@@ -51,7 +54,6 @@ pub(crate) fn record_panic(payload: Box<dyn Any + Send>) {
 mod tests {
     use super::super::error::last_error;
     use super::super::status::BpmStatus;
-    use super::ffi_guard;
 
     fn guarded(what: u32) -> BpmStatus {
         ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
@@ -75,11 +77,19 @@ mod tests {
         assert!(last_error().contains("static message"), "{}", last_error());
         assert!(last_error().starts_with("internal error"));
         assert_eq!(guarded(2), BpmStatus::BPM_ERROR_INTERNAL);
-        assert!(last_error().contains("formatted message 42"), "{}", last_error());
+        assert!(
+            last_error().contains("formatted message 42"),
+            "{}",
+            last_error()
+        );
         assert_eq!(guarded(3), BpmStatus::BPM_ERROR_INTERNAL);
         assert!(last_error().contains("not a string"), "{}", last_error());
         assert_eq!(guarded(9), BpmStatus::BPM_ERROR_INTERNAL);
-        assert!(last_error().contains("index out of bounds"), "{}", last_error());
+        assert!(
+            last_error().contains("index out of bounds"),
+            "{}",
+            last_error()
+        );
     }
 
     #[test]

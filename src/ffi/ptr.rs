@@ -10,7 +10,10 @@ use super::status::BpmStatus;
 /// `BPM_ERROR_NULL_POINTER` when `p` is NULL.
 pub(crate) fn require<T>(p: *const T, name: &str) -> FfiResult<()> {
     if p.is_null() {
-        Err(fail(BpmStatus::BPM_ERROR_NULL_POINTER, format!("`{name}` is NULL")))
+        Err(fail(
+            BpmStatus::BPM_ERROR_NULL_POINTER,
+            format!("`{name}` is NULL"),
+        ))
     } else {
         Ok(())
     }
@@ -19,7 +22,10 @@ pub(crate) fn require<T>(p: *const T, name: &str) -> FfiResult<()> {
 /// `BPM_ERROR_NULL_POINTER` when `p` is NULL although `count > 0` elements are to be accessed.
 pub(crate) fn require_for<T>(p: *const T, count: usize, name: &str) -> FfiResult<()> {
     if p.is_null() && count > 0 {
-        Err(fail(BpmStatus::BPM_ERROR_NULL_POINTER, format!("`{name}` is NULL but {count} elements are to be accessed")))
+        Err(fail(
+            BpmStatus::BPM_ERROR_NULL_POINTER,
+            format!("`{name}` is NULL but {count} elements are to be accessed"),
+        ))
     } else {
         Ok(())
     }
@@ -40,11 +46,24 @@ pub(crate) fn check_extent(count: usize, size: usize, name: &str) -> FfiResult<(
 /// Checks a strided input array of `count` elements of `size` bytes: the stride must be a
 /// multiple of 4 and at least `size` (or exactly 0 when `zero_ok`, every element being the first
 /// one), and the array must fit in the address space.
-pub(crate) fn check_strided(count: usize, stride: usize, size: usize, zero_ok: bool, name: &str) -> FfiResult<()> {
+pub(crate) fn check_strided(
+    count: usize,
+    stride: usize,
+    size: usize,
+    zero_ok: bool,
+    name: &str,
+) -> FfiResult<()> {
     let valid = (stride == 0 && zero_ok) || (stride >= size && stride % 4 == 0);
     if !valid {
-        let rule = if zero_ok { format!("0 or a multiple of 4 that is at least {size}") } else { format!("a multiple of 4 that is at least {size}") };
-        return Err(fail(BpmStatus::BPM_ERROR_INVALID_STRIDE, format!("the stride of `{name}` is {stride} bytes; it must be {rule}")));
+        let rule = if zero_ok {
+            format!("0 or a multiple of 4 that is at least {size}")
+        } else {
+            format!("a multiple of 4 that is at least {size}")
+        };
+        return Err(fail(
+            BpmStatus::BPM_ERROR_INVALID_STRIDE,
+            format!("the stride of `{name}` is {stride} bytes; it must be {rule}"),
+        ));
     }
     if stride > 0 {
         check_extent(count, stride, name)?;
@@ -100,9 +119,22 @@ mod tests {
             assert_eq!(e.status, BpmStatus::BPM_ERROR_INVALID_STRIDE, "{bad}");
         }
         assert!(check_strided(10, 0, 4, true, "r").is_ok());
-        assert_eq!(check_strided(10, 2, 4, true, "r").unwrap_err().status, BpmStatus::BPM_ERROR_INVALID_STRIDE);
-        assert_eq!(check_strided(usize::MAX, 12, 12, false, "c").unwrap_err().status, BpmStatus::BPM_ERROR_COUNT_OVERFLOW);
-        assert_eq!(check_strided(isize::MAX as usize / 4 + 1, 4, 4, true, "r").unwrap_err().status, BpmStatus::BPM_ERROR_COUNT_OVERFLOW);
+        assert_eq!(
+            check_strided(10, 2, 4, true, "r").unwrap_err().status,
+            BpmStatus::BPM_ERROR_INVALID_STRIDE
+        );
+        assert_eq!(
+            check_strided(usize::MAX, 12, 12, false, "c")
+                .unwrap_err()
+                .status,
+            BpmStatus::BPM_ERROR_COUNT_OVERFLOW
+        );
+        assert_eq!(
+            check_strided(isize::MAX as usize / 4 + 1, 4, 4, true, "r")
+                .unwrap_err()
+                .status,
+            BpmStatus::BPM_ERROR_COUNT_OVERFLOW
+        );
         assert!(check_strided(isize::MAX as usize / 4, 4, 4, true, "r").is_ok());
     }
 

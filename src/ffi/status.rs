@@ -129,18 +129,29 @@ mod tests {
         }
         assert_eq!(BpmStatus::from_code(12), None);
         assert_eq!(BpmStatus::from_code(-1), None);
-        assert_eq!(std::mem::size_of::<BpmStatus>(), std::mem::size_of::<c_int>());
+        assert_eq!(
+            std::mem::size_of::<BpmStatus>(),
+            std::mem::size_of::<c_int>()
+        );
     }
 
     #[test]
     fn names() {
         // SAFETY: `bpm_status_name` returns a pointer to a static NUL-terminated string.
-        let name = |v: c_int| unsafe { CStr::from_ptr(bpm_status_name(v)) }.to_str().unwrap().to_owned();
+        let name = |v: c_int| {
+            unsafe { CStr::from_ptr(bpm_status_name(v)) }
+                .to_str()
+                .unwrap()
+                .to_owned()
+        };
         assert_eq!(name(0), "BPM_OK");
         assert_eq!(name(6), "BPM_ERROR_BUFFER_TOO_SMALL");
         assert_eq!(name(11), "BPM_ERROR_OUT_OF_MEMORY");
         assert_eq!(name(12), "BPM_UNKNOWN_STATUS");
         assert_eq!(name(-3), "BPM_UNKNOWN_STATUS");
-        assert_eq!(BpmStatus::BPM_ERROR_CANCELLED.to_string(), "BPM_ERROR_CANCELLED");
+        assert_eq!(
+            BpmStatus::BPM_ERROR_CANCELLED.to_string(),
+            "BPM_ERROR_CANCELLED"
+        );
     }
 }

@@ -16,7 +16,7 @@ mod scratch;
 
 use crate::geom::{Aabb, Segment, SegmentHit, PRUNE_MARGIN_REL};
 use glam::Vec3;
-pub use photons::PhotonSoa;
+pub use photons::{PhotonBlocks, PhotonSoa};
 
 /// Which structure a store uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -145,7 +145,7 @@ pub trait PhotonStore: Send + Sync {
 #[derive(Clone, Debug, PartialEq)]
 pub enum BuildError {
     LengthMismatch { centers: usize, radii: usize },
-    TooManyPhotons(usize),
+    TooManyPhotons { count: usize, limit: usize },
     NonFiniteCenter(usize),
     InvalidRadius(usize),
     InvalidParams(&'static str),
@@ -155,7 +155,7 @@ impl std::fmt::Display for BuildError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             BuildError::LengthMismatch { centers, radii } => write!(f, "{centers} centres but {radii} radii"),
-            BuildError::TooManyPhotons(n) => write!(f, "{n} photons exceed the limit of {}", MAX_PHOTONS),
+            BuildError::TooManyPhotons { count, limit } => write!(f, "{count} photons exceed this store's limit of {limit}"),
             BuildError::NonFiniteCenter(i) => write!(f, "photon {i} has a centre coordinate that is NaN, infinite or beyond +-{MAX_COORD:e}"),
             BuildError::InvalidRadius(i) => write!(f, "photon {i} has a radius that is NaN, <= 0 or above {MAX_COORD:e}"),
             BuildError::InvalidParams(why) => write!(f, "invalid store parameters: {why}"),
@@ -204,8 +204,9 @@ pub(crate) fn validate<'a>(
             radii: radii.len(),
         });
     }
-    if centers.len() > MAX_PHOTONS {
-        return Err(BuildError::TooManyPhotons(centers.len()));
+    let limit = if params.kind == StoreKind::HashTree { hash_tree::MAX_PHOTONS } else { MAX_PHOTONS };
+    if centers.len() > limit {
+        return Err(BuildError::TooManyPhotons { count: centers.len(), limit });
     }
     if params.leaf_size == 0 || params.leaf_size > 65_536 {
         return Err(BuildError::InvalidParams("leaf_size must be in 1..=65536"));

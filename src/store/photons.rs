@@ -150,3 +150,120 @@ fn load8(v: &[f32], s: usize) -> f32x8 {
     let a: [f32; LANES] = v[s..s + LANES].try_into().expect("padded array");
     f32x8::from(a)
 }
+
+/// Eight photons in one 128-byte, cache-line-aligned block: the layout of the hash tree, where
+/// every leaf starts a new block, so a leaf of up to eight photons is two cache lines.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct PhotonBlock {
+    pub x: [f32; LANES],
+    pub y: [f32; LANES],
+    pub z: [f32; LANES],
+    pub r2: [f32; LANES],
+}
+
+impl PhotonBlock {
+    /// Unused lanes: `r2 = -1` never matches.
+    const EMPTY: PhotonBlock = PhotonBlock { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES], r2: [-1.0; LANES] };
+}
+
+/// Photons as blocks of eight; each run (leaf) of the input order starts a new block.
+#[derive(Clone, Debug, Default)]
+pub struct PhotonBlocks {
+    blocks: Vec<PhotonBlock>,
+    /// Original id per slot (`block * 8 + lane`); `u32::MAX` in unused lanes.
+    ids: Vec<u32>,
+    photons: usize,
+}
+
+impl PhotonBlocks {
+    /// Lays out `order[start .. start + len]` for every run; returns the first block of each.
+    pub fn from_runs(centers: &[[f32; 3]], radii: &[f32], order: &[u32], runs: &[(u32, u32)]) -> (Self, Vec<u32>) {
+        let total: usize = runs.iter().map(|r| (r.1 as usize).div_ceil(LANES)).sum();
+        let mut pb = PhotonBlocks { blocks: vec![PhotonBlock::EMPTY; total], ids: vec![u32::MAX; total * LANES], photons: order.len() };
+        let mut firsts = Vec::with_capacity(runs.len());
+        let mut next = 0usize;
+        for &(start, len) in runs {
+            firsts.push(next as u32);
+            for k in 0..len as usize {
+                let id = order[start as usize + k];
+                let (c, r) = (centers[id as usize], radii[id as usize]);
+                let b = &mut pb.blocks[next + k / LANES];
+                let lane = k % LANES;
+                b.x[lane] = c[0];
+                b.y[lane] = c[1];
+                b.z[lane] = c[2];
+                b.r2[lane] = r * r;
+                pb.ids[(next + k / LANES) * LANES + lane] = id;
+            }
+            next += (len as usize).div_ceil(LANES);
+        }
+        (pb, firsts)
+    }
+
+    pub fn len(&self) -> usize {
+        self.photons
+    }
+
+    pub fn block_count(&self) -> usize {
+        self.blocks.len()
+    }
+
+    pub fn ids(&self) -> &[u32] {
+        &self.ids
+    }
+
+    pub fn bytes(&self) -> usize {
+        super::vec_bytes(&self.blocks) + super::vec_bytes(&self.ids)
+    }
+
+    /// Hints the cache to fetch `block`'s two lines.
+    #[inline(always)]
+    pub fn prefetch(&self, block: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(b) = self.blocks.get(block) {
+            let p = b as *const PhotonBlock as *const i8;
+            // SAFETY: a prefetch has no architectural effect and never faults; both addresses
+            // lie inside the 128-byte block `b`.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p);
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(64));
+            }
+        }
+    }
+
+    /// Appends the ids of the first `len` photons from `block` on whose balls contain `p`.
+    #[inline]
+    pub fn collect_point(&self, block: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
+        let px = f32x8::splat(p.x);
+        let py = f32x8::splat(p.y);
+        let pz = f32x8::splat(p.z);
+        for (k, b) in self.blocks[block..block + len.div_ceil(LANES)].iter().enumerate() {
+            // Same operations, same order as `point_in_ball`: bit-identical answers.
+            let dx = px - f32x8::from(b.x);
+            let dy = py - f32x8::from(b.y);
+            let dz = pz - f32x8::from(b.z);
+            let d2 = dx * dx + dy * dy + dz * dz;
+            let mut mask = d2.cmp_le(f32x8::from(b.r2)).move_mask() as u32;
+            let base = (block + k) * LANES;
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                out.push(self.ids[base + lane]);
+                mask &= mask - 1;
+            }
+        }
+    }
+
+    /// Appends the hits on the segment among the first `len` photons from `block` on.
+    #[inline]
+    pub fn collect_segment(&self, block: usize, len: usize, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {
+        for k in 0..len {
+            let b = &self.blocks[block + k / LANES];
+            let lane = k % LANES;
+            let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
+            if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
+                out.push(SegmentHit { id: self.ids[(block + k / LANES) * LANES + lane], t: t as f32 });
+            }
+        }
+    }
+}

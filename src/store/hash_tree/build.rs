@@ -22,10 +22,10 @@
 
 use super::levels::{Levels, MAX_DEPTH};
 use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
-use super::refs::RefBlock;
+use super::refs::{self, RefBlock, MAX_LEAF};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
-use crate::store::{Input, PhotonSoa, StoreParams};
+use crate::store::{Input, PhotonBlocks, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -35,21 +35,13 @@ const NONE: u32 = u32::MAX;
 /// many leaves; smaller ones are cheaper listed in their cell than probed a second time.
 const SUBTABLE_MIN_LEAVES: u32 = 32;
 
-/// A leaf while building: its photon slots and the bounds of their spheres.
-struct Leaf {
-    min: [f32; 3],
-    start: u32,
-    max: [f32; 3],
-    len: u32,
-}
-
 struct KdNode {
     depth: u8,
     start: u32,
     children: [u32; 2],
-    /// Leaf id, or `NONE` for an inner node.
+    /// First leaf id (a leaf node may be several chunks), or `NONE` for an inner node.
     leaf: u32,
-    /// Leaves in this subtree.
+    /// Leaves (chunks) in this subtree.
     leaves: u32,
 }
 
@@ -74,8 +66,16 @@ impl Kd<'_> {
             leaves: 1,
         });
         if len <= self.leaf_size || depth == MAX_DEPTH {
+            // Leaves longer than a reference can describe (only at the deepest level, or with a
+            // large `leaf_size`) become several chunks, each a leaf of its own.
             self.nodes[id as usize].leaf = self.leaves.len() as u32;
-            self.leaves.push((start as u32, len as u32));
+            let mut s = start;
+            while s < end {
+                let l = (end - s).min(MAX_LEAF as usize);
+                self.leaves.push((s as u32, l as u32));
+                s += l;
+            }
+            self.nodes[id as usize].leaves = (self.leaves.len() - self.nodes[id as usize].leaf as usize) as u32;
             return id;
         }
         let bit = 1u64 << (63 - depth);
@@ -132,8 +132,8 @@ impl Planner<'_> {
         while let Some(i) = stack.pop() {
             let nd = &self.kd.nodes[i as usize];
             if nd.leaf != NONE {
-                leaves_at[nd.depth as usize - dn] += 1;
-                subtree_leaves.push(nd.leaf);
+                leaves_at[nd.depth as usize - dn] += nd.leaves as u64;
+                subtree_leaves.extend(nd.leaf..nd.leaf + nd.leaves);
             } else {
                 stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
             }
@@ -220,13 +220,13 @@ fn cells_covered(levels: &Levels, b: (Vec3, Vec3), depth: usize, origin: [u32; 3
 }
 
 /// Appends the leaves as blocks of eight, the last one padded with empty lanes.
-fn push_blocks(blocks: &mut Vec<RefBlock>, leaves: &[Leaf], ids: impl Iterator<Item = u32>) {
+fn push_blocks(blocks: &mut Vec<RefBlock>, leaves: &[Aabb], refs: &[u32], ids: impl Iterator<Item = u32>) {
     for (k, id) in ids.enumerate() {
         if k % 8 == 0 {
             blocks.push(RefBlock::EMPTY);
         }
         let leaf = &leaves[id as usize];
-        blocks.last_mut().expect("pushed above").set(k % 8, id, &Aabb { min: leaf.min.into(), max: leaf.max.into() });
+        blocks.last_mut().expect("pushed above").set(k % 8, refs[id as usize], leaf);
     }
 }
 
@@ -304,8 +304,8 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         buckets: Vec::new(),
         vals: Vec::new(),
         blocks: Vec::new(),
-        leaves: Vec::new(),
-        photons: PhotonSoa::gather(input.centers, input.radii, &[]),
+        leaves: 0,
+        photons: PhotonBlocks::default(),
         max_depth: 0,
     };
     if n == 0 {
@@ -330,27 +330,20 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         max_depth: 0,
     };
     kd.split(0, n, 0);
-    let photons = PhotonSoa::gather(input.centers, input.radii, &order);
+    let (photons, first_blocks) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &kd.leaves);
+    let packed: Vec<u32> = kd.leaves.iter().zip(&first_blocks).map(|(&(_, len), &b)| refs::pack(b, len)).collect();
 
-    // 3. Leaf sphere bounds, normalised.
-    let leaves: Vec<Leaf> = kd
+    // 3. Leaf sphere bounds.
+    let leaves: Vec<Aabb> = kd
         .leaves
         .par_iter()
         .map(|&(start, len)| {
-            let b = (start..start + len).fold(Aabb::EMPTY, |b, slot| {
-                b.union(&input.sphere_bounds(order[slot as usize] as usize))
-            });
-            Leaf {
-                min: b.min.to_array(),
-                start,
-                max: b.max.to_array(),
-                len,
-            }
+            (start..start + len).fold(Aabb::EMPTY, |b, slot| b.union(&input.sphere_bounds(order[slot as usize] as usize)))
         })
         .collect();
 
     // 4. Which depths get tables.
-    let leaf_u: Vec<(Vec3, Vec3)> = leaves.par_iter().map(|l| (levels.normalise(l.min.into()), levels.normalise(l.max.into()))).collect();
+    let leaf_u: Vec<(Vec3, Vec3)> = leaves.par_iter().map(|l| (levels.normalise(l.min), levels.normalise(l.max))).collect();
     let mut planner = Planner {
         kd: &kd,
         leaf_u: &leaf_u,
@@ -401,7 +394,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         let (t, key, _) = cells[k];
         let end = k + cells[k..].partition_point(|c| (c.0, c.1) == (t, key));
         let first = blocks.len() as u32;
-        push_blocks(&mut blocks, &leaves, cells[k..end].iter().map(|c| c.2));
+        push_blocks(&mut blocks, &leaves, &packed, cells[k..end].iter().map(|c| c.2));
         entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first)));
         k = end;
     }
@@ -410,7 +403,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let mut vals = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
         let of_start = blocks.len() as u32;
-        push_blocks(&mut blocks, &leaves, overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
+        push_blocks(&mut blocks, &leaves, &packed, overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
         let e = &mut entries[t];
         e.sort_unstable();
         let count = table::bucket_count(e.len());
@@ -439,7 +432,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     }
 
     tree.max_depth = kd.max_depth as u32;
-    tree.leaves = leaves.iter().map(|l| (l.start, l.len)).collect();
+    tree.leaves = leaves.len();
     tree.photons = photons;
     tree.tables = tables;
     tree.buckets = buckets;

@@ -34,11 +34,11 @@ mod table;
 
 use super::dda::{Dda, Grid};
 use super::scratch::{with_mailbox, Mailbox};
-use super::{digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats};
+use super::{digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats};
 use crate::geom::{Aabb, Segment, SegmentF64, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
-use refs::{RefBlock, NO_LEAF};
+use refs::{unpack, RefBlock, NO_LEAF};
 use table::{Bucket, SLOTS, SUBTABLE};
 use wide::f32x8;
 
@@ -73,9 +73,8 @@ pub struct HashTree {
     vals: Vec<[u64; SLOTS]>,
     /// Every cell list and overflow list, each a run of blocks.
     blocks: Vec<RefBlock>,
-    /// Leaf `l` holds photon slots `leaves[l].0 .. leaves[l].0 + leaves[l].1`.
-    leaves: Vec<(u32, u32)>,
-    photons: PhotonSoa,
+    photons: PhotonBlocks,
+    leaves: usize,
     max_depth: u32,
 }
 
@@ -109,18 +108,38 @@ impl HashTree {
         })
     }
 
-    /// Tests the photons of every listed leaf whose bounds contain `p`.
+    /// Tests the photons of every listed leaf whose bounds contain `p`. The leaves that pass the
+    /// bounds test are gathered first and their photon blocks prefetched, so that their cache
+    /// misses overlap instead of queueing one after another.
     #[inline(always)]
     fn collect_blocks_point(&self, first: usize, end: usize, p: Vec3, out: &mut Vec<u32>) {
+        const BATCH: usize = 32;
         let ps = [f32x8::splat(p.x), f32x8::splat(p.y), f32x8::splat(p.z)];
+        let mut open = [0u32; BATCH];
+        let mut count = 0;
         for block in &self.blocks[first..end] {
             let mut mask = block.containing(&ps);
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let (start, len) = self.leaves[block.leaf[lane] as usize];
-                self.photons.collect_point(start as usize, len as usize, p, out);
+                let r = block.leaf[lane];
+                self.photons.prefetch(unpack(r).0);
+                open[count] = r;
+                count += 1;
+                if count == BATCH {
+                    self.open_leaves(&open, p, out);
+                    count = 0;
+                }
             }
+        }
+        self.open_leaves(&open[..count], p, out);
+    }
+
+    #[inline(always)]
+    fn open_leaves(&self, refs: &[u32], p: Vec3, out: &mut Vec<u32>) {
+        for &r in refs {
+            let (block, len) = unpack(r);
+            self.photons.collect_point(block, len, p, out);
         }
     }
 
@@ -130,12 +149,15 @@ impl HashTree {
     fn collect_blocks_segment(&self, first: usize, end: usize, s: &SegmentF64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
         for block in &self.blocks[first..end] {
             for lane in 0..8 {
-                let leaf = block.leaf[lane];
-                if leaf == NO_LEAF || !mail.first_visit(leaf as usize) || block.bounds(lane).clip_segment(s, 0.0).is_none() {
+                let r = block.leaf[lane];
+                if r == NO_LEAF {
                     continue;
                 }
-                let (start, len) = self.leaves[leaf as usize];
-                self.photons.collect_segment(start as usize, len as usize, s, out);
+                let (first_block, len) = unpack(r);
+                if !mail.first_visit(first_block) || block.bounds(lane).clip_segment(s, 0.0).is_none() {
+                    continue;
+                }
+                self.photons.collect_segment(first_block, len, s, out);
             }
         }
     }
@@ -196,7 +218,7 @@ impl PhotonStore for HashTree {
         }
         let s = seg.to_f64();
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else { return };
-        with_mailbox(self.leaves.len(), |mail| self.walk_segment(0, &s, t0, t1, mail, out));
+        with_mailbox(self.photons.block_count(), |mail| self.walk_segment(0, &s, t0, t1, mail, out));
     }
 
     fn stats(&self) -> StoreStats {
@@ -215,11 +237,11 @@ impl PhotonStore for HashTree {
                 }
             }
         }
-        let photon_refs: u64 = self.blocks.iter().flat_map(|b| b.leaf).filter(|&l| l != NO_LEAF).map(|l| self.leaves[l as usize].1 as u64).sum();
+        let photon_refs: u64 = self.blocks.iter().flat_map(|b| b.leaf).filter(|&r| r != NO_LEAF).map(|r| unpack(r).1 as u64).sum();
         StoreStats {
-            bytes: vec_bytes(&self.tables) + vec_bytes(&self.buckets) + vec_bytes(&self.vals) + vec_bytes(&self.blocks) + vec_bytes(&self.leaves) + self.photons.bytes(),
+            bytes: vec_bytes(&self.tables) + vec_bytes(&self.buckets) + vec_bytes(&self.vals) + vec_bytes(&self.blocks) + self.photons.bytes(),
             photons: n,
-            leaves: self.leaves.len(),
+            leaves: self.leaves,
             max_depth: self.max_depth,
             tables_per_level: per_level,
             mean_probe: if keys > 0 { probes as f32 / keys as f32 } else { 0.0 },
@@ -232,12 +254,14 @@ impl PhotonStore for HashTree {
                     .flat_map(|b| b.keys.map(|k| k as u32 as u64))
                     .chain(self.vals.iter().flat_map(|v| *v))
                     .chain(self.blocks.iter().flat_map(|b| b.leaf.map(|l| l as u64)))
-                    .chain(self.leaves.iter().map(|&(s, l)| (s as u64) << 32 | l as u64))
-                    .chain(self.photons.ids.iter().map(|&i| i as u64)),
+                    .chain(self.photons.ids().iter().map(|&i| i as u64)),
             ),
         }
     }
 }
+
+/// Most photons a hash tree holds: references address photon blocks with 27 bits.
+pub const MAX_PHOTONS: usize = refs::MAX_BLOCKS - 1;
 
 impl HashTree {
     /// Builds a hash tree directly (the same as [`crate::build_store`] with `StoreKind::HashTree`).

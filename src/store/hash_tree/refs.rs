@@ -1,14 +1,31 @@
 //! Cell lists: the leaves a table cell references, with their sphere bounds, eight per block.
 //!
 //! A block holds the bounds of eight leaves in SoA order and their ids, so one SIMD pass tells
-//! which of eight listed leaves can hold the point at all; only those are opened. Unused lanes
-//! hold an empty box (min = +inf, max = -inf) and the id `NO_LEAF`.
+//! which of eight listed leaves can hold the point at all; only those are opened. A reference
+//! packs the leaf's first photon block and its length (`block << 5 | (len - 1)`, so a leaf is at
+//! most 32 photons and the store at most 2^27 blocks), so opening a leaf needs no further lookup.
+//! Unused lanes hold an empty box (min = +inf, max = -inf) and `NO_LEAF`.
 
 use crate::geom::Aabb;
 use glam::Vec3;
 use wide::{f32x8, CmpGe, CmpLe};
 
 pub const NO_LEAF: u32 = u32::MAX;
+/// Longest leaf a reference can describe; longer kd leaves are cut into chunks.
+pub const MAX_LEAF: u32 = 32;
+/// Photon blocks a reference can address.
+pub const MAX_BLOCKS: usize = 1 << 27;
+
+pub fn pack(first_block: u32, len: u32) -> u32 {
+    debug_assert!(len >= 1 && len <= MAX_LEAF && (first_block as usize) < MAX_BLOCKS);
+    first_block << 5 | (len - 1)
+}
+
+/// (first block, length) of a packed reference.
+#[inline(always)]
+pub fn unpack(r: u32) -> (usize, usize) {
+    ((r >> 5) as usize, (r & 31) as usize + 1)
+}
 
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]

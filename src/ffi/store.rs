@@ -1,0 +1,982 @@
+//! Photon stores through the C ABI: the `BpmStore` handle, its build parameters, and its point,
+//! segment, batch and callback queries.
+//!
+//! Every function checks its pointers and sizes before it touches anything, reads caller memory
+//! with unaligned loads at the caller's strides, and writes out-parameters only on success (the
+//! count of a too-small buffer excepted). Queries run the store's own Rust query into a
+//! thread-local scratch vector, which is cleared and reused, so that steady-state queries do not
+//! allocate.
+
+use super::error::{fail, status_of, Failure, FfiResult};
+use super::panic::ffi_guard;
+use super::ptr::{
+    check_extent, check_strided, read_at, read_strided, require, require_for, write_at,
+};
+use super::status::BpmStatus;
+use crate::geom::{Segment, SegmentHit};
+use crate::store::{
+    build_store, BuildError, PhotonStore, StoreKind, StoreParams, StoreStats, MAX_PHOTONS,
+};
+use glam::Vec3;
+use std::cell::Cell;
+use std::ffi::{c_int, c_void};
+use std::mem::size_of;
+use std::thread::LocalKey;
+
+/// Store kind: the tree of hash tables of Zhdanov et al. (the default).
+pub const BPM_STORE_HASH_TREE: u32 = 0;
+/// Store kind: a binary kd-tree over the centres with sphere bounds per node.
+pub const BPM_STORE_KD_TREE: u32 = 1;
+/// Store kind: one uniform grid stored as a hash table (pbrt's SPPM grid).
+pub const BPM_STORE_HASHED_GRID: u32 = 2;
+/// Store kind: every photon tested on every query (the reference answer).
+pub const BPM_STORE_BRUTE_FORCE: u32 = 3;
+
+/// Most photons one store holds (ids are `uint32_t` and one value is kept free).
+pub const BPM_MAX_PHOTONS: u32 = 4_294_967_294;
+/// Largest accepted absolute photon coordinate and radius.
+pub const BPM_MAX_COORD: f32 = 1e18;
+
+/// A built photon store: `count` camera photons, each a centre and a radius, with id = index.
+///
+/// Created by `bpm_store_build`, destroyed by `bpm_store_release`. A store never changes after
+/// it is built, so any number of threads may query one store at the same time.
+pub struct BpmStore {
+    store: Box<dyn PhotonStore>,
+}
+
+/// Build parameters of a store. Get the defaults for a kind from `bpm_store_params_default`,
+/// then change what you need; each kind reads the fields that concern it.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BpmStoreParams {
+    /// One of the `BPM_STORE_*` constants.
+    pub kind: u32,
+    /// Hash tree and kd-tree: a node with at most this many photons becomes a leaf (1..=65536).
+    pub leaf_size: u32,
+    /// Hash tree: how many levels of tables at most (1..=4; 1 = a single table).
+    pub max_table_levels: u32,
+    /// Hash tree: the deepest kd level, relative to its node, that a table may be laid on
+    /// (1..=30).
+    pub max_table_depth: u32,
+    /// Hash tree: a table level is admissible while its estimated cell entries stay within this
+    /// many per leaf of the subtree (finite, >= 1).
+    pub table_entry_budget: f32,
+    /// Hash tree: a leaf whose sphere bounds cover more cells of a table than this goes into
+    /// the table's overflow list instead (>= 1).
+    pub overflow_cells: u32,
+    /// Hashed grid: cell edge as a multiple of the largest radius (finite, > 0).
+    pub grid_cell_scale: f32,
+    /// Build threads; 0 uses the global pool. The built structure does not depend on it.
+    pub threads: u32,
+}
+
+/// A query segment: the points `origin + t * dir` for `t` in `[tmin, tmax]`. `dir` need not be
+/// normalised; the `t` reported for a hit is in the same parameter.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BpmSegment {
+    /// Origin of the line.
+    pub origin: [f32; 3],
+    /// Direction of the line (any length, zero included).
+    pub dir: [f32; 3],
+    /// First parameter of the segment.
+    pub tmin: f32,
+    /// Last parameter of the segment (`tmin <= tmax`).
+    pub tmax: f32,
+}
+
+/// What a store reports about itself.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BpmStoreStats {
+    /// Heap bytes held by the store.
+    pub bytes: u64,
+    /// Photons held.
+    pub photons: u64,
+    /// Leaves (kd kinds), non-empty cells (hashed grid), 1 (brute force, when not empty).
+    pub leaves: u64,
+    /// Deepest kd level.
+    pub max_depth: u32,
+    /// Hash tree: tables per level (index 0 = the root table). Hashed grid: 1 table at level 0.
+    pub tables_per_level: [u32; 4],
+    /// Mean probe length, in buckets, over the keys stored in the hash tables.
+    pub mean_probe: f32,
+    /// Longest probe, in buckets.
+    pub max_probe: u32,
+    /// Cell-to-photon references per photon.
+    pub refs_per_photon: f32,
+    /// Fingerprint of the built structure: equal for equal input and parameters, whatever the
+    /// number of build threads.
+    pub digest: u64,
+    /// The store's kind, one of the `BPM_STORE_*` constants.
+    pub kind: u32,
+}
+
+/// Called by `bpm_store_for_each_point` once per hit, with `user` as given, the index of the
+/// query point and the photon id. Return 0 to go on, nonzero to stop the walk. It must not
+/// unwind (throw or `longjmp`) out of the call, nor release the store.
+pub type BpmPointHitFn =
+    Option<unsafe extern "C" fn(user: *mut c_void, query_index: usize, id: u32) -> c_int>;
+
+/// Called by `bpm_store_for_each_segment` once per hit, with `user` as given, the index of the
+/// segment, the photon id and the parameter `t` where the segment enters the photon's ball.
+/// Return 0 to go on, nonzero to stop the walk. It must not unwind (throw or `longjmp`) out of
+/// the call, nor release the store.
+pub type BpmSegmentHitFn =
+    Option<unsafe extern "C" fn(user: *mut c_void, query_index: usize, id: u32, t: f32) -> c_int>;
+
+impl BpmStoreParams {
+    /// The C form of Rust parameters.
+    pub fn from_params(p: &StoreParams) -> BpmStoreParams {
+        BpmStoreParams {
+            kind: p.kind as u32,
+            leaf_size: p.leaf_size,
+            max_table_levels: p.max_table_levels,
+            max_table_depth: p.max_table_depth,
+            table_entry_budget: p.table_entry_budget,
+            overflow_cells: p.overflow_cells,
+            grid_cell_scale: p.grid_cell_scale,
+            threads: p.threads,
+        }
+    }
+
+    /// The Rust parameters, or `BPM_ERROR_UNKNOWN_KIND`. The other fields are checked by the
+    /// build.
+    fn to_params(self) -> FfiResult<StoreParams> {
+        Ok(StoreParams {
+            kind: kind_from_u32(self.kind)?,
+            leaf_size: self.leaf_size,
+            max_table_levels: self.max_table_levels,
+            max_table_depth: self.max_table_depth,
+            table_entry_budget: self.table_entry_budget,
+            overflow_cells: self.overflow_cells,
+            grid_cell_scale: self.grid_cell_scale,
+            threads: self.threads,
+        })
+    }
+}
+
+impl BpmStoreStats {
+    /// The C form of a store's stats.
+    pub fn from_stats(s: &StoreStats, kind: StoreKind) -> BpmStoreStats {
+        BpmStoreStats {
+            bytes: s.bytes as u64,
+            photons: s.photons as u64,
+            leaves: s.leaves as u64,
+            max_depth: s.max_depth,
+            tables_per_level: s.tables_per_level,
+            mean_probe: s.mean_probe,
+            max_probe: s.max_probe,
+            refs_per_photon: s.refs_per_photon,
+            digest: s.digest,
+            kind: kind as u32,
+        }
+    }
+}
+
+impl BpmSegment {
+    /// The segment from `origin + t * dir`, `t` in `[tmin, tmax]`.
+    pub fn new(origin: [f32; 3], dir: [f32; 3], tmin: f32, tmax: f32) -> BpmSegment {
+        BpmSegment {
+            origin,
+            dir,
+            tmin,
+            tmax,
+        }
+    }
+
+    /// The Rust segment, or why this one is refused (`index` names it in the message).
+    fn to_segment(self, index: Option<usize>) -> FfiResult<Segment> {
+        let name = match index {
+            Some(k) => format!("segment {k}"),
+            None => "the segment".to_owned(),
+        };
+        let finite = self
+            .origin
+            .iter()
+            .chain(&self.dir)
+            .chain([&self.tmin, &self.tmax])
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err(fail(
+                BpmStatus::BPM_ERROR_NON_FINITE,
+                format!("{name} has a NaN or infinite component ({self:?})"),
+            ));
+        }
+        if self.tmin > self.tmax {
+            return Err(fail(
+                BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                format!("{name} has tmin {} > tmax {}", self.tmin, self.tmax),
+            ));
+        }
+        let seg = Segment::new(
+            Vec3::from_array(self.origin),
+            Vec3::from_array(self.dir),
+            self.tmin,
+            self.tmax,
+        );
+        debug_assert!(seg.is_valid());
+        Ok(seg)
+    }
+}
+
+fn kind_from_u32(kind: u32) -> FfiResult<StoreKind> {
+    StoreKind::try_from(kind).map_err(|k| {
+        fail(
+            BpmStatus::BPM_ERROR_UNKNOWN_KIND,
+            format!("unknown store kind {k}; the kinds are BPM_STORE_HASH_TREE (0), BPM_STORE_KD_TREE (1), BPM_STORE_HASHED_GRID (2) and BPM_STORE_BRUTE_FORCE (3)"),
+        )
+    })
+}
+
+/// The query point, or `BPM_ERROR_NON_FINITE`.
+fn to_point(p: [f32; 3], index: Option<usize>) -> FfiResult<Vec3> {
+    if p.iter().all(|v| v.is_finite()) {
+        return Ok(Vec3::from_array(p));
+    }
+    let name = match index {
+        Some(k) => format!("query point {k}"),
+        None => "the query point".to_owned(),
+    };
+    Err(fail(
+        BpmStatus::BPM_ERROR_NON_FINITE,
+        format!("{name} {p:?} has a NaN or infinite coordinate"),
+    ))
+}
+
+fn build_failure(e: BuildError, centers: &[[f32; 3]], radii: &[f32]) -> Failure {
+    match e {
+        BuildError::NonFiniteCenter(i) => fail(
+            BpmStatus::BPM_ERROR_NON_FINITE,
+            format!(
+                "{e} (centre {:?})",
+                centers.get(i).copied().unwrap_or_default()
+            ),
+        ),
+        BuildError::InvalidRadius(i) => fail(
+            BpmStatus::BPM_ERROR_INVALID_RADIUS,
+            format!("{e} (radius {})", radii.get(i).copied().unwrap_or_default()),
+        ),
+        BuildError::InvalidParams(_) => fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, e.to_string()),
+        BuildError::TooManyPhotons { .. } => fail(BpmStatus::BPM_ERROR_COUNT_OVERFLOW, e.to_string()),
+        BuildError::LengthMismatch { .. } => fail(BpmStatus::BPM_ERROR_INTERNAL, e.to_string()),
+    }
+}
+
+fn out_of_memory(count: usize, what: &str) -> Failure {
+    fail(
+        BpmStatus::BPM_ERROR_OUT_OF_MEMORY,
+        format!("could not allocate a copy of {count} {what}"),
+    )
+}
+
+fn too_small(needed: usize, capacity: usize) -> Failure {
+    fail(
+        BpmStatus::BPM_ERROR_BUFFER_TOO_SMALL,
+        format!("{needed} hits need room for {needed} entries but the capacity is {capacity}; call again with capacity >= {needed}"),
+    )
+}
+
+fn too_many_hits() -> Failure {
+    fail(
+        BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
+        "the total number of hits does not fit in size_t",
+    )
+}
+
+thread_local! {
+    static POINT_HITS: Cell<Vec<u32>> = const { Cell::new(Vec::new()) };
+    static SEGMENT_HITS: Cell<Vec<SegmentHit>> = const { Cell::new(Vec::new()) };
+}
+
+/// Runs `f` with this thread's scratch vector, empty. The vector is taken out of its slot for
+/// the call, so a callback that queries again on the same thread gets a slot of its own; the
+/// larger of the two is kept afterwards, so the scratch only grows.
+fn with_scratch<T: 'static, R>(
+    key: &'static LocalKey<Cell<Vec<T>>>,
+    f: impl FnOnce(&mut Vec<T>) -> R,
+) -> R {
+    let mut v = key.try_with(Cell::take).unwrap_or_default();
+    v.clear();
+    let result = f(&mut v);
+    let _ = key.try_with(move |slot| {
+        let other = slot.take();
+        slot.set(if other.capacity() > v.capacity() {
+            other
+        } else {
+            v
+        });
+    });
+    result
+}
+
+/// The store behind a handle.
+///
+/// # Safety
+/// `store` is NULL or a live handle from `bpm_store_build`.
+unsafe fn store_ref<'a>(store: *const BpmStore) -> FfiResult<&'a dyn PhotonStore> {
+    // SAFETY: by the caller's guarantee a non-null `store` points to a live `BpmStore`, which
+    // is immutable while queries run.
+    match unsafe { store.as_ref() } {
+        Some(s) => Ok(s.store.as_ref()),
+        None => Err(fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`store` is NULL")),
+    }
+}
+
+/// Copies `hits` to `ids[first..]` as far as `capacity` allows.
+///
+/// # Safety
+/// `ids` is writable for `capacity` elements (or `capacity` is 0).
+unsafe fn write_ids(ids: *mut u32, capacity: usize, first: usize, hits: &[u32]) {
+    for (k, &id) in hits.iter().enumerate().take(capacity.saturating_sub(first)) {
+        // SAFETY: `first + k < capacity`, and `ids` is writable for `capacity` elements.
+        unsafe { write_at(ids, first + k, id) };
+    }
+}
+
+/// Copies `hits` to `ids[first..]` and, when `ts` is not NULL, their parameters to `ts[first..]`,
+/// as far as `capacity` allows.
+///
+/// # Safety
+/// `ids`, and `ts` unless NULL, are writable for `capacity` elements (or `capacity` is 0).
+unsafe fn write_segment_hits(
+    ids: *mut u32,
+    ts: *mut f32,
+    capacity: usize,
+    first: usize,
+    hits: &[SegmentHit],
+) {
+    for (k, h) in hits.iter().enumerate().take(capacity.saturating_sub(first)) {
+        // SAFETY: `first + k < capacity`, and both arrays are writable for `capacity` elements.
+        unsafe {
+            write_at(ids, first + k, h.id);
+            if !ts.is_null() {
+                write_at(ts, first + k, h.t);
+            }
+        }
+    }
+}
+
+/// Checks an output array of `capacity` elements that may be NULL only when `capacity` is 0.
+fn check_output<T>(p: *mut T, capacity: usize, name: &str) -> FfiResult<()> {
+    require_for(p.cast_const(), capacity, name)?;
+    check_extent(capacity, size_of::<T>(), name)
+}
+
+/// Checks a strided array of `n` query points and every point in it.
+///
+/// # Safety
+/// `points` is NULL or readable for `n` points at `stride`.
+unsafe fn check_points(points: *const f32, stride: usize, n: usize) -> FfiResult<()> {
+    check_strided(n, stride, 3 * size_of::<f32>(), false, "points")?;
+    require_for(points, n, "points")?;
+    for k in 0..n {
+        // SAFETY: `points` is non-null (n > 0) and readable for `n` points at the checked stride.
+        to_point(unsafe { read_strided(points.cast(), k, stride) }, Some(k))?;
+    }
+    Ok(())
+}
+
+/// Checks an array of `n` segments and every segment in it.
+///
+/// # Safety
+/// `segments` is NULL or readable for `n` segments.
+unsafe fn check_segments(segments: *const BpmSegment, n: usize) -> FfiResult<()> {
+    check_extent(n, size_of::<BpmSegment>(), "segments")?;
+    require_for(segments, n, "segments")?;
+    for k in 0..n {
+        // SAFETY: `segments` is non-null (n > 0) and readable for `n` segments.
+        unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
+    }
+    Ok(())
+}
+
+/// Reads point `k` of a strided array that [`check_points`] accepted.
+///
+/// # Safety
+/// As for [`check_points`], with `k < n`.
+unsafe fn read_point(points: *const f32, stride: usize, k: usize) -> Vec3 {
+    // SAFETY: forwarded to the caller.
+    Vec3::from_array(unsafe { read_strided(points.cast(), k, stride) })
+}
+
+/// Reads segment `k`.
+///
+/// # Safety
+/// `segments` is readable for more than `k` segments.
+unsafe fn read_segment(segments: *const BpmSegment, k: usize) -> BpmSegment {
+    // SAFETY: forwarded to the caller; the array was checked to fit the address space.
+    unsafe { read_at(segments.cast(), k * size_of::<BpmSegment>()) }
+}
+
+/// Checks an `offsets` array of `n + 1` entries.
+fn check_offsets(offsets: *mut usize, n: usize) -> FfiResult<()> {
+    require(offsets.cast_const(), "offsets")?;
+    let entries = n.checked_add(1).ok_or_else(|| {
+        fail(
+            BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
+            format!("{n} queries need {n} + 1 offsets, more than size_t holds"),
+        )
+    })?;
+    check_extent(entries, size_of::<usize>(), "offsets")
+}
+
+/// Fills `*out_params` with the default build parameters of `kind` (one of the `BPM_STORE_*`
+/// constants).
+///
+/// Returns `BPM_OK`; `BPM_ERROR_UNKNOWN_KIND` for another kind; `BPM_ERROR_NULL_POINTER` when
+/// `out_params` is NULL. `*out_params` is written only on success.
+///
+/// Thread safety: may be called from any thread at any time.
+///
+/// # Safety
+/// `out_params` is NULL or points to writable memory for one `BpmStoreParams`.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_params_default(
+    kind: u32,
+    out_params: *mut BpmStoreParams,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_params_default", || {
+            require(out_params.cast_const(), "out_params")?;
+            let params = StoreParams::new(kind_from_u32(kind)?);
+            // SAFETY: `out_params` is non-null and writable by the contract.
+            unsafe { write_at(out_params, 0, BpmStoreParams::from_params(&params)) };
+            Ok(())
+        })
+    })
+}
+
+/// Builds a store of `count` photons; photon `i` (its id) has the centre
+/// `(const float *)((const char *)centers + i * center_stride_bytes)` (three floats: x, y, z)
+/// and the radius `*(const float *)((const char *)radii + i * radius_stride_bytes)`.
+///
+/// - `center_stride_bytes`: a multiple of 4, at least 12 (12 for packed `float[3]`), so centres
+///   may sit inside larger structs.
+/// - `radius_stride_bytes`: 0 (every photon has the radius `radii[0]`), or a multiple of 4 that
+///   is at least 4.
+/// - `count` may be 0 (an empty store; `centers` and `radii` may then be NULL), and at most
+///   `BPM_MAX_PHOTONS`.
+/// - Every coordinate must be finite with absolute value at most `BPM_MAX_COORD`; every radius
+///   finite, > 0 and at most `BPM_MAX_COORD`.
+/// - `params`: from `bpm_store_params_default`, possibly changed.
+///
+/// The input is copied: the arrays may be freed or reused as soon as the call returns. The
+/// build runs in parallel.
+///
+/// Returns `BPM_OK` and stores the new handle in `*out_store` (release it with
+/// `bpm_store_release`). Otherwise `*out_store` is left as it was and the status says why:
+/// `BPM_ERROR_NULL_POINTER` (`out_store`, `params`, or `centers`/`radii` with `count > 0`),
+/// `BPM_ERROR_UNKNOWN_KIND`, `BPM_ERROR_INVALID_STRIDE`, `BPM_ERROR_COUNT_OVERFLOW`,
+/// `BPM_ERROR_NON_FINITE` (a bad centre), `BPM_ERROR_INVALID_RADIUS`,
+/// `BPM_ERROR_INVALID_ARGUMENT` (a parameter out of range), `BPM_ERROR_OUT_OF_MEMORY` (the copy
+/// of the input). The message names the offending photon index.
+///
+/// Thread safety: may be called from any number of threads at once; each call builds its own
+/// store.
+///
+/// # Safety
+/// `centers` and `radii` are NULL or readable for `count` elements at their strides; `params`
+/// is NULL or points to a `BpmStoreParams`; `out_store` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_build(
+    centers: *const f32,
+    center_stride_bytes: usize,
+    radii: *const f32,
+    radius_stride_bytes: usize,
+    count: usize,
+    params: *const BpmStoreParams,
+    out_store: *mut *mut BpmStore,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_build", || {
+            require(out_store.cast_const(), "out_store")?;
+            require(params, "params")?;
+            // SAFETY: `params` is non-null and points to a `BpmStoreParams` by the contract;
+            // every bit pattern of its plain fields is a valid value.
+            let params = unsafe { read_at::<BpmStoreParams>(params.cast(), 0) }.to_params()?;
+            check_strided(
+                count,
+                center_stride_bytes,
+                3 * size_of::<f32>(),
+                false,
+                "centers",
+            )?;
+            check_strided(count, radius_stride_bytes, size_of::<f32>(), true, "radii")?;
+            if count > MAX_PHOTONS {
+                return Err(fail(
+                    BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
+                    format!("{count} photons exceed the limit of BPM_MAX_PHOTONS ({MAX_PHOTONS})"),
+                ));
+            }
+            require_for(centers, count, "centers")?;
+            require_for(radii, count, "radii")?;
+
+            let mut c: Vec<[f32; 3]> = Vec::new();
+            c.try_reserve_exact(count)
+                .map_err(|_| out_of_memory(count, "centres"))?;
+            let mut r: Vec<f32> = Vec::new();
+            r.try_reserve_exact(count)
+                .map_err(|_| out_of_memory(count, "radii"))?;
+            for i in 0..count {
+                // SAFETY: both arrays are non-null (count > 0) and readable for `count`
+                // elements at the checked strides; any bit pattern is a valid f32.
+                unsafe {
+                    c.push(read_strided(centers.cast(), i, center_stride_bytes));
+                    r.push(read_strided(radii.cast(), i, radius_stride_bytes));
+                }
+            }
+            let store = build_store(&c, &r, &params).map_err(|e| build_failure(e, &c, &r))?;
+            drop((c, r));
+            let handle = Box::into_raw(Box::new(BpmStore { store }));
+            // SAFETY: `out_store` is non-null and writable by the contract.
+            unsafe { write_at(out_store, 0, handle) };
+            Ok(())
+        })
+    })
+}
+
+/// Destroys a store and frees its memory. NULL is accepted and does nothing.
+///
+/// Thread safety: must not run while any other call uses the same store; after it, the handle
+/// is invalid. Different stores may be released from different threads at once.
+///
+/// # Safety
+/// `store` is NULL or a live handle from `bpm_store_build`, not used again afterwards.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_release(store: *mut BpmStore) {
+    ffi_guard!((), {
+        if !store.is_null() {
+            // SAFETY: a non-null `store` came from `Box::into_raw` in `bpm_store_build` and is
+            // released once, by the contract.
+            drop(unsafe { Box::from_raw(store) });
+        }
+    })
+}
+
+/// Finds every photon whose closed ball contains `point`: `|point - c_i|^2 <= r_i^2`, summed as
+/// `dx*dx + dy*dy + dz*dz` in single precision.
+///
+/// Writes the number of hits to `*out_count` and the first `min(hits, capacity)` ids, in no
+/// particular order, to `ids`. `ids` may be NULL when `capacity` is 0, to ask for the size.
+///
+/// Returns `BPM_OK` when every hit fit; `BPM_ERROR_BUFFER_TOO_SMALL` when `*out_count >
+/// capacity` (call again with a buffer of `*out_count`); `BPM_ERROR_NON_FINITE` for a NaN or
+/// infinite coordinate; `BPM_ERROR_NULL_POINTER` (`store`, `point`, `out_count`, or `ids` with
+/// `capacity > 0`). On the last two nothing is written.
+///
+/// Thread safety: any number of threads may query the same store at once. Steady-state calls
+/// do not allocate.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `point` is NULL or readable for 3 floats; `ids` is
+/// writable for `capacity` elements; `out_count` is NULL or writable.
+/// cbindgen:ptrs-as-arrays=[[point;3]]
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_query_point(
+    store: *const BpmStore,
+    point: *const f32,
+    ids: *mut u32,
+    capacity: usize,
+    out_count: *mut usize,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_query_point", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            require(point, "point")?;
+            require(out_count.cast_const(), "out_count")?;
+            check_output(ids, capacity, "ids")?;
+            // SAFETY: `point` is non-null and readable for 3 floats by the contract.
+            let p = to_point(unsafe { read_at(point.cast(), 0) }, None)?;
+            let count = with_scratch(&POINT_HITS, |hits| {
+                store.query_point(p, hits);
+                // SAFETY: `ids` is writable for `capacity` elements by the contract.
+                unsafe { write_ids(ids, capacity, 0, hits) };
+                hits.len()
+            });
+            // SAFETY: `out_count` is non-null and writable by the contract.
+            unsafe { write_at(out_count, 0, count) };
+            if count > capacity {
+                return Err(too_small(count, capacity));
+            }
+            Ok(())
+        })
+    })
+}
+
+/// Finds every photon whose ball the segment meets, and the parameter `t` where the segment
+/// enters it (`tmin` when it starts inside).
+///
+/// Writes the number of hits to `*out_count`, the first `min(hits, capacity)` ids, in no
+/// particular order, to `ids`, and their parameters to the same positions of `ts` unless `ts`
+/// is NULL. `ids` may be NULL when `capacity` is 0, to ask for the size.
+///
+/// Returns `BPM_OK` when every hit fit; `BPM_ERROR_BUFFER_TOO_SMALL` when `*out_count >
+/// capacity`; `BPM_ERROR_NON_FINITE` for a NaN or infinite component;
+/// `BPM_ERROR_INVALID_ARGUMENT` for `tmin > tmax`; `BPM_ERROR_NULL_POINTER` (`store`, `segment`,
+/// `out_count`, or `ids` with `capacity > 0`). On the last three nothing is written.
+///
+/// Thread safety: any number of threads may query the same store at once. Steady-state calls
+/// do not allocate.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `segment` is NULL or readable; `ids`, and `ts` unless
+/// NULL, are writable for `capacity` elements; `out_count` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_query_segment(
+    store: *const BpmStore,
+    segment: *const BpmSegment,
+    ids: *mut u32,
+    ts: *mut f32,
+    capacity: usize,
+    out_count: *mut usize,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_query_segment", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            require(segment, "segment")?;
+            require(out_count.cast_const(), "out_count")?;
+            check_output(ids, capacity, "ids")?;
+            check_output(ts, if ts.is_null() { 0 } else { capacity }, "ts")?;
+            // SAFETY: `segment` is non-null and readable by the contract.
+            let seg = unsafe { read_segment(segment, 0) }.to_segment(None)?;
+            let count = with_scratch(&SEGMENT_HITS, |hits| {
+                store.query_segment(&seg, hits);
+                // SAFETY: `ids` and a non-null `ts` are writable for `capacity` elements.
+                unsafe { write_segment_hits(ids, ts, capacity, 0, hits) };
+                hits.len()
+            });
+            // SAFETY: `out_count` is non-null and writable by the contract.
+            unsafe { write_at(out_count, 0, count) };
+            if count > capacity {
+                return Err(too_small(count, capacity));
+            }
+            Ok(())
+        })
+    })
+}
+
+/// Runs `n` point queries in one call. Point `k` is the three floats at
+/// `(const char *)points + k * point_stride_bytes` (a multiple of 4, at least 12).
+///
+/// The hits of query `k` are `ids[offsets[k] .. offsets[k + 1]]`, in no particular order;
+/// `offsets` has `n + 1` entries and `offsets[0] = 0`. `*out_total = offsets[n]` is the total
+/// number of hits. When it exceeds `capacity`, `ids` holds the first `capacity` of them (the
+/// queries whose range ends at or before `capacity` are complete), `offsets` and `*out_total`
+/// are still complete, and the call returns `BPM_ERROR_BUFFER_TOO_SMALL`: call again with a
+/// buffer of `*out_total`. `ids` may be NULL when `capacity` is 0. `points` may be NULL when `n`
+/// is 0.
+///
+/// Every point is checked before anything is written: `BPM_ERROR_NON_FINITE` names the first bad
+/// query. Other failures: `BPM_ERROR_NULL_POINTER`, `BPM_ERROR_INVALID_STRIDE`,
+/// `BPM_ERROR_COUNT_OVERFLOW`.
+///
+/// Thread safety: any number of threads may query the same store at once. Steady-state calls
+/// do not allocate.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `points` is NULL or readable for `n` points at the stride;
+/// `offsets` is NULL or writable for `n + 1` entries; `ids` is writable for `capacity`
+/// elements; `out_total` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_query_points(
+    store: *const BpmStore,
+    points: *const f32,
+    point_stride_bytes: usize,
+    n: usize,
+    offsets: *mut usize,
+    ids: *mut u32,
+    capacity: usize,
+    out_total: *mut usize,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_query_points", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            check_offsets(offsets, n)?;
+            require(out_total.cast_const(), "out_total")?;
+            check_output(ids, capacity, "ids")?;
+            // SAFETY: `points` is NULL or readable for `n` points at the stride.
+            unsafe { check_points(points, point_stride_bytes, n) }?;
+            let total = with_scratch(&POINT_HITS, |hits| -> FfiResult<usize> {
+                let mut total = 0usize;
+                // SAFETY: `offsets` is writable for `n + 1` entries.
+                unsafe { write_at(offsets, 0, 0) };
+                for k in 0..n {
+                    hits.clear();
+                    // SAFETY: `k < n` and the points were checked above.
+                    store.query_point(unsafe { read_point(points, point_stride_bytes, k) }, hits);
+                    // SAFETY: `ids` is writable for `capacity` elements.
+                    unsafe { write_ids(ids, capacity, total, hits) };
+                    total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
+                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+                    unsafe { write_at(offsets, k + 1, total) };
+                }
+                Ok(total)
+            })?;
+            // SAFETY: `out_total` is non-null and writable by the contract.
+            unsafe { write_at(out_total, 0, total) };
+            if total > capacity {
+                return Err(too_small(total, capacity));
+            }
+            Ok(())
+        })
+    })
+}
+
+/// Runs `n` segment queries in one call; `segments` is an array of `n` segments (NULL allowed
+/// when `n` is 0).
+///
+/// The hits of segment `k` are `ids[offsets[k] .. offsets[k + 1]]`, with their entry parameters
+/// at the same positions of `ts` unless `ts` is NULL; `offsets` has `n + 1` entries. Buffer
+/// rules as for `bpm_store_query_points`: `*out_total` is the total number of hits, and when it
+/// exceeds `capacity` the call returns `BPM_ERROR_BUFFER_TOO_SMALL` with `offsets` and
+/// `*out_total` complete and the first `capacity` hits written.
+///
+/// Every segment is checked before anything is written: `BPM_ERROR_NON_FINITE` or
+/// `BPM_ERROR_INVALID_ARGUMENT` (`tmin > tmax`) names the first bad one. Other failures:
+/// `BPM_ERROR_NULL_POINTER`, `BPM_ERROR_COUNT_OVERFLOW`.
+///
+/// Thread safety: any number of threads may query the same store at once. Steady-state calls
+/// do not allocate.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `segments` is NULL or readable for `n` segments; `offsets`
+/// is NULL or writable for `n + 1` entries; `ids`, and `ts` unless NULL, are writable for
+/// `capacity` elements; `out_total` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_query_segments(
+    store: *const BpmStore,
+    segments: *const BpmSegment,
+    n: usize,
+    offsets: *mut usize,
+    ids: *mut u32,
+    ts: *mut f32,
+    capacity: usize,
+    out_total: *mut usize,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_query_segments", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            check_offsets(offsets, n)?;
+            require(out_total.cast_const(), "out_total")?;
+            check_output(ids, capacity, "ids")?;
+            check_output(ts, if ts.is_null() { 0 } else { capacity }, "ts")?;
+            // SAFETY: `segments` is NULL or readable for `n` segments.
+            unsafe { check_segments(segments, n) }?;
+            let total = with_scratch(&SEGMENT_HITS, |hits| -> FfiResult<usize> {
+                let mut total = 0usize;
+                // SAFETY: `offsets` is writable for `n + 1` entries.
+                unsafe { write_at(offsets, 0, 0) };
+                for k in 0..n {
+                    hits.clear();
+                    // SAFETY: `k < n`; the segment was checked above.
+                    let seg = unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
+                    store.query_segment(&seg, hits);
+                    // SAFETY: `ids` and a non-null `ts` are writable for `capacity` elements.
+                    unsafe { write_segment_hits(ids, ts, capacity, total, hits) };
+                    total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
+                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+                    unsafe { write_at(offsets, k + 1, total) };
+                }
+                Ok(total)
+            })?;
+            // SAFETY: `out_total` is non-null and writable by the contract.
+            unsafe { write_at(out_total, 0, total) };
+            if total > capacity {
+                return Err(too_small(total, capacity));
+            }
+            Ok(())
+        })
+    })
+}
+
+/// Runs `n` point queries (points as for `bpm_store_query_points`) and calls
+/// `callback(user, k, id)` for every hit of query `k`, queries in order, hits of one query in no
+/// particular order. No buffer is needed.
+///
+/// Returns `BPM_OK` after the last hit; `BPM_ERROR_CANCELLED` as soon as the callback returns
+/// nonzero (no further calls are made); `BPM_ERROR_NULL_POINTER` for a NULL `store` or
+/// `callback` (or `points` with `n > 0`); `BPM_ERROR_INVALID_STRIDE`, `BPM_ERROR_COUNT_OVERFLOW`;
+/// `BPM_ERROR_NON_FINITE` for a bad point, found before the first call of the callback.
+///
+/// The callback runs on the calling thread and may call bpm functions itself, queries of this
+/// store included, but must not release the store.
+///
+/// Thread safety: any number of threads may query the same store at once.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `points` is NULL or readable for `n` points at the stride;
+/// `callback` is NULL or a function of this signature, to which `user` is passed unchanged.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_for_each_point(
+    store: *const BpmStore,
+    points: *const f32,
+    point_stride_bytes: usize,
+    n: usize,
+    callback: BpmPointHitFn,
+    user: *mut c_void,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_for_each_point", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            let callback = callback
+                .ok_or_else(|| fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`callback` is NULL"))?;
+            // SAFETY: `points` is NULL or readable for `n` points at the stride.
+            unsafe { check_points(points, point_stride_bytes, n) }?;
+            with_scratch(&POINT_HITS, |hits| {
+                for k in 0..n {
+                    hits.clear();
+                    // SAFETY: `k < n` and the points were checked above.
+                    store.query_point(unsafe { read_point(points, point_stride_bytes, k) }, hits);
+                    for &id in hits.iter() {
+                        // SAFETY: `callback` is a valid function of this signature by the
+                        // contract; `user` is the caller's and passed through untouched.
+                        let r = unsafe { callback(user, k, id) };
+                        if r != 0 {
+                            return Err(fail(
+                                BpmStatus::BPM_ERROR_CANCELLED,
+                                format!("the callback returned {r} at query {k}; the walk stopped"),
+                            ));
+                        }
+                    }
+                }
+                Ok(())
+            })
+        })
+    })
+}
+
+/// Runs `n` segment queries and calls `callback(user, k, id, t)` for every hit of segment `k`,
+/// segments in order, hits of one segment in no particular order. No buffer is needed.
+///
+/// Returns `BPM_OK` after the last hit; `BPM_ERROR_CANCELLED` as soon as the callback returns
+/// nonzero (no further calls are made); `BPM_ERROR_NULL_POINTER` for a NULL `store` or
+/// `callback` (or `segments` with `n > 0`); `BPM_ERROR_COUNT_OVERFLOW`; `BPM_ERROR_NON_FINITE` or
+/// `BPM_ERROR_INVALID_ARGUMENT` for a bad segment, found before the first call of the callback.
+///
+/// The callback runs on the calling thread and may call bpm functions itself, queries of this
+/// store included, but must not release the store.
+///
+/// Thread safety: any number of threads may query the same store at once.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `segments` is NULL or readable for `n` segments;
+/// `callback` is NULL or a function of this signature, to which `user` is passed unchanged.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_for_each_segment(
+    store: *const BpmStore,
+    segments: *const BpmSegment,
+    n: usize,
+    callback: BpmSegmentHitFn,
+    user: *mut c_void,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_for_each_segment", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            let callback = callback
+                .ok_or_else(|| fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`callback` is NULL"))?;
+            // SAFETY: `segments` is NULL or readable for `n` segments.
+            unsafe { check_segments(segments, n) }?;
+            with_scratch(&SEGMENT_HITS, |hits| {
+                for k in 0..n {
+                    hits.clear();
+                    // SAFETY: `k < n`; the segment was checked above.
+                    let seg = unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
+                    store.query_segment(&seg, hits);
+                    for h in hits.iter() {
+                        // SAFETY: `callback` is a valid function of this signature by the
+                        // contract; `user` is the caller's and passed through untouched.
+                        let r = unsafe { callback(user, k, h.id, h.t) };
+                        if r != 0 {
+                            return Err(fail(
+                                BpmStatus::BPM_ERROR_CANCELLED,
+                                format!(
+                                    "the callback returned {r} at segment {k}; the walk stopped"
+                                ),
+                            ));
+                        }
+                    }
+                }
+                Ok(())
+            })
+        })
+    })
+}
+
+/// Fills `*out_stats` with what the store reports about itself (memory, shape, probe lengths,
+/// digest, kind).
+///
+/// Returns `BPM_OK`, or `BPM_ERROR_NULL_POINTER` for a NULL `store` or `out_stats`.
+///
+/// Thread safety: may run while other threads query the same store.
+///
+/// # Safety
+/// `store` is NULL or a live handle; `out_stats` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_store_stats(
+    store: *const BpmStore,
+    out_stats: *mut BpmStoreStats,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_store_stats", || {
+            // SAFETY: `store` is NULL or live by the contract.
+            let store = unsafe { store_ref(store) }?;
+            require(out_stats.cast_const(), "out_stats")?;
+            let stats = BpmStoreStats::from_stats(&store.stats(), store.kind());
+            // SAFETY: `out_stats` is non-null and writable by the contract.
+            unsafe { write_at(out_stats, 0, stats) };
+            Ok(())
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::MAX_COORD;
+
+    #[test]
+    fn constants_match_the_rust_api() {
+        assert_eq!(BPM_STORE_HASH_TREE, StoreKind::HashTree as u32);
+        assert_eq!(BPM_STORE_KD_TREE, StoreKind::KdTree as u32);
+        assert_eq!(BPM_STORE_HASHED_GRID, StoreKind::HashedGrid as u32);
+        assert_eq!(BPM_STORE_BRUTE_FORCE, StoreKind::BruteForce as u32);
+        assert_eq!(BPM_MAX_PHOTONS as usize, MAX_PHOTONS);
+        assert_eq!(BPM_MAX_COORD, MAX_COORD);
+        for kind in StoreKind::ALL {
+            let p = StoreParams::new(kind);
+            assert_eq!(BpmStoreParams::from_params(&p).to_params().unwrap(), p);
+        }
+    }
+
+    #[test]
+    fn layouts() {
+        assert_eq!(size_of::<BpmStoreParams>(), 32);
+        assert_eq!(size_of::<BpmSegment>(), 32);
+        assert_eq!(size_of::<BpmStoreStats>(), 72);
+    }
+
+    #[test]
+    fn scratch_is_reused_and_reentrant() {
+        let cap = with_scratch(&POINT_HITS, |v| {
+            v.extend(0..1000);
+            // A nested use gets a vector of its own.
+            with_scratch(&POINT_HITS, |inner| {
+                assert!(inner.is_empty());
+                inner.push(1);
+            });
+            v.capacity()
+        });
+        with_scratch(&POINT_HITS, |v| {
+            assert!(v.is_empty());
+            assert_eq!(v.capacity(), cap);
+        });
+    }
+}
