@@ -6,7 +6,7 @@
 //! the left child next to its parent.
 
 use super::{
-    digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats,
+    digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
 use crate::geom::{Aabb, Segment, SegmentHit};
 use glam::Vec3;
@@ -15,7 +15,7 @@ use glam::Vec3;
 #[repr(C, align(32))]
 struct Node {
     min: [f32; 3],
-    /// Leaf: first photon slot. Inner: index of the right child (the left is the next node).
+    /// Leaf: first photon block. Inner: index of the right child (the left is the next node).
     a: u32,
     max: [f32; 3],
     /// Leaf: photon count (> 0). Inner: 0.
@@ -43,7 +43,7 @@ impl Node {
 
 pub struct KdTree {
     nodes: Vec<Node>,
-    photons: PhotonSoa,
+    photons: PhotonBlocks,
     max_depth: u32,
     leaves: usize,
 }
@@ -56,16 +56,23 @@ impl KdTree {
         let n = input.centers.len();
         let mut order: Vec<u32> = (0..n as u32).collect();
         partition(input, &mut order, params.leaf_size as usize);
-        let photons = PhotonSoa::gather(input.centers, input.radii, &order);
         let mut tree = KdTree {
             nodes: Vec::with_capacity(2 * n / params.leaf_size.max(1) as usize + 1),
-            photons,
+            photons: PhotonBlocks::default(),
             max_depth: 0,
             leaves: 0,
         };
         if n > 0 {
-            tree.emit(input, 0, n, 0, params.leaf_size as usize);
+            tree.emit(input, &order, 0, n, 0, params.leaf_size as usize);
         }
+        // Photons in blocks of eight, each leaf starting a block (the hash tree's layout too).
+        let leaves: Vec<usize> = (0..tree.nodes.len()).filter(|&i| tree.nodes[i].count > 0).collect();
+        let runs: Vec<(u32, u32)> = leaves.iter().map(|&i| (tree.nodes[i].a, tree.nodes[i].count)).collect();
+        let (photons, first_blocks) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &runs);
+        for (&i, &b) in leaves.iter().zip(&first_blocks) {
+            tree.nodes[i].a = b;
+        }
+        tree.photons = photons;
         tree
     }
 
@@ -73,6 +80,7 @@ impl KdTree {
     fn emit(
         &mut self,
         input: &Input,
+        order: &[u32],
         start: usize,
         len: usize,
         depth: u32,
@@ -91,12 +99,12 @@ impl KdTree {
             self.nodes[index].a = start as u32;
             self.nodes[index].count = len as u32;
             (start..start + len).fold(Aabb::EMPTY, |b, s| {
-                b.union(&input.sphere_bounds(self.photons.ids[s] as usize))
+                b.union(&input.sphere_bounds(order[s] as usize))
             })
         } else {
             let half = len / 2;
-            let left = self.emit(input, start, half, depth + 1, leaf_size);
-            let right = self.emit(input, start + half, len - half, depth + 1, leaf_size);
+            let left = self.emit(input, order, start, half, depth + 1, leaf_size);
+            let right = self.emit(input, order, start + half, len - half, depth + 1, leaf_size);
             self.nodes[index].a = right as u32;
             self.nodes[left].bounds().union(&self.nodes[right].bounds())
         };
@@ -223,7 +231,7 @@ impl PhotonStore for KdTree {
                             nd.max[2].to_bits() as u64,
                         ]
                     })
-                    .chain(self.photons.ids.iter().map(|&i| i as u64)),
+                    .chain(self.photons.ids().iter().map(|&i| i as u64)),
             ),
             ..Default::default()
         }
