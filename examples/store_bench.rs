@@ -53,6 +53,9 @@ fn main() {
     base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();
     base.threads = threads as u32;
     let peer = !args.iter().any(|a| a == "--no-peer");
+    let seg_kind = arg("--segment-kind", "volume");
+    println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall)");
+    println!();
 
     println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -64,13 +67,7 @@ fn main() {
             let pts: Vec<Vec3> = (0..points)
                 .map(|i| Vec3::from(probe.centers[i % probe.centers.len()]))
                 .collect();
-            let segs: Vec<Segment> = (0..segments)
-                .map(|_| {
-                    let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
-                    let b = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
-                    Segment::new(a, b - a, 0.0, 1.0)
-                })
-                .collect();
+            let segs = make_segments(&seg_kind, &probe, segments, &mut rng);
             let mut rows = Vec::new();
             rows.extend(measure_all(&ph, &kinds, base, &pts, &segs));
             if peer {
@@ -120,6 +117,30 @@ fn main() {
             }
         }
     }
+}
+
+fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Vec<Segment> {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for c in &probe.centers {
+        lo = lo.min(Vec3::from(*c));
+        hi = hi.max(Vec3::from(*c));
+    }
+    let pad = ((hi - lo).max_element() * 0.25 - (hi - lo)).max(Vec3::ZERO) * 0.5;
+    let (lo, hi) = (lo - pad, hi + pad);
+    let diag = (hi - lo).length();
+    (0..count)
+        .map(|_| match kind {
+            "chord" => {
+                let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
+                let b = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
+                Segment::new(a, b - a, 0.0, 1.0)
+            }
+            _ => {
+                let o = lo + (hi - lo) * Vec3::new(rng.f32(), rng.f32(), rng.f32());
+                Segment::new(o, Vec3::from(rng.unit_vec()), 0.0, rng.f32() * 0.5 * diag)
+            }
+        })
+        .collect()
 }
 
 fn make(d: &str, n: usize, seed: u64) -> Photons {

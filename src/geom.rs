@@ -195,3 +195,58 @@ pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
 /// The margin every store adds to sphere bounds, relative to the extent of all sphere bounds.
 /// It dwarfs the f32 rounding of the point predicate and the f64 rounding of segment walks.
 pub const PRUNE_MARGIN_REL: f32 = 1e-5;
+
+/// The segment in f32 in a frame whose origin is where it enters a store's bounds, for cheap
+/// conservative pruning (eight lanes at a time) before the exact f64 predicate.
+///
+/// Coordinates here are at most a few bound extents `S` in size, so f32 rounding stays near
+/// `1e-7 S`; every test widens by `eps = 4e-6 S`, which keeps pruning conservative with a wide
+/// safety factor while rejecting almost everything that misses.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalSegment {
+    pub origin: Vec3,
+    pub dir: Vec3,
+    pub inv_dir: Vec3,
+    /// `1 / |dir|^2`, or 0 for a zero direction.
+    pub inv_len2: f32,
+    /// Local parameter range: `t_local = t - t_enter`, in `[0, t_end]`.
+    pub t_end: f32,
+    pub eps: f32,
+}
+
+impl LocalSegment {
+    /// `s` restricted to `[t0, t1]`, seen from `s.at(t0)`; `scale` is the bounds' largest extent.
+    pub fn new(s: &SegmentF64, t0: f64, t1: f64, scale: f32) -> LocalSegment {
+        let dir = s.d.as_vec3();
+        let len2 = dir.length_squared();
+        LocalSegment {
+            origin: s.at(t0).as_vec3(),
+            dir,
+            inv_dir: dir.recip(),
+            inv_len2: if len2 > 0.0 { 1.0 / len2 } else { 0.0 },
+            t_end: (t1 - t0) as f32,
+            eps: 4e-6 * scale.max(f32::MIN_POSITIVE) + (t1 - t0) as f32 * dir.length() * 4e-6,
+        }
+    }
+
+    /// False only when the segment certainly misses the box grown by `eps`.
+    #[inline(always)]
+    pub fn may_meet(&self, b: &Aabb) -> bool {
+        let mut t0 = 0.0f32;
+        let mut t1 = self.t_end;
+        for a in 0..3 {
+            let lo = b.min[a] - self.eps - self.origin[a];
+            let hi = b.max[a] + self.eps - self.origin[a];
+            if self.dir[a] == 0.0 {
+                if lo > 0.0 || hi < 0.0 {
+                    return false;
+                }
+            } else {
+                let (ta, tb) = (lo * self.inv_dir[a], hi * self.inv_dir[a]);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        t0 <= t1
+    }
+}

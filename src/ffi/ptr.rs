@@ -76,7 +76,7 @@ pub(crate) fn check_strided(
 /// # Safety
 /// `base + offset .. base + offset + size_of::<T>()` must be readable memory of one allocation,
 /// holding a valid `T`.
-#[inline(always)]
+#[inline]
 pub(crate) unsafe fn read_at<T: Copy>(base: *const u8, offset: usize) -> T {
     // SAFETY: the caller guarantees the bytes are in one readable allocation and form a valid
     // `T`; the read is unaligned, so no alignment is needed.
@@ -88,7 +88,7 @@ pub(crate) unsafe fn read_at<T: Copy>(base: *const u8, offset: usize) -> T {
 /// # Safety
 /// As [`read_at`] with `offset = index * stride`, which the caller has checked with
 /// [`check_strided`].
-#[inline(always)]
+#[inline]
 pub(crate) unsafe fn read_strided<T: Copy>(base: *const u8, index: usize, stride: usize) -> T {
     // SAFETY: forwarded to the caller; `index * stride` does not overflow by `check_strided`.
     unsafe { read_at(base, index * stride) }
@@ -98,7 +98,7 @@ pub(crate) unsafe fn read_strided<T: Copy>(base: *const u8, index: usize, stride
 ///
 /// # Safety
 /// `base` must point to writable memory for at least `index + 1` elements of `T`.
-#[inline(always)]
+#[inline]
 pub(crate) unsafe fn write_at<T>(base: *mut T, index: usize, value: T) {
     // SAFETY: the caller guarantees element `index` is writable; unaligned, so no alignment
     // requirement, and `write` never reads (or drops) the old, possibly uninitialised, value.

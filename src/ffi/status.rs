@@ -137,8 +137,8 @@ mod tests {
 
     #[test]
     fn names() {
-        // SAFETY: `bpm_status_name` returns a pointer to a static NUL-terminated string.
         let name = |v: c_int| {
+            // SAFETY: `bpm_status_name` returns a pointer to a static NUL-terminated string.
             unsafe { CStr::from_ptr(bpm_status_name(v)) }
                 .to_str()
                 .unwrap()

@@ -32,7 +32,9 @@ pub const BPM_STORE_HASHED_GRID: u32 = 2;
 /// Store kind: every photon tested on every query (the reference answer).
 pub const BPM_STORE_BRUTE_FORCE: u32 = 3;
 
-/// Most photons one store holds (ids are `uint32_t` and one value is kept free).
+/// Most photons any store holds (ids are `uint32_t` and one value is kept free). A kind may hold
+/// fewer (the hash tree addresses photon blocks with 27 bits); `bpm_store_build` reports a count
+/// above the kind's limit as `BPM_ERROR_COUNT_OVERFLOW`, with the limit in the message.
 pub const BPM_MAX_PHOTONS: u32 = 4_294_967_294;
 /// Largest accepted absolute photon coordinate and radius.
 pub const BPM_MAX_COORD: f32 = 1e18;
@@ -457,7 +459,7 @@ pub unsafe extern "C" fn bpm_store_params_default(
 /// - `radius_stride_bytes`: 0 (every photon has the radius `radii[0]`), or a multiple of 4 that
 ///   is at least 4.
 /// - `count` may be 0 (an empty store; `centers` and `radii` may then be NULL), and at most
-///   `BPM_MAX_PHOTONS`.
+///   `BPM_MAX_PHOTONS` (or the kind's own, lower, limit).
 /// - Every coordinate must be finite with absolute value at most `BPM_MAX_COORD`; every radius
 ///   finite, > 0 and at most `BPM_MAX_COORD`.
 /// - `params`: from `bpm_store_params_default`, possibly changed.

@@ -8,7 +8,7 @@
 use super::{
     digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
-use crate::geom::{Aabb, Segment, SegmentHit};
+use crate::geom::{Aabb, LocalSegment, Segment, SegmentHit};
 use glam::Vec3;
 
 #[derive(Clone, Copy, Debug)]
@@ -188,9 +188,9 @@ impl PhotonStore for KdTree {
             return;
         }
         let s = seg.to_f64();
-        if self.nodes[0].bounds().clip_segment(&s, 0.0).is_none() {
-            return;
-        }
+        let root = self.nodes[0].bounds();
+        let Some((t0, t1)) = root.clip_segment(&s, 0.0) else { return };
+        let local = LocalSegment::new(&s, t0, t1, root.extent().max_element());
         let mut stack = [0u32; STACK];
         let mut sp = 1;
         while sp > 0 {
@@ -198,12 +198,11 @@ impl PhotonStore for KdTree {
             let i = stack[sp] as usize;
             let node = &self.nodes[i];
             if node.count > 0 {
-                self.photons
-                    .collect_segment(node.a as usize, node.count as usize, &s, out);
+                self.photons.collect_segment(node.a as usize, node.count as usize, &s, &local, out);
                 continue;
             }
             for child in [i + 1, node.a as usize] {
-                if self.nodes[child].bounds().clip_segment(&s, 0.0).is_some() {
+                if local.may_meet(&self.nodes[child].bounds()) {
                     stack[sp] = child as u32;
                     sp += 1;
                 }

@@ -5,7 +5,7 @@
 //! a kernel load eight lanes from any start without a bounds branch; padding never matches
 //! (`r2 = -1`).
 
-use crate::geom::{point_in_ball, segment_enters_ball, SegmentF64, SegmentHit};
+use crate::geom::{point_in_ball, segment_enters_ball, LocalSegment, SegmentF64, SegmentHit};
 use glam::{DVec3, Vec3};
 use wide::{f32x8, CmpLe};
 
@@ -254,15 +254,37 @@ impl PhotonBlocks {
         }
     }
 
-    /// Appends the hits on the segment among the first `len` photons from `block` on.
+    /// Appends the hits on the segment among the first `len` photons from `block` on. Eight
+    /// lanes at a time, an f32 distance test in the local frame rejects every ball the segment
+    /// certainly misses; the exact f64 predicate decides the rest.
     #[inline]
-    pub fn collect_segment(&self, block: usize, len: usize, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {
-        for k in 0..len {
-            let b = &self.blocks[block + k / LANES];
-            let lane = k % LANES;
-            let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
-            if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
-                out.push(SegmentHit { id: self.ids[(block + k / LANES) * LANES + lane], t: t as f32 });
+    pub fn collect_segment(&self, block: usize, len: usize, seg: &SegmentF64, local: &LocalSegment, out: &mut Vec<SegmentHit>) {
+        let (ox, oy, oz) = (f32x8::splat(local.origin.x), f32x8::splat(local.origin.y), f32x8::splat(local.origin.z));
+        let (dx, dy, dz) = (f32x8::splat(local.dir.x), f32x8::splat(local.dir.y), f32x8::splat(local.dir.z));
+        let inv_len2 = f32x8::splat(local.inv_len2);
+        let t_end = f32x8::splat(local.t_end);
+        let eps = f32x8::splat(local.eps);
+        for (k, b) in self.blocks[block..block + len.div_ceil(LANES)].iter().enumerate() {
+            let cx = f32x8::from(b.x) - ox;
+            let cy = f32x8::from(b.y) - oy;
+            let cz = f32x8::from(b.z) - oz;
+            // Closest point of the segment to each centre.
+            let t = ((cx * dx + cy * dy + cz * dz) * inv_len2).max(f32x8::ZERO).min(t_end);
+            let qx = cx - t * dx;
+            let qy = cy - t * dy;
+            let qz = cz - t * dz;
+            let d2 = qx * qx + qy * qy + qz * qz;
+            // Empty lanes have r2 = -1: sqrt is NaN and the comparison fails.
+            let reach = f32x8::from(b.r2).sqrt() + eps;
+            let mut mask = d2.cmp_le(reach * reach).move_mask() as u32;
+            let base = (block + k) * LANES;
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
+                if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
+                    out.push(SegmentHit { id: self.ids[base + lane], t: t as f32 });
+                }
             }
         }
     }

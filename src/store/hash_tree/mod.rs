@@ -35,7 +35,7 @@ mod table;
 use super::dda::{Dda, Grid};
 use super::scratch::{with_mailbox, Mailbox};
 use super::{digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats};
-use crate::geom::{Aabb, Segment, SegmentF64, SegmentHit};
+use crate::geom::{Aabb, LocalSegment, Segment, SegmentF64, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
 use refs::{unpack, RefBlock, NO_LEAF};
@@ -76,6 +76,12 @@ pub struct HashTree {
     photons: PhotonBlocks,
     leaves: usize,
     max_depth: u32,
+}
+
+/// A segment query: the exact segment and its local f32 frame for pruning.
+struct Walk {
+    exact: SegmentF64,
+    local: LocalSegment,
 }
 
 enum Entry {
@@ -146,23 +152,21 @@ impl HashTree {
     /// Tests the photons of every listed leaf, not yet seen by this query, whose bounds the
     /// segment meets.
     #[inline(always)]
-    fn collect_blocks_segment(&self, first: usize, end: usize, s: &SegmentF64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+    fn collect_blocks_segment(&self, first: usize, end: usize, s: &Walk, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
         for block in &self.blocks[first..end] {
-            for lane in 0..8 {
-                let r = block.leaf[lane];
-                if r == NO_LEAF {
-                    continue;
+            let mut mask = block.meeting(&s.local);
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (first_block, len) = unpack(block.leaf[lane]);
+                if mail.first_visit(first_block) {
+                    self.photons.collect_segment(first_block, len, &s.exact, &s.local, out);
                 }
-                let (first_block, len) = unpack(r);
-                if !mail.first_visit(first_block) || block.bounds(lane).clip_segment(s, 0.0).is_none() {
-                    continue;
-                }
-                self.photons.collect_segment(first_block, len, s, out);
             }
         }
     }
 
-    fn walk_segment(&self, t: usize, s: &SegmentF64, ta: f64, tb: f64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+    fn walk_segment(&self, t: usize, s: &Walk, ta: f64, tb: f64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
         let tab = &self.tables[t];
         self.collect_blocks_segment(tab.overflow.0 as usize, tab.overflow.1 as usize, s, mail, out);
         let inv = self.levels.inv_ext.as_dvec3();
@@ -172,7 +176,7 @@ impl HashTree {
             lo: tab.origin.map(|o| o as i64),
             hi: [0, 1, 2].map(|a| (tab.origin[a] + tab.span[a]) as i64),
         };
-        for step in Dda::new(&grid, s, ta, tb) {
+        for step in Dda::new(&grid, &s.exact, ta, tb) {
             let key = self.local_key(tab, step.cell.map(|c| c as u32));
             match self.lookup(tab, key) {
                 None => {}
@@ -218,7 +222,8 @@ impl PhotonStore for HashTree {
         }
         let s = seg.to_f64();
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else { return };
-        with_mailbox(self.photons.block_count(), |mail| self.walk_segment(0, &s, t0, t1, mail, out));
+        let walk = Walk { exact: s, local: LocalSegment::new(&s, t0, t1, self.bounds.extent().max_element()) };
+        with_mailbox(self.photons.block_count(), |mail| self.walk_segment(0, &walk, t0, t1, mail, out));
     }
 
     fn stats(&self) -> StoreStats {

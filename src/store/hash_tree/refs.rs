@@ -6,9 +6,8 @@
 //! most 32 photons and the store at most 2^27 blocks), so opening a leaf needs no further lookup.
 //! Unused lanes hold an empty box (min = +inf, max = -inf) and `NO_LEAF`.
 
-use crate::geom::Aabb;
-use glam::Vec3;
-use wide::{f32x8, CmpGe, CmpLe};
+use crate::geom::{Aabb, LocalSegment};
+use wide::{f32x8, CmpEq, CmpGe, CmpLe};
 
 pub const NO_LEAF: u32 = u32::MAX;
 /// Longest leaf a reference can describe; longer kd leaves are cut into chunks.
@@ -55,7 +54,30 @@ impl RefBlock {
         m.move_mask() as u32
     }
 
-    pub fn bounds(&self, lane: usize) -> Aabb {
-        Aabb { min: Vec3::new(self.min[0][lane], self.min[1][lane], self.min[2][lane]), max: Vec3::new(self.max[0][lane], self.max[1][lane], self.max[2][lane]) }
+    /// Bit `k` set unless the segment certainly misses lane `k`'s bounds grown by `eps` (the
+    /// slab test of [`LocalSegment::may_meet`], eight lanes at once). Empty lanes never pass.
+    #[inline(always)]
+    pub fn meeting(&self, s: &LocalSegment) -> u32 {
+        let eps = f32x8::splat(s.eps);
+        let mut t0 = f32x8::ZERO;
+        let mut t1 = f32x8::splat(s.t_end);
+        let mut inside = f32x8::splat(0.0).cmp_eq(f32x8::ZERO);
+        for a in 0..3 {
+            let o = f32x8::splat(s.origin[a]);
+            let lo = f32x8::from(self.min[a]) - eps - o;
+            let hi = f32x8::from(self.max[a]) + eps - o;
+            if s.dir[a] == 0.0 {
+                inside = inside & lo.cmp_le(f32x8::ZERO) & hi.cmp_ge(f32x8::ZERO);
+            } else {
+                let inv = f32x8::splat(s.inv_dir[a]);
+                let (ta, tb) = (lo * inv, hi * inv);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        // Empty lanes: lo = +inf, hi = -inf, so the slab is empty (or `inside` fails).
+        let valid = f32x8::from(self.min[0]).cmp_le(f32x8::from(self.max[0]));
+        (inside & valid & t0.cmp_le(t1)).move_mask() as u32
     }
+
 }
