@@ -30,10 +30,12 @@ fn main() {
         }
     } else {
         let mut sout = Vec::new();
-        for k in 0..2000 {
-            let (p, q) = (glam::Vec3::from(probe.centers[k]), glam::Vec3::from(probe.centers[k + 2000]));
+        // Volume segments: random origin in the room's box, random direction.
+        let mut rng = datasets::Rng(7);
+        for _ in 0..20000 {
+            let o = glam::Vec3::new(rng.range(0.0, 4.0), rng.range(0.0, 2.6), rng.range(0.0, 5.0));
             sout.clear();
-            s.query_segment(&Segment::new(p, q - p, 0.0, 1.0), &mut sout);
+            s.query_segment(&Segment::new(o, glam::Vec3::from(rng.unit_vec()), 0.0, rng.range(0.0, 3.5)), &mut sout);
             hits += sout.len();
         }
     }

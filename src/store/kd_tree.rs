@@ -15,7 +15,7 @@ use glam::Vec3;
 #[repr(C, align(32))]
 struct Node {
     min: [f32; 3],
-    /// Leaf: first photon block. Inner: index of the right child (the left is the next node).
+    /// Leaf: first photon slot. Inner: index of the right child (the left is the next node).
     a: u32,
     max: [f32; 3],
     /// Leaf: photon count (> 0). Inner: 0.
@@ -65,11 +65,11 @@ impl KdTree {
         if n > 0 {
             tree.emit(input, &order, 0, n, 0, params.leaf_size as usize);
         }
-        // Photons in blocks of eight, each leaf starting a block (the hash tree's layout too).
+        // Photons in blocks of eight, leaves packed without straddling blocks (as in the hash tree).
         let leaves: Vec<usize> = (0..tree.nodes.len()).filter(|&i| tree.nodes[i].count > 0).collect();
         let runs: Vec<(u32, u32)> = leaves.iter().map(|&i| (tree.nodes[i].a, tree.nodes[i].count)).collect();
-        let (photons, first_blocks) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &runs);
-        for (&i, &b) in leaves.iter().zip(&first_blocks) {
+        let (photons, first_slots) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &runs);
+        for (&i, &b) in leaves.iter().zip(&first_slots) {
             tree.nodes[i].a = b;
         }
         tree.photons = photons;

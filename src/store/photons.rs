@@ -151,8 +151,7 @@ fn load8(v: &[f32], s: usize) -> f32x8 {
     f32x8::from(a)
 }
 
-/// Eight photons in one 128-byte, cache-line-aligned block: the layout of the hash tree, where
-/// every leaf starts a new block, so a leaf of up to eight photons is two cache lines.
+/// Eight photons in one 128-byte, cache-line-aligned block.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct PhotonBlock {
@@ -167,36 +166,50 @@ impl PhotonBlock {
     const EMPTY: PhotonBlock = PhotonBlock { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES], r2: [-1.0; LANES] };
 }
 
-/// Photons as blocks of eight; each run (leaf) of the input order starts a new block.
+/// Photons as blocks of eight, addressed by slot (`block * 8 + lane`): the layout of the kd
+/// kinds. Runs (leaves) are packed into blocks in order; a run of up to eight photons never
+/// straddles two blocks, so it costs two cache lines, and a longer run starts a block.
 #[derive(Clone, Debug, Default)]
 pub struct PhotonBlocks {
     blocks: Vec<PhotonBlock>,
-    /// Original id per slot (`block * 8 + lane`); `u32::MAX` in unused lanes.
+    /// Original id per slot; `u32::MAX` in unused slots.
     ids: Vec<u32>,
     photons: usize,
 }
 
+/// Lane mask of slots `lo .. hi` within one block (`0 <= lo < hi <= 8`).
+#[inline(always)]
+fn lane_mask(lo: usize, hi: usize) -> u32 {
+    ((1u32 << hi) - 1) & !((1u32 << lo) - 1)
+}
+
 impl PhotonBlocks {
-    /// Lays out `order[start .. start + len]` for every run; returns the first block of each.
+    /// Lays out `order[start .. start + len]` for every run; returns the first slot of each.
     pub fn from_runs(centers: &[[f32; 3]], radii: &[f32], order: &[u32], runs: &[(u32, u32)]) -> (Self, Vec<u32>) {
-        let total: usize = runs.iter().map(|r| (r.1 as usize).div_ceil(LANES)).sum();
-        let mut pb = PhotonBlocks { blocks: vec![PhotonBlock::EMPTY; total], ids: vec![u32::MAX; total * LANES], photons: order.len() };
         let mut firsts = Vec::with_capacity(runs.len());
         let mut next = 0usize;
-        for &(start, len) in runs {
+        for &(_, len) in runs {
+            let lane = next % LANES;
+            if lane != 0 && lane + len as usize > LANES {
+                next += LANES - lane;
+            }
             firsts.push(next as u32);
+            next += len as usize;
+        }
+        let blocks = next.div_ceil(LANES);
+        let mut pb = PhotonBlocks { blocks: vec![PhotonBlock::EMPTY; blocks], ids: vec![u32::MAX; blocks * LANES], photons: order.len() };
+        for (&(start, len), &first) in runs.iter().zip(&firsts) {
             for k in 0..len as usize {
                 let id = order[start as usize + k];
                 let (c, r) = (centers[id as usize], radii[id as usize]);
-                let b = &mut pb.blocks[next + k / LANES];
-                let lane = k % LANES;
+                let slot = first as usize + k;
+                let (b, lane) = (&mut pb.blocks[slot / LANES], slot % LANES);
                 b.x[lane] = c[0];
                 b.y[lane] = c[1];
                 b.z[lane] = c[2];
                 b.r2[lane] = r * r;
-                pb.ids[(next + k / LANES) * LANES + lane] = id;
+                pb.ids[slot] = id;
             }
-            next += (len as usize).div_ceil(LANES);
         }
         (pb, firsts)
     }
@@ -205,8 +218,9 @@ impl PhotonBlocks {
         self.photons
     }
 
-    pub fn block_count(&self) -> usize {
-        self.blocks.len()
+    /// Slots, used and unused.
+    pub fn slots(&self) -> usize {
+        self.ids.len()
     }
 
     pub fn ids(&self) -> &[u32] {
@@ -217,11 +231,11 @@ impl PhotonBlocks {
         super::vec_bytes(&self.blocks) + super::vec_bytes(&self.ids)
     }
 
-    /// Hints the cache to fetch `block`'s two lines.
+    /// Hints the cache to fetch the block of `slot`.
     #[inline(always)]
-    pub fn prefetch(&self, block: usize) {
+    pub fn prefetch(&self, slot: usize) {
         #[cfg(target_arch = "x86_64")]
-        if let Some(b) = self.blocks.get(block) {
+        if let Some(b) = self.blocks.get(slot / LANES) {
             let p = b as *const PhotonBlock as *const i8;
             // SAFETY: a prefetch has no architectural effect and never faults; both addresses
             // lie inside the 128-byte block `b`.
@@ -232,39 +246,53 @@ impl PhotonBlocks {
         }
     }
 
-    /// Appends the ids of the first `len` photons from `block` on whose balls contain `p`.
+    /// Calls `f(block, lane mask)` for each block that slots `slot .. slot + len` touch.
+    #[inline(always)]
+    fn for_blocks(slot: usize, len: usize, mut f: impl FnMut(usize, u32)) {
+        let end = slot + len;
+        let mut s = slot;
+        while s < end {
+            let b = s / LANES;
+            let hi = end.min((b + 1) * LANES);
+            f(b, lane_mask(s - b * LANES, hi - b * LANES));
+            s = hi;
+        }
+    }
+
+    /// Appends the ids of slots `slot .. slot + len` whose balls contain `p`.
     #[inline]
-    pub fn collect_point(&self, block: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
+    pub fn collect_point(&self, slot: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
         let px = f32x8::splat(p.x);
         let py = f32x8::splat(p.y);
         let pz = f32x8::splat(p.z);
-        for (k, b) in self.blocks[block..block + len.div_ceil(LANES)].iter().enumerate() {
+        Self::for_blocks(slot, len, |bi, lanes| {
+            let b = &self.blocks[bi];
             // Same operations, same order as `point_in_ball`: bit-identical answers.
             let dx = px - f32x8::from(b.x);
             let dy = py - f32x8::from(b.y);
             let dz = pz - f32x8::from(b.z);
             let d2 = dx * dx + dy * dy + dz * dz;
-            let mut mask = d2.cmp_le(f32x8::from(b.r2)).move_mask() as u32;
-            let base = (block + k) * LANES;
+            let mut mask = d2.cmp_le(f32x8::from(b.r2)).move_mask() as u32 & lanes;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
-                out.push(self.ids[base + lane]);
+                out.push(self.ids[bi * LANES + lane]);
                 mask &= mask - 1;
             }
-        }
+        });
     }
 
-    /// Appends the hits on the segment among the first `len` photons from `block` on. Eight
-    /// lanes at a time, an f32 distance test in the local frame rejects every ball the segment
-    /// certainly misses; the exact f64 predicate decides the rest.
+    /// Appends the hits on the segment among slots `slot .. slot + len`. Eight lanes at a time,
+    /// an f32 distance test in the local frame rejects every ball the segment certainly misses;
+    /// the exact f64 predicate decides the rest.
     #[inline]
-    pub fn collect_segment(&self, block: usize, len: usize, seg: &SegmentF64, local: &LocalSegment, out: &mut Vec<SegmentHit>) {
+    pub fn collect_segment(&self, slot: usize, len: usize, seg: &SegmentF64, local: &LocalSegment, out: &mut Vec<SegmentHit>) {
         let (ox, oy, oz) = (f32x8::splat(local.origin.x), f32x8::splat(local.origin.y), f32x8::splat(local.origin.z));
         let (dx, dy, dz) = (f32x8::splat(local.dir.x), f32x8::splat(local.dir.y), f32x8::splat(local.dir.z));
         let inv_len2 = f32x8::splat(local.inv_len2);
         let t_end = f32x8::splat(local.t_end);
         let eps = f32x8::splat(local.eps);
-        for (k, b) in self.blocks[block..block + len.div_ceil(LANES)].iter().enumerate() {
+        Self::for_blocks(slot, len, |bi, lanes| {
+            let b = &self.blocks[bi];
             let cx = f32x8::from(b.x) - ox;
             let cy = f32x8::from(b.y) - oy;
             let cz = f32x8::from(b.z) - oz;
@@ -274,18 +302,17 @@ impl PhotonBlocks {
             let qy = cy - t * dy;
             let qz = cz - t * dz;
             let d2 = qx * qx + qy * qy + qz * qz;
-            // Empty lanes have r2 = -1: sqrt is NaN and the comparison fails.
+            // Unused lanes have r2 = -1: sqrt is NaN and the comparison fails.
             let reach = f32x8::from(b.r2).sqrt() + eps;
-            let mut mask = d2.cmp_le(reach * reach).move_mask() as u32;
-            let base = (block + k) * LANES;
+            let mut mask = d2.cmp_le(reach * reach).move_mask() as u32 & lanes;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
                 if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
-                    out.push(SegmentHit { id: self.ids[base + lane], t: t as f32 });
+                    out.push(SegmentHit { id: self.ids[bi * LANES + lane], t: t as f32 });
                 }
             }
-        }
+        });
     }
 }

@@ -22,7 +22,7 @@
 
 use super::levels::{Levels, MAX_DEPTH};
 use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
-use super::refs::{self, RefBlock, MAX_LEAF};
+use super::refs::{self, Frame, RefBlock, MAX_LEAF};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
 use crate::store::{Input, PhotonBlocks, StoreParams};
@@ -105,6 +105,22 @@ struct Plan {
 }
 
 impl Plan {
+    fn scale(&self, levels: &Levels) -> [f32; 3] {
+        levels.bits[self.depth].map(|b| (1u32 << b) as f32)
+    }
+
+    /// The quantisation frame of the cell with local `key` (as the query forms it).
+    fn cell_frame(&self, levels: &Levels, key: u32) -> Frame {
+        let d = self.delta.map(u32::from);
+        let local = [key & ((1 << d[0]) - 1), (key >> d[0]) & ((1 << d[1]) - 1), key >> (d[0] + d[1])];
+        Frame { scale: self.scale(levels), origin: [0, 1, 2].map(|a| (self.origin[a] + local[a]) as f32), inv_cells: [1.0; 3] }
+    }
+
+    /// The quantisation frame of the whole table (for its overflow list).
+    fn table_frame(&self, levels: &Levels) -> Frame {
+        Frame { scale: self.scale(levels), origin: self.origin.map(|o| o as f32), inv_cells: self.delta.map(|d| 1.0 / ((1u32 << d) as f32)) }
+    }
+
     fn key(&self, cell: [u32; 3]) -> u32 {
         let l = [0, 1, 2].map(|a| cell[a] - self.origin[a]);
         l[0] | l[1] << self.delta[0] | l[2] << (self.delta[0] + self.delta[1])
@@ -220,13 +236,13 @@ fn cells_covered(levels: &Levels, b: (Vec3, Vec3), depth: usize, origin: [u32; 3
 }
 
 /// Appends the leaves as blocks of eight, the last one padded with empty lanes.
-fn push_blocks(blocks: &mut Vec<RefBlock>, leaves: &[Aabb], refs: &[u32], ids: impl Iterator<Item = u32>) {
+fn push_blocks(blocks: &mut Vec<RefBlock>, frame: &Frame, leaf_u: &[(Vec3, Vec3)], refs: &[u32], ids: impl Iterator<Item = u32>) {
     for (k, id) in ids.enumerate() {
         if k % 8 == 0 {
             blocks.push(RefBlock::EMPTY);
         }
-        let leaf = &leaves[id as usize];
-        blocks.last_mut().expect("pushed above").set(k % 8, refs[id as usize], leaf);
+        let (lo, hi) = leaf_u[id as usize];
+        blocks.last_mut().expect("pushed above").set(k % 8, refs[id as usize], frame, lo, hi);
     }
 }
 
@@ -330,8 +346,8 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         max_depth: 0,
     };
     kd.split(0, n, 0);
-    let (photons, first_blocks) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &kd.leaves);
-    let packed: Vec<u32> = kd.leaves.iter().zip(&first_blocks).map(|(&(_, len), &b)| refs::pack(b, len)).collect();
+    let (photons, first_slots) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &kd.leaves);
+    let packed: Vec<u32> = kd.leaves.iter().zip(&first_slots).map(|(&(_, len), &b)| refs::pack(b, len)).collect();
 
     // 3. Leaf sphere bounds.
     let leaves: Vec<Aabb> = kd
@@ -394,7 +410,8 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         let (t, key, _) = cells[k];
         let end = k + cells[k..].partition_point(|c| (c.0, c.1) == (t, key));
         let first = blocks.len() as u32;
-        push_blocks(&mut blocks, &leaves, &packed, cells[k..end].iter().map(|c| c.2));
+        let frame = plans[t as usize].cell_frame(levels, key);
+        push_blocks(&mut blocks, &frame, &leaf_u, &packed, cells[k..end].iter().map(|c| c.2));
         entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first)));
         k = end;
     }
@@ -403,7 +420,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let mut vals = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
         let of_start = blocks.len() as u32;
-        push_blocks(&mut blocks, &leaves, &packed, overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
+        push_blocks(&mut blocks, &plan.table_frame(levels), &leaf_u, &packed, overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
         let e = &mut entries[t];
         e.sort_unstable();
         let count = table::bucket_count(e.len());
@@ -431,6 +448,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         });
     }
 
+    if std::env::var("BPM_DEBUG").is_ok() {
+        let lanes: usize = blocks.iter().map(|b| b.leaf.iter().filter(|&&l| l != super::refs::NO_LEAF).count()).sum();
+        eprintln!("n {n} leaves {} photon bytes {} ref blocks {} ({} lanes used, {:.1} B/photon) buckets {} ({} B/photon) tables {}", leaves.len(), photons.bytes(), blocks.len(), lanes, blocks.len() as f64 * 128.0 / n as f64, buckets.len(), buckets.len() as f64 * 96.0 / n as f64, tables.len());
+    }
     tree.max_depth = kd.max_depth as u32;
     tree.leaves = leaves.len();
     tree.photons = photons;

@@ -12,8 +12,9 @@ use glam::Vec3;
 
 /// Deepest kd level (the split path of a photon is a 60-bit key).
 pub const MAX_DEPTH: usize = 60;
-/// No axis is split more often than this, so coordinates fit u32 and `2^bits` is exact in f32.
-pub const MAX_AXIS_BITS: u8 = 30;
+/// No axis is split more often than this, so cell coordinates and `2^bits` are exact in f32
+/// (finer cells would be below the resolution of the normalised f32 coordinate anyway).
+pub const MAX_AXIS_BITS: u8 = 24;
 
 #[derive(Clone, Debug)]
 pub struct Levels {

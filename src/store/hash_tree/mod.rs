@@ -38,9 +38,9 @@ use super::{digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind
 use crate::geom::{Aabb, LocalSegment, Segment, SegmentF64, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
-use refs::{unpack, RefBlock, NO_LEAF};
+use refs::{unpack, Frame, RefBlock, NO_LEAF};
 use table::{Bucket, SLOTS, SUBTABLE};
-use wide::f32x8;
+use wide::i32x8;
 
 /// One table of the tree, as queries read it.
 #[derive(Clone, Copy, Debug)]
@@ -94,6 +94,18 @@ impl HashTree {
         build::build(input, params)
     }
 
+    /// The quantisation frame of a cell list.
+    #[inline(always)]
+    fn cell_frame(t: &Table, cell: [u32; 3]) -> Frame {
+        Frame { scale: t.scale, origin: cell.map(|c| c as f32), inv_cells: [1.0; 3] }
+    }
+
+    /// The quantisation frame of a table's overflow list: the whole table.
+    #[inline(always)]
+    fn table_frame(t: &Table) -> Frame {
+        Frame { scale: t.scale, origin: t.origin.map(|c| c as f32), inv_cells: t.span.map(|s| 1.0 / (s as f32 + 1.0)) }
+    }
+
     #[inline(always)]
     fn local_key(&self, t: &Table, cell: [u32; 3]) -> u32 {
         let l = [0, 1, 2].map(|a| cell[a].wrapping_sub(t.origin[a]));
@@ -118,9 +130,10 @@ impl HashTree {
     /// bounds test are gathered first and their photon blocks prefetched, so that their cache
     /// misses overlap instead of queueing one after another.
     #[inline(always)]
-    fn collect_blocks_point(&self, first: usize, end: usize, p: Vec3, out: &mut Vec<u32>) {
+    fn collect_blocks_point(&self, first: usize, end: usize, frame: &Frame, u: Vec3, p: Vec3, out: &mut Vec<u32>) {
         const BATCH: usize = 32;
-        let ps = [f32x8::splat(p.x), f32x8::splat(p.y), f32x8::splat(p.z)];
+        let q = frame.quantise(u);
+        let ps = q.map(i32x8::splat);
         let mut open = [0u32; BATCH];
         let mut count = 0;
         for block in &self.blocks[first..end] {
@@ -144,23 +157,24 @@ impl HashTree {
     #[inline(always)]
     fn open_leaves(&self, refs: &[u32], p: Vec3, out: &mut Vec<u32>) {
         for &r in refs {
-            let (block, len) = unpack(r);
-            self.photons.collect_point(block, len, p, out);
+            let (slot, len) = unpack(r);
+            self.photons.collect_point(slot, len, p, out);
         }
     }
 
     /// Tests the photons of every listed leaf, not yet seen by this query, whose bounds the
     /// segment meets.
     #[inline(always)]
-    fn collect_blocks_segment(&self, first: usize, end: usize, s: &Walk, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+    fn collect_blocks_segment(&self, first: usize, end: usize, frame: &Frame, s: &Walk, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+        let ext = self.levels.inv_ext.recip();
         for block in &self.blocks[first..end] {
-            let mut mask = block.meeting(&s.local);
+            let mut mask = block.meeting(&s.local, frame, self.levels.min, ext);
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let (first_block, len) = unpack(block.leaf[lane]);
-                if mail.first_visit(first_block) {
-                    self.photons.collect_segment(first_block, len, &s.exact, &s.local, out);
+                let (slot, len) = unpack(block.leaf[lane]);
+                if mail.first_visit(slot) {
+                    self.photons.collect_segment(slot, len, &s.exact, &s.local, out);
                 }
             }
         }
@@ -168,7 +182,7 @@ impl HashTree {
 
     fn walk_segment(&self, t: usize, s: &Walk, ta: f64, tb: f64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
         let tab = &self.tables[t];
-        self.collect_blocks_segment(tab.overflow.0 as usize, tab.overflow.1 as usize, s, mail, out);
+        self.collect_blocks_segment(tab.overflow.0 as usize, tab.overflow.1 as usize, &Self::table_frame(tab), s, mail, out);
         let inv = self.levels.inv_ext.as_dvec3();
         let grid = Grid {
             origin: self.levels.min.as_dvec3().to_array(),
@@ -177,10 +191,10 @@ impl HashTree {
             hi: [0, 1, 2].map(|a| (tab.origin[a] + tab.span[a]) as i64),
         };
         for step in Dda::new(&grid, &s.exact, ta, tb) {
-            let key = self.local_key(tab, step.cell.map(|c| c as u32));
-            match self.lookup(tab, key) {
+            let cell = step.cell.map(|c| c as u32);
+            match self.lookup(tab, self.local_key(tab, cell)) {
                 None => {}
-                Some(Entry::Blocks(first, end)) => self.collect_blocks_segment(first, end, s, mail, out),
+                Some(Entry::Blocks(first, end)) => self.collect_blocks_segment(first, end, &Self::cell_frame(tab, cell), s, mail, out),
                 Some(Entry::Table(sub)) => self.walk_segment(sub, s, step.t_in, step.t_out, mail, out),
             }
         }
@@ -205,12 +219,12 @@ impl PhotonStore for HashTree {
         loop {
             let tab = &self.tables[t];
             if tab.overflow.0 != tab.overflow.1 {
-                self.collect_blocks_point(tab.overflow.0 as usize, tab.overflow.1 as usize, p, out);
+                self.collect_blocks_point(tab.overflow.0 as usize, tab.overflow.1 as usize, &Self::table_frame(tab), u, p, out);
             }
             let cell = [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => return,
-                Some(Entry::Blocks(first, end)) => return self.collect_blocks_point(first, end, p, out),
+                Some(Entry::Blocks(first, end)) => return self.collect_blocks_point(first, end, &Self::cell_frame(tab, cell), u, p, out),
                 Some(Entry::Table(sub)) => t = sub,
             }
         }
@@ -223,7 +237,7 @@ impl PhotonStore for HashTree {
         let s = seg.to_f64();
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else { return };
         let walk = Walk { exact: s, local: LocalSegment::new(&s, t0, t1, self.bounds.extent().max_element()) };
-        with_mailbox(self.photons.block_count(), |mail| self.walk_segment(0, &walk, t0, t1, mail, out));
+        with_mailbox(self.photons.slots(), |mail| self.walk_segment(0, &walk, t0, t1, mail, out));
     }
 
     fn stats(&self) -> StoreStats {
@@ -265,8 +279,9 @@ impl PhotonStore for HashTree {
     }
 }
 
-/// Most photons a hash tree holds: references address photon blocks with 27 bits.
-pub const MAX_PHOTONS: usize = refs::MAX_BLOCKS - 1;
+/// Most photons a hash tree holds: references address photon slots with 29 bits, and packing
+/// leaves into blocks leaves at most one unused slot per used one.
+pub const MAX_PHOTONS: usize = refs::MAX_SLOTS / 2 - 1;
 
 impl HashTree {
     /// Builds a hash tree directly (the same as [`crate::build_store`] with `StoreKind::HashTree`).
