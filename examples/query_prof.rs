@@ -13,15 +13,33 @@ fn main() {
     };
     let mut probe = probe;
     if std::env::var("SORTED").is_ok() {
-        probe.centers.sort_by(|a, b| (a[2] * 8.0).floor().total_cmp(&(b[2] * 8.0).floor()).then((a[1] * 8.0).floor().total_cmp(&(b[1] * 8.0).floor())).then(a[0].total_cmp(&b[0])));
+        probe.centers.sort_by(|a, b| {
+            (a[2] * 8.0)
+                .floor()
+                .total_cmp(&(b[2] * 8.0).floor())
+                .then((a[1] * 8.0).floor().total_cmp(&(b[1] * 8.0).floor()))
+                .then(a[0].total_cmp(&b[0]))
+        });
     }
     let leaf = a.get(5).map(|s| s.parse().unwrap()).unwrap_or(8);
-    let s = build_store(&ph.centers, &ph.radii, &StoreParams { kind, leaf_size: leaf, ..StoreParams::default() }).unwrap();
+    let s = build_store(
+        &ph.centers,
+        &ph.radii,
+        &StoreParams {
+            kind,
+            leaf_size: leaf,
+            ..StoreParams::default()
+        },
+    )
+    .unwrap();
     let mut out = Vec::new();
     let mut hits = 0;
     let t = std::time::Instant::now();
     if a[4] == "point" {
-        for _ in 0..std::env::var("REPS").map(|v| v.parse().unwrap()).unwrap_or(20) {
+        for _ in 0..std::env::var("REPS")
+            .map(|v| v.parse().unwrap())
+            .unwrap_or(20)
+        {
             for c in &probe.centers {
                 out.clear();
                 s.query_point(glam::Vec3::from(*c), &mut out);
@@ -33,9 +51,21 @@ fn main() {
         // Volume segments: random origin in the room's box, random direction.
         let mut rng = datasets::Rng(7);
         for _ in 0..20000 {
-            let o = glam::Vec3::new(rng.range(0.0, 4.0), rng.range(0.0, 2.6), rng.range(0.0, 5.0));
+            let o = glam::Vec3::new(
+                rng.range(0.0, 4.0),
+                rng.range(0.0, 2.6),
+                rng.range(0.0, 5.0),
+            );
             sout.clear();
-            s.query_segment(&Segment::new(o, glam::Vec3::from(rng.unit_vec()), 0.0, rng.range(0.0, 3.5)), &mut sout);
+            s.query_segment(
+                &Segment::new(
+                    o,
+                    glam::Vec3::from(rng.unit_vec()),
+                    0.0,
+                    rng.range(0.0, 3.5),
+                ),
+                &mut sout,
+            );
             hits += sout.len();
         }
     }

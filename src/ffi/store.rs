@@ -33,7 +33,7 @@ pub const BPM_STORE_HASHED_GRID: u32 = 2;
 pub const BPM_STORE_BRUTE_FORCE: u32 = 3;
 
 /// Most photons any store holds (ids are `uint32_t` and one value is kept free). A kind may hold
-/// fewer (the hash tree addresses photon blocks with 27 bits); `bpm_store_build` reports a count
+/// fewer (the hash tree holds at most 2^28 - 1); `bpm_store_build` reports a count
 /// above the kind's limit as `BPM_ERROR_COUNT_OVERFLOW`, with the limit in the message.
 pub const BPM_MAX_PHOTONS: u32 = 4_294_967_294;
 /// Largest accepted absolute photon coordinate and radius.
@@ -62,14 +62,14 @@ pub struct BpmStoreParams {
     /// (1..=30).
     pub max_table_depth: u32,
     /// Hash tree: a table level is admissible while its estimated cell entries stay within this
-    /// many per leaf of the subtree (finite, >= 1).
+    /// many per leaf of the subtree (1..=1024).
     pub table_entry_budget: f32,
     /// Hash tree: a leaf whose sphere bounds cover more cells of a table than this goes into
-    /// the table's overflow list instead (>= 1).
+    /// the table's overflow list instead (1..=65536).
     pub overflow_cells: u32,
-    /// Hashed grid: cell edge as a multiple of the largest radius (finite, > 0).
+    /// Hashed grid: cell edge as a multiple of the largest radius (0.5..=1e6; pbrt uses 1).
     pub grid_cell_scale: f32,
-    /// Build threads; 0 uses the global pool. The built structure does not depend on it.
+    /// Build threads (0..=1024); 0 uses the global pool. The built structure does not depend on it.
     pub threads: u32,
 }
 
@@ -261,7 +261,9 @@ fn build_failure(e: BuildError, centers: &[[f32; 3]], radii: &[f32]) -> Failure 
             format!("{e} (radius {})", radii.get(i).copied().unwrap_or_default()),
         ),
         BuildError::InvalidParams(_) => fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, e.to_string()),
-        BuildError::TooManyPhotons { .. } => fail(BpmStatus::BPM_ERROR_COUNT_OVERFLOW, e.to_string()),
+        BuildError::TooManyPhotons { .. } => {
+            fail(BpmStatus::BPM_ERROR_COUNT_OVERFLOW, e.to_string())
+        }
         BuildError::LengthMismatch { .. } => fail(BpmStatus::BPM_ERROR_INTERNAL, e.to_string()),
     }
 }

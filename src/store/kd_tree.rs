@@ -66,9 +66,15 @@ impl KdTree {
             tree.emit(input, &order, 0, n, 0, params.leaf_size as usize);
         }
         // Photons in blocks of eight, leaves packed without straddling blocks (as in the hash tree).
-        let leaves: Vec<usize> = (0..tree.nodes.len()).filter(|&i| tree.nodes[i].count > 0).collect();
-        let runs: Vec<(u32, u32)> = leaves.iter().map(|&i| (tree.nodes[i].a, tree.nodes[i].count)).collect();
-        let (photons, first_slots) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &runs);
+        let leaves: Vec<usize> = (0..tree.nodes.len())
+            .filter(|&i| tree.nodes[i].count > 0)
+            .collect();
+        let runs: Vec<(u32, u32)> = leaves
+            .iter()
+            .map(|&i| (tree.nodes[i].a, tree.nodes[i].count))
+            .collect();
+        let (photons, first_slots) =
+            PhotonBlocks::from_runs(input.centers, input.radii, &order, &runs);
         for (&i, &b) in leaves.iter().zip(&first_slots) {
             tree.nodes[i].a = b;
         }
@@ -189,7 +195,9 @@ impl PhotonStore for KdTree {
         }
         let s = seg.to_f64();
         let root = self.nodes[0].bounds();
-        let Some((t0, t1)) = root.clip_segment(&s, 0.0) else { return };
+        let Some((t0, t1)) = root.clip_segment(&s, 0.0) else {
+            return;
+        };
         let local = LocalSegment::new(&s, t0, t1, root.extent().max_element());
         let mut stack = [0u32; STACK];
         let mut sp = 1;
@@ -198,7 +206,8 @@ impl PhotonStore for KdTree {
             let i = stack[sp] as usize;
             let node = &self.nodes[i];
             if node.count > 0 {
-                self.photons.collect_segment(node.a as usize, node.count as usize, &s, &local, out);
+                self.photons
+                    .collect_segment(node.a as usize, node.count as usize, &s, &local, out);
                 continue;
             }
             for child in [i + 1, node.a as usize] {

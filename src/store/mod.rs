@@ -204,9 +204,16 @@ pub(crate) fn validate<'a>(
             radii: radii.len(),
         });
     }
-    let limit = if params.kind == StoreKind::HashTree { hash_tree::MAX_PHOTONS } else { MAX_PHOTONS };
+    let limit = if params.kind == StoreKind::HashTree {
+        hash_tree::MAX_PHOTONS
+    } else {
+        MAX_PHOTONS
+    };
     if centers.len() > limit {
-        return Err(BuildError::TooManyPhotons { count: centers.len(), limit });
+        return Err(BuildError::TooManyPhotons {
+            count: centers.len(),
+            limit,
+        });
     }
     if params.leaf_size == 0 || params.leaf_size > 65_536 {
         return Err(BuildError::InvalidParams("leaf_size must be in 1..=65536"));

@@ -163,7 +163,12 @@ pub struct PhotonBlock {
 
 impl PhotonBlock {
     /// Unused lanes: `r2 = -1` never matches.
-    const EMPTY: PhotonBlock = PhotonBlock { x: [0.0; LANES], y: [0.0; LANES], z: [0.0; LANES], r2: [-1.0; LANES] };
+    const EMPTY: PhotonBlock = PhotonBlock {
+        x: [0.0; LANES],
+        y: [0.0; LANES],
+        z: [0.0; LANES],
+        r2: [-1.0; LANES],
+    };
 }
 
 /// Photons as blocks of eight, addressed by slot (`block * 8 + lane`): the layout of the kd
@@ -185,7 +190,12 @@ fn lane_mask(lo: usize, hi: usize) -> u32 {
 
 impl PhotonBlocks {
     /// Lays out `order[start .. start + len]` for every run; returns the first slot of each.
-    pub fn from_runs(centers: &[[f32; 3]], radii: &[f32], order: &[u32], runs: &[(u32, u32)]) -> (Self, Vec<u32>) {
+    pub fn from_runs(
+        centers: &[[f32; 3]],
+        radii: &[f32],
+        order: &[u32],
+        runs: &[(u32, u32)],
+    ) -> (Self, Vec<u32>) {
         let mut firsts = Vec::with_capacity(runs.len());
         let mut next = 0usize;
         for &(_, len) in runs {
@@ -197,7 +207,11 @@ impl PhotonBlocks {
             next += len as usize;
         }
         let blocks = next.div_ceil(LANES);
-        let mut pb = PhotonBlocks { blocks: vec![PhotonBlock::EMPTY; blocks], ids: vec![u32::MAX; blocks * LANES], photons: order.len() };
+        let mut pb = PhotonBlocks {
+            blocks: vec![PhotonBlock::EMPTY; blocks],
+            ids: vec![u32::MAX; blocks * LANES],
+            photons: order.len(),
+        };
         for (&(start, len), &first) in runs.iter().zip(&firsts) {
             for k in 0..len as usize {
                 let id = order[start as usize + k];
@@ -285,9 +299,24 @@ impl PhotonBlocks {
     /// an f32 distance test in the local frame rejects every ball the segment certainly misses;
     /// the exact f64 predicate decides the rest.
     #[inline]
-    pub fn collect_segment(&self, slot: usize, len: usize, seg: &SegmentF64, local: &LocalSegment, out: &mut Vec<SegmentHit>) {
-        let (ox, oy, oz) = (f32x8::splat(local.origin.x), f32x8::splat(local.origin.y), f32x8::splat(local.origin.z));
-        let (dx, dy, dz) = (f32x8::splat(local.dir.x), f32x8::splat(local.dir.y), f32x8::splat(local.dir.z));
+    pub fn collect_segment(
+        &self,
+        slot: usize,
+        len: usize,
+        seg: &SegmentF64,
+        local: &LocalSegment,
+        out: &mut Vec<SegmentHit>,
+    ) {
+        let (ox, oy, oz) = (
+            f32x8::splat(local.origin.x),
+            f32x8::splat(local.origin.y),
+            f32x8::splat(local.origin.z),
+        );
+        let (dx, dy, dz) = (
+            f32x8::splat(local.dir.x),
+            f32x8::splat(local.dir.y),
+            f32x8::splat(local.dir.z),
+        );
         let inv_len2 = f32x8::splat(local.inv_len2);
         let t_end = f32x8::splat(local.t_end);
         let eps = f32x8::splat(local.eps);
@@ -297,7 +326,9 @@ impl PhotonBlocks {
             let cy = f32x8::from(b.y) - oy;
             let cz = f32x8::from(b.z) - oz;
             // Closest point of the segment to each centre.
-            let t = ((cx * dx + cy * dy + cz * dz) * inv_len2).max(f32x8::ZERO).min(t_end);
+            let t = ((cx * dx + cy * dy + cz * dz) * inv_len2)
+                .max(f32x8::ZERO)
+                .min(t_end);
             let qx = cx - t * dx;
             let qy = cy - t * dy;
             let qz = cz - t * dz;
@@ -310,7 +341,10 @@ impl PhotonBlocks {
                 mask &= mask - 1;
                 let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
                 if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
-                    out.push(SegmentHit { id: self.ids[bi * LANES + lane], t: t as f32 });
+                    out.push(SegmentHit {
+                        id: self.ids[bi * LANES + lane],
+                        t: t as f32,
+                    });
                 }
             }
         });

@@ -21,8 +21,8 @@
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
 
 use super::levels::{Levels, MAX_DEPTH};
-use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
 use super::refs::{self, Frame, RefBlock, MAX_LEAF};
+use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
 use crate::store::{Input, PhotonBlocks, StoreParams};
@@ -75,7 +75,8 @@ impl Kd<'_> {
                 self.leaves.push((s as u32, l as u32));
                 s += l;
             }
-            self.nodes[id as usize].leaves = (self.leaves.len() - self.nodes[id as usize].leaf as usize) as u32;
+            self.nodes[id as usize].leaves =
+                (self.leaves.len() - self.nodes[id as usize].leaf as usize) as u32;
             return id;
         }
         let bit = 1u64 << (63 - depth);
@@ -112,13 +113,25 @@ impl Plan {
     /// The quantisation frame of the cell with local `key` (as the query forms it).
     fn cell_frame(&self, levels: &Levels, key: u32) -> Frame {
         let d = self.delta.map(u32::from);
-        let local = [key & ((1 << d[0]) - 1), (key >> d[0]) & ((1 << d[1]) - 1), key >> (d[0] + d[1])];
-        Frame { scale: self.scale(levels), origin: [0, 1, 2].map(|a| (self.origin[a] + local[a]) as f32), inv_cells: [1.0; 3] }
+        let local = [
+            key & ((1 << d[0]) - 1),
+            (key >> d[0]) & ((1 << d[1]) - 1),
+            key >> (d[0] + d[1]),
+        ];
+        Frame {
+            scale: self.scale(levels),
+            origin: [0, 1, 2].map(|a| (self.origin[a] + local[a]) as f32),
+            inv_cells: [1.0; 3],
+        }
     }
 
     /// The quantisation frame of the whole table (for its overflow list).
     fn table_frame(&self, levels: &Levels) -> Frame {
-        Frame { scale: self.scale(levels), origin: self.origin.map(|o| o as f32), inv_cells: self.delta.map(|d| 1.0 / ((1u32 << d) as f32)) }
+        Frame {
+            scale: self.scale(levels),
+            origin: self.origin.map(|o| o as f32),
+            inv_cells: self.delta.map(|d| 1.0 / ((1u32 << d) as f32)),
+        }
     }
 
     fn key(&self, cell: [u32; 3]) -> u32 {
@@ -155,7 +168,9 @@ impl Planner<'_> {
             }
         }
         let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
-        let max_rel = (self.params.max_table_depth as usize).min(deepest).min(MAX_DEPTH - dn);
+        let max_rel = (self.params.max_table_depth as usize)
+            .min(deepest)
+            .min(MAX_DEPTH - dn);
         let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
         let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
         let mut best = 0;
@@ -164,7 +179,18 @@ impl Planner<'_> {
             // Cell references the subtree's leaves would need at this depth.
             let delta = self.levels.delta(dn, dn + rel);
             let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
-            let refs: u64 = subtree_leaves.iter().map(|&l| cells_covered(self.levels, self.leaf_u[l as usize], dn + rel, origin, delta)).sum();
+            let refs: u64 = subtree_leaves
+                .iter()
+                .map(|&l| {
+                    cells_covered(
+                        self.levels,
+                        self.leaf_u[l as usize],
+                        dn + rel,
+                        origin,
+                        delta,
+                    )
+                })
+                .sum();
             if rel > 1 && refs as f64 > budget {
                 break;
             }
@@ -220,7 +246,13 @@ impl Planner<'_> {
 
 /// Cells of the table at `depth` (local region `origin`, `2^delta` cells per axis) that the
 /// normalised box `b` overlaps.
-fn cells_covered(levels: &Levels, b: (Vec3, Vec3), depth: usize, origin: [u32; 3], delta: [u8; 3]) -> u64 {
+fn cells_covered(
+    levels: &Levels,
+    b: (Vec3, Vec3),
+    depth: usize,
+    origin: [u32; 3],
+    delta: [u8; 3],
+) -> u64 {
     let lo = levels.cell(b.0, depth);
     let hi = levels.cell(b.1, depth);
     let mut count = 1u64;
@@ -236,13 +268,22 @@ fn cells_covered(levels: &Levels, b: (Vec3, Vec3), depth: usize, origin: [u32; 3
 }
 
 /// Appends the leaves as blocks of eight, the last one padded with empty lanes.
-fn push_blocks(blocks: &mut Vec<RefBlock>, frame: &Frame, leaf_u: &[(Vec3, Vec3)], refs: &[u32], ids: impl Iterator<Item = u32>) {
+fn push_blocks(
+    blocks: &mut Vec<RefBlock>,
+    frame: &Frame,
+    leaf_u: &[(Vec3, Vec3)],
+    refs: &[u32],
+    ids: impl Iterator<Item = u32>,
+) {
     for (k, id) in ids.enumerate() {
         if k % 8 == 0 {
             blocks.push(RefBlock::EMPTY);
         }
         let (lo, hi) = leaf_u[id as usize];
-        blocks.last_mut().expect("pushed above").set(k % 8, refs[id as usize], frame, lo, hi);
+        blocks
+            .last_mut()
+            .expect("pushed above")
+            .set(k % 8, refs[id as usize], frame, lo, hi);
     }
 }
 
@@ -346,20 +387,31 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         max_depth: 0,
     };
     kd.split(0, n, 0);
-    let (photons, first_slots) = PhotonBlocks::from_runs(input.centers, input.radii, &order, &kd.leaves);
-    let packed: Vec<u32> = kd.leaves.iter().zip(&first_slots).map(|(&(_, len), &b)| refs::pack(b, len)).collect();
+    let (photons, first_slots) =
+        PhotonBlocks::from_runs(input.centers, input.radii, &order, &kd.leaves);
+    let packed: Vec<u32> = kd
+        .leaves
+        .iter()
+        .zip(&first_slots)
+        .map(|(&(_, len), &b)| refs::pack(b, len))
+        .collect();
 
     // 3. Leaf sphere bounds.
     let leaves: Vec<Aabb> = kd
         .leaves
         .par_iter()
         .map(|&(start, len)| {
-            (start..start + len).fold(Aabb::EMPTY, |b, slot| b.union(&input.sphere_bounds(order[slot as usize] as usize)))
+            (start..start + len).fold(Aabb::EMPTY, |b, slot| {
+                b.union(&input.sphere_bounds(order[slot as usize] as usize))
+            })
         })
         .collect();
 
     // 4. Which depths get tables.
-    let leaf_u: Vec<(Vec3, Vec3)> = leaves.par_iter().map(|l| (levels.normalise(l.min), levels.normalise(l.max))).collect();
+    let leaf_u: Vec<(Vec3, Vec3)> = leaves
+        .par_iter()
+        .map(|l| (levels.normalise(l.min), levels.normalise(l.max)))
+        .collect();
     let mut planner = Planner {
         kd: &kd,
         leaf_u: &leaf_u,
@@ -403,7 +455,15 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     overflow.sort_unstable();
 
     // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
-    let mut entries: Vec<Vec<(u32, u64)>> = plans.iter().map(|p| p.subs.iter().map(|&(k, s)| (k, s as u64 | SUBTABLE)).collect()).collect();
+    let mut entries: Vec<Vec<(u32, u64)>> = plans
+        .iter()
+        .map(|p| {
+            p.subs
+                .iter()
+                .map(|&(k, s)| (k, s as u64 | SUBTABLE))
+                .collect()
+        })
+        .collect();
     let mut blocks: Vec<RefBlock> = Vec::new();
     let mut k = 0;
     while k < cells.len() {
@@ -411,7 +471,13 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         let end = k + cells[k..].partition_point(|c| (c.0, c.1) == (t, key));
         let first = blocks.len() as u32;
         let frame = plans[t as usize].cell_frame(levels, key);
-        push_blocks(&mut blocks, &frame, &leaf_u, &packed, cells[k..end].iter().map(|c| c.2));
+        push_blocks(
+            &mut blocks,
+            &frame,
+            &leaf_u,
+            &packed,
+            cells[k..end].iter().map(|c| c.2),
+        );
         entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first)));
         k = end;
     }
@@ -420,7 +486,13 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let mut vals = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
         let of_start = blocks.len() as u32;
-        push_blocks(&mut blocks, &plan.table_frame(levels), &leaf_u, &packed, overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1));
+        push_blocks(
+            &mut blocks,
+            &plan.table_frame(levels),
+            &leaf_u,
+            &packed,
+            overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1),
+        );
         let e = &mut entries[t];
         e.sort_unstable();
         let count = table::bucket_count(e.len());
@@ -449,7 +521,15 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     }
 
     if std::env::var("BPM_DEBUG").is_ok() {
-        let lanes: usize = blocks.iter().map(|b| b.leaf.iter().filter(|&&l| l != super::refs::NO_LEAF).count()).sum();
+        let lanes: usize = blocks
+            .iter()
+            .map(|b| {
+                b.leaf
+                    .iter()
+                    .filter(|&&l| l != super::refs::NO_LEAF)
+                    .count()
+            })
+            .sum();
         eprintln!("n {n} leaves {} photon bytes {} ref blocks {} ({} lanes used, {:.1} B/photon) buckets {} ({} B/photon) tables {}", leaves.len(), photons.bytes(), blocks.len(), lanes, blocks.len() as f64 * 128.0 / n as f64, buckets.len(), buckets.len() as f64 * 96.0 / n as f64, tables.len());
     }
     tree.max_depth = kd.max_depth as u32;

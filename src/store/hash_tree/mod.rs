@@ -34,7 +34,9 @@ mod table;
 
 use super::dda::{Dda, Grid};
 use super::scratch::{with_mailbox, Mailbox};
-use super::{digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats};
+use super::{
+    digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
+};
 use crate::geom::{Aabb, LocalSegment, Segment, SegmentF64, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
@@ -97,13 +99,21 @@ impl HashTree {
     /// The quantisation frame of a cell list.
     #[inline(always)]
     fn cell_frame(t: &Table, cell: [u32; 3]) -> Frame {
-        Frame { scale: t.scale, origin: cell.map(|c| c as f32), inv_cells: [1.0; 3] }
+        Frame {
+            scale: t.scale,
+            origin: cell.map(|c| c as f32),
+            inv_cells: [1.0; 3],
+        }
     }
 
     /// The quantisation frame of a table's overflow list: the whole table.
     #[inline(always)]
     fn table_frame(t: &Table) -> Frame {
-        Frame { scale: t.scale, origin: t.origin.map(|c| c as f32), inv_cells: t.span.map(|s| 1.0 / (s as f32 + 1.0)) }
+        Frame {
+            scale: t.scale,
+            origin: t.origin.map(|c| c as f32),
+            inv_cells: t.span.map(|s| 1.0 / (s as f32 + 1.0)),
+        }
     }
 
     #[inline(always)]
@@ -130,7 +140,15 @@ impl HashTree {
     /// bounds test are gathered first and their photon blocks prefetched, so that their cache
     /// misses overlap instead of queueing one after another.
     #[inline(always)]
-    fn collect_blocks_point(&self, first: usize, end: usize, frame: &Frame, u: Vec3, p: Vec3, out: &mut Vec<u32>) {
+    fn collect_blocks_point(
+        &self,
+        first: usize,
+        end: usize,
+        frame: &Frame,
+        u: Vec3,
+        p: Vec3,
+        out: &mut Vec<u32>,
+    ) {
         const BATCH: usize = 32;
         let q = frame.quantise(u);
         let ps = q.map(i32x8::splat);
@@ -165,7 +183,15 @@ impl HashTree {
     /// Tests the photons of every listed leaf, not yet seen by this query, whose bounds the
     /// segment meets.
     #[inline(always)]
-    fn collect_blocks_segment(&self, first: usize, end: usize, frame: &Frame, s: &Walk, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+    fn collect_blocks_segment(
+        &self,
+        first: usize,
+        end: usize,
+        frame: &Frame,
+        s: &Walk,
+        mail: &mut Mailbox,
+        out: &mut Vec<SegmentHit>,
+    ) {
         let ext = self.levels.inv_ext.recip();
         for block in &self.blocks[first..end] {
             let mut mask = block.meeting(&s.local, frame, self.levels.min, ext);
@@ -174,15 +200,31 @@ impl HashTree {
                 mask &= mask - 1;
                 let (slot, len) = unpack(block.leaf[lane]);
                 if mail.first_visit(slot) {
-                    self.photons.collect_segment(slot, len, &s.exact, &s.local, out);
+                    self.photons
+                        .collect_segment(slot, len, &s.exact, &s.local, out);
                 }
             }
         }
     }
 
-    fn walk_segment(&self, t: usize, s: &Walk, ta: f64, tb: f64, mail: &mut Mailbox, out: &mut Vec<SegmentHit>) {
+    fn walk_segment(
+        &self,
+        t: usize,
+        s: &Walk,
+        ta: f64,
+        tb: f64,
+        mail: &mut Mailbox,
+        out: &mut Vec<SegmentHit>,
+    ) {
         let tab = &self.tables[t];
-        self.collect_blocks_segment(tab.overflow.0 as usize, tab.overflow.1 as usize, &Self::table_frame(tab), s, mail, out);
+        self.collect_blocks_segment(
+            tab.overflow.0 as usize,
+            tab.overflow.1 as usize,
+            &Self::table_frame(tab),
+            s,
+            mail,
+            out,
+        );
         let inv = self.levels.inv_ext.as_dvec3();
         let grid = Grid {
             origin: self.levels.min.as_dvec3().to_array(),
@@ -194,8 +236,17 @@ impl HashTree {
             let cell = step.cell.map(|c| c as u32);
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => {}
-                Some(Entry::Blocks(first, end)) => self.collect_blocks_segment(first, end, &Self::cell_frame(tab, cell), s, mail, out),
-                Some(Entry::Table(sub)) => self.walk_segment(sub, s, step.t_in, step.t_out, mail, out),
+                Some(Entry::Blocks(first, end)) => self.collect_blocks_segment(
+                    first,
+                    end,
+                    &Self::cell_frame(tab, cell),
+                    s,
+                    mail,
+                    out,
+                ),
+                Some(Entry::Table(sub)) => {
+                    self.walk_segment(sub, s, step.t_in, step.t_out, mail, out)
+                }
             }
         }
     }
@@ -219,12 +270,29 @@ impl PhotonStore for HashTree {
         loop {
             let tab = &self.tables[t];
             if tab.overflow.0 != tab.overflow.1 {
-                self.collect_blocks_point(tab.overflow.0 as usize, tab.overflow.1 as usize, &Self::table_frame(tab), u, p, out);
+                self.collect_blocks_point(
+                    tab.overflow.0 as usize,
+                    tab.overflow.1 as usize,
+                    &Self::table_frame(tab),
+                    u,
+                    p,
+                    out,
+                );
             }
-            let cell = [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
+            let cell =
+                [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => return,
-                Some(Entry::Blocks(first, end)) => return self.collect_blocks_point(first, end, &Self::cell_frame(tab, cell), u, p, out),
+                Some(Entry::Blocks(first, end)) => {
+                    return self.collect_blocks_point(
+                        first,
+                        end,
+                        &Self::cell_frame(tab, cell),
+                        u,
+                        p,
+                        out,
+                    )
+                }
                 Some(Entry::Table(sub)) => t = sub,
             }
         }
@@ -235,9 +303,16 @@ impl PhotonStore for HashTree {
             return;
         }
         let s = seg.to_f64();
-        let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else { return };
-        let walk = Walk { exact: s, local: LocalSegment::new(&s, t0, t1, self.bounds.extent().max_element()) };
-        with_mailbox(self.photons.slots(), |mail| self.walk_segment(0, &walk, t0, t1, mail, out));
+        let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
+            return;
+        };
+        let walk = Walk {
+            exact: s,
+            local: LocalSegment::new(&s, t0, t1, self.bounds.extent().max_element()),
+        };
+        with_mailbox(self.photons.slots(), |mail| {
+            self.walk_segment(0, &walk, t0, t1, mail, out)
+        });
     }
 
     fn stats(&self) -> StoreStats {
@@ -249,23 +324,45 @@ impl PhotonStore for HashTree {
             let range = tab.bucket_start as usize..(tab.bucket_start + tab.bucket_count) as usize;
             for b in &self.buckets[range.clone()] {
                 for &k in b.keys.iter().filter(|&&k| k != table::EMPTY) {
-                    let (_, p) = table::probe(&self.buckets[range.clone()], &self.vals[range.clone()], k as u32);
+                    let (_, p) = table::probe(
+                        &self.buckets[range.clone()],
+                        &self.vals[range.clone()],
+                        k as u32,
+                    );
                     probes += p as u64;
                     keys += 1;
                     max_probe = max_probe.max(p);
                 }
             }
         }
-        let photon_refs: u64 = self.blocks.iter().flat_map(|b| b.leaf).filter(|&r| r != NO_LEAF).map(|r| unpack(r).1 as u64).sum();
+        let photon_refs: u64 = self
+            .blocks
+            .iter()
+            .flat_map(|b| b.leaf)
+            .filter(|&r| r != NO_LEAF)
+            .map(|r| unpack(r).1 as u64)
+            .sum();
         StoreStats {
-            bytes: vec_bytes(&self.tables) + vec_bytes(&self.buckets) + vec_bytes(&self.vals) + vec_bytes(&self.blocks) + self.photons.bytes(),
+            bytes: vec_bytes(&self.tables)
+                + vec_bytes(&self.buckets)
+                + vec_bytes(&self.vals)
+                + vec_bytes(&self.blocks)
+                + self.photons.bytes(),
             photons: n,
             leaves: self.leaves,
             max_depth: self.max_depth,
             tables_per_level: per_level,
-            mean_probe: if keys > 0 { probes as f32 / keys as f32 } else { 0.0 },
+            mean_probe: if keys > 0 {
+                probes as f32 / keys as f32
+            } else {
+                0.0
+            },
             max_probe,
-            refs_per_photon: if n > 0 { photon_refs as f32 / n as f32 } else { 0.0 },
+            refs_per_photon: if n > 0 {
+                photon_refs as f32 / n as f32
+            } else {
+                0.0
+            },
             digest: digest_words(
                 0,
                 self.buckets

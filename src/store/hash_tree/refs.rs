@@ -49,7 +49,9 @@ impl Frame {
     /// steps. Every operation is monotone, so `a <= b` per axis implies `q(a) <= q(b)`.
     #[inline(always)]
     pub fn quantise(&self, u: Vec3) -> [i32; 3] {
-        [0, 1, 2].map(|a| (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS).floor() as i32)
+        [0, 1, 2].map(|a| {
+            (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS).floor() as i32
+        })
     }
 
     /// Normalised coordinate of step `q` on axis `a` (for the segment test, which widens by eps).
@@ -72,7 +74,11 @@ pub struct RefBlock {
 }
 
 impl RefBlock {
-    pub const EMPTY: RefBlock = RefBlock { lo_m1: [[STEPS as i16; 8]; 3], hi_p1: [[-1; 8]; 3], leaf: [NO_LEAF; 8] };
+    pub const EMPTY: RefBlock = RefBlock {
+        lo_m1: [[STEPS as i16; 8]; 3],
+        hi_p1: [[-1; 8]; 3],
+        leaf: [NO_LEAF; 8],
+    };
 
     /// Sets a lane to the normalised box `(lo, hi)` clipped to the frame.
     pub fn set(&mut self, lane: usize, leaf: u32, frame: &Frame, lo: Vec3, hi: Vec3) {
