@@ -161,3 +161,27 @@ fn header_compiles_as_cpp17() {
         .arg(&src);
     run(cmd, "compiling include/bpm.h as C++17");
 }
+
+/// The C example in README.md compiles with warnings as errors and prints what it says.
+#[test]
+fn readme_example_compiles_and_runs() {
+    let readme = std::fs::read_to_string(manifest_dir().join("README.md")).unwrap();
+    let start = readme.find("```c\n").expect("a C example in README.md") + 5;
+    let len = readme[start..].find("```").expect("end of the C example");
+    let src = Path::new(env!("CARGO_TARGET_TMPDIR")).join("bpm_readme_example.c");
+    std::fs::write(&src, &readme[start..start + len]).unwrap();
+    let exe = src.with_extension("");
+    let mut cmd = compiler(false).to_command();
+    cmd.arg("-std=c99")
+        .args(WARNINGS)
+        .arg("-I")
+        .arg(manifest_dir().join("include"))
+        .arg(&src)
+        .arg(static_library())
+        .args(["-lpthread", "-ldl", "-lm"])
+        .arg("-o")
+        .arg(&exe);
+    run(cmd, "compiling the README example");
+    let out = run(Command::new(&exe), "the README example");
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "2 photons contain the point");
+}

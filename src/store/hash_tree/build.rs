@@ -520,18 +520,6 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         });
     }
 
-    if std::env::var("BPM_DEBUG").is_ok() {
-        let lanes: usize = blocks
-            .iter()
-            .map(|b| {
-                b.leaf
-                    .iter()
-                    .filter(|&&l| l != super::refs::NO_LEAF)
-                    .count()
-            })
-            .sum();
-        eprintln!("n {n} leaves {} photon bytes {} ref blocks {} ({} lanes used, {:.1} B/photon) buckets {} ({} B/photon) tables {}", leaves.len(), photons.bytes(), blocks.len(), lanes, blocks.len() as f64 * 128.0 / n as f64, buckets.len(), buckets.len() as f64 * 96.0 / n as f64, tables.len());
-    }
     tree.max_depth = kd.max_depth as u32;
     tree.leaves = leaves.len();
     tree.photons = photons;
