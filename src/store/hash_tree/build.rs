@@ -22,7 +22,7 @@
 
 use super::levels::{Levels, MAX_DEPTH};
 use super::refs::{self, Frame, RefBlock, MAX_LEAF};
-use super::table::{self, Bucket, EMPTY, SLOTS, SUBTABLE};
+use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
 use crate::store::{Input, PhotonBlocks, StoreParams};
@@ -359,7 +359,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         bounds: input.bounds,
         tables: Vec::new(),
         buckets: Vec::new(),
-        vals: Vec::new(),
+        long_lists: Vec::new(),
         blocks: Vec::new(),
         leaves: 0,
         photons: PhotonBlocks::default(),
@@ -455,16 +455,17 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     overflow.sort_unstable();
 
     // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
-    let mut entries: Vec<Vec<(u32, u64)>> = plans
+    let mut entries: Vec<Vec<(u32, u32)>> = plans
         .iter()
         .map(|p| {
             p.subs
                 .iter()
-                .map(|&(k, s)| (k, s as u64 | SUBTABLE))
+                .map(|&(k, s)| (k, s | SUBTABLE))
                 .collect()
         })
         .collect();
     let mut blocks: Vec<RefBlock> = Vec::new();
+    let mut long_lists = Vec::new();
     let mut k = 0;
     while k < cells.len() {
         let (t, key, _) = cells[k];
@@ -478,12 +479,11 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             &packed,
             cells[k..end].iter().map(|c| c.2),
         );
-        entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first)));
+        entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first, &mut long_lists)));
         k = end;
     }
     let mut tables = Vec::with_capacity(plans.len());
     let mut buckets = Vec::new();
-    let mut vals = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
         let of_start = blocks.len() as u32;
         push_blocks(
@@ -497,14 +497,8 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         e.sort_unstable();
         let count = table::bucket_count(e.len());
         let start = buckets.len();
-        buckets.resize(
-            start + count,
-            Bucket {
-                keys: [EMPTY; SLOTS],
-            },
-        );
-        vals.resize(start + count, [0u64; SLOTS]);
-        table::insert_all(&mut buckets[start..], &mut vals[start..], e);
+        buckets.resize(start + count, Bucket::EMPTY);
+        table::insert_all(&mut buckets[start..], e);
         let bits = levels.bits[plan.depth];
         tables.push(Table {
             scale: bits.map(|b| (1u32 << b) as f32),
@@ -525,7 +519,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.photons = photons;
     tree.tables = tables;
     tree.buckets = buckets;
-    tree.vals = vals;
+    tree.long_lists = long_lists;
     tree.blocks = blocks;
     tree
 }

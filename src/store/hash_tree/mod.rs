@@ -41,7 +41,7 @@ use crate::geom::{Aabb, LocalSegment, Segment, SegmentF64, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
 use refs::{unpack, Frame, RefBlock, NO_LEAF};
-use table::{Bucket, SLOTS, SUBTABLE};
+use table::{Bucket, Value};
 use wide::i32x8;
 
 /// One table of the tree, as queries read it.
@@ -72,7 +72,8 @@ pub struct HashTree {
     bounds: Aabb,
     tables: Vec<Table>,
     buckets: Vec<Bucket>,
-    vals: Vec<[u64; SLOTS]>,
+    /// Cell lists too long to pack into a table value: (first block, blocks).
+    long_lists: Vec<(u32, u32)>,
     /// Every cell list and overflow list, each a run of blocks.
     blocks: Vec<RefBlock>,
     photons: PhotonBlocks,
@@ -86,10 +87,6 @@ struct Walk {
     local: LocalSegment,
 }
 
-enum Entry {
-    Blocks(usize, usize),
-    Table(usize),
-}
 
 impl HashTree {
     pub(crate) fn build(input: &Input, params: &StoreParams) -> Self {
@@ -123,18 +120,12 @@ impl HashTree {
     }
 
     #[inline(always)]
-    fn lookup(&self, t: &Table, key: u32) -> Option<Entry> {
+    fn lookup(&self, t: &Table, key: u32) -> Option<Value> {
         let range = t.bucket_start as usize..(t.bucket_start + t.bucket_count) as usize;
-        let (v, _) = table::probe(&self.buckets[range.clone()], &self.vals[range], key);
-        v.map(|v| {
-            if v & SUBTABLE != 0 {
-                Entry::Table((v & !SUBTABLE) as usize)
-            } else {
-                let first = (v & 0xFFFF_FFFF) as usize;
-                Entry::Blocks(first, first + (v >> 32) as usize)
-            }
-        })
+        let (v, _) = table::probe(&self.buckets[range], key);
+        v.map(|v| table::decode(v, &self.long_lists))
     }
+
 
     /// Tests the photons of every listed leaf whose bounds contain `p`. The leaves that pass the
     /// bounds test are gathered first and their photon blocks prefetched, so that their cache
@@ -236,7 +227,7 @@ impl HashTree {
             let cell = step.cell.map(|c| c as u32);
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => {}
-                Some(Entry::Blocks(first, end)) => self.collect_blocks_segment(
+                Some(Value::Blocks(first, end)) => self.collect_blocks_segment(
                     first,
                     end,
                     &Self::cell_frame(tab, cell),
@@ -244,7 +235,7 @@ impl HashTree {
                     mail,
                     out,
                 ),
-                Some(Entry::Table(sub)) => {
+                Some(Value::Table(sub)) => {
                     self.walk_segment(sub, s, step.t_in, step.t_out, mail, out)
                 }
             }
@@ -283,7 +274,7 @@ impl PhotonStore for HashTree {
                 [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => return,
-                Some(Entry::Blocks(first, end)) => {
+                Some(Value::Blocks(first, end)) => {
                     return self.collect_blocks_point(
                         first,
                         end,
@@ -293,7 +284,7 @@ impl PhotonStore for HashTree {
                         out,
                     )
                 }
-                Some(Entry::Table(sub)) => t = sub,
+                Some(Value::Table(sub)) => t = sub,
             }
         }
     }
@@ -324,11 +315,7 @@ impl PhotonStore for HashTree {
             let range = tab.bucket_start as usize..(tab.bucket_start + tab.bucket_count) as usize;
             for b in &self.buckets[range.clone()] {
                 for &k in b.keys.iter().filter(|&&k| k != table::EMPTY) {
-                    let (_, p) = table::probe(
-                        &self.buckets[range.clone()],
-                        &self.vals[range.clone()],
-                        k as u32,
-                    );
+                    let (_, p) = table::probe(&self.buckets[range.clone()], k as u32);
                     probes += p as u64;
                     keys += 1;
                     max_probe = max_probe.max(p);
@@ -345,7 +332,7 @@ impl PhotonStore for HashTree {
         StoreStats {
             bytes: vec_bytes(&self.tables)
                 + vec_bytes(&self.buckets)
-                + vec_bytes(&self.vals)
+                + vec_bytes(&self.long_lists)
                 + vec_bytes(&self.blocks)
                 + self.photons.bytes(),
             photons: n,
@@ -368,7 +355,7 @@ impl PhotonStore for HashTree {
                 self.buckets
                     .iter()
                     .flat_map(|b| b.keys.map(|k| k as u32 as u64))
-                    .chain(self.vals.iter().flat_map(|v| *v))
+                    .chain(self.buckets.iter().flat_map(|b| b.vals.map(u64::from)))
                     .chain(self.blocks.iter().flat_map(|b| b.leaf.map(|l| l as u64)))
                     .chain(self.photons.ids().iter().map(|&i| i as u64)),
             ),
