@@ -21,7 +21,7 @@
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
 
 use super::levels::{Levels, MAX_DEPTH};
-use super::refs::{self, Frame, RefBlock, MAX_LEAF};
+use super::refs::{self, Frame, RefBlock, MAX_LEAF, REFS};
 use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
@@ -267,7 +267,7 @@ fn cells_covered(
     count
 }
 
-/// Appends the leaves as blocks of eight, the last one padded with empty lanes.
+/// Appends the leaves as blocks of `REFS`, the last one padded with empty lanes.
 fn push_blocks(
     blocks: &mut Vec<RefBlock>,
     frame: &Frame,
@@ -276,14 +276,14 @@ fn push_blocks(
     ids: impl Iterator<Item = u32>,
 ) {
     for (k, id) in ids.enumerate() {
-        if k % 8 == 0 {
+        if k % REFS == 0 {
             blocks.push(RefBlock::EMPTY);
         }
         let (lo, hi) = leaf_u[id as usize];
         blocks
             .last_mut()
             .expect("pushed above")
-            .set(k % 8, refs[id as usize], frame, lo, hi);
+            .set(k % REFS, refs[id as usize], frame, lo, hi);
     }
 }
 

@@ -42,7 +42,7 @@ use glam::Vec3;
 use levels::Levels;
 use refs::{unpack, Frame, RefBlock, NO_LEAF};
 use table::{Bucket, Value};
-use wide::i32x8;
+use wide::u8x16;
 
 /// One table of the tree, as queries read it.
 #[derive(Clone, Copy, Debug)]
@@ -142,7 +142,7 @@ impl HashTree {
     ) {
         const BATCH: usize = 32;
         let q = frame.quantise(u);
-        let ps = q.map(i32x8::splat);
+        let ps = q.map(u8x16::splat);
         let mut open = [0u32; BATCH];
         let mut count = 0;
         for block in &self.blocks[first..end] {

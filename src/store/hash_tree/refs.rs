@@ -1,15 +1,16 @@
 //! Cell lists: the leaves a table cell references, with their sphere bounds, eight per block.
 //!
-//! A block holds the bounds of eight leaves in SoA order and their references, so one SIMD pass tells
+//! A block holds the bounds of sixteen leaves in SoA order and their references, so one SIMD pass tells
 //! which of eight listed leaves can hold the point at all; only those are opened. A reference
 //! packs the leaf's first photon slot and its length (`slot << 3 | (len - 1)`, so a leaf is at
 //! most 8 photons and the store at most 2^29 slots), so opening a leaf needs no further lookup.
 //! Bounds are clipped to the cell (a query in the cell only needs that part) and quantised to
-//! 14 bits per axis in the cell's frame, rounded outwards: 16 bytes a reference instead of 28.
+//! 8 bits per axis in the cell's frame, rounded outwards: 10 bytes a reference instead of 28
+//! for f32 bounds, and sixteen are tested with one 16-lane byte comparison per bound.
 
 use crate::geom::LocalSegment;
 use glam::Vec3;
-use wide::{f32x8, i16x8, i32x8, CmpGe, CmpGt, CmpLe, CmpLt};
+use wide::{f32x8, i16x8, i32x8, u8x16, CmpGe, CmpLe, CmpLt};
 
 pub const NO_LEAF: u32 = u32::MAX;
 /// Longest leaf a reference can describe; longer kd leaves are cut into chunks.
@@ -28,8 +29,10 @@ pub fn unpack(r: u32) -> (usize, usize) {
     ((r >> 3) as usize, (r & 7) as usize + 1)
 }
 
-/// Quantisation steps per cell side (14 bits, so `lo - 1` and `hi + 1` fit an i16).
-pub const STEPS: f32 = 16384.0;
+/// References per block.
+pub const REFS: usize = 16;
+/// Quantisation steps per frame side (8 bits).
+pub const STEPS: f32 = 256.0;
 
 /// The box a block's bounds are quantised in: whole cells of one table, in the normalised
 /// coordinates of [`super::levels::Levels`]. A cell list uses its own cell; an overflow list the
@@ -46,90 +49,91 @@ pub struct Frame {
 
 impl Frame {
     /// Quantised coordinates of a normalised point: `floor` of its position in the frame in
-    /// steps. Every operation is monotone, so `a <= b` per axis implies `q(a) <= q(b)`.
+    /// steps, clamped to `0..=255`. Every operation is monotone, so `a <= b` per axis implies
+    /// `q(a) <= q(b)`; a point inside the frame is never clamped.
     #[inline(always)]
-    pub fn quantise(&self, u: Vec3) -> [i32; 3] {
-        [0, 1, 2].map(|a| {
-            (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS).floor() as i32
-        })
+    pub fn quantise(&self, u: Vec3) -> [u8; 3] {
+        [0, 1, 2].map(|a| (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS).floor().clamp(0.0, STEPS - 1.0) as u8)
     }
 
-    /// Normalised coordinate of step `q` on axis `a` (for the segment test, which widens by eps).
+    /// Normalised coordinate of step boundary `q` on axis `a` (for the segment test, which
+    /// widens by eps).
     #[inline(always)]
     fn step_to_u(&self, q: f32x8, a: usize) -> f32x8 {
         (q * (1.0 / STEPS) * (1.0 / self.inv_cells[a]) + self.origin[a]) * (1.0 / self.scale[a])
     }
 }
 
-/// Eight references with their bounds quantised in the block's frame, 128 bytes. A lane passes
-/// when `lo_m1 < q < hi_p1` on every axis; unused lanes can never pass.
+/// Sixteen references with their bounds quantised to 8 bits in the block's frame: 160 bytes,
+/// of which a point query reads the 96 bytes of bounds and only the references that pass.
+/// A lane passes when `lo <= q <= hi` on every axis; unused lanes (`lo = 255 > hi = 0`) never do.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
+#[repr(C, align(32))]
 pub struct RefBlock {
-    /// `lo - 1` per axis, lo in `0 ..= STEPS - 1`.
-    pub lo_m1: [[i16; 8]; 3],
-    /// `hi + 1` per axis.
-    pub hi_p1: [[i16; 8]; 3],
-    pub leaf: [u32; 8],
+    pub lo: [[u8; REFS]; 3],
+    pub hi: [[u8; REFS]; 3],
+    pub leaf: [u32; REFS],
 }
 
 impl RefBlock {
-    pub const EMPTY: RefBlock = RefBlock {
-        lo_m1: [[STEPS as i16; 8]; 3],
-        hi_p1: [[-1; 8]; 3],
-        leaf: [NO_LEAF; 8],
-    };
+    pub const EMPTY: RefBlock = RefBlock { lo: [[255; REFS]; 3], hi: [[0; REFS]; 3], leaf: [NO_LEAF; REFS] };
 
     /// Sets a lane to the normalised box `(lo, hi)` clipped to the frame.
     pub fn set(&mut self, lane: usize, leaf: u32, frame: &Frame, lo: Vec3, hi: Vec3) {
         let (ql, qh) = (frame.quantise(lo), frame.quantise(hi));
-        let max = STEPS as i32 - 1;
         for a in 0..3 {
-            self.lo_m1[a][lane] = (ql[a].clamp(0, max) - 1) as i16;
-            self.hi_p1[a][lane] = (qh[a].clamp(0, max) + 1) as i16;
+            self.lo[a][lane] = ql[a];
+            self.hi[a][lane] = qh[a];
         }
         self.leaf[lane] = leaf;
     }
 
     /// Bit `k` set when lane `k`'s bounds contain the point quantised as `q` (splatted).
     #[inline(always)]
-    pub fn containing(&self, q: &[i32x8; 3]) -> u32 {
-        let mut m = i32x8::splat(-1);
+    pub fn containing(&self, q: &[u8x16; 3]) -> u32 {
+        let mut m = u8x16::splat(255);
         for a in 0..3 {
-            let lo = i32x8::from(i16x8::from(self.lo_m1[a]));
-            let hi = i32x8::from(i16x8::from(self.hi_p1[a]));
-            m = m & q[a].cmp_gt(lo) & q[a].cmp_lt(hi);
+            m = m & q[a].max(u8x16::from(self.lo[a])).cmp_eq(q[a]) & q[a].min(u8x16::from(self.hi[a])).cmp_eq(q[a]);
         }
         m.move_mask() as u32
     }
 
     /// Bit `k` set unless the segment certainly misses lane `k`'s bounds grown by `eps` (the
-    /// slab test of [`LocalSegment::may_meet`], eight lanes at once). Unused lanes never pass.
+    /// slab test of [`LocalSegment::may_meet`], eight lanes at a time). Unused lanes never pass.
     #[inline(always)]
     pub fn meeting(&self, s: &LocalSegment, frame: &Frame, min: Vec3, ext: Vec3) -> u32 {
-        let eps = f32x8::splat(s.eps);
-        let mut t0 = f32x8::ZERO;
-        let mut t1 = f32x8::splat(s.t_end);
-        let mut ok = i32x8::splat(-1);
-        let mut inside = f32x8::ZERO.cmp_le(f32x8::ZERO);
-        for a in 0..3 {
-            let lo_q = i32x8::from(i16x8::from(self.lo_m1[a])) + i32x8::splat(1);
-            let hi_q = i32x8::from(i16x8::from(self.hi_p1[a]));
-            ok = ok & lo_q.cmp_lt(hi_q);
-            // World bounds of the quantised box (the upper step's far edge), relative to the origin.
-            let o = f32x8::splat(s.origin[a] - min[a]);
-            let e = f32x8::splat(ext[a]);
-            let lo = frame.step_to_u(lo_q.round_float(), a) * e - eps - o;
-            let hi = frame.step_to_u(hi_q.round_float(), a) * e + eps - o;
-            if s.dir[a] == 0.0 {
-                inside = inside & lo.cmp_le(f32x8::ZERO) & hi.cmp_ge(f32x8::ZERO);
-            } else {
-                let inv = f32x8::splat(s.inv_dir[a]);
-                let (ta, tb) = (lo * inv, hi * inv);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
+        let mut mask = 0;
+        for half in 0..2 {
+            let lanes = |v: &[u8; REFS]| -> i32x8 {
+                let w = u8x16::from(*v);
+                i32x8::from(if half == 0 { i16x8::from_u8x16_low(w) } else { i16x8::from_u8x16_high(w) })
+            };
+            let eps = f32x8::splat(s.eps);
+            let mut t0 = f32x8::ZERO;
+            let mut t1 = f32x8::splat(s.t_end);
+            let mut ok = i32x8::splat(-1);
+            let mut inside = f32x8::ZERO.cmp_le(f32x8::ZERO);
+            for a in 0..3 {
+                let lo_q = lanes(&self.lo[a]);
+                let hi_q = lanes(&self.hi[a]) + i32x8::splat(1);
+                ok = ok & lo_q.cmp_lt(hi_q);
+                // World bounds of the quantised box (the far edge of the upper step), relative
+                // to the segment's origin.
+                let o = f32x8::splat(s.origin[a] - min[a]);
+                let e = f32x8::splat(ext[a]);
+                let lo = frame.step_to_u(lo_q.round_float(), a) * e - eps - o;
+                let hi = frame.step_to_u(hi_q.round_float(), a) * e + eps - o;
+                if s.dir[a] == 0.0 {
+                    inside = inside & lo.cmp_le(f32x8::ZERO) & hi.cmp_ge(f32x8::ZERO);
+                } else {
+                    let inv = f32x8::splat(s.inv_dir[a]);
+                    let (ta, tb) = (lo * inv, hi * inv);
+                    t0 = t0.max(ta.min(tb));
+                    t1 = t1.min(ta.max(tb));
+                }
             }
+            mask |= (ok.move_mask() as u32 & (inside & t0.cmp_le(t1)).move_mask() as u32) << (8 * half);
         }
-        ok.move_mask() as u32 & (inside & t0.cmp_le(t1)).move_mask() as u32
+        mask
     }
 }
