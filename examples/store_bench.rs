@@ -47,7 +47,7 @@ fn main() {
         .map(|k| StoreKind::from_name(k).expect("kind"))
         .collect();
     let mut base = StoreParams::default();
-    base.leaf_size = arg("--leaf-size", "8").parse().unwrap();
+    base.leaf_size = arg("--leaf-size", &base.leaf_size.to_string()).parse().unwrap();
     base.max_table_depth = arg("--table-depth", "24").parse().unwrap();
     base.max_table_levels = arg("--table-levels", "2").parse().unwrap();
     base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();

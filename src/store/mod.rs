@@ -65,7 +65,9 @@ impl TryFrom<u32> for StoreKind {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StoreParams {
     pub kind: StoreKind,
-    /// Hash tree and kd-tree: a node with at most this many photons becomes a leaf.
+    /// Hash tree and kd-tree: a node with at most this many photons becomes a leaf. The hash
+    /// tree references a leaf in chunks of up to 8 consecutive photons (one SIMD block), each with
+    /// its own bounds. 32 is the best setting for both kinds on the benchmark distributions.
     pub leaf_size: u32,
     /// Hash tree: how many levels of tables at most (1 = a single table).
     pub max_table_levels: u32,
@@ -87,7 +89,7 @@ impl StoreParams {
     pub fn new(kind: StoreKind) -> Self {
         StoreParams {
             kind,
-            leaf_size: 8,
+            leaf_size: 32,
             max_table_levels: 2,
             max_table_depth: 24,
             table_entry_budget: 4.0,
