@@ -21,7 +21,10 @@ fn main() {
                 .then(a[0].total_cmp(&b[0]))
         });
     }
-    let leaf = a.get(5).map(|s| s.parse().unwrap()).unwrap_or(8);
+    let leaf = a
+        .get(5)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(StoreParams::default().leaf_size);
     let s = build_store(
         &ph.centers,
         &ph.radii,

@@ -47,7 +47,9 @@ fn main() {
         .map(|k| StoreKind::from_name(k).expect("kind"))
         .collect();
     let mut base = StoreParams::default();
-    base.leaf_size = arg("--leaf-size", &base.leaf_size.to_string()).parse().unwrap();
+    base.leaf_size = arg("--leaf-size", &base.leaf_size.to_string())
+        .parse()
+        .unwrap();
     base.max_table_depth = arg("--table-depth", "24").parse().unwrap();
     base.max_table_levels = arg("--table-levels", "2").parse().unwrap();
     base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();
@@ -255,6 +257,9 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
     let build_ms = t.elapsed().as_secs_f64() * 1e3;
     let r2: Vec<f32> = ph.radii.iter().map(|r| r * r).collect();
     let max_r2 = r2.iter().cloned().fold(0.0, f32::max);
+    // Its radius query returns every centre within the largest radius, which is slow where radii
+    // vary widely: a slice of the queries is enough for a rate.
+    let pts = &pts[..(pts.len() / 10).max(pts.len().min(1000))];
     let mut hits = 0usize;
     let mut point_qps = 0.0f64;
     for _ in 0..ROUNDS {

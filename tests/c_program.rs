@@ -183,5 +183,8 @@ fn readme_example_compiles_and_runs() {
         .arg(&exe);
     run(cmd, "compiling the README example");
     let out = run(Command::new(&exe), "the README example");
-    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "2 photons contain the point");
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "2 photons contain the point"
+    );
 }

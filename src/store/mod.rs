@@ -121,7 +121,7 @@ pub struct StoreStats {
     pub mean_probe: f32,
     pub max_probe: u32,
     /// Cell-to-photon references per photon (a photon counted once per cell list it is on,
-    /// through its leaf for the hash tree).
+    /// through its chunk for the hash tree).
     pub refs_per_photon: f32,
     /// Fingerprint of the built structure: equal for equal input, whatever the thread count.
     pub digest: u64,

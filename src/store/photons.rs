@@ -57,6 +57,10 @@ impl PhotonSoa {
         self.ids.len() - LANES
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     pub fn bytes(&self) -> usize {
         use super::vec_bytes;
         vec_bytes(&self.x)
@@ -230,6 +234,10 @@ impl PhotonBlocks {
 
     pub fn len(&self) -> usize {
         self.photons
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.photons == 0
     }
 
     /// Slots, used and unused.

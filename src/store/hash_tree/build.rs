@@ -4,19 +4,26 @@
 //! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); sorted by it (in
 //!    parallel), every kd node is a run of photons sharing a key prefix, and a node splits where
 //!    the next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
-//!    is a leaf; empty halves are simply absent (the paper's case 1). Leaf counters per depth
-//!    come out of this pass.
-//! 3. Leaf bounds: the box of the leaf photons' balls, grown by the pruning margin (parallel).
-//! 4. Levels: a table for node `N` is laid on the depth below `N` holding the most leaves of `N`'s
-//!    subtree, no deeper than `max_table_depth` (the paper's rule), and only as deep as keeps the
-//!    estimated entries within `table_entry_budget` per leaf: a leaf `k` levels above the table
-//!    covers `2^k` cells, so a too-deep table in a sparse region would explode. Ties go to the
-//!    deeper level. Inner nodes at the table's depth get next-level tables while `max_table_levels`
-//!    allows (case 2); otherwise their leaves are listed in their cell.
-//! 5. Fill: every leaf is inserted into each cell of a table that its sphere bounds overlap,
-//!    descending into next-level tables (cases 3 and 4, plus the spill-over of spheres into
-//!    neighbouring cells); too many cells go to the table's overflow list instead.
-//! 6. Tables: entries sorted by (table, key) become cell lists and bucketed hash tables.
+//!    is a leaf, cut into chunks of up to 8 consecutive photons. Consecutive photons follow the
+//!    split path, so each chunk is spatially tight. Empty halves are simply absent (the paper's
+//!    case 1). Leaf counters per depth come out of this pass.
+//! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
+//! 4. Levels: a table for node `N` is laid on the depth below `N` that holds the most leaves of
+//!    `N`'s subtree, no deeper than `max_table_depth` (the paper's rule). The maximum depth is
+//!    also capped by a cost bound the paper does not have: a depth is admissible only while the
+//!    cell references the subtree's chunks would need there (counted exactly from their sphere
+//!    bounds) stay within `table_entry_budget` per chunk. Without the cap, spheres much larger
+//!    than the cells, or a shallow leaf covering `2^k` cells, would multiply the references.
+//!    Ties go to the deeper level, so when no admissible depth holds leaves, the deepest
+//!    admissible one is chosen. Inner nodes at the table's depth with at least
+//!    `SUBTABLE_MIN_LEAVES` chunks get next-level tables while `max_table_levels` allows
+//!    (case 2); otherwise their chunks are listed in their cell.
+//! 5. Fill: every chunk is inserted into each table cell that its sphere bounds overlap,
+//!    descending into next-level tables. This covers cases 3 and 4, plus the spill-over of
+//!    spheres into neighbouring cells. A chunk that would cover too many cells goes onto the
+//!    table's overflow list instead.
+//! 6. Tables: entries sorted by (table, key) become cell lists of quantised reference blocks
+//!    and bucketed hash tables.
 //!
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
 
@@ -151,6 +158,7 @@ struct Planner<'a> {
 
 impl Planner<'_> {
     /// Plans the table for kd node `node` (an inner node, or the root) and its subtables.
+    #[allow(clippy::needless_range_loop)] // the relative depth indexes and computes
     fn plan(&mut self, node: u32, level: u8) -> u32 {
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
@@ -182,13 +190,14 @@ impl Planner<'_> {
             let refs: u64 = subtree_leaves
                 .iter()
                 .map(|&l| {
-                    cells_covered(
+                    covered_range(
                         self.levels,
                         self.leaf_u[l as usize],
                         dn + rel,
                         origin,
                         delta,
                     )
+                    .map_or(0, |r| r.1)
                 })
                 .sum();
             if rel > 1 && refs as f64 > budget {
@@ -244,27 +253,29 @@ impl Planner<'_> {
     }
 }
 
-/// Cells of the table at `depth` (local region `origin`, `2^delta` cells per axis) that the
-/// normalised box `b` overlaps.
-fn cells_covered(
+/// The cell range, per axis, of the table at `depth` (local region `origin`, `2^delta` cells per
+/// axis) that the normalised box `b` overlaps, and the number of cells in it; `None` if none.
+fn covered_range(
     levels: &Levels,
     b: (Vec3, Vec3),
     depth: usize,
     origin: [u32; 3],
     delta: [u8; 3],
-) -> u64 {
+) -> Option<([(u32, u32); 3], u64)> {
     let lo = levels.cell(b.0, depth);
     let hi = levels.cell(b.1, depth);
+    let mut range = [(0u32, 0u32); 3];
     let mut count = 1u64;
     for a in 0..3 {
         let first = lo[a].max(origin[a]);
         let last = hi[a].min(origin[a] + ((1u32 << delta[a]) - 1));
         if first > last {
-            return 0;
+            return None;
         }
+        range[a] = (first, last);
         count *= (last - first + 1) as u64;
     }
-    count
+    Some((range, count))
 }
 
 /// Appends the leaves as blocks of `REFS`, the last one padded with empty lanes.
@@ -294,50 +305,35 @@ struct Placement {
     overflow: Vec<(u32, u32)>,
 }
 
-fn place(
-    plans: &[Plan],
-    levels: &Levels,
+/// Inserts chunks into the planned tables.
+struct Filler<'a> {
+    plans: &'a [Plan],
+    levels: &'a Levels,
     overflow_cells: u64,
-    t: u32,
-    lo_u: Vec3,
-    hi_u: Vec3,
-    leaf: u32,
-    out: &mut Placement,
-) {
-    let plan = &plans[t as usize];
-    let lo = levels.cell(lo_u, plan.depth);
-    let hi = levels.cell(hi_u, plan.depth);
-    let mut range = [(0u32, 0u32); 3];
-    let mut count = 1u64;
-    for a in 0..3 {
-        let first = lo[a].max(plan.origin[a]);
-        let last = hi[a].min(plan.origin[a] + ((1u32 << plan.delta[a]) - 1));
-        if first > last {
+}
+
+impl Filler<'_> {
+    /// Inserts chunk `leaf` (normalised sphere bounds `b`) into table `t`, descending into its
+    /// next-level tables.
+    fn place(&self, t: u32, b: (Vec3, Vec3), leaf: u32, out: &mut Placement) {
+        let plan = &self.plans[t as usize];
+        let Some((range, count)) =
+            covered_range(self.levels, b, plan.depth, plan.origin, plan.delta)
+        else {
+            return;
+        };
+        if count > self.overflow_cells {
+            out.overflow.push((t, leaf));
             return;
         }
-        range[a] = (first, last);
-        count *= (last - first + 1) as u64;
-    }
-    if count > overflow_cells {
-        out.overflow.push((t, leaf));
-        return;
-    }
-    for z in range[2].0..=range[2].1 {
-        for y in range[1].0..=range[1].1 {
-            for x in range[0].0..=range[0].1 {
-                let key = plan.key([x, y, z]);
-                match plan.subs.binary_search_by_key(&key, |s| s.0) {
-                    Ok(i) => place(
-                        plans,
-                        levels,
-                        overflow_cells,
-                        plan.subs[i].1,
-                        lo_u,
-                        hi_u,
-                        leaf,
-                        out,
-                    ),
-                    Err(_) => out.cells.push((t, key, leaf)),
+        for z in range[2].0..=range[2].1 {
+            for y in range[1].0..=range[1].1 {
+                for x in range[0].0..=range[0].1 {
+                    let key = plan.key([x, y, z]);
+                    match plan.subs.binary_search_by_key(&key, |s| s.0) {
+                        Ok(i) => self.place(plan.subs[i].1, b, leaf, out),
+                        Err(_) => out.cells.push((t, key, leaf)),
+                    }
                 }
             }
         }
@@ -423,23 +419,18 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let plans = planner.plans;
 
     // 5. Every leaf into every cell its sphere bounds overlap.
-    let overflow_cells = params.overflow_cells as u64;
+    let filler = Filler {
+        plans: &plans,
+        levels,
+        overflow_cells: params.overflow_cells as u64,
+    };
     let placements: Vec<Placement> = leaf_u
         .par_chunks(1024)
         .enumerate()
         .map(|(chunk, bounds)| {
             let mut out = Placement::default();
-            for (k, &(lo, hi)) in bounds.iter().enumerate() {
-                place(
-                    &plans,
-                    levels,
-                    overflow_cells,
-                    0,
-                    lo,
-                    hi,
-                    (chunk * 1024 + k) as u32,
-                    &mut out,
-                );
+            for (k, &b) in bounds.iter().enumerate() {
+                filler.place(0, b, (chunk * 1024 + k) as u32, &mut out);
             }
             out
         })
@@ -457,12 +448,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
     let mut entries: Vec<Vec<(u32, u32)>> = plans
         .iter()
-        .map(|p| {
-            p.subs
-                .iter()
-                .map(|&(k, s)| (k, s | SUBTABLE))
-                .collect()
-        })
+        .map(|p| p.subs.iter().map(|&(k, s)| (k, s | SUBTABLE)).collect())
         .collect();
     let mut blocks: Vec<RefBlock> = Vec::new();
     let mut long_lists = Vec::new();
@@ -479,7 +465,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             &packed,
             cells[k..end].iter().map(|c| c.2),
         );
-        entries[t as usize].push((key, table::cell_value(first, blocks.len() as u32 - first, &mut long_lists)));
+        entries[t as usize].push((
+            key,
+            table::cell_value(first, blocks.len() as u32 - first, &mut long_lists),
+        ));
         k = end;
     }
     let mut tables = Vec::with_capacity(plans.len());

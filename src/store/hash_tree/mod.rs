@@ -87,7 +87,6 @@ struct Walk {
     local: LocalSegment,
 }
 
-
 impl HashTree {
     pub(crate) fn build(input: &Input, params: &StoreParams) -> Self {
         build::build(input, params)
@@ -125,7 +124,6 @@ impl HashTree {
         let (v, _) = table::probe(&self.buckets[range], key);
         v.map(|v| table::decode(v, &self.long_lists))
     }
-
 
     /// Tests the photons of every listed leaf whose bounds contain `p`. The leaves that pass the
     /// bounds test are gathered first and their photon blocks prefetched, so that their cache

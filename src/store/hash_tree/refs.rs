@@ -53,7 +53,11 @@ impl Frame {
     /// `q(a) <= q(b)`; a point inside the frame is never clamped.
     #[inline(always)]
     pub fn quantise(&self, u: Vec3) -> [u8; 3] {
-        [0, 1, 2].map(|a| (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS).floor().clamp(0.0, STEPS - 1.0) as u8)
+        [0, 1, 2].map(|a| {
+            (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS)
+                .floor()
+                .clamp(0.0, STEPS - 1.0) as u8
+        })
     }
 
     /// Normalised coordinate of step boundary `q` on axis `a` (for the segment test, which
@@ -76,7 +80,11 @@ pub struct RefBlock {
 }
 
 impl RefBlock {
-    pub const EMPTY: RefBlock = RefBlock { lo: [[255; REFS]; 3], hi: [[0; REFS]; 3], leaf: [NO_LEAF; REFS] };
+    pub const EMPTY: RefBlock = RefBlock {
+        lo: [[255; REFS]; 3],
+        hi: [[0; REFS]; 3],
+        leaf: [NO_LEAF; REFS],
+    };
 
     /// Sets a lane to the normalised box `(lo, hi)` clipped to the frame.
     pub fn set(&mut self, lane: usize, leaf: u32, frame: &Frame, lo: Vec3, hi: Vec3) {
@@ -90,10 +98,13 @@ impl RefBlock {
 
     /// Bit `k` set when lane `k`'s bounds contain the point quantised as `q` (splatted).
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // the axis indexes three arrays
     pub fn containing(&self, q: &[u8x16; 3]) -> u32 {
         let mut m = u8x16::splat(255);
         for a in 0..3 {
-            m = m & q[a].max(u8x16::from(self.lo[a])).cmp_eq(q[a]) & q[a].min(u8x16::from(self.hi[a])).cmp_eq(q[a]);
+            m = m
+                & q[a].max(u8x16::from(self.lo[a])).cmp_eq(q[a])
+                & q[a].min(u8x16::from(self.hi[a])).cmp_eq(q[a]);
         }
         m.move_mask() as u32
     }
@@ -106,7 +117,11 @@ impl RefBlock {
         for half in 0..2 {
             let lanes = |v: &[u8; REFS]| -> i32x8 {
                 let w = u8x16::from(*v);
-                i32x8::from(if half == 0 { i16x8::from_u8x16_low(w) } else { i16x8::from_u8x16_high(w) })
+                i32x8::from(if half == 0 {
+                    i16x8::from_u8x16_low(w)
+                } else {
+                    i16x8::from_u8x16_high(w)
+                })
             };
             let eps = f32x8::splat(s.eps);
             let mut t0 = f32x8::ZERO;
@@ -116,7 +131,7 @@ impl RefBlock {
             for a in 0..3 {
                 let lo_q = lanes(&self.lo[a]);
                 let hi_q = lanes(&self.hi[a]) + i32x8::splat(1);
-                ok = ok & lo_q.cmp_lt(hi_q);
+                ok &= lo_q.cmp_lt(hi_q);
                 // World bounds of the quantised box (the far edge of the upper step), relative
                 // to the segment's origin.
                 let o = f32x8::splat(s.origin[a] - min[a]);
@@ -132,7 +147,8 @@ impl RefBlock {
                     t1 = t1.min(ta.max(tb));
                 }
             }
-            mask |= (ok.move_mask() as u32 & (inside & t0.cmp_le(t1)).move_mask() as u32) << (8 * half);
+            mask |=
+                (ok.move_mask() as u32 & (inside & t0.cmp_le(t1)).move_mask() as u32) << (8 * half);
         }
         mask
     }

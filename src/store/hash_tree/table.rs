@@ -57,7 +57,10 @@ pub struct Bucket {
 }
 
 impl Bucket {
-    pub const EMPTY: Bucket = Bucket { keys: [EMPTY; SLOTS], vals: [0; SLOTS] };
+    pub const EMPTY: Bucket = Bucket {
+        keys: [EMPTY; SLOTS],
+        vals: [0; SLOTS],
+    };
 }
 
 #[inline(always)]
