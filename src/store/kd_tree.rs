@@ -120,6 +120,34 @@ impl KdTree {
     }
 }
 
+impl KdTree {
+    /// Depth-first walk with an explicit stack over the nodes that `meets` accepts, calling
+    /// `leaf(first slot, count)` for each accepted leaf.
+    #[inline(always)]
+    fn walk(&self, meets: impl Fn(&Node) -> bool, mut leaf: impl FnMut(usize, usize)) {
+        if self.nodes.is_empty() || !meets(&self.nodes[0]) {
+            return;
+        }
+        let mut stack = [0u32; STACK];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let i = stack[sp] as usize;
+            let node = &self.nodes[i];
+            if node.count > 0 {
+                leaf(node.a as usize, node.count as usize);
+                continue;
+            }
+            for child in [i + 1, node.a as usize] {
+                if meets(&self.nodes[child]) {
+                    stack[sp] = child as u32;
+                    sp += 1;
+                }
+            }
+        }
+    }
+}
+
 /// Reorders `order` so that every node's photons are contiguous, halves split at the median.
 fn partition(input: &Input, order: &mut [u32], leaf_size: usize) {
     if order.len() <= leaf_size {
@@ -166,27 +194,10 @@ impl PhotonStore for KdTree {
     }
 
     fn query_point(&self, p: Vec3, out: &mut Vec<u32>) {
-        if self.nodes.is_empty() || !self.nodes[0].contains(p) {
-            return;
-        }
-        let mut stack = [0u32; STACK];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let i = stack[sp] as usize;
-            let node = &self.nodes[i];
-            if node.count > 0 {
-                self.photons
-                    .collect_point(node.a as usize, node.count as usize, p, out);
-                continue;
-            }
-            for child in [i + 1, node.a as usize] {
-                if self.nodes[child].contains(p) {
-                    stack[sp] = child as u32;
-                    sp += 1;
-                }
-            }
-        }
+        self.walk(
+            |n| n.contains(p),
+            |start, len| self.photons.collect_point(start, len, p, out),
+        );
     }
 
     fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>) {
@@ -199,24 +210,10 @@ impl PhotonStore for KdTree {
             return;
         };
         let local = LocalSegment::new(&s, t0, t1, root.extent().max_element());
-        let mut stack = [0u32; STACK];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let i = stack[sp] as usize;
-            let node = &self.nodes[i];
-            if node.count > 0 {
-                self.photons
-                    .collect_segment(node.a as usize, node.count as usize, &s, &local, out);
-                continue;
-            }
-            for child in [i + 1, node.a as usize] {
-                if local.may_meet(&self.nodes[child].bounds()) {
-                    stack[sp] = child as u32;
-                    sp += 1;
-                }
-            }
-        }
+        self.walk(
+            |n| local.may_meet(&n.bounds()),
+            |start, len| self.photons.collect_segment(start, len, &s, &local, out),
+        );
     }
 
     fn stats(&self) -> StoreStats {
