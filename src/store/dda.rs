@@ -21,7 +21,8 @@ pub struct Dda {
     step: [i64; 3],
     t_next: [f64; 3],
     g0: [f64; 3],
-    gd: [f64; 3],
+    /// `1 / gd` per axis: a crossing costs a multiply, not a divide.
+    inv_gd: [f64; 3],
     lo: [i64; 3],
     hi: [i64; 3],
     t: f64,
@@ -36,7 +37,7 @@ impl Dda {
             step: [0; 3],
             t_next: [f64::INFINITY; 3],
             g0: [0.0; 3],
-            gd: [0.0; 3],
+            inv_gd: [0.0; 3],
             lo: grid.lo,
             hi: grid.hi,
             t: t0,
@@ -45,12 +46,13 @@ impl Dda {
         };
         for a in 0..3 {
             d.g0[a] = (seg.o[a] - grid.origin[a]) * grid.scale[a];
-            d.gd[a] = seg.d[a] * grid.scale[a];
-            let g = d.g0[a] + t0 * d.gd[a];
+            let gd = seg.d[a] * grid.scale[a];
+            d.inv_gd[a] = 1.0 / gd;
+            let g = d.g0[a] + t0 * gd;
             d.cell[a] = (g.floor() as i64).clamp(grid.lo[a], grid.hi[a]);
-            d.step[a] = if d.gd[a] > 0.0 {
+            d.step[a] = if gd > 0.0 {
                 1
-            } else if d.gd[a] < 0.0 {
+            } else if gd < 0.0 {
                 -1
             } else {
                 0
@@ -63,8 +65,8 @@ impl Dda {
     /// Parameter where the walk leaves the current cell along `a`.
     fn crossing(&self, a: usize) -> f64 {
         match self.step[a] {
-            1 => ((self.cell[a] + 1) as f64 - self.g0[a]) / self.gd[a],
-            -1 => (self.cell[a] as f64 - self.g0[a]) / self.gd[a],
+            1 => ((self.cell[a] + 1) as f64 - self.g0[a]) * self.inv_gd[a],
+            -1 => (self.cell[a] as f64 - self.g0[a]) * self.inv_gd[a],
             _ => f64::INFINITY,
         }
     }
