@@ -236,7 +236,7 @@ impl PhotonStore for KdTree {
                             nd.max[2].to_bits() as u64,
                         ]
                     })
-                    .chain(self.photons.ids().iter().map(|&i| i as u64)),
+                    .chain(self.photons.ids().map(u64::from)),
             ),
             ..Default::default()
         }

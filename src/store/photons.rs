@@ -181,8 +181,8 @@ impl PhotonBlock {
 #[derive(Clone, Debug, Default)]
 pub struct PhotonBlocks {
     blocks: Vec<PhotonBlock>,
-    /// Original id per slot; `u32::MAX` in unused slots.
-    ids: Vec<u32>,
+    /// Original id per slot (`ids[block][lane]`); `u32::MAX` in unused slots.
+    ids: Vec<[u32; LANES]>,
     photons: usize,
 }
 
@@ -213,7 +213,7 @@ impl PhotonBlocks {
         let blocks = next.div_ceil(LANES);
         let mut pb = PhotonBlocks {
             blocks: vec![PhotonBlock::EMPTY; blocks],
-            ids: vec![u32::MAX; blocks * LANES],
+            ids: vec![[u32::MAX; LANES]; blocks],
             photons: order.len(),
         };
         for (&(start, len), &first) in runs.iter().zip(&firsts) {
@@ -226,7 +226,7 @@ impl PhotonBlocks {
                 b.y[lane] = c[1];
                 b.z[lane] = c[2];
                 b.r2[lane] = r * r;
-                pb.ids[slot] = id;
+                pb.ids[slot / LANES][lane] = id;
             }
         }
         (pb, firsts)
@@ -242,11 +242,12 @@ impl PhotonBlocks {
 
     /// Slots, used and unused.
     pub fn slots(&self) -> usize {
-        self.ids.len()
+        self.ids.len() * LANES
     }
 
-    pub fn ids(&self) -> &[u32] {
-        &self.ids
+    /// Original id per slot.
+    pub fn ids(&self) -> impl Iterator<Item = u32> + '_ {
+        self.ids.iter().flatten().copied()
     }
 
     pub fn bytes(&self) -> usize {
@@ -288,7 +289,7 @@ impl PhotonBlocks {
         let py = f32x8::splat(p.y);
         let pz = f32x8::splat(p.z);
         Self::for_blocks(slot, len, |bi, lanes| {
-            let b = &self.blocks[bi];
+            let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
             // Same operations, same order as `point_in_ball`: bit-identical answers.
             let dx = px - f32x8::from(b.x);
             let dy = py - f32x8::from(b.y);
@@ -297,7 +298,7 @@ impl PhotonBlocks {
             let mut mask = d2.cmp_le(f32x8::from(b.r2)).move_mask() as u32 & lanes;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
-                out.push(self.ids[bi * LANES + lane]);
+                out.push(ids[lane & (LANES - 1)]);
                 mask &= mask - 1;
             }
         });
@@ -329,7 +330,7 @@ impl PhotonBlocks {
         let t_end = f32x8::splat(local.t_end);
         let eps = f32x8::splat(local.eps);
         Self::for_blocks(slot, len, |bi, lanes| {
-            let b = &self.blocks[bi];
+            let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
             let cx = f32x8::from(b.x) - ox;
             let cy = f32x8::from(b.y) - oy;
             let cz = f32x8::from(b.z) - oz;
@@ -350,7 +351,7 @@ impl PhotonBlocks {
                 let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
                 if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
                     out.push(SegmentHit {
-                        id: self.ids[bi * LANES + lane],
+                        id: ids[lane & (LANES - 1)],
                         t: t as f32,
                     });
                 }

@@ -355,7 +355,7 @@ impl PhotonStore for HashTree {
                     .flat_map(|b| b.keys.map(|k| k as u32 as u64))
                     .chain(self.buckets.iter().flat_map(|b| b.vals.map(u64::from)))
                     .chain(self.blocks.iter().flat_map(|b| b.leaf.map(|l| l as u64)))
-                    .chain(self.photons.ids().iter().map(|&i| i as u64)),
+                    .chain(self.photons.ids().map(u64::from)),
             ),
         }
     }
