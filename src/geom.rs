@@ -196,36 +196,46 @@ pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
 /// It dwarfs the f32 rounding of the point predicate and the f64 rounding of segment walks.
 pub const PRUNE_MARGIN_REL: f32 = 1e-5;
 
-/// The segment in f32 in a frame whose origin is where it enters a store's bounds, for cheap
-/// conservative pruning (eight lanes at a time) before the exact f64 predicate.
+/// The segment in f32 in a frame whose origin is where it enters a store's bounds, with a unit
+/// direction and the parameter measured in length, for cheap conservative pruning (eight lanes
+/// at a time) before the exact f64 predicate.
 ///
-/// Coordinates here are at most a few bound extents `S` in size, so f32 rounding stays near
-/// `1e-7 S`; every test widens by `eps = 4e-6 S`, which keeps pruning conservative with a wide
-/// safety factor while rejecting almost everything that misses.
+/// Within the bounds, local lengths stay below about twice the bounds' extent `S`. Coordinates are
+/// at most `M`, the bounds' largest absolute coordinate, so f32 rounding stays near
+/// `1e-7 (S + M)`. Every test widens by `eps = 4e-6 (2 S + M)`, which keeps pruning conservative
+/// with a wide safety factor. When photons sit far from the origin compared with their extent,
+/// the widening grows with `M` and pruning gets weaker, but it is never wrong.
 #[derive(Clone, Copy, Debug)]
 pub struct LocalSegment {
     pub origin: Vec3,
+    /// Unit direction (zero for a zero direction).
     pub dir: Vec3,
     pub inv_dir: Vec3,
-    /// `1 / |dir|^2`, or 0 for a zero direction.
+    /// 1 for a unit direction, 0 for a zero direction.
     pub inv_len2: f32,
-    /// Local parameter range: `t_local = t - t_enter`, in `[0, t_end]`.
+    /// Local parameter range `[0, t_end]`: length along the segment from its entry point.
     pub t_end: f32,
     pub eps: f32,
 }
 
 impl LocalSegment {
-    /// `s` restricted to `[t0, t1]`, seen from `s.at(t0)`; `scale` is the bounds' largest extent.
-    pub fn new(s: &SegmentF64, t0: f64, t1: f64, scale: f32) -> LocalSegment {
-        let dir = s.d.as_vec3();
-        let len2 = dir.length_squared();
+    /// `s` restricted to `[t0, t1]`, seen from `s.at(t0)`, for a store whose bounds are `b`.
+    pub fn new(s: &SegmentF64, t0: f64, t1: f64, b: &Aabb) -> LocalSegment {
+        let len = s.d.length();
+        let (dir, inv_len2) = if len > 0.0 {
+            ((s.d / len).as_vec3(), 1.0)
+        } else {
+            (Vec3::ZERO, 0.0)
+        };
+        let extent = b.extent().max_element().max(f32::MIN_POSITIVE);
+        let magnitude = b.min.abs().max(b.max.abs()).max_element();
         LocalSegment {
             origin: s.at(t0).as_vec3(),
             dir,
             inv_dir: dir.recip(),
-            inv_len2: if len2 > 0.0 { 1.0 / len2 } else { 0.0 },
-            t_end: (t1 - t0) as f32,
-            eps: 4e-6 * scale.max(f32::MIN_POSITIVE) + (t1 - t0) as f32 * dir.length() * 4e-6,
+            inv_len2,
+            t_end: ((t1 - t0) * len) as f32,
+            eps: 4e-6 * (2.0 * extent + magnitude),
         }
     }
 

@@ -397,3 +397,55 @@ fn eight_threads_agree_with_one() {
         });
     }
 }
+
+/// A long randomised sweep over distributions, sizes and hash-tree knobs. Ignored by default;
+/// run with `BPM_FUZZ_SEED=<n> BPM_FUZZ_ITERS=<n> cargo test --release --test oracle -- --ignored`.
+#[test]
+#[ignore]
+fn fuzz_sweep() {
+    let seed: u64 = std::env::var("BPM_FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    let iters: u64 = std::env::var("BPM_FUZZ_ITERS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50);
+    let mut rng = Rng(seed);
+    for it in 0..iters {
+        let n = [0, 1, 2, 3, 9, 100, 1000, 5000][rng.below(8)];
+        let s = rng.next_u64();
+        let mut ph = match rng.below(8) {
+            0 => datasets::uniform(n, s),
+            1 => datasets::clusters(n, s),
+            2 => datasets::room(n, s),
+            3 => datasets::caustic(n, s),
+            4 => datasets::wide_radii(n, s),
+            5 => datasets::one_point(n, s),
+            6 => datasets::plane(n, s),
+            _ => datasets::lattice(n, s),
+        };
+        // Scale and shift the whole set: far from the origin, tiny or huge.
+        let scale = [1e-4f32, 1.0, 1e4][rng.below(3)];
+        let shift = [0.0f32, 1e3, -7e5][rng.below(3)];
+        for c in ph.centers.iter_mut() {
+            *c = c.map(|v| v * scale + shift);
+        }
+        for r in ph.radii.iter_mut() {
+            *r *= scale;
+        }
+        let params = StoreParams {
+            leaf_size: [1, 4, 8, 32, 100][rng.below(5)],
+            max_table_levels: 1 + rng.below(4) as u32,
+            max_table_depth: 1 + rng.below(30) as u32,
+            table_entry_budget: [1.0, 2.0, 4.0, 16.0][rng.below(4)],
+            overflow_cells: [1, 8, 512, 65536][rng.below(4)],
+            ..default_params()
+        };
+        eprintln!(
+            "iteration {it}: {} n={n} scale={scale} shift={shift} {params:?}",
+            ph.name
+        );
+        check(&ph, params, rng.next_u64(), 100);
+    }
+}

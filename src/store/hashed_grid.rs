@@ -1,7 +1,7 @@
 //! One uniform grid stored as a hash table: pbrt's SPPM grid, done with flat arrays.
 //!
-//! Cell edge = `grid_cell_scale` times the largest radius (pbrt's rule), so a ball overlaps at
-//! most 3 cells per axis. Each photon is referenced from every cell its (inflated) sphere bounds
+//! Cell edge = `grid_cell_scale` times the largest radius (pbrt's rule, applied to the inflated
+//! sphere bounds), so a ball overlaps at most 3 cells per axis. Each photon is referenced from every cell its (inflated) sphere bounds
 //! overlap; a cell's references are one contiguous run of photon slots (CSR). Photon slots are
 //! sorted by the cell of their centre, so a cell's references are mostly near each other.
 //! Only non-empty cells are stored, in an open-addressing table of 64-bit cell keys.
@@ -47,8 +47,14 @@ fn pack(c: [u32; 3]) -> u64 {
 impl HashedGrid {
     pub(crate) fn build(input: &Input, params: &StoreParams) -> Self {
         let n = input.centers.len();
-        let max_r = input.radii.par_iter().cloned().reduce(|| 0.0, f32::max);
-        let cell = (max_r * params.grid_cell_scale).max(input.margin);
+        // pbrt's rule on the radius a photon is inserted with: its bounds, grown by the margin
+        // and by rounding (which dominates for tiny radii far from the origin), so that a
+        // photon never covers more than 3 cells per axis at scale 1.
+        let reach = (0..n)
+            .into_par_iter()
+            .map(|i| input.sphere_bounds(i).extent().max_element() * 0.5)
+            .reduce(|| 0.0, f32::max);
+        let cell = (reach * params.grid_cell_scale).max(input.margin);
         let ext = if n > 0 {
             input.bounds.extent()
         } else {

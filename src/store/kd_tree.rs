@@ -209,7 +209,7 @@ impl PhotonStore for KdTree {
         let Some((t0, t1)) = root.clip_segment(&s, 0.0) else {
             return;
         };
-        let local = LocalSegment::new(&s, t0, t1, root.extent().max_element());
+        let local = LocalSegment::new(&s, t0, t1, &root);
         self.walk(
             |n| local.may_meet(&n.bounds()),
             |start, len| self.photons.collect_segment(start, len, &s, &local, out),

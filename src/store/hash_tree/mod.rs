@@ -297,7 +297,7 @@ impl PhotonStore for HashTree {
         };
         let walk = Walk {
             exact: s,
-            local: LocalSegment::new(&s, t0, t1, self.bounds.extent().max_element()),
+            local: LocalSegment::new(&s, t0, t1, &self.bounds),
         };
         with_mailbox(self.photons.slots(), |mail| {
             self.walk_segment(0, &walk, t0, t1, mail, out)
