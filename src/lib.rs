@@ -7,10 +7,13 @@
 //! - [`geom`]: boxes, segments and the two exact predicates every store shares.
 //! - [`store`]: the [`PhotonStore`] trait and its kinds: [`StoreKind::HashTree`] (the paper's),
 //!   [`StoreKind::KdTree`], [`StoreKind::HashedGrid`] and [`StoreKind::BruteForce`] (the oracle).
+//! - [`render`]: building blocks of the bidirectional pipeline (random streams, sampling,
+//!   materials).
 //! - [`ffi`]: the C ABI (`include/bpm.h`).
 
 pub mod ffi;
 pub mod geom;
+pub mod render;
 pub mod store;
 
 pub use geom::{Segment, SegmentHit};
