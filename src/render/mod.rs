@@ -1,7 +1,16 @@
-//! Building blocks of the bidirectional photon pipeline: random streams keyed by work item
-//! ([`rng`]), sampling routines and shading frames ([`sampling`]), and the surface materials
-//! ([`bsdf`]).
+//! Building blocks of the bidirectional photon pipeline:
+//!
+//! - [`rng`]: random streams keyed by work item;
+//! - [`sampling`]: sampling routines and shading frames;
+//! - [`bsdf`]: the surface materials;
+//! - [`camera`]: the pinhole camera and pixel footprints;
+//! - [`emitters`]: emissive triangles and point lights, chosen by power;
+//! - [`tracer`]: the batched ray interface geometry arrives through, and a small exhaustive
+//!   triangle tracer for tests.
 
 pub mod bsdf;
+pub mod camera;
+pub mod emitters;
 pub mod rng;
 pub mod sampling;
+pub mod tracer;
