@@ -1,0 +1,457 @@
+//! The bidirectional photon pipeline, one phase at a time (architecture page, "Render
+//! pipeline"):
+//!
+//! 1. Camera pass: jittered rays per pixel follow specular bounces. Emission seen directly or
+//!    through specular chains counts. At the first non-specular vertex, next-event estimation
+//!    adds direct light and a camera photon is stored. Its radius is `radius_scale` pixel
+//!    footprints at the path's length, shrunk from phase to phase as `k^((alpha - 1) / 2)`
+//!    (Knaus and Zwicker 2011).
+//! 2. Store build over the photons' positions and radii.
+//! 3. Light pass: paths from the emitters (power-proportional choice, cosine emission). At every
+//!    non-specular vertex after the first scattering (the first hit is direct light, already
+//!    counted), every camera photon whose sphere contains the hit receives
+//!    `throughput * f(wo, wi) * flux / (pi r^2)`. A photon gathers only light that lands on
+//!    its side of the surface: the light hit's normal, turned towards where the light came
+//!    from, must face the same way as the photon's normal, turned towards the camera. Light
+//!    therefore does not leak through a thin wall into the room behind it. Paths continue by
+//!    BSDF sampling with Russian roulette; specular vertices are passed through, so caustics
+//!    count.
+//! 4. Film: the phase image is the camera pass's direct light plus the gathered light over the
+//!    number of light paths; the image after k phases is their mean.
+//!
+//! Rays go to the [`Tracer`] in batches (one per chunk of pixels or light paths, per bounce),
+//! from rayon's worker threads. Every random number comes from a stream keyed by (seed, phase,
+//! pixel or path), and every chunk accumulates into its own buffer, merged in chunk order. The
+//! image is therefore the same for any thread count, up to floating-point summation order.
+
+use super::bsdf::{Bsdf, Transport};
+use super::camera::Camera;
+use super::emitters::EmitterSet;
+use super::rng::Rng;
+use super::sampling::Frame;
+use super::tracer::{Hit, Ray, TraceError, Tracer};
+use crate::store::{build_store, BuildError, PhotonStore, StoreParams};
+use glam::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::PI;
+
+/// A surface material: how it scatters and what it emits (on the side its winding faces).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Material {
+    pub bsdf: Bsdf,
+    pub emission: Vec3,
+}
+
+pub struct Scene<'a> {
+    pub camera: Camera,
+    pub materials: Vec<Material>,
+    pub emitters: EmitterSet,
+    pub tracer: &'a dyn Tracer,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderParams {
+    pub store: StoreParams,
+    pub samples_per_pixel: u32,
+    pub light_paths: u32,
+    /// Most bounces of a camera or light path.
+    pub max_depth: u32,
+    /// Russian roulette starts after this many bounces of a light path.
+    pub rr_depth: u32,
+    /// Initial radius in pixel footprints.
+    pub radius_scale: f32,
+    /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
+    pub alpha: f32,
+    pub seed: u64,
+}
+
+impl Default for RenderParams {
+    fn default() -> Self {
+        RenderParams {
+            store: StoreParams::default(),
+            samples_per_pixel: 1,
+            light_paths: 100_000,
+            max_depth: 16,
+            rr_depth: 3,
+            radius_scale: 2.0,
+            alpha: 2.0 / 3.0,
+            seed: 1,
+        }
+    }
+}
+
+#[derive(Debug)]
+pub enum RenderError {
+    Trace(TraceError),
+    Store(BuildError),
+}
+
+/// A camera photon: a non-specular camera-path vertex with its integration sphere.
+#[derive(Clone, Copy, Debug)]
+struct CameraPhoton {
+    position: Vec3,
+    /// Shading frame, its normal turned towards the camera side.
+    frame: Frame,
+    wo: Vec3,
+    bsdf: Bsdf,
+    pixel: u32,
+    throughput: Vec3,
+    radius: f32,
+}
+
+/// Radiance to add to one pixel.
+type PixelGain = (u32, Vec3);
+
+/// Light paths per chunk: one batch of rays per bounce.
+const CHUNK: usize = 1024;
+
+pub struct Renderer<'a> {
+    scene: Scene<'a>,
+    params: RenderParams,
+    phases: u32,
+    /// Per-pixel sum of the phase images.
+    sum: Vec<Vec3>,
+}
+
+impl<'a> Renderer<'a> {
+    pub fn new(scene: Scene<'a>, params: RenderParams) -> Renderer<'a> {
+        let pixels = (scene.camera.width * scene.camera.height) as usize;
+        Renderer {
+            scene,
+            params,
+            phases: 0,
+            sum: vec![Vec3::ZERO; pixels],
+        }
+    }
+
+    pub fn phases(&self) -> u32 {
+        self.phases
+    }
+
+    /// The mean radiance of the phases so far, row by row from the top-left pixel.
+    pub fn image(&self) -> Vec<Vec3> {
+        let k = self.phases.max(1) as f32;
+        self.sum.iter().map(|s| *s / k).collect()
+    }
+
+    /// Renders one more phase and adds it to the image.
+    pub fn run_phase(&mut self) -> Result<(), RenderError> {
+        let phase = self.phases as u64 + 1;
+        let (direct, photons) = self.camera_pass(phase)?;
+        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
+        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
+        let store =
+            build_store(&centers, &radii, &self.params.store).map_err(RenderError::Store)?;
+        let gathered = self.light_pass(phase, &photons, store.as_ref())?;
+        let n = self.params.light_paths.max(1) as f32;
+        for (i, s) in self.sum.iter_mut().enumerate() {
+            *s += direct[i] + gathered[i] / n;
+        }
+        self.phases += 1;
+        Ok(())
+    }
+
+    fn material(&self, hit: &Hit) -> &Material {
+        &self.scene.materials[hit.material as usize]
+    }
+
+    /// Direct light per pixel, and the camera photons.
+    fn camera_pass(&self, phase: u64) -> Result<(Vec<Vec3>, Vec<CameraPhoton>), RenderError> {
+        let cam = &self.scene.camera;
+        let pixels = (cam.width * cam.height) as usize;
+        let spp = self.params.samples_per_pixel.max(1) as usize;
+        let shrink = (phase as f32).powf((self.params.alpha - 1.0) / 2.0);
+        let chunks: Vec<(Vec<PixelGain>, Vec<CameraPhoton>)> = (0..pixels * spp)
+            .into_par_iter()
+            .chunks(CHUNK)
+            .map(|items| -> Result<_, RenderError> {
+                let mut direct = Vec::new();
+                let mut photons = Vec::new();
+                self.trace_camera_chunk(phase, &items, spp, shrink, &mut direct, &mut photons)?;
+                Ok((direct, photons))
+            })
+            .collect::<Result<_, _>>()?;
+        let mut image = vec![Vec3::ZERO; pixels];
+        let mut photons = Vec::new();
+        for (d, p) in chunks {
+            for (pixel, l) in d {
+                image[pixel as usize] += l;
+            }
+            photons.extend(p);
+        }
+        Ok((image, photons))
+    }
+
+    fn trace_camera_chunk(
+        &self,
+        phase: u64,
+        items: &[usize],
+        spp: usize,
+        shrink: f32,
+        direct: &mut Vec<(u32, Vec3)>,
+        photons: &mut Vec<CameraPhoton>,
+    ) -> Result<(), RenderError> {
+        struct Path {
+            pixel: u32,
+            rng: Rng,
+            throughput: Vec3,
+            length: f32,
+        }
+        let cam = &self.scene.camera;
+        let mut paths: Vec<Path> = Vec::with_capacity(items.len());
+        let mut rays: Vec<Ray> = Vec::with_capacity(items.len());
+        for &item in items {
+            let pixel = (item / spp) as u32;
+            let mut rng = Rng::for_item(self.params.seed, phase, item as u64);
+            let [jx, jy] = rng.next_2d();
+            let (x, y) = (
+                (pixel % cam.width) as f32 + jx,
+                (pixel / cam.width) as f32 + jy,
+            );
+            let dir = cam.direction(x, y);
+            rays.push(Ray {
+                origin: cam.position.to_array(),
+                tmin: 0.0,
+                dir: dir.to_array(),
+                tmax: f32::INFINITY,
+            });
+            paths.push(Path {
+                pixel,
+                rng,
+                throughput: Vec3::splat(1.0 / spp as f32),
+                length: 0.0,
+            });
+        }
+        let mut hits = vec![Hit::MISS; rays.len()];
+        let mut shadow: Vec<Ray> = Vec::new();
+        let mut shadow_gain: Vec<PixelGain> = Vec::new();
+        for depth in 0..=self.params.max_depth {
+            if rays.is_empty() {
+                break;
+            }
+            hits.resize(rays.len(), Hit::MISS);
+            self.scene
+                .tracer
+                .intersect(&rays, &mut hits)
+                .map_err(RenderError::Trace)?;
+            let mut next_rays = Vec::new();
+            let mut next_paths = Vec::new();
+            for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
+                if !hit.is_hit() {
+                    continue;
+                }
+                let m = self.material(hit);
+                let wo_world = -Vec3::from(ray.dir);
+                let p = Vec3::from(hit.position);
+                let ng = Vec3::from(hit.geometric_normal);
+                path.length += hit.t;
+                // Emission seen directly or through specular bounces.
+                if ng.dot(wo_world) > 0.0 {
+                    direct.push((path.pixel, path.throughput * m.emission));
+                }
+                let frame = shading_frame(&m.bsdf, hit, wo_world);
+                let wo = frame.to_local(wo_world);
+                if m.bsdf.is_specular() {
+                    if depth == self.params.max_depth {
+                        continue;
+                    }
+                    let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
+                    if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
+                        let wi = frame.to_world(s.wi);
+                        path.throughput *= s.weight;
+                        next_rays.push(offset_ray(p, ng, wi, f32::INFINITY));
+                        next_paths.push(path);
+                    }
+                    continue;
+                }
+                // Next-event estimation of direct light.
+                let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+                if let Some(l) = self.scene.emitters.sample_direct(p, u_pick, u_pos) {
+                    let wi = frame.to_local(l.wi);
+                    let f = m.bsdf.eval(wo, wi);
+                    if f != Vec3::ZERO {
+                        shadow.push(offset_ray(p, ng, l.wi, l.distance * (1.0 - 1e-4)));
+                        shadow_gain.push((path.pixel, path.throughput * f * wi.z.abs() * l.weight));
+                    }
+                }
+                photons.push(CameraPhoton {
+                    position: p,
+                    frame,
+                    wo,
+                    bsdf: m.bsdf,
+                    pixel: path.pixel,
+                    throughput: path.throughput,
+                    radius: (self.params.radius_scale
+                        * self.scene.camera.footprint(path.length)
+                        * shrink)
+                        .max(1e-30),
+                });
+            }
+            rays = next_rays;
+            paths = next_paths;
+        }
+        let mut blocked = vec![false; shadow.len()];
+        if !shadow.is_empty() {
+            self.scene
+                .tracer
+                .occluded(&shadow, &mut blocked)
+                .map_err(RenderError::Trace)?;
+        }
+        direct.extend(
+            shadow_gain
+                .into_iter()
+                .zip(blocked)
+                .filter(|(_, b)| !b)
+                .map(|(g, _)| g),
+        );
+        Ok(())
+    }
+
+    /// Gathered light per pixel (to be divided by the number of light paths).
+    fn light_pass(
+        &self,
+        phase: u64,
+        photons: &[CameraPhoton],
+        store: &dyn PhotonStore,
+    ) -> Result<Vec<Vec3>, RenderError> {
+        let pixels = self.sum.len();
+        let n = self.params.light_paths as usize;
+        let chunks: Vec<Vec<PixelGain>> = (0..n)
+            .into_par_iter()
+            .chunks(CHUNK)
+            .map(|items| -> Result<_, RenderError> {
+                let mut out = Vec::new();
+                self.trace_light_chunk(phase, &items, photons, store, &mut out)?;
+                Ok(out)
+            })
+            .collect::<Result<_, _>>()?;
+        let mut image = vec![Vec3::ZERO; pixels];
+        for c in chunks {
+            for (pixel, l) in c {
+                image[pixel as usize] += l;
+            }
+        }
+        Ok(image)
+    }
+
+    fn trace_light_chunk(
+        &self,
+        phase: u64,
+        items: &[usize],
+        photons: &[CameraPhoton],
+        store: &dyn PhotonStore,
+        out: &mut Vec<(u32, Vec3)>,
+    ) -> Result<(), RenderError> {
+        struct Path {
+            rng: Rng,
+            flux: Vec3,
+        }
+        // Light paths use streams after the camera pass's (one per path).
+        let base = u64::MAX / 2;
+        let mut paths = Vec::with_capacity(items.len());
+        let mut rays = Vec::with_capacity(items.len());
+        for &item in items {
+            let mut rng = Rng::for_item(self.params.seed, phase, base + item as u64);
+            let e =
+                self.scene
+                    .emitters
+                    .sample_emission(rng.next_f32(), rng.next_2d(), rng.next_2d());
+            let ray = match e.normal {
+                Some(n) => offset_ray(e.position, n, e.dir, f32::INFINITY),
+                None => Ray {
+                    origin: e.position.to_array(),
+                    tmin: 0.0,
+                    dir: e.dir.to_array(),
+                    tmax: f32::INFINITY,
+                },
+            };
+            rays.push(ray);
+            paths.push(Path { rng, flux: e.flux });
+        }
+        let mut hits = vec![Hit::MISS; rays.len()];
+        let mut found = Vec::new();
+        for depth in 0..self.params.max_depth {
+            if rays.is_empty() {
+                break;
+            }
+            hits.resize(rays.len(), Hit::MISS);
+            self.scene
+                .tracer
+                .intersect(&rays, &mut hits)
+                .map_err(RenderError::Trace)?;
+            let mut next_rays = Vec::new();
+            let mut next_paths = Vec::new();
+            for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
+                if !hit.is_hit() {
+                    continue;
+                }
+                let m = self.material(hit);
+                let wi_world = -Vec3::from(ray.dir);
+                let p = Vec3::from(hit.position);
+                let ng = Vec3::from(hit.geometric_normal);
+                if !m.bsdf.is_specular() && depth > 0 {
+                    // The light's side of this surface.
+                    let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
+                    found.clear();
+                    store.query_point(p, &mut found);
+                    for &id in &found {
+                        let c = &photons[id as usize];
+                        if c.frame.n.dot(lit_side) <= 0.0 {
+                            continue;
+                        }
+                        let f = c.bsdf.eval(c.wo, c.frame.to_local(wi_world));
+                        let kernel = 1.0 / (PI * c.radius * c.radius);
+                        out.push((c.pixel, c.throughput * f * path.flux * kernel));
+                    }
+                }
+                if depth + 1 == self.params.max_depth {
+                    continue;
+                }
+                let frame = shading_frame(&m.bsdf, hit, wi_world);
+                let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
+                let Some(s) = m
+                    .bsdf
+                    .sample(frame.to_local(wi_world), u, uc, Transport::Importance)
+                else {
+                    continue;
+                };
+                path.flux *= s.weight;
+                if depth + 1 >= self.params.rr_depth {
+                    let survive = path.flux.max_element().min(1.0) * 0.95;
+                    if path.rng.next_f32() >= survive {
+                        continue;
+                    }
+                    path.flux /= survive;
+                }
+                next_rays.push(offset_ray(p, ng, frame.to_world(s.wi), f32::INFINITY));
+                next_paths.push(path);
+            }
+            rays = next_rays;
+            paths = next_paths;
+        }
+        Ok(())
+    }
+}
+
+/// The shading frame at a hit: for a dielectric, the surface's own orientation (its sign tells
+/// entering from leaving); otherwise the normal turned towards `w` (surfaces are two-sided).
+fn shading_frame(bsdf: &Bsdf, hit: &Hit, w: Vec3) -> Frame {
+    let ns = Vec3::from(hit.shading_normal);
+    let ng = Vec3::from(hit.geometric_normal);
+    if matches!(bsdf, Bsdf::Dielectric { .. }) {
+        return Frame::new(ns);
+    }
+    Frame::new(if ng.dot(w) < 0.0 { -ns } else { ns })
+}
+
+/// A ray leaving `p` along `dir`, started just off the surface on the side it leaves to.
+fn offset_ray(p: Vec3, ng: Vec3, dir: Vec3, tmax: f32) -> Ray {
+    let side = if ng.dot(dir) >= 0.0 { ng } else { -ng };
+    let eps = 1e-4 * (1.0 + p.abs().max_element());
+    Ray {
+        origin: (p + side * eps).to_array(),
+        tmin: 0.0,
+        dir: dir.to_array(),
+        tmax,
+    }
+}
