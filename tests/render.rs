@@ -225,3 +225,300 @@ fn image_does_not_depend_on_threads_or_store_kind() {
         assert!(close(&reference, &image), "{}", kind.name());
     }
 }
+
+use bpm::render::path::PathTracer;
+
+#[test]
+fn path_tracer_furnace_converges_too() {
+    let mut tracer = TriangleTracer::default();
+    closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
+    let le = Vec3::ONE;
+    let emitters = EmitterSet::new(
+        tracer
+            .triangles
+            .iter()
+            .map(|t| Emitter::Triangle {
+                v: t.v,
+                radiance: le,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let scene = Scene {
+        camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
+        materials: vec![Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: le,
+        }],
+        emitters,
+        tracer: &tracer,
+    };
+    let mut pt = PathTracer::new(
+        scene,
+        RenderParams {
+            samples_per_pixel: 64,
+            max_depth: 40,
+            ..RenderParams::default()
+        },
+    );
+    pt.run_pass().unwrap();
+    let m = mean(&pt.image());
+    assert!(
+        (m - 2.0).abs() < 0.03,
+        "path-traced furnace {m}, expected 2"
+    );
+}
+
+/// A small grey room with a red and a green wall, a box in it, and a square light under the
+/// ceiling (a Cornell-like test scene).
+fn small_room(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
+    let (w, h) = (2.0f32, 2.0f32);
+    let white = 0;
+    let (red, green, light) = (1, 2, 3);
+    // Floor, ceiling, back wall (white); left red, right green; open towards -z (the camera).
+    tracer.add_quad(
+        Vec3::new(-w, 0.0, -w),
+        Vec3::new(-w, 0.0, w),
+        Vec3::new(w, 0.0, w),
+        Vec3::new(w, 0.0, -w),
+        white,
+    );
+    tracer.add_quad(
+        Vec3::new(-w, h, -w),
+        Vec3::new(w, h, -w),
+        Vec3::new(w, h, w),
+        Vec3::new(-w, h, w),
+        white,
+    );
+    tracer.add_quad(
+        Vec3::new(-w, 0.0, w),
+        Vec3::new(-w, h, w),
+        Vec3::new(w, h, w),
+        Vec3::new(w, 0.0, w),
+        white,
+    );
+    tracer.add_quad(
+        Vec3::new(w, 0.0, -w),
+        Vec3::new(w, 0.0, w),
+        Vec3::new(w, h, w),
+        Vec3::new(w, h, -w),
+        red,
+    );
+    tracer.add_quad(
+        Vec3::new(-w, 0.0, -w),
+        Vec3::new(-w, h, -w),
+        Vec3::new(-w, h, w),
+        Vec3::new(-w, 0.0, w),
+        green,
+    );
+    closed_box(
+        tracer,
+        Vec3::new(-0.9, 0.0, 0.2),
+        Vec3::new(0.1, 0.9, 1.2),
+        white,
+    );
+    // The box's faces point inwards; turn them outwards.
+    let n = tracer.triangles.len();
+    for t in &mut tracer.triangles[n - 12..] {
+        t.v.swap(1, 2);
+    }
+    let s = 0.5;
+    let y = h - 0.01;
+    let first = tracer.triangles.len();
+    tracer.add_quad(
+        Vec3::new(-s, y, -s),
+        Vec3::new(s, y, -s),
+        Vec3::new(s, y, s),
+        Vec3::new(-s, y, s),
+        light,
+    );
+    let le = Vec3::new(8.0, 7.0, 6.0);
+    let emitters = EmitterSet::new(
+        tracer.triangles[first..]
+            .iter()
+            .map(|t| Emitter::Triangle {
+                v: t.v,
+                radiance: le,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let diffuse = |c: Vec3| Material {
+        bsdf: Bsdf::Diffuse { albedo: c },
+        emission: Vec3::ZERO,
+    };
+    let materials = vec![
+        diffuse(Vec3::splat(0.7)),
+        diffuse(Vec3::new(0.63, 0.065, 0.05)),
+        diffuse(Vec3::new(0.14, 0.45, 0.091)),
+        Material {
+            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+            emission: le,
+        },
+    ];
+    (materials, emitters)
+}
+
+/// RMSE over 4 x 4-pixel blocks of a 24 x 24 image, leaving out the blocks that see the light
+/// itself. Both integrators jitter the light's edges alike, and averaging over a block keeps
+/// the reference's rare bright paths from dominating.
+fn rmse(a: &[Vec3], b: &[Vec3]) -> f32 {
+    let block = |img: &[Vec3], bx: usize, by: usize| -> Vec3 {
+        (0..16)
+            .map(|k| img[(by * 4 + k / 4) * 24 + bx * 4 + k % 4])
+            .sum::<Vec3>()
+            / 16.0
+    };
+    let mut sum = 0.0;
+    let mut count = 0;
+    for by in 0..6 {
+        for bx in 0..6 {
+            let lit =
+                (0..16).any(|k| b[(by * 4 + k / 4) * 24 + bx * 4 + k % 4].max_element() > 1.0);
+            if !lit {
+                sum += (block(a, bx, by) - block(b, bx, by)).length_squared();
+                count += 1;
+            }
+        }
+    }
+    (sum / count as f32).sqrt()
+}
+
+#[test]
+fn photon_mapping_converges_to_the_path_traced_room() {
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let camera = Camera::look_at(
+        Vec3::new(0.0, 1.0, -5.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::Y,
+        45.0,
+        24,
+        24,
+    )
+    .unwrap();
+    let params = RenderParams {
+        samples_per_pixel: 1,
+        light_paths: 5_000,
+        max_depth: 12,
+        radius_scale: 1.0,
+        ..RenderParams::default()
+    };
+    let scene = |m: &Vec<Material>, e: &EmitterSet| Scene {
+        camera,
+        materials: m.clone(),
+        emitters: e.clone(),
+        tracer: &tracer,
+    };
+    let mut pt = PathTracer::new(
+        scene(&materials, &emitters),
+        RenderParams {
+            samples_per_pixel: 4096,
+            ..params
+        },
+    );
+    pt.run_pass().unwrap();
+    let reference = pt.image();
+    let mut pm = Renderer::new(scene(&materials, &emitters), params);
+    let mut errors = Vec::new();
+    for phases in [1u32, 4, 16] {
+        while pm.phases() < phases {
+            pm.run_phase().unwrap();
+        }
+        errors.push(rmse(&pm.image(), &reference));
+    }
+    let (m_pm, m_pt) = (mean(&pm.image()), mean(&reference));
+    // The photon image sits about 4% below the reference here, whatever the radius (see the
+    // module notes); the bound leaves room for that and for noise.
+    assert!(
+        (m_pm - m_pt).abs() < 0.08 * m_pt,
+        "photon-mapping mean {m_pm} vs path-traced {m_pt}"
+    );
+    eprintln!("RMSE after 1, 4, 16 phases: {errors:?}; means {m_pm} {m_pt}");
+    assert!(
+        errors[2] < 0.85 * errors[0],
+        "RMSE does not fall with phases: {errors:?}"
+    );
+    assert!(
+        errors[2] < 0.15 * m_pt,
+        "RMSE after 16 phases {} against a mean of {m_pt}",
+        errors[2]
+    );
+}
+
+#[test]
+fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
+    // Shadow rays end just short of the light. Far from the origin, the margin they start off
+    // the floor with must not carry them into the light itself. Under a square light of
+    // half-width a at height h, the floor's radiance is rho * Le * F, with the form factor F of
+    // the square seen from its centre's normal.
+    for offset in [0.0f32, 50.0, 3000.0] {
+        let o = Vec3::new(offset, 0.0, offset);
+        let (a, h, le, rho) = (0.5f32, 1.0f32, 2.0f32, 0.6f32);
+        let mut tracer = TriangleTracer::default();
+        tracer.add_quad(
+            o + Vec3::new(-20.0, 0.0, -20.0),
+            o + Vec3::new(-20.0, 0.0, 20.0),
+            o + Vec3::new(20.0, 0.0, 20.0),
+            o + Vec3::new(20.0, 0.0, -20.0),
+            0,
+        );
+        let first = tracer.triangles.len();
+        tracer.add_quad(
+            o + Vec3::new(-a, h, -a),
+            o + Vec3::new(a, h, -a),
+            o + Vec3::new(a, h, a),
+            o + Vec3::new(-a, h, a),
+            1,
+        );
+        let emitters = EmitterSet::new(
+            tracer.triangles[first..]
+                .iter()
+                .map(|t| Emitter::Triangle {
+                    v: t.v,
+                    radiance: Vec3::splat(le),
+                })
+                .collect(),
+        )
+        .unwrap();
+        let camera = Camera::look_at(o + Vec3::new(0.0, 0.8, 0.0), o, Vec3::Z, 2.0, 9, 9).unwrap();
+        let scene = Scene {
+            camera,
+            materials: vec![
+                Material {
+                    bsdf: Bsdf::Diffuse {
+                        albedo: Vec3::splat(rho),
+                    },
+                    emission: Vec3::ZERO,
+                },
+                Material {
+                    bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+                    emission: Vec3::splat(le),
+                },
+            ],
+            emitters,
+            tracer: &tracer,
+        };
+        let mut r = Renderer::new(
+            scene,
+            RenderParams {
+                samples_per_pixel: 4096,
+                light_paths: 1,
+                max_depth: 1,
+                ..RenderParams::default()
+            },
+        );
+        r.run_phase().unwrap();
+        let x = a / h;
+        let q = (1.0 + x * x).sqrt();
+        let form_factor = (4.0 / (2.0 * std::f32::consts::PI)) * 2.0 * (x / q) * (x / q).atan();
+        let want = rho * le * form_factor;
+        let got = r.image()[4 * 9 + 4].x;
+        assert!(
+            (got - want).abs() < 0.02 * want,
+            "offset {offset}: {got} vs {want}"
+        );
+    }
+}

@@ -211,6 +211,15 @@ impl EmitterSet {
         }
     }
 
+    /// Area density with which [`EmitterSet::sample_direct`] picks a point on any triangle
+    /// emitter of radiance `radiance`: power-proportional picking makes it `pi mean(L) / P`,
+    /// whatever the triangle. This is how a path that hits an emitter finds the light-sampling
+    /// pdf for multiple importance sampling; it relies on the scene's emissive triangles being
+    /// exactly the set's triangle emitters.
+    pub fn area_pdf_for_radiance(&self, radiance: Vec3) -> f32 {
+        PI * mean(radiance) / self.total_power
+    }
+
     /// Solid-angle density with which [`EmitterSet::sample_direct`] would pick the point `q` on
     /// triangle emitter `i` from `p` (for multiple importance sampling).
     pub fn direct_pdf(&self, i: usize, p: Vec3, q: Vec3) -> f32 {

@@ -11,6 +11,7 @@
 pub mod bsdf;
 pub mod camera;
 pub mod emitters;
+pub mod path;
 pub mod pipeline;
 pub mod rng;
 pub mod sampling;

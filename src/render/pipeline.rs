@@ -270,7 +270,7 @@ impl<'a> Renderer<'a> {
                     let wi = frame.to_local(l.wi);
                     let f = m.bsdf.eval(wo, wi);
                     if f != Vec3::ZERO {
-                        shadow.push(offset_ray(p, ng, l.wi, l.distance * (1.0 - 1e-4)));
+                        shadow.push(shadow_ray(p, ng, p + l.wi * l.distance));
                         shadow_gain.push((path.pixel, path.throughput * f * wi.z.abs() * l.weight));
                     }
                 }
@@ -435,7 +435,7 @@ impl<'a> Renderer<'a> {
 
 /// The shading frame at a hit: for a dielectric, the surface's own orientation (its sign tells
 /// entering from leaving); otherwise the normal turned towards `w` (surfaces are two-sided).
-fn shading_frame(bsdf: &Bsdf, hit: &Hit, w: Vec3) -> Frame {
+pub(crate) fn shading_frame(bsdf: &Bsdf, hit: &Hit, w: Vec3) -> Frame {
     let ns = Vec3::from(hit.shading_normal);
     let ng = Vec3::from(hit.geometric_normal);
     if matches!(bsdf, Bsdf::Dielectric { .. }) {
@@ -444,14 +444,36 @@ fn shading_frame(bsdf: &Bsdf, hit: &Hit, w: Vec3) -> Frame {
     Frame::new(if ng.dot(w) < 0.0 { -ns } else { ns })
 }
 
+/// How far off a surface at `p` a ray starts, and how far short of a target it stops: large
+/// against the rounding of hit points at that magnitude.
+fn surface_eps(p: Vec3) -> f32 {
+    1e-4 * (1.0 + p.abs().max_element())
+}
+
 /// A ray leaving `p` along `dir`, started just off the surface on the side it leaves to.
-fn offset_ray(p: Vec3, ng: Vec3, dir: Vec3, tmax: f32) -> Ray {
+pub(crate) fn offset_ray(p: Vec3, ng: Vec3, dir: Vec3, tmax: f32) -> Ray {
     let side = if ng.dot(dir) >= 0.0 { ng } else { -ng };
-    let eps = 1e-4 * (1.0 + p.abs().max_element());
     Ray {
-        origin: (p + side * eps).to_array(),
+        origin: (p + side * surface_eps(p)).to_array(),
         tmin: 0.0,
         dir: dir.to_array(),
         tmax,
+    }
+}
+
+/// The shadow ray from the surface at `p` to the light point `q`. It starts off the surface
+/// and stops short of `q` by the same kind of margin, measured from where it really starts, so
+/// that neither surface occludes it.
+pub(crate) fn shadow_ray(p: Vec3, ng: Vec3, q: Vec3) -> Ray {
+    let to = q - p;
+    let side = if ng.dot(to) >= 0.0 { ng } else { -ng };
+    let origin = p + side * surface_eps(p);
+    let d = q - origin;
+    let len = d.length();
+    Ray {
+        origin: origin.to_array(),
+        tmin: 0.0,
+        dir: (d / len).to_array(),
+        tmax: (len - surface_eps(q)).max(0.0),
     }
 }

@@ -1,0 +1,211 @@
+//! The reference integrator: an unbiased path tracer with next-event estimation and multiple
+//! importance sampling (power heuristic), over the same scene, materials and tracer as the
+//! photon pipeline. It is the yardstick the photon images are checked against.
+//!
+//! Emission found by BSDF sampling is weighted against the light-sampling density of that point,
+//! which the power-proportional choice makes `pi mean(Le) / P` per unit area
+//! ([`EmitterSet::area_pdf_for_radiance`]). Emission seen directly or after a specular bounce is
+//! counted in full.
+
+use super::bsdf::Transport;
+use super::pipeline::{RenderError, RenderParams, Scene};
+use super::rng::Rng;
+use super::sampling::power_heuristic;
+use super::tracer::{Hit, Ray};
+use glam::Vec3;
+use rayon::prelude::*;
+
+pub struct PathTracer<'a> {
+    scene: Scene<'a>,
+    params: RenderParams,
+    passes: u32,
+    sum: Vec<Vec3>,
+}
+
+const CHUNK: usize = 1024;
+
+impl<'a> PathTracer<'a> {
+    pub fn new(scene: Scene<'a>, params: RenderParams) -> PathTracer<'a> {
+        let pixels = (scene.camera.width * scene.camera.height) as usize;
+        PathTracer {
+            scene,
+            params,
+            passes: 0,
+            sum: vec![Vec3::ZERO; pixels],
+        }
+    }
+
+    pub fn passes(&self) -> u32 {
+        self.passes
+    }
+
+    /// The mean radiance of the passes so far.
+    pub fn image(&self) -> Vec<Vec3> {
+        let k = self.passes.max(1) as f32;
+        self.sum.iter().map(|s| *s / k).collect()
+    }
+
+    /// Adds one pass of `samples_per_pixel` paths per pixel.
+    pub fn run_pass(&mut self) -> Result<(), RenderError> {
+        let pass = self.passes as u64 + 1;
+        let spp = self.params.samples_per_pixel.max(1) as usize;
+        let items = self.sum.len() * spp;
+        let chunks: Vec<Vec<(u32, Vec3)>> = (0..items)
+            .into_par_iter()
+            .chunks(CHUNK)
+            .map(|chunk| self.trace_chunk(pass, &chunk, spp))
+            .collect::<Result<_, _>>()?;
+        for c in chunks {
+            for (pixel, l) in c {
+                self.sum[pixel as usize] += l;
+            }
+        }
+        self.passes += 1;
+        Ok(())
+    }
+
+    fn trace_chunk(
+        &self,
+        pass: u64,
+        items: &[usize],
+        spp: usize,
+    ) -> Result<Vec<(u32, Vec3)>, RenderError> {
+        struct Path {
+            pixel: u32,
+            rng: Rng,
+            throughput: Vec3,
+            /// Solid-angle pdf of the last BSDF sample, or `None` after a specular bounce or at
+            /// the camera (emission then counts in full).
+            bsdf_pdf: Option<f32>,
+            prev: Vec3,
+        }
+        let cam = &self.scene.camera;
+        let em = &self.scene.emitters;
+        let mut out = Vec::new();
+        let mut paths = Vec::with_capacity(items.len());
+        let mut rays = Vec::with_capacity(items.len());
+        for &item in items {
+            let pixel = (item / spp) as u32;
+            let mut rng = Rng::for_item(self.params.seed, pass, item as u64);
+            let [jx, jy] = rng.next_2d();
+            let dir = cam.direction(
+                (pixel % cam.width) as f32 + jx,
+                (pixel / cam.width) as f32 + jy,
+            );
+            rays.push(Ray {
+                origin: cam.position.to_array(),
+                tmin: 0.0,
+                dir: dir.to_array(),
+                tmax: f32::INFINITY,
+            });
+            paths.push(Path {
+                pixel,
+                rng,
+                throughput: Vec3::splat(1.0 / spp as f32),
+                bsdf_pdf: None,
+                prev: cam.position,
+            });
+        }
+        let mut hits = vec![Hit::MISS; rays.len()];
+        for depth in 0..=self.params.max_depth {
+            if rays.is_empty() {
+                break;
+            }
+            hits.resize(rays.len(), Hit::MISS);
+            self.scene
+                .tracer
+                .intersect(&rays, &mut hits)
+                .map_err(RenderError::Trace)?;
+            let mut shadow = Vec::new();
+            let mut shadow_gain = Vec::new();
+            let mut next_rays = Vec::new();
+            let mut next_paths = Vec::new();
+            for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
+                if !hit.is_hit() {
+                    continue;
+                }
+                let m = &self.scene.materials[hit.material as usize];
+                let wo_world = -Vec3::from(ray.dir);
+                let p = Vec3::from(hit.position);
+                let ng = Vec3::from(hit.geometric_normal);
+                // Emission, weighted against light sampling after a non-specular bounce.
+                let cos_l = ng.dot(wo_world);
+                if cos_l > 0.0 && m.emission != Vec3::ZERO {
+                    let w = match path.bsdf_pdf {
+                        None => 1.0,
+                        Some(pdf_b) => {
+                            let pdf_l = em.area_pdf_for_radiance(m.emission)
+                                * (p - path.prev).length_squared()
+                                / cos_l;
+                            power_heuristic(pdf_b, pdf_l)
+                        }
+                    };
+                    out.push((path.pixel, path.throughput * m.emission * w));
+                }
+                if depth == self.params.max_depth {
+                    continue;
+                }
+                let frame = super::pipeline::shading_frame(&m.bsdf, hit, wo_world);
+                let wo = frame.to_local(wo_world);
+                if !m.bsdf.is_specular() {
+                    // Light sampling, weighted against BSDF sampling.
+                    let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+                    if let Some(l) = em.sample_direct(p, u_pick, u_pos) {
+                        let wi = frame.to_local(l.wi);
+                        let f = m.bsdf.eval(wo, wi);
+                        if f != Vec3::ZERO {
+                            let w = if l.pdf.is_finite() {
+                                power_heuristic(l.pdf, m.bsdf.pdf(wo, wi))
+                            } else {
+                                1.0
+                            };
+                            shadow.push(super::pipeline::shadow_ray(p, ng, p + l.wi * l.distance));
+                            shadow_gain.push((
+                                path.pixel,
+                                path.throughput * f * wi.z.abs() * l.weight * w,
+                            ));
+                        }
+                    }
+                }
+                let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
+                let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) else {
+                    continue;
+                };
+                path.throughput *= s.weight;
+                path.bsdf_pdf = (!s.specular).then_some(s.pdf);
+                if depth + 1 >= self.params.rr_depth {
+                    let survive = path.throughput.max_element().min(1.0) * 0.95;
+                    if path.rng.next_f32() >= survive {
+                        continue;
+                    }
+                    path.throughput /= survive;
+                }
+                path.prev = p;
+                next_rays.push(super::pipeline::offset_ray(
+                    p,
+                    ng,
+                    frame.to_world(s.wi),
+                    f32::INFINITY,
+                ));
+                next_paths.push(path);
+            }
+            let mut blocked = vec![false; shadow.len()];
+            if !shadow.is_empty() {
+                self.scene
+                    .tracer
+                    .occluded(&shadow, &mut blocked)
+                    .map_err(RenderError::Trace)?;
+            }
+            out.extend(
+                shadow_gain
+                    .into_iter()
+                    .zip(blocked)
+                    .filter(|(_, b)| !b)
+                    .map(|(g, _)| g),
+            );
+            rays = next_rays;
+            paths = next_paths;
+        }
+        Ok(out)
+    }
+}
