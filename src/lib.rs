@@ -7,8 +7,9 @@
 //! - [`geom`]: boxes, segments and the two exact predicates every store shares.
 //! - [`store`]: the [`PhotonStore`] trait and its kinds: [`StoreKind::HashTree`] (the paper's),
 //!   [`StoreKind::KdTree`], [`StoreKind::HashedGrid`] and [`StoreKind::BruteForce`] (the oracle).
-//! - [`render`]: building blocks of the bidirectional pipeline (random streams, sampling,
-//!   materials).
+//! - [`render`]: the bidirectional photon pipeline and the reference path tracer, with their
+//!   building blocks (random streams, sampling, materials, camera, emitters, the tracer
+//!   interface).
 //! - [`ffi`]: the C ABI (`include/bpm.h`).
 
 pub mod ffi;

@@ -1,4 +1,5 @@
-//! Building blocks of the bidirectional photon pipeline:
+//! The bidirectional photon pipeline ([`pipeline`]), the reference path tracer ([`path`]), and
+//! their building blocks:
 //!
 //! - [`rng`]: random streams keyed by work item;
 //! - [`sampling`]: sampling routines and shading frames;

@@ -19,6 +19,11 @@
 //! 4. Film: the phase image is the camera pass's direct light plus the gathered light over the
 //!    number of light paths; the image after k phases is their mean.
 //!
+//! On the small room of the tests, the photon image sits about 4% below the path-traced
+//! reference (-4.6% at 1.5 pixel footprints, -3.8% at 1.0 and 0.7). Density estimation loses
+//! the part of a photon's disk that overhangs a surface's edge, but that alone would shrink
+//! with the radius, so part of the gap is not explained yet.
+//!
 //! Rays go to the [`Tracer`] in batches (one per chunk of pixels or light paths, per bounce),
 //! from rayon's worker threads. Every random number comes from a stream keyed by (seed, phase,
 //! pixel or path), and every chunk accumulates into its own buffer, merged in chunk order. The
