@@ -6,12 +6,14 @@
 //! - [`bsdf`]: the surface materials;
 //! - [`camera`]: the pinhole camera and pixel footprints;
 //! - [`emitters`]: emissive triangles and point lights, chosen by power;
+//! - [`film`]: the accumulated image and primary rays;
 //! - [`tracer`]: the batched ray interface geometry arrives through, and a small exhaustive
 //!   triangle tracer for tests.
 
 pub mod bsdf;
 pub mod camera;
 pub mod emitters;
+pub mod film;
 pub mod path;
 pub mod pipeline;
 pub mod rng;

@@ -8,59 +8,53 @@
 //! counted in full.
 
 use super::bsdf::Transport;
+use super::film::{accumulate, primary_ray, Film, PixelGain};
 use super::pipeline::{RenderError, RenderParams, Scene};
 use super::rng::Rng;
 use super::sampling::power_heuristic;
-use super::tracer::{Hit, Ray};
+use super::tracer::Hit;
 use glam::Vec3;
 use rayon::prelude::*;
 
 pub struct PathTracer<'a> {
     scene: Scene<'a>,
     params: RenderParams,
-    passes: u32,
-    sum: Vec<Vec3>,
+    film: Film,
 }
 
 const CHUNK: usize = 1024;
 
 impl<'a> PathTracer<'a> {
     pub fn new(scene: Scene<'a>, params: RenderParams) -> PathTracer<'a> {
-        let pixels = (scene.camera.width * scene.camera.height) as usize;
+        let film = Film::new(&scene.camera);
         PathTracer {
             scene,
             params,
-            passes: 0,
-            sum: vec![Vec3::ZERO; pixels],
+            film,
         }
     }
 
     pub fn passes(&self) -> u32 {
-        self.passes
+        self.film.frames()
     }
 
     /// The mean radiance of the passes so far.
     pub fn image(&self) -> Vec<Vec3> {
-        let k = self.passes.max(1) as f32;
-        self.sum.iter().map(|s| *s / k).collect()
+        self.film.image()
     }
 
     /// Adds one pass of `samples_per_pixel` paths per pixel.
     pub fn run_pass(&mut self) -> Result<(), RenderError> {
-        let pass = self.passes as u64 + 1;
+        let pass = self.film.frames() as u64 + 1;
         let spp = self.params.samples_per_pixel.max(1) as usize;
-        let items = self.sum.len() * spp;
-        let chunks: Vec<Vec<(u32, Vec3)>> = (0..items)
+        let items = self.film.pixels() * spp;
+        let chunks: Vec<Vec<PixelGain>> = (0..items)
             .into_par_iter()
             .chunks(CHUNK)
             .map(|chunk| self.trace_chunk(pass, &chunk, spp))
             .collect::<Result<_, _>>()?;
-        for c in chunks {
-            for (pixel, l) in c {
-                self.sum[pixel as usize] += l;
-            }
-        }
-        self.passes += 1;
+        let frame = accumulate(self.film.pixels(), chunks.iter().map(Vec::as_slice));
+        self.film.add_frame(&frame);
         Ok(())
     }
 
@@ -69,7 +63,7 @@ impl<'a> PathTracer<'a> {
         pass: u64,
         items: &[usize],
         spp: usize,
-    ) -> Result<Vec<(u32, Vec3)>, RenderError> {
+    ) -> Result<Vec<PixelGain>, RenderError> {
         struct Path {
             pixel: u32,
             rng: Rng,
@@ -85,19 +79,9 @@ impl<'a> PathTracer<'a> {
         let mut paths = Vec::with_capacity(items.len());
         let mut rays = Vec::with_capacity(items.len());
         for &item in items {
-            let pixel = (item / spp) as u32;
             let mut rng = Rng::for_item(self.params.seed, pass, item as u64);
-            let [jx, jy] = rng.next_2d();
-            let dir = cam.direction(
-                (pixel % cam.width) as f32 + jx,
-                (pixel / cam.width) as f32 + jy,
-            );
-            rays.push(Ray {
-                origin: cam.position.to_array(),
-                tmin: 0.0,
-                dir: dir.to_array(),
-                tmax: f32::INFINITY,
-            });
+            let (pixel, ray) = primary_ray(cam, item, spp, &mut rng);
+            rays.push(ray);
             paths.push(Path {
                 pixel,
                 rng,

@@ -32,6 +32,7 @@
 use super::bsdf::{Bsdf, Transport};
 use super::camera::Camera;
 use super::emitters::EmitterSet;
+use super::film::{accumulate, primary_ray, Film, PixelGain};
 use super::rng::Rng;
 use super::sampling::Frame;
 use super::tracer::{Hit, Ray, TraceError, Tracer};
@@ -104,44 +105,37 @@ struct CameraPhoton {
     radius: f32,
 }
 
-/// Radiance to add to one pixel.
-type PixelGain = (u32, Vec3);
-
 /// Light paths per chunk: one batch of rays per bounce.
 const CHUNK: usize = 1024;
 
 pub struct Renderer<'a> {
     scene: Scene<'a>,
     params: RenderParams,
-    phases: u32,
-    /// Per-pixel sum of the phase images.
-    sum: Vec<Vec3>,
+    film: Film,
 }
 
 impl<'a> Renderer<'a> {
     pub fn new(scene: Scene<'a>, params: RenderParams) -> Renderer<'a> {
-        let pixels = (scene.camera.width * scene.camera.height) as usize;
+        let film = Film::new(&scene.camera);
         Renderer {
             scene,
             params,
-            phases: 0,
-            sum: vec![Vec3::ZERO; pixels],
+            film,
         }
     }
 
     pub fn phases(&self) -> u32 {
-        self.phases
+        self.film.frames()
     }
 
     /// The mean radiance of the phases so far, row by row from the top-left pixel.
     pub fn image(&self) -> Vec<Vec3> {
-        let k = self.phases.max(1) as f32;
-        self.sum.iter().map(|s| *s / k).collect()
+        self.film.image()
     }
 
     /// Renders one more phase and adds it to the image.
     pub fn run_phase(&mut self) -> Result<(), RenderError> {
-        let phase = self.phases as u64 + 1;
+        let phase = self.film.frames() as u64 + 1;
         let (direct, photons) = self.camera_pass(phase)?;
         let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
         let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
@@ -149,10 +143,12 @@ impl<'a> Renderer<'a> {
             build_store(&centers, &radii, &self.params.store).map_err(RenderError::Store)?;
         let gathered = self.light_pass(phase, &photons, store.as_ref())?;
         let n = self.params.light_paths.max(1) as f32;
-        for (i, s) in self.sum.iter_mut().enumerate() {
-            *s += direct[i] + gathered[i] / n;
-        }
-        self.phases += 1;
+        let frame: Vec<Vec3> = direct
+            .iter()
+            .zip(&gathered)
+            .map(|(d, g)| *d + *g / n)
+            .collect();
+        self.film.add_frame(&frame);
         Ok(())
     }
 
@@ -176,14 +172,8 @@ impl<'a> Renderer<'a> {
                 Ok((direct, photons))
             })
             .collect::<Result<_, _>>()?;
-        let mut image = vec![Vec3::ZERO; pixels];
-        let mut photons = Vec::new();
-        for (d, p) in chunks {
-            for (pixel, l) in d {
-                image[pixel as usize] += l;
-            }
-            photons.extend(p);
-        }
+        let image = accumulate(pixels, chunks.iter().map(|c| c.0.as_slice()));
+        let photons = chunks.into_iter().flat_map(|c| c.1).collect();
         Ok((image, photons))
     }
 
@@ -206,20 +196,9 @@ impl<'a> Renderer<'a> {
         let mut paths: Vec<Path> = Vec::with_capacity(items.len());
         let mut rays: Vec<Ray> = Vec::with_capacity(items.len());
         for &item in items {
-            let pixel = (item / spp) as u32;
             let mut rng = Rng::for_item(self.params.seed, phase, item as u64);
-            let [jx, jy] = rng.next_2d();
-            let (x, y) = (
-                (pixel % cam.width) as f32 + jx,
-                (pixel / cam.width) as f32 + jy,
-            );
-            let dir = cam.direction(x, y);
-            rays.push(Ray {
-                origin: cam.position.to_array(),
-                tmin: 0.0,
-                dir: dir.to_array(),
-                tmax: f32::INFINITY,
-            });
+            let (pixel, ray) = primary_ray(cam, item, spp, &mut rng);
+            rays.push(ray);
             paths.push(Path {
                 pixel,
                 rng,
@@ -319,7 +298,6 @@ impl<'a> Renderer<'a> {
         photons: &[CameraPhoton],
         store: &dyn PhotonStore,
     ) -> Result<Vec<Vec3>, RenderError> {
-        let pixels = self.sum.len();
         let n = self.params.light_paths as usize;
         let chunks: Vec<Vec<PixelGain>> = (0..n)
             .into_par_iter()
@@ -330,13 +308,10 @@ impl<'a> Renderer<'a> {
                 Ok(out)
             })
             .collect::<Result<_, _>>()?;
-        let mut image = vec![Vec3::ZERO; pixels];
-        for c in chunks {
-            for (pixel, l) in c {
-                image[pixel as usize] += l;
-            }
-        }
-        Ok(image)
+        Ok(accumulate(
+            self.film.pixels(),
+            chunks.iter().map(Vec::as_slice),
+        ))
     }
 
     fn trace_light_chunk(
