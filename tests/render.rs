@@ -522,3 +522,60 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
         );
     }
 }
+
+#[test]
+fn stats_count_phases_photons_paths_and_stage_times() {
+    let mut tracer = TriangleTracer::default();
+    closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
+    let emitters = EmitterSet::new(
+        tracer
+            .triangles
+            .iter()
+            .map(|t| Emitter::Triangle {
+                v: t.v,
+                radiance: Vec3::ONE,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let scene = Scene {
+        camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
+        materials: vec![Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ONE,
+        }],
+        emitters,
+        tracer: &tracer,
+    };
+    let mut r = Renderer::new(
+        scene,
+        RenderParams {
+            light_paths: 3_000,
+            samples_per_pixel: 2,
+            ..RenderParams::default()
+        },
+    );
+    r.run_phase().unwrap();
+    r.run_phase().unwrap();
+    let s = r.stats();
+    assert_eq!(s.phases, 2);
+    // Every camera ray in a closed box ends on a diffuse wall: one photon each.
+    assert_eq!(s.camera_photons, 2 * 8 * 8 * 2);
+    assert_eq!(s.light_paths, 6_000);
+    assert!(s.gathers > 0);
+    assert_eq!(s.store.photons, 8 * 8 * 2);
+    let t = s.times;
+    for (name, v) in [
+        ("search", t.photon_search),
+        ("tracing", t.photon_tracing),
+        ("build", t.store_build),
+        ("geometry", t.geometry),
+        ("luminance", t.luminance),
+        ("camera", t.camera_pass),
+    ] {
+        assert!(v.is_finite() && v >= 0.0, "{name}: {v}");
+    }
+    assert!(t.geometry > 0.0 && t.photon_search > 0.0 && t.luminance > 0.0);
+}

@@ -40,6 +40,7 @@ use crate::store::{build_store, BuildError, PhotonStore, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
+use std::time::Instant;
 
 /// A surface material: how it scatters and what it emits (on the side its winding faces).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,6 +106,55 @@ struct CameraPhoton {
     radius: f32,
 }
 
+/// What one chunk of the camera pass produces.
+#[derive(Default)]
+struct CameraChunk {
+    direct: Vec<PixelGain>,
+    photons: Vec<CameraPhoton>,
+    times: StageTimes,
+}
+
+/// CPU seconds per stage, in the paper's Table 1 categories, summed over the worker threads
+/// (store build: wall time of the parallel build).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    /// Store queries of the light pass.
+    pub photon_search: f64,
+    /// The light pass apart from search, geometry and luminance: emission, scattering, bookkeeping.
+    pub photon_tracing: f64,
+    pub store_build: f64,
+    /// Time inside the tracer's calls, both passes.
+    pub geometry: f64,
+    /// BSDF evaluation and accumulation: gathers and next-event estimation.
+    pub luminance: f64,
+    /// The camera pass apart from geometry and luminance.
+    pub camera_pass: f64,
+}
+
+impl std::ops::AddAssign for StageTimes {
+    fn add_assign(&mut self, o: StageTimes) {
+        self.photon_search += o.photon_search;
+        self.photon_tracing += o.photon_tracing;
+        self.store_build += o.store_build;
+        self.geometry += o.geometry;
+        self.luminance += o.luminance;
+        self.camera_pass += o.camera_pass;
+    }
+}
+
+/// What the renderer did, summed over its phases.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RenderStats {
+    pub phases: u32,
+    pub camera_photons: u64,
+    pub light_paths: u64,
+    /// Photon contributions added by the light pass.
+    pub gathers: u64,
+    pub times: StageTimes,
+    /// The last phase's store.
+    pub store: crate::store::StoreStats,
+}
+
 /// Light paths per chunk: one batch of rays per bounce.
 const CHUNK: usize = 1024;
 
@@ -112,6 +162,7 @@ pub struct Renderer<'a> {
     scene: Scene<'a>,
     params: RenderParams,
     film: Film,
+    stats: RenderStats,
 }
 
 impl<'a> Renderer<'a> {
@@ -121,7 +172,13 @@ impl<'a> Renderer<'a> {
             scene,
             params,
             film,
+            stats: RenderStats::default(),
         }
+    }
+
+    /// Counts and stage times over the phases so far.
+    pub fn stats(&self) -> RenderStats {
+        self.stats
     }
 
     pub fn phases(&self) -> u32 {
@@ -136,12 +193,21 @@ impl<'a> Renderer<'a> {
     /// Renders one more phase and adds it to the image.
     pub fn run_phase(&mut self) -> Result<(), RenderError> {
         let phase = self.film.frames() as u64 + 1;
-        let (direct, photons) = self.camera_pass(phase)?;
+        let mut times = StageTimes::default();
+        let (direct, photons) = self.camera_pass(phase, &mut times)?;
         let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
         let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
+        let t = Instant::now();
         let store =
             build_store(&centers, &radii, &self.params.store).map_err(RenderError::Store)?;
-        let gathered = self.light_pass(phase, &photons, store.as_ref())?;
+        times.store_build += t.elapsed().as_secs_f64();
+        let (gathered, gathers) = self.light_pass(phase, &photons, store.as_ref(), &mut times)?;
+        self.stats.phases += 1;
+        self.stats.camera_photons += photons.len() as u64;
+        self.stats.light_paths += self.params.light_paths as u64;
+        self.stats.gathers += gathers;
+        self.stats.times += times;
+        self.stats.store = store.stats();
         let n = self.params.light_paths.max(1) as f32;
         let frame: Vec<Vec3> = direct
             .iter()
@@ -152,28 +218,71 @@ impl<'a> Renderer<'a> {
         Ok(())
     }
 
+    /// The tracer's intersect, timed as geometry.
+    fn intersect(
+        &self,
+        rays: &[Ray],
+        hits: &mut [Hit],
+        times: &mut StageTimes,
+    ) -> Result<(), RenderError> {
+        let t = Instant::now();
+        let r = self
+            .scene
+            .tracer
+            .intersect(rays, hits)
+            .map_err(RenderError::Trace);
+        times.geometry += t.elapsed().as_secs_f64();
+        r
+    }
+
+    /// The tracer's occluded, timed as geometry.
+    fn occluded(
+        &self,
+        rays: &[Ray],
+        blocked: &mut [bool],
+        times: &mut StageTimes,
+    ) -> Result<(), RenderError> {
+        let t = Instant::now();
+        let r = self
+            .scene
+            .tracer
+            .occluded(rays, blocked)
+            .map_err(RenderError::Trace);
+        times.geometry += t.elapsed().as_secs_f64();
+        r
+    }
+
     fn material(&self, hit: &Hit) -> &Material {
         &self.scene.materials[hit.material as usize]
     }
 
     /// Direct light per pixel, and the camera photons.
-    fn camera_pass(&self, phase: u64) -> Result<(Vec<Vec3>, Vec<CameraPhoton>), RenderError> {
+    fn camera_pass(
+        &self,
+        phase: u64,
+        times: &mut StageTimes,
+    ) -> Result<(Vec<Vec3>, Vec<CameraPhoton>), RenderError> {
         let cam = &self.scene.camera;
         let pixels = (cam.width * cam.height) as usize;
         let spp = self.params.samples_per_pixel.max(1) as usize;
         let shrink = (phase as f32).powf((self.params.alpha - 1.0) / 2.0);
-        let chunks: Vec<(Vec<PixelGain>, Vec<CameraPhoton>)> = (0..pixels * spp)
+        let chunks: Vec<CameraChunk> = (0..pixels * spp)
             .into_par_iter()
             .chunks(CHUNK)
             .map(|items| -> Result<_, RenderError> {
-                let mut direct = Vec::new();
-                let mut photons = Vec::new();
-                self.trace_camera_chunk(phase, &items, spp, shrink, &mut direct, &mut photons)?;
-                Ok((direct, photons))
+                let mut out = CameraChunk::default();
+                let start = Instant::now();
+                self.trace_camera_chunk(phase, &items, spp, shrink, &mut out)?;
+                out.times.camera_pass =
+                    start.elapsed().as_secs_f64() - out.times.geometry - out.times.luminance;
+                Ok(out)
             })
             .collect::<Result<_, _>>()?;
-        let image = accumulate(pixels, chunks.iter().map(|c| c.0.as_slice()));
-        let photons = chunks.into_iter().flat_map(|c| c.1).collect();
+        let image = accumulate(pixels, chunks.iter().map(|c| c.direct.as_slice()));
+        for c in &chunks {
+            *times += c.times;
+        }
+        let photons = chunks.into_iter().flat_map(|c| c.photons).collect();
         Ok((image, photons))
     }
 
@@ -183,9 +292,13 @@ impl<'a> Renderer<'a> {
         items: &[usize],
         spp: usize,
         shrink: f32,
-        direct: &mut Vec<(u32, Vec3)>,
-        photons: &mut Vec<CameraPhoton>,
+        out: &mut CameraChunk,
     ) -> Result<(), RenderError> {
+        let CameraChunk {
+            direct,
+            photons,
+            times,
+        } = out;
         struct Path {
             pixel: u32,
             rng: Rng,
@@ -214,10 +327,7 @@ impl<'a> Renderer<'a> {
                 break;
             }
             hits.resize(rays.len(), Hit::MISS);
-            self.scene
-                .tracer
-                .intersect(&rays, &mut hits)
-                .map_err(RenderError::Trace)?;
+            self.intersect(&rays, &mut hits, times)?;
             let mut next_rays = Vec::new();
             let mut next_paths = Vec::new();
             for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
@@ -250,6 +360,7 @@ impl<'a> Renderer<'a> {
                 }
                 // Next-event estimation of direct light.
                 let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+                let t = Instant::now();
                 if let Some(l) = self.scene.emitters.sample_direct(p, u_pick, u_pos) {
                     let wi = frame.to_local(l.wi);
                     let f = m.bsdf.eval(wo, wi);
@@ -258,6 +369,7 @@ impl<'a> Renderer<'a> {
                         shadow_gain.push((path.pixel, path.throughput * f * wi.z.abs() * l.weight));
                     }
                 }
+                times.luminance += t.elapsed().as_secs_f64();
                 photons.push(CameraPhoton {
                     position: p,
                     frame,
@@ -276,10 +388,7 @@ impl<'a> Renderer<'a> {
         }
         let mut blocked = vec![false; shadow.len()];
         if !shadow.is_empty() {
-            self.scene
-                .tracer
-                .occluded(&shadow, &mut blocked)
-                .map_err(RenderError::Trace)?;
+            self.occluded(&shadow, &mut blocked, times)?;
         }
         direct.extend(
             shadow_gain
@@ -292,25 +401,35 @@ impl<'a> Renderer<'a> {
     }
 
     /// Gathered light per pixel (to be divided by the number of light paths).
+    /// Gathered light per pixel (to be divided by the number of light paths), and the number
+    /// of photon contributions.
     fn light_pass(
         &self,
         phase: u64,
         photons: &[CameraPhoton],
         store: &dyn PhotonStore,
-    ) -> Result<Vec<Vec3>, RenderError> {
+        times: &mut StageTimes,
+    ) -> Result<(Vec<Vec3>, u64), RenderError> {
         let n = self.params.light_paths as usize;
-        let chunks: Vec<Vec<PixelGain>> = (0..n)
+        let chunks: Vec<(Vec<PixelGain>, StageTimes)> = (0..n)
             .into_par_iter()
             .chunks(CHUNK)
             .map(|items| -> Result<_, RenderError> {
-                let mut out = Vec::new();
-                self.trace_light_chunk(phase, &items, photons, store, &mut out)?;
-                Ok(out)
+                let (mut out, mut t) = (Vec::new(), StageTimes::default());
+                let start = Instant::now();
+                self.trace_light_chunk(phase, &items, photons, store, &mut out, &mut t)?;
+                t.photon_tracing =
+                    start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
+                Ok((out, t))
             })
             .collect::<Result<_, _>>()?;
-        Ok(accumulate(
-            self.film.pixels(),
-            chunks.iter().map(Vec::as_slice),
+        for c in &chunks {
+            *times += c.1;
+        }
+        let gathers = chunks.iter().map(|c| c.0.len() as u64).sum();
+        Ok((
+            accumulate(self.film.pixels(), chunks.iter().map(|c| c.0.as_slice())),
+            gathers,
         ))
     }
 
@@ -321,6 +440,7 @@ impl<'a> Renderer<'a> {
         photons: &[CameraPhoton],
         store: &dyn PhotonStore,
         out: &mut Vec<(u32, Vec3)>,
+        times: &mut StageTimes,
     ) -> Result<(), RenderError> {
         struct Path {
             rng: Rng,
@@ -355,10 +475,7 @@ impl<'a> Renderer<'a> {
                 break;
             }
             hits.resize(rays.len(), Hit::MISS);
-            self.scene
-                .tracer
-                .intersect(&rays, &mut hits)
-                .map_err(RenderError::Trace)?;
+            self.intersect(&rays, &mut hits, times)?;
             let mut next_rays = Vec::new();
             let mut next_paths = Vec::new();
             for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
@@ -373,7 +490,10 @@ impl<'a> Renderer<'a> {
                     // The light's side of this surface.
                     let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
                     found.clear();
+                    let t0 = Instant::now();
                     store.query_point(p, &mut found);
+                    let t1 = Instant::now();
+                    times.photon_search += (t1 - t0).as_secs_f64();
                     for &id in &found {
                         let c = &photons[id as usize];
                         if c.frame.n.dot(lit_side) <= 0.0 {
@@ -383,6 +503,7 @@ impl<'a> Renderer<'a> {
                         let kernel = 1.0 / (PI * c.radius * c.radius);
                         out.push((c.pixel, c.throughput * f * path.flux * kernel));
                     }
+                    times.luminance += t1.elapsed().as_secs_f64();
                 }
                 if depth + 1 == self.params.max_depth {
                     continue;
