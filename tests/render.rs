@@ -579,3 +579,201 @@ fn stats_count_phases_photons_paths_and_stage_times() {
     }
     assert!(t.geometry > 0.0 && t.photon_search > 0.0 && t.luminance > 0.0);
 }
+
+/// A UV sphere of `n` x `n/2` quads with outward winding.
+fn sphere(tracer: &mut TriangleTracer, c: Vec3, r: f32, n: usize, material: u32) {
+    let p = |i: usize, j: usize| {
+        let (theta, phi) = (
+            std::f32::consts::PI * j as f32 / (n / 2) as f32,
+            std::f32::consts::TAU * i as f32 / n as f32,
+        );
+        c + r * Vec3::new(
+            theta.sin() * phi.cos(),
+            theta.cos(),
+            theta.sin() * phi.sin(),
+        )
+    };
+    for j in 0..n / 2 {
+        for i in 0..n {
+            let (a, b, cc, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
+            for tri in [[a, b, cc], [a, cc, d]] {
+                let nrm = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+                if nrm.length_squared() < 1e-12 {
+                    continue;
+                }
+                let tri = if nrm.dot(tri[0] - c) < 0.0 {
+                    [tri[0], tri[2], tri[1]]
+                } else {
+                    tri
+                };
+                tracer
+                    .triangles
+                    .push(bpm::render::tracer::Triangle { v: tri, material });
+            }
+        }
+    }
+}
+
+#[test]
+fn glass_sphere_casts_a_caustic_and_the_open_floor_matches_the_path_tracer() {
+    // Light through a glass ball onto a diffuse floor. Photon mapping gathers the caustic after
+    // two specular refractions. The path tracer can only find it by BSDF sampling the light
+    // through the ball, so under the ball it stays dark with rare bright samples: there it is
+    // no reference. On the open floor the two must agree, and under the ball photon mapping
+    // must show the focused light.
+    let mut tracer = TriangleTracer::default();
+    tracer.add_quad(
+        Vec3::new(-4.0, 0.0, -4.0),
+        Vec3::new(-4.0, 0.0, 4.0),
+        Vec3::new(4.0, 0.0, 4.0),
+        Vec3::new(4.0, 0.0, -4.0),
+        0,
+    );
+    sphere(&mut tracer, Vec3::new(0.0, 1.0, 0.0), 0.5, 24, 1);
+    let first = tracer.triangles.len();
+    let (s, y) = (1.2f32, 3.0f32);
+    tracer.add_quad(
+        Vec3::new(-s, y, -s),
+        Vec3::new(s, y, -s),
+        Vec3::new(s, y, s),
+        Vec3::new(-s, y, s),
+        2,
+    );
+    let le = Vec3::splat(3.0);
+    let emitters = EmitterSet::new(
+        tracer.triangles[first..]
+            .iter()
+            .map(|t| Emitter::Triangle {
+                v: t.v,
+                radiance: le,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let materials = vec![
+        Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.7),
+            },
+            emission: Vec3::ZERO,
+        },
+        Material {
+            bsdf: Bsdf::Dielectric {
+                ior: 1.5,
+                transmittance: Vec3::ONE,
+            },
+            emission: Vec3::ZERO,
+        },
+        Material {
+            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+            emission: le,
+        },
+    ];
+    // Looking down at the floor under the ball, from the side so the ball hides little of it.
+    let camera = Camera::look_at(
+        Vec3::new(0.0, 2.5, -2.5),
+        Vec3::new(0.0, 0.0, 0.0),
+        Vec3::Y,
+        40.0,
+        16,
+        16,
+    )
+    .unwrap();
+    let scene = || Scene {
+        camera,
+        materials: materials.clone(),
+        emitters: emitters.clone(),
+        tracer: &tracer,
+    };
+    let params = RenderParams {
+        samples_per_pixel: 1,
+        light_paths: 20_000,
+        max_depth: 8,
+        radius_scale: 1.5,
+        ..RenderParams::default()
+    };
+    let mut pt = PathTracer::new(
+        scene(),
+        RenderParams {
+            samples_per_pixel: 1024,
+            ..params
+        },
+    );
+    pt.run_pass().unwrap();
+    let reference = pt.image();
+    let mut pm = Renderer::new(scene(), params);
+    pm.run_phase().unwrap();
+    let first = pm.image();
+    while pm.phases() < 8 {
+        pm.run_phase().unwrap();
+    }
+    let image = pm.image();
+    // Pixels whose whole footprint sees the floor, split into the open floor and the ball's
+    // shadow (by the path tracer's direct-dominated image).
+    let floor: Vec<bool> = (0..16 * 16)
+        .map(|i| {
+            use bpm::render::tracer::{Hit, Ray, Tracer};
+            [
+                (0.05f32, 0.05f32),
+                (0.95, 0.05),
+                (0.05, 0.95),
+                (0.95, 0.95),
+                (0.5, 0.5),
+            ]
+            .iter()
+            .all(|&(dx, dy)| {
+                let d = camera.direction((i % 16) as f32 + dx, (i / 16) as f32 + dy);
+                let mut h = [Hit::MISS];
+                tracer
+                    .intersect(
+                        &[Ray {
+                            origin: camera.position.to_array(),
+                            tmin: 0.0,
+                            dir: d.to_array(),
+                            tmax: f32::INFINITY,
+                        }],
+                        &mut h,
+                    )
+                    .unwrap();
+                h[0].material == 0
+            })
+        })
+        .collect();
+    let open: Vec<usize> = (0..256)
+        .filter(|&i| floor[i] && reference[i].x > 0.2 && reference[i].x < 0.35)
+        .collect();
+    let under: Vec<usize> = (0..256)
+        .filter(|&i| floor[i] && reference[i].x < 0.12)
+        .collect();
+    assert!(
+        open.len() > 60 && under.len() > 4,
+        "open {} / under {} pixels",
+        open.len(),
+        under.len()
+    );
+    let mean_of =
+        |img: &[Vec3], px: &[usize]| px.iter().map(|&i| img[i].x).sum::<f32>() / px.len() as f32;
+    let rmse_of = |img: &[Vec3], px: &[usize]| {
+        (px.iter()
+            .map(|&i| (img[i] - reference[i]).length_squared())
+            .sum::<f32>()
+            / px.len() as f32)
+            .sqrt()
+    };
+    let (open_pm, open_pt) = (mean_of(&image, &open), mean_of(&reference, &open));
+    assert!(
+        (open_pm - open_pt).abs() < 0.05 * open_pt,
+        "open floor: photon mapping {open_pm}, path tracing {open_pt}"
+    );
+    let (e1, e8) = (rmse_of(&first, &open), rmse_of(&image, &open));
+    assert!(
+        e8 < 0.7 * e1,
+        "open-floor RMSE does not fall: {e1} after 1 phase, {e8} after 8"
+    );
+    // The ball focuses the light that falls on it into its shadow.
+    let caustic = mean_of(&image, &under);
+    assert!(
+        caustic > 0.8 * open_pm,
+        "under the ball {caustic} against {open_pm} on the open floor"
+    );
+}
