@@ -1,0 +1,169 @@
+//! Phases per second of the photon pipeline with each store kind on a small room (the exhaustive
+//! triangle tracer, so geometry is expensive), measured side by side in one run, and the stage
+//! shares in the paper's Table 1 categories.
+//!
+//! `cargo run --release --example render_bench [-- --phases 8 --size 64 --light-paths 100000]`
+
+use bpm::render::bsdf::Bsdf;
+use bpm::render::camera::Camera;
+use bpm::render::emitters::{Emitter, EmitterSet};
+use bpm::render::pipeline::{Material, RenderParams, Renderer, Scene};
+use bpm::render::tracer::TriangleTracer;
+use bpm::{StoreKind, StoreParams};
+use glam::Vec3;
+use std::time::Instant;
+
+fn room(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
+    let (w, h) = (2.0f32, 2.0f32);
+    tracer.add_quad(
+        Vec3::new(-w, 0.0, -w),
+        Vec3::new(-w, 0.0, w),
+        Vec3::new(w, 0.0, w),
+        Vec3::new(w, 0.0, -w),
+        0,
+    );
+    tracer.add_quad(
+        Vec3::new(-w, h, -w),
+        Vec3::new(w, h, -w),
+        Vec3::new(w, h, w),
+        Vec3::new(-w, h, w),
+        0,
+    );
+    tracer.add_quad(
+        Vec3::new(-w, 0.0, w),
+        Vec3::new(-w, h, w),
+        Vec3::new(w, h, w),
+        Vec3::new(w, 0.0, w),
+        0,
+    );
+    tracer.add_quad(
+        Vec3::new(w, 0.0, -w),
+        Vec3::new(w, 0.0, w),
+        Vec3::new(w, h, w),
+        Vec3::new(w, h, -w),
+        1,
+    );
+    tracer.add_quad(
+        Vec3::new(-w, 0.0, -w),
+        Vec3::new(-w, h, -w),
+        Vec3::new(-w, h, w),
+        Vec3::new(-w, 0.0, w),
+        2,
+    );
+    let first = tracer.triangles.len();
+    let (s, y) = (0.5f32, h - 0.01);
+    tracer.add_quad(
+        Vec3::new(-s, y, -s),
+        Vec3::new(s, y, -s),
+        Vec3::new(s, y, s),
+        Vec3::new(-s, y, s),
+        3,
+    );
+    let le = Vec3::new(8.0, 7.0, 6.0);
+    let emitters = EmitterSet::new(
+        tracer.triangles[first..]
+            .iter()
+            .map(|t| Emitter::Triangle {
+                v: t.v,
+                radiance: le,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let diffuse = |c: Vec3| Material {
+        bsdf: Bsdf::Diffuse { albedo: c },
+        emission: Vec3::ZERO,
+    };
+    let materials = vec![
+        diffuse(Vec3::splat(0.7)),
+        diffuse(Vec3::new(0.63, 0.065, 0.05)),
+        diffuse(Vec3::new(0.14, 0.45, 0.091)),
+        Material {
+            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+            emission: le,
+        },
+    ];
+    (materials, emitters)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |name: &str, default: &str| -> String {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+            .unwrap_or_else(|| default.to_string())
+    };
+    let phases: u32 = arg("--phases", "6").parse().unwrap();
+    let size: u32 = arg("--size", "64").parse().unwrap();
+    let light_paths: u32 = arg("--light-paths", "100000").parse().unwrap();
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = room(&mut tracer);
+    let camera = Camera::look_at(
+        Vec3::new(0.0, 1.0, -5.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::Y,
+        45.0,
+        size,
+        size,
+    )
+    .unwrap();
+    println!("| store | phases/s | ratio to kd-tree | search | tracing | build | geometry | luminance | camera pass | photons/phase | gathers/phase |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut rows = Vec::new();
+    for kind in [
+        StoreKind::HashTree,
+        StoreKind::KdTree,
+        StoreKind::HashedGrid,
+    ] {
+        let scene = Scene {
+            camera,
+            materials: materials.clone(),
+            emitters: emitters.clone(),
+            tracer: &tracer,
+        };
+        let params = RenderParams {
+            store: StoreParams::new(kind),
+            light_paths,
+            samples_per_pixel: 1,
+            ..RenderParams::default()
+        };
+        let mut r = Renderer::new(scene, params);
+        let t = Instant::now();
+        for _ in 0..phases {
+            r.run_phase().expect("phase");
+        }
+        let rate = phases as f64 / t.elapsed().as_secs_f64();
+        rows.push((kind, rate, r.stats()));
+    }
+    let kd = rows
+        .iter()
+        .find(|r| r.0 == StoreKind::KdTree)
+        .map(|r| r.1)
+        .unwrap();
+    for (kind, rate, s) in rows {
+        let t = s.times;
+        let total = t.photon_search
+            + t.photon_tracing
+            + t.store_build
+            + t.geometry
+            + t.luminance
+            + t.camera_pass;
+        let pct = |v: f64| format!("{:.0}%", 100.0 * v / total);
+        println!(
+            "| {} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            kind.name(),
+            rate,
+            rate / kd,
+            pct(t.photon_search),
+            pct(t.photon_tracing),
+            pct(t.store_build),
+            pct(t.geometry),
+            pct(t.luminance),
+            pct(t.camera_pass),
+            s.camera_photons / s.phases as u64,
+            s.gathers / s.phases as u64
+        );
+    }
+}
