@@ -32,6 +32,51 @@
 #define BPM_VERSION_PATCH 0
 
 /**
+ * Material kind: Lambertian, `color` = albedo.
+ */
+#define BPM_MATERIAL_DIFFUSE 0
+
+/**
+ * Material kind: perfect mirror, `color` = reflectance.
+ */
+#define BPM_MATERIAL_MIRROR 1
+
+/**
+ * Material kind: smooth dielectric of index `ior`, `color` = transmittance.
+ */
+#define BPM_MATERIAL_DIELECTRIC 2
+
+/**
+ * Material kind: GGX microfacet reflection, `color` = reflectance, `roughness` in [0, 1].
+ */
+#define BPM_MATERIAL_GLOSSY 3
+
+/**
+ * Emitter kind: a one-sided triangle emitting `radiance` on the side its winding faces.
+ */
+#define BPM_EMITTER_TRIANGLE 0
+
+/**
+ * Emitter kind: a point light at `vertices[0]` of intensity `radiance`.
+ */
+#define BPM_EMITTER_POINT 1
+
+/**
+ * Integrator: bidirectional photon mapping with the photon store (the default).
+ */
+#define BPM_INTEGRATOR_PHOTON 0
+
+/**
+ * Integrator: the unbiased reference path tracer (next-event estimation with MIS).
+ */
+#define BPM_INTEGRATOR_PATH 1
+
+/**
+ * `BpmHit.material` of a ray that hit nothing.
+ */
+#define BPM_MISS UINT32_MAX
+
+/**
  * Store kind: the tree of hash tables of Zhdanov et al. (the default).
  */
 #define BPM_STORE_HASH_TREE 0
@@ -67,7 +112,7 @@
  * What a call did: `BPM_OK` (0) on success, otherwise why it failed.
  *
  * The numbers are stable: a value keeps its meaning in every later version, and new reasons get
- * new numbers (12 and up are kept for the renderer). `bpm_last_error_message()` gives the
+ * new numbers (13 and up are kept for later). `bpm_last_error_message()` gives the
  * details of the last failure on the calling thread.
  *
  * The variants carry their C names, so that the Rust and the C spelling of a status are the same
@@ -124,7 +169,20 @@ typedef enum BpmStatus {
      * An allocation sized by the caller's input failed.
      */
     BPM_ERROR_OUT_OF_MEMORY = 11,
+    /**
+     * A host callback (the tracer's `intersect` or `occluded`) returned a nonzero status; the
+     * phase was abandoned and the message has the status.
+     */
+    BPM_ERROR_CALLBACK_FAILED = 12,
 } BpmStatus;
+
+/**
+ * A renderer: a scene, its parameters, the host's tracer, and the image so far.
+ *
+ * Created by `bpm_renderer_create`, destroyed by `bpm_renderer_release`. One thread at a time
+ * may call functions on one renderer; it runs its own worker threads inside.
+ */
+typedef struct BpmRenderer BpmRenderer;
 
 /**
  * A built photon store: `count` camera photons, each a centre and a radius, with id = index.
@@ -177,42 +235,165 @@ typedef struct BpmStoreParams {
 } BpmStoreParams;
 
 /**
- * A query segment: the points `origin + t * dir` for `t` in `[tmin, tmax]`. `dir` need not be
- * normalised; the `t` reported for a hit is in the same parameter.
+ * Render parameters; start from `bpm_render_params_default`.
  */
-typedef struct BpmSegment {
+typedef struct BpmRenderParams {
     /**
-     * Origin of the line.
+     * The photon store of each phase.
      */
+    struct BpmStoreParams store;
+    /**
+     * `BPM_INTEGRATOR_PHOTON` or `BPM_INTEGRATOR_PATH`.
+     */
+    uint32_t integrator;
+    /**
+     * Camera samples per pixel per phase (>= 1).
+     */
+    uint32_t samples_per_pixel;
+    /**
+     * Light paths per phase (photon mapping).
+     */
+    uint32_t light_paths;
+    /**
+     * Most bounces of a path (>= 1).
+     */
+    uint32_t max_depth;
+    /**
+     * Russian roulette starts after this many bounces.
+     */
+    uint32_t rr_depth;
+    /**
+     * Initial photon radius in pixel footprints (> 0).
+     */
+    float radius_scale;
+    /**
+     * Progressive radius exponent in (0, 1]; 2/3 by default.
+     */
+    float alpha;
+    uint64_t seed;
+} BpmRenderParams;
+
+/**
+ * A pinhole camera.
+ */
+typedef struct BpmCamera {
+    float position[3];
+    float look_at[3];
+    /**
+     * Roughly up; must not be parallel to the view direction.
+     */
+    float up[3];
+    /**
+     * Vertical field of view in degrees, in (0, 180).
+     */
+    float vfov_degrees;
+    uint32_t width;
+    uint32_t height;
+} BpmCamera;
+
+/**
+ * A surface material, one of the `BPM_MATERIAL_*` kinds, with an emission on any kind.
+ */
+typedef struct BpmMaterial {
+    uint32_t kind;
+    /**
+     * Albedo, reflectance or transmittance (by kind), each channel in [0, 1].
+     */
+    float color[3];
+    /**
+     * Dielectric: index of refraction (> 0; the outside is 1).
+     */
+    float ior;
+    /**
+     * Glossy: roughness in [0, 1].
+     */
+    float roughness;
+    /**
+     * Emitted radiance on the side the triangle's winding faces (>= 0). An emissive material
+     * must also appear as `BPM_EMITTER_TRIANGLE` emitters, one per emissive triangle.
+     */
+    float emission[3];
+} BpmMaterial;
+
+/**
+ * A light: an emissive triangle or a point light (`BPM_EMITTER_*`).
+ */
+typedef struct BpmEmitter {
+    uint32_t kind;
+    /**
+     * Triangle corners; a point light uses `vertices[0]`.
+     */
+    float vertices[3][3];
+    /**
+     * Radiance (triangle) or intensity (point light), each channel >= 0.
+     */
+    float radiance[3];
+} BpmEmitter;
+
+/**
+ * The scene: camera, materials (indexed by `BpmHit.material`) and emitters.
+ */
+typedef struct BpmScene {
+    struct BpmCamera camera;
+    const struct BpmMaterial *materials;
+    size_t material_count;
+    const struct BpmEmitter *emitters;
+    size_t emitter_count;
+} BpmScene;
+
+/**
+ * A ray `origin + t * dir` for `t` in `(tmin, tmax)`; `dir` is a unit vector.
+ */
+typedef struct BpmRay {
     float origin[3];
-    /**
-     * Direction of the line (any length, zero included).
-     */
-    float dir[3];
-    /**
-     * First parameter of the segment.
-     */
     float tmin;
-    /**
-     * Last parameter of the segment (`tmin <= tmax`).
-     */
+    float dir[3];
     float tmax;
-} BpmSegment;
+} BpmRay;
 
 /**
- * Called by `bpm_store_for_each_point` once per hit, with `user` as given, the index of the
- * query point and the photon id. Return 0 to go on, nonzero to stop the walk. It must not
- * unwind (throw or `longjmp`) out of the call, nor release the store.
+ * The closest hit of a ray; `material` is `BPM_MISS` when it hit nothing (the other fields are
+ * then ignored).
  */
-typedef int (*BpmPointHitFn)(void *user, size_t query_index, uint32_t id);
+typedef struct BpmHit {
+    float t;
+    float position[3];
+    /**
+     * Unit geometric normal, as the triangle winds.
+     */
+    float geometric_normal[3];
+    /**
+     * Unit shading normal (the geometric one where there are no vertex normals).
+     */
+    float shading_normal[3];
+    uint32_t material;
+} BpmHit;
 
 /**
- * Called by `bpm_store_for_each_segment` once per hit, with `user` as given, the index of the
- * segment, the photon id and the parameter `t` where the segment enters the photon's ball.
- * Return 0 to go on, nonzero to stop the walk. It must not unwind (throw or `longjmp`) out of
- * the call, nor release the store.
+ * Finds the closest hit of `n` rays; returns 0, or a nonzero status that stops the phase.
  */
-typedef int (*BpmSegmentHitFn)(void *user, size_t query_index, uint32_t id, float t);
+typedef int (*BpmIntersectFn)(void *ctx, const struct BpmRay *rays, struct BpmHit *hits, size_t n);
+
+/**
+ * Sets `occluded[k]` to 1 if anything blocks ray `k` within its range, else 0; returns 0, or a
+ * nonzero status that stops the phase.
+ */
+typedef int (*BpmOccludedFn)(void *ctx, const struct BpmRay *rays, uint8_t *occluded, size_t n);
+
+/**
+ * The host's ray tracer. Both callbacks are called from the renderer's worker threads, several
+ * at once, with batches of up to about a thousand rays; they must be thread-safe.
+ */
+typedef struct BpmTracer {
+    void *ctx;
+    BpmIntersectFn intersect;
+    BpmOccludedFn occluded;
+} BpmTracer;
+
+/**
+ * Called after each phase with the phases done and asked for; nonzero cancels the rest.
+ */
+typedef int (*BpmProgressFn)(void *user, uint32_t done, uint32_t total);
 
 /**
  * What a store reports about itself.
@@ -261,6 +442,65 @@ typedef struct BpmStoreStats {
     uint32_t kind;
 } BpmStoreStats;
 
+/**
+ * What a renderer did over its phases, with CPU seconds per stage in the paper's Table 1
+ * categories (summed over worker threads; store build is wall time).
+ */
+typedef struct BpmRenderStats {
+    uint64_t phases;
+    uint64_t camera_photons;
+    uint64_t light_paths;
+    uint64_t gathers;
+    double photon_search_seconds;
+    double photon_tracing_seconds;
+    double store_build_seconds;
+    double geometry_seconds;
+    double luminance_seconds;
+    double camera_pass_seconds;
+    /**
+     * The last phase's store.
+     */
+    struct BpmStoreStats store;
+} BpmRenderStats;
+
+/**
+ * A query segment: the points `origin + t * dir` for `t` in `[tmin, tmax]`. `dir` need not be
+ * normalised; the `t` reported for a hit is in the same parameter.
+ */
+typedef struct BpmSegment {
+    /**
+     * Origin of the line.
+     */
+    float origin[3];
+    /**
+     * Direction of the line (any length, zero included).
+     */
+    float dir[3];
+    /**
+     * First parameter of the segment.
+     */
+    float tmin;
+    /**
+     * Last parameter of the segment (`tmin <= tmax`).
+     */
+    float tmax;
+} BpmSegment;
+
+/**
+ * Called by `bpm_store_for_each_point` once per hit, with `user` as given, the index of the
+ * query point and the photon id. Return 0 to go on, nonzero to stop the walk. It must not
+ * unwind (throw or `longjmp`) out of the call, nor release the store.
+ */
+typedef int (*BpmPointHitFn)(void *user, size_t query_index, uint32_t id);
+
+/**
+ * Called by `bpm_store_for_each_segment` once per hit, with `user` as given, the index of the
+ * segment, the photon id and the parameter `t` where the segment enters the photon's ball.
+ * Return 0 to go on, nonzero to stop the walk. It must not unwind (throw or `longjmp`) out of
+ * the call, nor release the store.
+ */
+typedef int (*BpmSegmentHitFn)(void *user, size_t query_index, uint32_t id, float t);
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -292,6 +532,87 @@ const char *bpm_last_error_message(void);
  * Thread safety: may be called from any thread; affects the calling thread only.
  */
 void bpm_clear_error(void);
+
+/**
+ * Writes the default render parameters (photon mapping with the hash tree) to `*out_params`.
+ *
+ * Thread safety: may be called from any thread at any time.
+ *
+ * # Safety
+ * `out_params` is NULL or writable.
+ */
+enum BpmStatus bpm_render_params_default(struct BpmRenderParams *out_params);
+
+/**
+ * Creates a renderer for `scene` with `params`, tracing through `tracer`, in `*out_renderer`.
+ *
+ * Every material, emitter, camera and parameter is checked here: NaN or infinite values give
+ * `BPM_ERROR_NON_FINITE`; unknown kinds `BPM_ERROR_UNKNOWN_KIND`; a zero-size image, a
+ * degenerate camera, a zero-area or dark emitter, no emitters, or values out of range
+ * `BPM_ERROR_INVALID_ARGUMENT`; NULL pointers (or NULL callbacks) `BPM_ERROR_NULL_POINTER`.
+ * A hit whose material index is out of range is reported when a phase runs.
+ *
+ * Thread safety: may be called from any thread; the new renderer is used by one thread at a time.
+ *
+ * # Safety
+ * `scene`, `params` and `tracer` are NULL or point to their structs; the scene's `materials`
+ * and `emitters` are NULL or readable for their counts; `out_renderer` is NULL or writable;
+ * the tracer's callbacks and `ctx` stay valid, and thread-safe, until the renderer is released.
+ */
+enum BpmStatus bpm_renderer_create(const struct BpmScene *scene,
+                                   const struct BpmRenderParams *params,
+                                   const struct BpmTracer *tracer,
+                                   struct BpmRenderer **out_renderer);
+
+/**
+ * Releases a renderer; NULL is allowed and does nothing.
+ *
+ * Thread safety: no other call may use the renderer at the same time or after.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle from `bpm_renderer_create`, released once.
+ */
+void bpm_renderer_release(struct BpmRenderer *renderer);
+
+/**
+ * Runs `phases` more phases (passes of the path tracer). After each, `progress(user, done,
+ * phases)` is called if not NULL; a nonzero return stops with `BPM_ERROR_CANCELLED`, keeping
+ * the phases done. A failing tracer callback stops with `BPM_ERROR_CALLBACK_FAILED` and a hit
+ * with a material index out of range (or NaN data) with `BPM_ERROR_INVALID_ARGUMENT`; the
+ * phase in progress is dropped and the image keeps the phases before it.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `progress`, if not NULL, may be called with `user`.
+ */
+enum BpmStatus bpm_renderer_run_phases(struct BpmRenderer *renderer,
+                                       uint32_t phases,
+                                       BpmProgressFn progress,
+                                       void *user);
+
+/**
+ * Writes the mean linear RGB radiance of the phases so far to `rgb`, row by row from the
+ * top-left pixel, 3 floats per pixel. `len` is the capacity of `rgb` in floats; less than
+ * `3 * width * height` gives `BPM_ERROR_BUFFER_TOO_SMALL` and writes nothing.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `rgb` is NULL or writable for `len` floats.
+ */
+enum BpmStatus bpm_renderer_image(const struct BpmRenderer *renderer, float *rgb, size_t len);
+
+/**
+ * Writes the renderer's stats to `*out_stats` (for the path tracer: phases only).
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `out_stats` is NULL or writable.
+ */
+enum BpmStatus bpm_renderer_stats(const struct BpmRenderer *renderer,
+                                  struct BpmRenderStats *out_stats);
 
 /**
  * The name of a status code as a static string, such as `"BPM_ERROR_NULL_POINTER"`;

@@ -8,6 +8,7 @@
 //! - `panic`: `ffi_guard!`, the panic boundary every export is wrapped in.
 //! - `ptr`: pointer and size checks, and the unaligned reads and writes of caller memory.
 //! - `store`: the [`BpmStore`] handle and its functions.
+//! - `render`: scene structs, the host's tracer callbacks, and the [`BpmRenderer`] handle.
 //!
 //! # Conventions
 //!
@@ -30,10 +31,19 @@
 mod error;
 mod panic;
 mod ptr;
+mod render;
 mod status;
 mod store;
 
 pub use error::{bpm_clear_error, bpm_last_error_message, last_error};
+pub use render::{
+    bpm_render_params_default, bpm_renderer_create, bpm_renderer_image, bpm_renderer_release,
+    bpm_renderer_run_phases, bpm_renderer_stats, BpmCamera, BpmEmitter, BpmHit, BpmIntersectFn,
+    BpmMaterial, BpmOccludedFn, BpmProgressFn, BpmRay, BpmRenderParams, BpmRenderStats,
+    BpmRenderer, BpmScene, BpmTracer, BPM_EMITTER_POINT, BPM_EMITTER_TRIANGLE, BPM_INTEGRATOR_PATH,
+    BPM_INTEGRATOR_PHOTON, BPM_MATERIAL_DIELECTRIC, BPM_MATERIAL_DIFFUSE, BPM_MATERIAL_GLOSSY,
+    BPM_MATERIAL_MIRROR, BPM_MISS,
+};
 pub use status::{bpm_status_name, BpmStatus};
 pub use store::{
     bpm_store_build, bpm_store_for_each_point, bpm_store_for_each_segment,

@@ -6,7 +6,7 @@ use std::fmt;
 /// What a call did: `BPM_OK` (0) on success, otherwise why it failed.
 ///
 /// The numbers are stable: a value keeps its meaning in every later version, and new reasons get
-/// new numbers (12 and up are kept for the renderer). `bpm_last_error_message()` gives the
+/// new numbers (13 and up are kept for later). `bpm_last_error_message()` gives the
 /// details of the last failure on the calling thread.
 ///
 /// The variants carry their C names, so that the Rust and the C spelling of a status are the same
@@ -42,11 +42,14 @@ pub enum BpmStatus {
     BPM_ERROR_INTERNAL = 10,
     /// An allocation sized by the caller's input failed.
     BPM_ERROR_OUT_OF_MEMORY = 11,
+    /// A host callback (the tracer's `intersect` or `occluded`) returned a nonzero status; the
+    /// phase was abandoned and the message has the status.
+    BPM_ERROR_CALLBACK_FAILED = 12,
 }
 
 impl BpmStatus {
     /// Every status, in numeric order.
-    pub const ALL: [BpmStatus; 12] = [
+    pub const ALL: [BpmStatus; 13] = [
         BpmStatus::BPM_OK,
         BpmStatus::BPM_ERROR_NULL_POINTER,
         BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
@@ -59,6 +62,7 @@ impl BpmStatus {
         BpmStatus::BPM_ERROR_CANCELLED,
         BpmStatus::BPM_ERROR_INTERNAL,
         BpmStatus::BPM_ERROR_OUT_OF_MEMORY,
+        BpmStatus::BPM_ERROR_CALLBACK_FAILED,
     ];
 
     /// The C name of the status, as a NUL-terminated string.
@@ -76,6 +80,7 @@ impl BpmStatus {
             BpmStatus::BPM_ERROR_CANCELLED => c"BPM_ERROR_CANCELLED",
             BpmStatus::BPM_ERROR_INTERNAL => c"BPM_ERROR_INTERNAL",
             BpmStatus::BPM_ERROR_OUT_OF_MEMORY => c"BPM_ERROR_OUT_OF_MEMORY",
+            BpmStatus::BPM_ERROR_CALLBACK_FAILED => c"BPM_ERROR_CALLBACK_FAILED",
         }
     }
 

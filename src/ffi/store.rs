@@ -145,7 +145,7 @@ impl BpmStoreParams {
 
     /// The Rust parameters, or `BPM_ERROR_UNKNOWN_KIND`. The other fields are checked by the
     /// build.
-    fn to_params(self) -> FfiResult<StoreParams> {
+    pub(crate) fn to_params(self) -> FfiResult<StoreParams> {
         Ok(StoreParams {
             kind: kind_from_u32(self.kind)?,
             leaf_size: self.leaf_size,

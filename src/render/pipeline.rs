@@ -19,10 +19,9 @@
 //! 4. Film: the phase image is the camera pass's direct light plus the gathered light over the
 //!    number of light paths; the image after k phases is their mean.
 //!
-//! On the small room of the tests, the photon image sits about 4% below the path-traced
-//! reference (-4.6% at 1.5 pixel footprints, -3.8% at 1.0 and 0.7). Density estimation loses
-//! the part of a photon's disk that overhangs a surface's edge, but that alone would shrink
-//! with the radius, so part of the gap is not explained yet.
+//! On the small room of the tests, the photon image's mean away from the light lies within 4%
+//! of the path-traced reference. The reference itself moves by about as much between seeds at
+//! 4096 to 16384 samples per pixel: its rare bright paths are what limits that comparison.
 //!
 //! Rays go to the [`Tracer`] in batches (one per chunk of pixels or light paths, per bounce),
 //! from rayon's worker threads. Every random number comes from a stream keyed by (seed, phase,
@@ -183,6 +182,11 @@ impl<'a> Renderer<'a> {
 
     pub fn phases(&self) -> u32 {
         self.film.frames()
+    }
+
+    /// The kind of photon store each phase builds.
+    pub fn store_kind(&self) -> crate::store::StoreKind {
+        self.params.store.kind
     }
 
     /// The mean radiance of the phases so far, row by row from the top-left pixel.

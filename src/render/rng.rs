@@ -25,12 +25,16 @@ impl Rng {
         r
     }
 
-    /// The stream for one work item of a phase: distinct (seed, phase, item) give unrelated
-    /// streams.
+    /// The generator for one work item of a phase: distinct (seed, phase, item) give unrelated
+    /// sequences. Both the state and the stream depend on the whole key: PCG streams that start
+    /// from the same state are correlated.
     pub fn for_item(seed: u64, phase: u64, item: u64) -> Rng {
+        let key = mix(mix(seed ^ 0x243F_6A88_85A3_08D3)
+            ^ mix(phase ^ 0x1319_8A2E_0370_7344).rotate_left(17)
+            ^ item);
         Rng::new(
-            mix(seed ^ mix(phase)),
-            mix(item ^ 0x9E37_79B9_7F4A_7C15 ^ phase.rotate_left(32)),
+            mix(key ^ 0xA409_3822_299F_31D0),
+            mix(key.rotate_left(29) ^ item),
         )
     }
 
