@@ -1,4 +1,5 @@
-//! The C API from C: `tests/c/store_test.c` is compiled as C99 with warnings as errors against
+//! The C API from C: `tests/c/store_test.c` and `tests/c/render_test.c` (a tiny C host with its
+//! own triangle tracer) are compiled as C99 with warnings as errors against
 //! `include/bpm.h`, linked with the crate's static library, and run; and the header alone is
 //! compiled as C++17.
 //!
@@ -83,6 +84,12 @@ fn manifest_dir() -> &'static Path {
 
 /// Compiles `tests/c/store_test.c` with `extra` flags, runs it, and checks its summary.
 fn build_and_run_store_test(name: &str, extra: &[&str]) {
+    build_and_run_c_test("tests/c/store_test.c", name, extra, 1000);
+}
+
+/// Compiles the C test `source` with `extra` flags, runs it, and checks that its summary has at
+/// least `min_checks` passed checks and none failed.
+fn build_and_run_c_test(source: &str, name: &str, extra: &[&str], min_checks: usize) {
     let dir = manifest_dir();
     let exe = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let mut cmd = compiler(false).to_command();
@@ -91,14 +98,14 @@ fn build_and_run_store_test(name: &str, extra: &[&str]) {
         .args(extra)
         .arg("-I")
         .arg(dir.join("include"))
-        .arg(dir.join("tests/c/store_test.c"))
+        .arg(dir.join(source))
         .arg(static_library())
         .args(["-lpthread", "-ldl", "-lm"])
         .arg("-o")
         .arg(&exe);
-    run(cmd, "compiling tests/c/store_test.c");
+    run(cmd, &format!("compiling {source}"));
 
-    let out = run(Command::new(&exe), "tests/c/store_test.c");
+    let out = run(Command::new(&exe), source);
     let stdout = String::from_utf8_lossy(&out.stdout);
     eprintln!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
     let summary = stdout.lines().last().unwrap_or_default();
@@ -107,7 +114,12 @@ fn build_and_run_store_test(name: &str, extra: &[&str]) {
         "unexpected summary: {summary:?}"
     );
     let passed: usize = summary.split_whitespace().next().unwrap().parse().unwrap();
-    assert!(passed > 1000, "only {passed} checks ran");
+    assert!(passed >= min_checks, "only {passed} checks ran");
+}
+
+#[test]
+fn c_render_program_passes() {
+    build_and_run_c_test("tests/c/render_test.c", "bpm_render_test", &[], 15);
 }
 
 #[test]
@@ -138,6 +150,12 @@ fn c_store_program_passes_under_sanitizers() {
         return;
     }
     build_and_run_store_test("bpm_store_test_sanitized", &SANITIZE);
+    build_and_run_c_test(
+        "tests/c/render_test.c",
+        "bpm_render_test_sanitized",
+        &SANITIZE,
+        15,
+    );
 }
 
 #[test]
