@@ -1,6 +1,6 @@
 //! Phases per second of the photon pipeline with each store kind on a small room (the exhaustive
 //! triangle tracer, so geometry is expensive), measured side by side in one run, and the stage
-//! shares in the paper's Table 1 categories.
+//! shares in the paper's Table 1 categories, with one store per phase or one per material.
 //!
 //! `cargo run --release --example render_bench [-- --phases 8 --size 64 --light-paths 100000]`
 
@@ -112,10 +112,12 @@ fn main() {
     println!("| store | phases/s | ratio to kd-tree | search | tracing | build | geometry | luminance | camera pass | photons/phase | gathers/phase |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let mut rows = Vec::new();
-    for kind in [
-        StoreKind::HashTree,
-        StoreKind::KdTree,
-        StoreKind::HashedGrid,
+    for (kind, group_by_material) in [
+        (StoreKind::HashTree, false),
+        (StoreKind::KdTree, false),
+        (StoreKind::HashedGrid, false),
+        (StoreKind::HashTree, true),
+        (StoreKind::KdTree, true),
     ] {
         let scene = Scene {
             camera,
@@ -127,6 +129,7 @@ fn main() {
             store: StoreParams::new(kind),
             light_paths,
             samples_per_pixel: 1,
+            group_by_material,
             ..RenderParams::default()
         };
         let mut r = Renderer::new(scene, params);
@@ -135,14 +138,14 @@ fn main() {
             r.run_phase().expect("phase");
         }
         let rate = phases as f64 / t.elapsed().as_secs_f64();
-        rows.push((kind, rate, r.stats()));
+        rows.push((kind, group_by_material, rate, r.stats()));
     }
     let kd = rows
         .iter()
-        .find(|r| r.0 == StoreKind::KdTree)
-        .map(|r| r.1)
+        .find(|r| r.0 == StoreKind::KdTree && !r.1)
+        .map(|r| r.2)
         .unwrap();
-    for (kind, rate, s) in rows {
+    for (kind, grouped, rate, s) in rows {
         let t = s.times;
         let total = t.photon_search
             + t.photon_tracing
@@ -152,8 +155,9 @@ fn main() {
             + t.camera_pass;
         let pct = |v: f64| format!("{:.0}%", 100.0 * v / total);
         println!(
-            "| {} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {}{} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
             kind.name(),
+            if grouped { " (per material)" } else { "" },
             rate,
             rate / kd,
             pct(t.photon_search),

@@ -271,6 +271,11 @@ typedef struct BpmRenderParams {
      */
     float alpha;
     uint64_t seed;
+    /**
+     * Nonzero: one photon store per material, built in parallel largest first (the paper's
+     * parallel option); a light hit gathers from its material's store only.
+     */
+    uint32_t group_by_material;
 } BpmRenderParams;
 
 /**

@@ -795,3 +795,67 @@ fn glass_sphere_casts_a_caustic_and_the_open_floor_matches_the_path_tracer() {
         "under the ball {caustic} against {open_pm} on the open floor"
     );
 }
+
+#[test]
+fn stores_grouped_by_material_render_the_same_light() {
+    // One material: the grouped map is the single store.
+    let params = RenderParams {
+        light_paths: 4_000,
+        ..furnace_params()
+    };
+    let one = furnace(params, 2);
+    let grouped = furnace(
+        RenderParams {
+            group_by_material: true,
+            ..params
+        },
+        2,
+    );
+    assert!(one
+        .iter()
+        .zip(&grouped)
+        .all(|(a, b)| (*a - *b).abs().max_element() <= 1e-5 * a.max_element().max(1.0)));
+    // Several materials: a hit gathers only from its own material's photons, which changes
+    // the estimate only at material borders.
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let camera = Camera::look_at(
+        Vec3::new(0.0, 1.0, -5.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::Y,
+        45.0,
+        24,
+        24,
+    )
+    .unwrap();
+    let render = |group_by_material: bool| {
+        let scene = Scene {
+            camera,
+            materials: materials.clone(),
+            emitters: emitters.clone(),
+            tracer: &tracer,
+        };
+        let mut r = Renderer::new(
+            scene,
+            RenderParams {
+                light_paths: 20_000,
+                group_by_material,
+                ..RenderParams::default()
+            },
+        );
+        for _ in 0..4 {
+            r.run_phase().unwrap();
+        }
+        (mean(&r.image()), r.stats())
+    };
+    let ((m1, s1), (m2, s2)) = (render(false), render(true));
+    assert!((m1 - m2).abs() < 0.03 * m1, "one store {m1}, grouped {m2}");
+    assert_eq!(s1.camera_photons, s2.camera_photons);
+    // The largest group's store holds fewer photons than all of them.
+    assert!(
+        s2.store.photons < s1.store.photons,
+        "{} vs {}",
+        s2.store.photons,
+        s1.store.photons
+    );
+}

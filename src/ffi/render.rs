@@ -176,6 +176,9 @@ pub struct BpmRenderParams {
     /// Progressive radius exponent in (0, 1]; 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
+    /// Nonzero: one photon store per material, built in parallel largest first (the paper's
+    /// parallel option); a light hit gathers from its material's store only.
+    pub group_by_material: u32,
 }
 
 /// What a renderer did over its phases, with CPU seconds per stage in the paper's Table 1
@@ -430,6 +433,7 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         radius_scale: p.radius_scale,
         alpha: p.alpha,
         seed: p.seed,
+        group_by_material: p.group_by_material != 0,
     };
     Ok((params, path))
 }
@@ -456,6 +460,7 @@ pub unsafe extern "C" fn bpm_render_params_default(out_params: *mut BpmRenderPar
                 radius_scale: d.radius_scale,
                 alpha: d.alpha,
                 seed: d.seed,
+                group_by_material: d.group_by_material as u32,
             };
             // SAFETY: checked non-NULL; the caller provides a writable BpmRenderParams.
             unsafe { write_at(out_params, 0, p) };

@@ -69,6 +69,9 @@ pub struct RenderParams {
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
+    /// The paper's parallel option: one store per material, built in parallel largest first; a
+    /// light hit gathers only from the store of the material it landed on.
+    pub group_by_material: bool,
 }
 
 impl Default for RenderParams {
@@ -82,6 +85,7 @@ impl Default for RenderParams {
             radius_scale: 2.0,
             alpha: 2.0 / 3.0,
             seed: 1,
+            group_by_material: false,
         }
     }
 }
@@ -96,6 +100,7 @@ pub enum RenderError {
 #[derive(Clone, Copy, Debug)]
 struct CameraPhoton {
     position: Vec3,
+    material: u32,
     /// Shading frame, its normal turned towards the camera side.
     frame: Frame,
     wo: Vec3,
@@ -103,6 +108,86 @@ struct CameraPhoton {
     pixel: u32,
     throughput: Vec3,
     radius: f32,
+}
+
+/// The phase's photon store, or one store per material (`group_by_material`).
+struct PhotonMap {
+    stores: Vec<Box<dyn PhotonStore>>,
+    /// Per store, the global index of each of its photons (grouped maps only).
+    members: Vec<Vec<u32>>,
+    /// Per material, its store (grouped maps only; `u32::MAX` for none).
+    by_material: Vec<u32>,
+}
+
+impl PhotonMap {
+    fn build(
+        photons: &[CameraPhoton],
+        params: &StoreParams,
+        materials: usize,
+        grouped: bool,
+    ) -> Result<PhotonMap, RenderError> {
+        let store_of = |idx: &[u32]| {
+            let centers: Vec<[f32; 3]> = idx
+                .iter()
+                .map(|&i| photons[i as usize].position.to_array())
+                .collect();
+            let radii: Vec<f32> = idx.iter().map(|&i| photons[i as usize].radius).collect();
+            build_store(&centers, &radii, params).map_err(RenderError::Store)
+        };
+        if !grouped {
+            let all: Vec<u32> = (0..photons.len() as u32).collect();
+            return Ok(PhotonMap {
+                stores: vec![store_of(&all)?],
+                members: Vec::new(),
+                by_material: Vec::new(),
+            });
+        }
+        let mut groups: Vec<(u32, Vec<u32>)> =
+            (0..materials as u32).map(|m| (m, Vec::new())).collect();
+        for (i, p) in photons.iter().enumerate() {
+            groups[p.material as usize].1.push(i as u32);
+        }
+        groups.retain(|g| !g.1.is_empty());
+        // Largest first, so that the last builds running in parallel are the short ones.
+        groups.sort_by(|a, b| b.1.len().cmp(&a.1.len()).then(a.0.cmp(&b.0)));
+        let stores = groups
+            .par_iter()
+            .map(|g| store_of(&g.1))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut by_material = vec![u32::MAX; materials];
+        for (s, g) in groups.iter().enumerate() {
+            by_material[g.0 as usize] = s as u32;
+        }
+        Ok(PhotonMap {
+            stores,
+            members: groups.into_iter().map(|g| g.1).collect(),
+            by_material,
+        })
+    }
+
+    /// Global indices of the photons whose spheres contain `p`, from the store that a hit on
+    /// `material` reads (`local` is scratch for grouped maps).
+    fn query(&self, material: u32, p: Vec3, found: &mut Vec<u32>, local: &mut Vec<u32>) {
+        if self.members.is_empty() {
+            return self.stores[0].query_point(p, found);
+        }
+        let Some(&s) = self
+            .by_material
+            .get(material as usize)
+            .filter(|&&s| s != u32::MAX)
+        else {
+            return;
+        };
+        local.clear();
+        self.stores[s as usize].query_point(p, local);
+        let members = &self.members[s as usize];
+        found.extend(local.iter().map(|&id| members[id as usize]));
+    }
+
+    /// Stats of the first (largest) store.
+    fn stats(&self) -> crate::store::StoreStats {
+        self.stores[0].stats()
+    }
 }
 
 /// What one chunk of the camera pass produces.
@@ -199,19 +284,21 @@ impl<'a> Renderer<'a> {
         let phase = self.film.frames() as u64 + 1;
         let mut times = StageTimes::default();
         let (direct, photons) = self.camera_pass(phase, &mut times)?;
-        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
-        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
         let t = Instant::now();
-        let store =
-            build_store(&centers, &radii, &self.params.store).map_err(RenderError::Store)?;
+        let map = PhotonMap::build(
+            &photons,
+            &self.params.store,
+            self.scene.materials.len(),
+            self.params.group_by_material,
+        )?;
         times.store_build += t.elapsed().as_secs_f64();
-        let (gathered, gathers) = self.light_pass(phase, &photons, store.as_ref(), &mut times)?;
+        let (gathered, gathers) = self.light_pass(phase, &photons, &map, &mut times)?;
         self.stats.phases += 1;
         self.stats.camera_photons += photons.len() as u64;
         self.stats.light_paths += self.params.light_paths as u64;
         self.stats.gathers += gathers;
         self.stats.times += times;
-        self.stats.store = store.stats();
+        self.stats.store = map.stats();
         let n = self.params.light_paths.max(1) as f32;
         let frame: Vec<Vec3> = direct
             .iter()
@@ -376,6 +463,7 @@ impl<'a> Renderer<'a> {
                 times.luminance += t.elapsed().as_secs_f64();
                 photons.push(CameraPhoton {
                     position: p,
+                    material: hit.material,
                     frame,
                     wo,
                     bsdf: m.bsdf,
@@ -411,7 +499,7 @@ impl<'a> Renderer<'a> {
         &self,
         phase: u64,
         photons: &[CameraPhoton],
-        store: &dyn PhotonStore,
+        store: &PhotonMap,
         times: &mut StageTimes,
     ) -> Result<(Vec<Vec3>, u64), RenderError> {
         let n = self.params.light_paths as usize;
@@ -442,7 +530,7 @@ impl<'a> Renderer<'a> {
         phase: u64,
         items: &[usize],
         photons: &[CameraPhoton],
-        store: &dyn PhotonStore,
+        store: &PhotonMap,
         out: &mut Vec<(u32, Vec3)>,
         times: &mut StageTimes,
     ) -> Result<(), RenderError> {
@@ -474,6 +562,7 @@ impl<'a> Renderer<'a> {
         }
         let mut hits = vec![Hit::MISS; rays.len()];
         let mut found = Vec::new();
+        let mut local = Vec::new();
         for depth in 0..self.params.max_depth {
             if rays.is_empty() {
                 break;
@@ -495,7 +584,7 @@ impl<'a> Renderer<'a> {
                     let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
                     found.clear();
                     let t0 = Instant::now();
-                    store.query_point(p, &mut found);
+                    store.query(hit.material, p, &mut found, &mut local);
                     let t1 = Instant::now();
                     times.photon_search += (t1 - t0).as_secs_f64();
                     for &id in &found {
