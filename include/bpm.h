@@ -72,6 +72,17 @@
 #define BPM_INTEGRATOR_PATH 1
 
 /**
+ * Radius policy: `radius_scale` pixel footprints at the photon's distance (the default).
+ */
+#define BPM_RADIUS_FOOTPRINT 0
+
+/**
+ * Radius policy: footprint radii rescaled by the local photon density (see the crate docs of
+ * `RadiusPolicy::Density`: `r * sqrt(k / max(n, 1))` clamped to `[r/2, 2r]`).
+ */
+#define BPM_RADIUS_DENSITY 1
+
+/**
  * `BpmHit.material` of a ray that hit nothing.
  */
 #define BPM_MISS UINT32_MAX
@@ -271,6 +282,10 @@ typedef struct BpmRenderParams {
      */
     float alpha;
     uint64_t seed;
+    /**
+     * `BPM_RADIUS_FOOTPRINT` or `BPM_RADIUS_DENSITY`.
+     */
+    uint32_t radius_policy;
     /**
      * Nonzero: one photon store per material, built in parallel largest first (the paper's
      * parallel option); a light hit gathers from its material's store only.

@@ -859,3 +859,55 @@ fn stores_grouped_by_material_render_the_same_light() {
         s1.store.photons
     );
 }
+
+#[test]
+fn density_radii_keep_the_furnace_and_the_room() {
+    use bpm::render::pipeline::RadiusPolicy;
+    let image = furnace(
+        RenderParams {
+            radius_policy: RadiusPolicy::Density,
+            ..furnace_params()
+        },
+        4,
+    );
+    let m = mean(&image);
+    assert!((m - 2.0).abs() < 0.05, "furnace with density radii: {m}");
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let camera = Camera::look_at(
+        Vec3::new(0.0, 1.0, -5.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::Y,
+        45.0,
+        24,
+        24,
+    )
+    .unwrap();
+    let render = |radius_policy: RadiusPolicy| {
+        let scene = Scene {
+            camera,
+            materials: materials.clone(),
+            emitters: emitters.clone(),
+            tracer: &tracer,
+        };
+        let mut r = Renderer::new(
+            scene,
+            RenderParams {
+                light_paths: 20_000,
+                radius_policy,
+                ..RenderParams::default()
+            },
+        );
+        for _ in 0..4 {
+            r.run_phase().unwrap();
+        }
+        r.image()
+    };
+    let (a, b) = (
+        render(RadiusPolicy::Footprint),
+        render(RadiusPolicy::Density),
+    );
+    let (ma, mb) = (mean(&a), mean(&b));
+    assert!((ma - mb).abs() < 0.04 * ma, "footprint {ma}, density {mb}");
+    assert!(a != b, "the density policy changed no radius");
+}

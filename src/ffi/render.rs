@@ -14,7 +14,7 @@ use crate::render::bsdf::Bsdf;
 use crate::render::camera::Camera;
 use crate::render::emitters::{Emitter, EmitterSet};
 use crate::render::path::PathTracer;
-use crate::render::pipeline::{Material, RenderError, RenderParams, Renderer, Scene};
+use crate::render::pipeline::{Material, RadiusPolicy, RenderError, RenderParams, Renderer, Scene};
 use crate::render::tracer::{Hit, Ray, TraceError, Tracer};
 use glam::Vec3;
 use std::cell::RefCell;
@@ -39,6 +39,12 @@ pub const BPM_EMITTER_POINT: u32 = 1;
 pub const BPM_INTEGRATOR_PHOTON: u32 = 0;
 /// Integrator: the unbiased reference path tracer (next-event estimation with MIS).
 pub const BPM_INTEGRATOR_PATH: u32 = 1;
+
+/// Radius policy: `radius_scale` pixel footprints at the photon's distance (the default).
+pub const BPM_RADIUS_FOOTPRINT: u32 = 0;
+/// Radius policy: footprint radii rescaled by the local photon density (see the crate docs of
+/// `RadiusPolicy::Density`: `r * sqrt(k / max(n, 1))` clamped to `[r/2, 2r]`).
+pub const BPM_RADIUS_DENSITY: u32 = 1;
 
 /// `BpmHit.material` of a ray that hit nothing.
 pub const BPM_MISS: u32 = u32::MAX;
@@ -176,6 +182,8 @@ pub struct BpmRenderParams {
     /// Progressive radius exponent in (0, 1]; 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
+    /// `BPM_RADIUS_FOOTPRINT` or `BPM_RADIUS_DENSITY`.
+    pub radius_policy: u32,
     /// Nonzero: one photon store per material, built in parallel largest first (the paper's
     /// parallel option); a light hit gathers from its material's store only.
     pub group_by_material: u32,
@@ -433,6 +441,16 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         radius_scale: p.radius_scale,
         alpha: p.alpha,
         seed: p.seed,
+        radius_policy: match p.radius_policy {
+            BPM_RADIUS_FOOTPRINT => RadiusPolicy::Footprint,
+            BPM_RADIUS_DENSITY => RadiusPolicy::Density,
+            k => {
+                return Err(fail(
+                    BpmStatus::BPM_ERROR_UNKNOWN_KIND,
+                    format!("radius policy {k} is not a BPM_RADIUS_* constant"),
+                ))
+            }
+        },
         group_by_material: p.group_by_material != 0,
     };
     Ok((params, path))
@@ -460,6 +478,7 @@ pub unsafe extern "C" fn bpm_render_params_default(out_params: *mut BpmRenderPar
                 radius_scale: d.radius_scale,
                 alpha: d.alpha,
                 seed: d.seed,
+                radius_policy: BPM_RADIUS_FOOTPRINT,
                 group_by_material: d.group_by_material as u32,
             };
             // SAFETY: checked non-NULL; the caller provides a writable BpmRenderParams.

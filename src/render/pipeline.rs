@@ -69,6 +69,8 @@ pub struct RenderParams {
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
+    /// How camera photon radii are set (see [`RadiusPolicy`]).
+    pub radius_policy: RadiusPolicy,
     /// The paper's parallel option: one store per material, built in parallel largest first; a
     /// light hit gathers only from the store of the material it landed on.
     pub group_by_material: bool,
@@ -85,9 +87,24 @@ impl Default for RenderParams {
             radius_scale: 2.0,
             alpha: 2.0 / 3.0,
             seed: 1,
+            radius_policy: RadiusPolicy::Footprint,
             group_by_material: false,
         }
     }
+}
+
+/// How a camera photon's radius is chosen. Both are shrunk from phase to phase the same way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RadiusPolicy {
+    /// `radius_scale` pixel footprints at the photon's path length from the camera.
+    Footprint,
+    /// The paper's recomputation from the local density, done here once the footprint radii
+    /// are known. With `n` the number of photons whose footprint spheres contain the photon,
+    /// and `k = pi * radius_scale^2 * samples_per_pixel` the count a surface facing the camera
+    /// would give, the radius becomes `r * sqrt(k / max(n, 1))`, clamped to `[r / 2, 2 r]`:
+    /// larger where photons are sparse (grazing or distant surfaces), smaller where they
+    /// crowd.
+    Density,
 }
 
 #[derive(Debug)]
@@ -284,6 +301,12 @@ impl<'a> Renderer<'a> {
         let phase = self.film.frames() as u64 + 1;
         let mut times = StageTimes::default();
         let (direct, photons) = self.camera_pass(phase, &mut times)?;
+        let mut photons = photons;
+        if self.params.radius_policy == RadiusPolicy::Density {
+            let t = Instant::now();
+            self.adapt_radii(&mut photons)?;
+            times.store_build += t.elapsed().as_secs_f64();
+        }
         let t = Instant::now();
         let map = PhotonMap::build(
             &photons,
@@ -341,6 +364,30 @@ impl<'a> Renderer<'a> {
             .map_err(RenderError::Trace);
         times.geometry += t.elapsed().as_secs_f64();
         r
+    }
+
+    /// [`RadiusPolicy::Density`]: rescales every radius by the local photon density.
+    fn adapt_radii(&self, photons: &mut [CameraPhoton]) -> Result<(), RenderError> {
+        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
+        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
+        let store =
+            build_store(&centers, &radii, &self.params.store).map_err(RenderError::Store)?;
+        let k = PI
+            * self.params.radius_scale
+            * self.params.radius_scale
+            * self.params.samples_per_pixel.max(1) as f32;
+        let counts: Vec<usize> = centers
+            .par_iter()
+            .map_init(Vec::new, |found, c| {
+                found.clear();
+                store.query_point(Vec3::from(*c), found);
+                found.len()
+            })
+            .collect();
+        for (p, n) in photons.iter_mut().zip(counts) {
+            p.radius *= (k / n.max(1) as f32).sqrt().clamp(0.5, 2.0);
+        }
+        Ok(())
     }
 
     fn material(&self, hit: &Hit) -> &Material {
