@@ -287,6 +287,10 @@ typedef struct BpmRenderParams {
      */
     uint32_t radius_policy;
     /**
+     * Worker threads (0..=1024); 0 uses all cores. The image does not depend on it.
+     */
+    uint32_t threads;
+    /**
      * Nonzero: one photon store per material, built in parallel largest first (the paper's
      * parallel option); a light hit gathers from its material's store only.
      */

@@ -209,6 +209,15 @@ fn image_does_not_depend_on_threads_or_store_kind() {
             .unwrap();
         let image = pool.install(|| furnace(params, 2));
         assert!(close(&reference, &image), "{threads} threads");
+        // The same through the renderer's own pool.
+        let image = furnace(
+            RenderParams {
+                threads: threads as u32,
+                ..params
+            },
+            2,
+        );
+        assert!(close(&reference, &image), "threads = {threads}");
     }
     for kind in [
         StoreKind::KdTree,

@@ -184,6 +184,8 @@ pub struct BpmRenderParams {
     pub seed: u64,
     /// `BPM_RADIUS_FOOTPRINT` or `BPM_RADIUS_DENSITY`.
     pub radius_policy: u32,
+    /// Worker threads (0..=1024); 0 uses all cores. The image does not depend on it.
+    pub threads: u32,
     /// Nonzero: one photon store per material, built in parallel largest first (the paper's
     /// parallel option); a light hit gathers from its material's store only.
     pub group_by_material: u32,
@@ -441,6 +443,14 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         radius_scale: p.radius_scale,
         alpha: p.alpha,
         seed: p.seed,
+        threads: if p.threads <= 1024 {
+            p.threads
+        } else {
+            return Err(fail(
+                BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                format!("threads {} must be <= 1024", p.threads),
+            ));
+        },
         radius_policy: match p.radius_policy {
             BPM_RADIUS_FOOTPRINT => RadiusPolicy::Footprint,
             BPM_RADIUS_DENSITY => RadiusPolicy::Density,
@@ -479,6 +489,7 @@ pub unsafe extern "C" fn bpm_render_params_default(out_params: *mut BpmRenderPar
                 alpha: d.alpha,
                 seed: d.seed,
                 radius_policy: BPM_RADIUS_FOOTPRINT,
+                threads: 0,
                 group_by_material: d.group_by_material as u32,
             };
             // SAFETY: checked non-NULL; the caller provides a writable BpmRenderParams.

@@ -20,6 +20,7 @@ pub struct PathTracer<'a> {
     scene: Scene<'a>,
     params: RenderParams,
     film: Film,
+    pool: Option<rayon::ThreadPool>,
 }
 
 const CHUNK: usize = 1024;
@@ -27,10 +28,12 @@ const CHUNK: usize = 1024;
 impl<'a> PathTracer<'a> {
     pub fn new(scene: Scene<'a>, params: RenderParams) -> PathTracer<'a> {
         let film = Film::new(&scene.camera);
+        let pool = super::pipeline::worker_pool(params.threads);
         PathTracer {
             scene,
             params,
             film,
+            pool,
         }
     }
 
@@ -45,6 +48,17 @@ impl<'a> PathTracer<'a> {
 
     /// Adds one pass of `samples_per_pixel` paths per pixel.
     pub fn run_pass(&mut self) -> Result<(), RenderError> {
+        match self.pool.take() {
+            Some(pool) => {
+                let r = pool.install(|| self.pass());
+                self.pool = Some(pool);
+                r
+            }
+            None => self.pass(),
+        }
+    }
+
+    fn pass(&mut self) -> Result<(), RenderError> {
         let pass = self.film.frames() as u64 + 1;
         let spp = self.params.samples_per_pixel.max(1) as usize;
         let items = self.film.pixels() * spp;

@@ -69,6 +69,9 @@ pub struct RenderParams {
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
+    /// Worker threads of the renderer; 0 uses rayon's global pool. The image does not depend on
+    /// it (up to floating-point summation order).
+    pub threads: u32,
     /// How camera photon radii are set (see [`RadiusPolicy`]).
     pub radius_policy: RadiusPolicy,
     /// The paper's parallel option: one store per material, built in parallel largest first; a
@@ -87,6 +90,7 @@ impl Default for RenderParams {
             radius_scale: 2.0,
             alpha: 2.0 / 3.0,
             seed: 1,
+            threads: 0,
             radius_policy: RadiusPolicy::Footprint,
             group_by_material: false,
         }
@@ -264,16 +268,31 @@ pub struct Renderer<'a> {
     params: RenderParams,
     film: Film,
     stats: RenderStats,
+    pool: Option<rayon::ThreadPool>,
+}
+
+/// A pool of `threads` workers, or none for rayon's global pool.
+pub(crate) fn worker_pool(threads: u32) -> Option<rayon::ThreadPool> {
+    (threads > 0)
+        .then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads as usize)
+                .build()
+                .ok()
+        })
+        .flatten()
 }
 
 impl<'a> Renderer<'a> {
     pub fn new(scene: Scene<'a>, params: RenderParams) -> Renderer<'a> {
         let film = Film::new(&scene.camera);
+        let pool = worker_pool(params.threads);
         Renderer {
             scene,
             params,
             film,
             stats: RenderStats::default(),
+            pool,
         }
     }
 
@@ -298,6 +317,17 @@ impl<'a> Renderer<'a> {
 
     /// Renders one more phase and adds it to the image.
     pub fn run_phase(&mut self) -> Result<(), RenderError> {
+        match self.pool.take() {
+            Some(pool) => {
+                let r = pool.install(|| self.phase());
+                self.pool = Some(pool);
+                r
+            }
+            None => self.phase(),
+        }
+    }
+
+    fn phase(&mut self) -> Result<(), RenderError> {
         let phase = self.film.frames() as u64 + 1;
         let mut times = StageTimes::default();
         let (direct, photons) = self.camera_pass(phase, &mut times)?;
