@@ -352,6 +352,11 @@ typedef struct BpmEmitter {
      * Radiance (triangle) or intensity (point light), each channel >= 0.
      */
     float radiance[3];
+    /**
+     * Triangle: the material of the scene triangle it is (its index must exist; the material's
+     * emission should equal `radiance`). Ignored for point lights.
+     */
+    uint32_t material;
 } BpmEmitter;
 
 /**
@@ -572,9 +577,10 @@ enum BpmStatus bpm_render_params_default(struct BpmRenderParams *out_params);
  *
  * Every material, emitter, camera and parameter is checked here: NaN or infinite values give
  * `BPM_ERROR_NON_FINITE`; unknown kinds `BPM_ERROR_UNKNOWN_KIND`; a zero-size image, a
- * degenerate camera, a zero-area or dark emitter, no emitters, or values out of range
- * `BPM_ERROR_INVALID_ARGUMENT`; NULL pointers (or NULL callbacks) `BPM_ERROR_NULL_POINTER`.
- * A hit whose material index is out of range is reported when a phase runs.
+ * degenerate camera, a zero-area or dark emitter, an emitter naming a material index out of
+ * range, no emitters, or values out of range `BPM_ERROR_INVALID_ARGUMENT`; NULL pointers (or
+ * NULL callbacks) `BPM_ERROR_NULL_POINTER`. Geometry reaches the renderer only through the
+ * tracer, so a hit whose material index is out of range is reported when a phase runs.
  *
  * Thread safety: may be called from any thread; the new renderer is used by one thread at a time.
  *

@@ -114,6 +114,7 @@ fn furnace_host() -> (Host, Vec<BpmEmitter>) {
             kind: BPM_EMITTER_TRIANGLE,
             vertices: t.v.map(|v| v.to_array()),
             radiance: [1.0; 3],
+            material: 0,
         })
         .collect();
     (
@@ -381,6 +382,7 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
         kind: BPM_EMITTER_TRIANGLE,
         vertices: [[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
         radiance: [1.0; 3],
+        material: 0,
     }];
     expect(
         BpmScene {
@@ -396,6 +398,7 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
         kind: BPM_EMITTER_POINT,
         vertices: [[f32::NAN, 0.0, 0.0], [0.0; 3], [0.0; 3]],
         radiance: [1.0; 3],
+        material: 0,
     }];
     expect(
         BpmScene {
@@ -406,6 +409,17 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
         p,
         BpmStatus::BPM_ERROR_NON_FINITE,
         "emitter 0",
+    );
+    let mut wrong_material = emitters.clone();
+    wrong_material[3].material = 5;
+    expect(
+        BpmScene {
+            emitters: wrong_material.as_ptr(),
+            ..good
+        },
+        p,
+        BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+        "material 5",
     );
     expect(
         good,

@@ -88,6 +88,9 @@ pub struct BpmEmitter {
     pub vertices: [[f32; 3]; 3],
     /// Radiance (triangle) or intensity (point light), each channel >= 0.
     pub radiance: [f32; 3],
+    /// Triangle: the material of the scene triangle it is (its index must exist; the material's
+    /// emission should equal `radiance`). Ignored for point lights.
+    pub material: u32,
 }
 
 /// The scene: camera, materials (indexed by `BpmHit.material`) and emitters.
@@ -372,8 +375,11 @@ fn material_from(m: &BpmMaterial, i: usize) -> FfiResult<Material> {
     Ok(Material { bsdf, emission })
 }
 
-fn emitter_from(e: &BpmEmitter, i: usize) -> FfiResult<Emitter> {
+fn emitter_from(e: &BpmEmitter, i: usize, materials: usize) -> FfiResult<Emitter> {
     let what = format!("emitter {i}");
+    if e.kind == BPM_EMITTER_TRIANGLE && e.material as usize >= materials {
+        return Err(fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, format!("{what} names material {}, but the scene has {materials} materials (index out of range)", e.material)));
+    }
     if !e.vertices.iter().all(finite3) {
         return Err(fail(
             BpmStatus::BPM_ERROR_NON_FINITE,
@@ -503,9 +509,10 @@ pub unsafe extern "C" fn bpm_render_params_default(out_params: *mut BpmRenderPar
 ///
 /// Every material, emitter, camera and parameter is checked here: NaN or infinite values give
 /// `BPM_ERROR_NON_FINITE`; unknown kinds `BPM_ERROR_UNKNOWN_KIND`; a zero-size image, a
-/// degenerate camera, a zero-area or dark emitter, no emitters, or values out of range
-/// `BPM_ERROR_INVALID_ARGUMENT`; NULL pointers (or NULL callbacks) `BPM_ERROR_NULL_POINTER`.
-/// A hit whose material index is out of range is reported when a phase runs.
+/// degenerate camera, a zero-area or dark emitter, an emitter naming a material index out of
+/// range, no emitters, or values out of range `BPM_ERROR_INVALID_ARGUMENT`; NULL pointers (or
+/// NULL callbacks) `BPM_ERROR_NULL_POINTER`. Geometry reaches the renderer only through the
+/// tracer, so a hit whose material index is out of range is reported when a phase runs.
 ///
 /// Thread safety: may be called from any thread; the new renderer is used by one thread at a time.
 ///
@@ -613,7 +620,7 @@ pub unsafe extern "C" fn bpm_renderer_create(
                 let e = unsafe {
                     read_at::<BpmEmitter>(scene.emitters as *const u8, i * size_of::<BpmEmitter>())
                 };
-                emitters.push(emitter_from(&e, i)?);
+                emitters.push(emitter_from(&e, i, scene.material_count)?);
             }
             let emitters = EmitterSet::new(emitters).ok_or_else(|| {
                 fail(

@@ -143,6 +143,7 @@ int main(void) {
     BpmEmitter emitters[12];
     for (int i = 0; i < 12; i++) {
         emitters[i].kind = BPM_EMITTER_TRIANGLE;
+        emitters[i].material = 0;
         memcpy(emitters[i].vertices, host.tris[i].v, sizeof emitters[i].vertices);
         for (int a = 0; a < 3; a++) emitters[i].radiance[a] = 1.0f;
     }
