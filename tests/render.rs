@@ -424,7 +424,7 @@ fn photon_mapping_converges_to_the_path_traced_room() {
     let mut pt = PathTracer::new(
         scene(&materials, &emitters),
         RenderParams {
-            samples_per_pixel: 16384,
+            samples_per_pixel: 4096,
             ..params
         },
     );
@@ -439,7 +439,7 @@ fn photon_mapping_converges_to_the_path_traced_room() {
         errors.push(rmse(&pm.image(), &reference));
     }
     // Means away from the light itself: how the light's edge falls in a pixel is jitter noise
-    // of the camera pass (16 samples here against the reference's 16384), not light transport.
+    // of the camera pass (16 samples here against the reference's 4096), not light transport.
     let away: Vec<bool> = reference.iter().map(|c| c.max_element() < 1.0).collect();
     let mean_away = |img: &[Vec3]| {
         img.iter()
@@ -450,19 +450,17 @@ fn photon_mapping_converges_to_the_path_traced_room() {
             / away.iter().filter(|a| **a).count() as f32
     };
     let (m_pm, m_pt) = (mean_away(&pm.image()), mean_away(&reference));
-    // The path-traced reference itself moves by about 4% between seeds at this sample count
-    // (measured), hence the bounds.
     assert!(
-        (m_pm - m_pt).abs() < 0.08 * m_pt,
+        (m_pm - m_pt).abs() < 0.05 * m_pt,
         "photon-mapping mean {m_pm} vs path-traced {m_pt}"
     );
     eprintln!("RMSE after 1, 4, 16 phases: {errors:?}; means {m_pm} {m_pt}");
     assert!(
-        errors[2] < errors[1] && errors[1] < errors[0],
+        errors[2] < errors[1] && errors[1] < 0.8 * errors[0],
         "RMSE does not fall with phases: {errors:?}"
     );
     assert!(
-        errors[2] < 0.2 * m_pt,
+        errors[2] < 0.12 * m_pt,
         "RMSE after 16 phases {} against a mean of {m_pt}",
         errors[2]
     );
@@ -635,12 +633,10 @@ fn sphere(tracer: &mut TriangleTracer, c: Vec3, r: f32, n: usize, material: u32)
 }
 
 #[test]
-fn glass_sphere_casts_a_caustic_and_the_open_floor_matches_the_path_tracer() {
-    // Light through a glass ball onto a diffuse floor. Photon mapping gathers the caustic after
-    // two specular refractions. The path tracer can only find it by BSDF sampling the light
-    // through the ball, so under the ball it stays dark with rare bright samples: there it is
-    // no reference. On the open floor the two must agree, and under the ball photon mapping
-    // must show the focused light.
+fn glass_sphere_caustic_converges_to_the_path_tracer() {
+    // Light through a glass ball onto a diffuse floor: photon mapping gathers the caustic after
+    // two specular refractions; the path tracer finds it by BSDF sampling the light through
+    // the ball (a large light keeps that affordable).
     let mut tracer = TriangleTracer::default();
     tracer.add_quad(
         Vec3::new(-4.0, 0.0, -4.0),
@@ -786,19 +782,22 @@ fn glass_sphere_casts_a_caustic_and_the_open_floor_matches_the_path_tracer() {
             .sqrt()
     };
     let (open_pm, open_pt) = (mean_of(&image, &open), mean_of(&reference, &open));
-    // 8%: the path tracer's rare bright paths through the ball (it reflects a little light
-    // everywhere) move its mean by a few percent from seed to seed (measured: 1% to 5.5%).
     assert!(
-        (open_pm - open_pt).abs() < 0.08 * open_pt,
+        (open_pm - open_pt).abs() < 0.05 * open_pt,
         "open floor: photon mapping {open_pm}, path tracing {open_pt}"
     );
     let (e1, e8) = (rmse_of(&first, &open), rmse_of(&image, &open));
     assert!(
-        e8 < 0.9 * e1,
+        e8 < 0.7 * e1,
         "open-floor RMSE does not fall: {e1} after 1 phase, {e8} after 8"
     );
-    // The ball focuses the light that falls on it into its shadow.
-    let caustic = mean_of(&image, &under);
+    // The ball focuses the light that falls on it into its shadow, where the two integrators
+    // agree too (the photon estimate blurs the focus a little).
+    let (caustic, caustic_pt) = (mean_of(&image, &under), mean_of(&reference, &under));
+    assert!(
+        (caustic - caustic_pt).abs() < 0.12 * caustic_pt,
+        "under the ball: photon mapping {caustic}, path tracing {caustic_pt}"
+    );
     assert!(
         caustic > 0.8 * open_pm,
         "under the ball {caustic} against {open_pm} on the open floor"

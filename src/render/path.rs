@@ -172,7 +172,9 @@ impl<'a> PathTracer<'a> {
                 path.throughput *= s.weight;
                 path.bsdf_pdf = (!s.specular).then_some(s.pdf);
                 if depth + 1 >= self.params.rr_depth {
-                    let survive = path.throughput.max_element().min(1.0) * 0.95;
+                    // Roulette on the path's own throughput, not on its share of the pixel
+                    // (`1 / spp`), which would kill almost every path and leave rare fireflies.
+                    let survive = (path.throughput.max_element() * spp as f32).min(1.0) * 0.95;
                     if path.rng.next_f32() >= survive {
                         continue;
                     }

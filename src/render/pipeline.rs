@@ -614,6 +614,8 @@ impl<'a> Renderer<'a> {
         struct Path {
             rng: Rng,
             flux: Vec3,
+            /// The flux the path started with, the scale of its Russian roulette.
+            start: f32,
         }
         // Light paths use streams after the camera pass's (one per path).
         let base = u64::MAX / 2;
@@ -635,7 +637,11 @@ impl<'a> Renderer<'a> {
                 },
             };
             rays.push(ray);
-            paths.push(Path { rng, flux: e.flux });
+            paths.push(Path {
+                rng,
+                flux: e.flux,
+                start: e.flux.max_element().max(f32::MIN_POSITIVE),
+            });
         }
         let mut hits = vec![Hit::MISS; rays.len()];
         let mut found = Vec::new();
@@ -688,7 +694,7 @@ impl<'a> Renderer<'a> {
                 };
                 path.flux *= s.weight;
                 if depth + 1 >= self.params.rr_depth {
-                    let survive = path.flux.max_element().min(1.0) * 0.95;
+                    let survive = (path.flux.max_element() / path.start).min(1.0) * 0.95;
                     if path.rng.next_f32() >= survive {
                         continue;
                     }
