@@ -19,9 +19,9 @@
 //! 4. Film: the phase image is the camera pass's direct light plus the gathered light over the
 //!    number of light paths; the image after k phases is their mean.
 //!
-//! On the small room of the tests, the photon image's mean away from the light lies within 4%
-//! of the path-traced reference. The reference itself moves by about as much between seeds at
-//! 4096 to 16384 samples per pixel: its rare bright paths are what limits that comparison.
+//! On the tests' small room and glass-ball scenes, the photon image converges to the path
+//! tracer's: the mean away from the light agrees within about 2%, the open floor by the ball
+//! within 2%, and the caustic under the ball within 7%.
 //!
 //! Rays go to the [`Tracer`] in batches (one per chunk of pixels or light paths, per bounce),
 //! from rayon's worker threads. Every random number comes from a stream keyed by (seed, phase,
