@@ -1,90 +1,18 @@
-//! Phases per second of the photon pipeline with each store kind on a small room (the exhaustive
+//! Phases per second of the photon pipeline with each store kind on the tests' small room (the exhaustive
 //! triangle tracer, so geometry is expensive), measured side by side in one run, and the stage
 //! shares in the paper's Table 1 categories, with one store per phase or one per material.
 //!
 //! `cargo run --release --example render_bench [-- --phases 8 --size 64 --light-paths 100000]`
 
-use bpm::render::bsdf::Bsdf;
 use bpm::render::camera::Camera;
-use bpm::render::emitters::{Emitter, EmitterSet};
-use bpm::render::pipeline::{Material, RenderParams, Renderer, Scene};
+use bpm::render::pipeline::{RenderParams, Renderer, Scene};
 use bpm::render::tracer::TriangleTracer;
 use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
-use std::time::Instant;
 
-fn room(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
-    let (w, h) = (2.0f32, 2.0f32);
-    tracer.add_quad(
-        Vec3::new(-w, 0.0, -w),
-        Vec3::new(-w, 0.0, w),
-        Vec3::new(w, 0.0, w),
-        Vec3::new(w, 0.0, -w),
-        0,
-    );
-    tracer.add_quad(
-        Vec3::new(-w, h, -w),
-        Vec3::new(w, h, -w),
-        Vec3::new(w, h, w),
-        Vec3::new(-w, h, w),
-        0,
-    );
-    tracer.add_quad(
-        Vec3::new(-w, 0.0, w),
-        Vec3::new(-w, h, w),
-        Vec3::new(w, h, w),
-        Vec3::new(w, 0.0, w),
-        0,
-    );
-    tracer.add_quad(
-        Vec3::new(w, 0.0, -w),
-        Vec3::new(w, 0.0, w),
-        Vec3::new(w, h, w),
-        Vec3::new(w, h, -w),
-        1,
-    );
-    tracer.add_quad(
-        Vec3::new(-w, 0.0, -w),
-        Vec3::new(-w, h, -w),
-        Vec3::new(-w, h, w),
-        Vec3::new(-w, 0.0, w),
-        2,
-    );
-    let first = tracer.triangles.len();
-    let (s, y) = (0.5f32, h - 0.01);
-    tracer.add_quad(
-        Vec3::new(-s, y, -s),
-        Vec3::new(s, y, -s),
-        Vec3::new(s, y, s),
-        Vec3::new(-s, y, s),
-        3,
-    );
-    let le = Vec3::new(8.0, 7.0, 6.0);
-    let emitters = EmitterSet::new(
-        tracer.triangles[first..]
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: le,
-            })
-            .collect(),
-    )
-    .unwrap();
-    let diffuse = |c: Vec3| Material {
-        bsdf: Bsdf::Diffuse { albedo: c },
-        emission: Vec3::ZERO,
-    };
-    let materials = vec![
-        diffuse(Vec3::splat(0.7)),
-        diffuse(Vec3::new(0.63, 0.065, 0.05)),
-        diffuse(Vec3::new(0.14, 0.45, 0.091)),
-        Material {
-            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
-            emission: le,
-        },
-    ];
-    (materials, emitters)
-}
+#[path = "../tests/common/scenes.rs"]
+mod scenes;
+use std::time::Instant;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -99,7 +27,7 @@ fn main() {
     let size: u32 = arg("--size", "64").parse().unwrap();
     let light_paths: u32 = arg("--light-paths", "100000").parse().unwrap();
     let mut tracer = TriangleTracer::default();
-    let (materials, emitters) = room(&mut tracer);
+    let (materials, emitters) = scenes::small_room(&mut tracer);
     let camera = Camera::look_at(
         Vec3::new(0.0, 1.0, -5.0),
         Vec3::new(0.0, 1.0, 0.0),

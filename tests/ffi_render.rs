@@ -8,6 +8,9 @@ use glam::Vec3;
 use std::ffi::{c_int, c_void};
 use std::ptr::{null, null_mut};
 
+mod common;
+use common::scenes::closed_box;
+
 /// What the tracer callbacks do, through `ctx`.
 struct Host {
     tracer: TriangleTracer,
@@ -60,53 +63,7 @@ unsafe extern "C" fn occluded(
 /// A closed box of albedo 0.5 emitting 1 everywhere (radiance inside: 2).
 fn furnace_host() -> (Host, Vec<BpmEmitter>) {
     let mut tracer = TriangleTracer::default();
-    let c = [Vec3::splat(-1.0), Vec3::splat(1.0)];
-    let corner = |x: usize, y: usize, z: usize| Vec3::new(c[x].x, c[y].y, c[z].z);
-    let faces = [
-        [
-            corner(0, 0, 0),
-            corner(0, 1, 0),
-            corner(0, 1, 1),
-            corner(0, 0, 1),
-        ],
-        [
-            corner(1, 0, 0),
-            corner(1, 1, 0),
-            corner(1, 1, 1),
-            corner(1, 0, 1),
-        ],
-        [
-            corner(0, 0, 0),
-            corner(1, 0, 0),
-            corner(1, 0, 1),
-            corner(0, 0, 1),
-        ],
-        [
-            corner(0, 1, 0),
-            corner(1, 1, 0),
-            corner(1, 1, 1),
-            corner(0, 1, 1),
-        ],
-        [
-            corner(0, 0, 0),
-            corner(1, 0, 0),
-            corner(1, 1, 0),
-            corner(0, 1, 0),
-        ],
-        [
-            corner(0, 0, 1),
-            corner(1, 0, 1),
-            corner(1, 1, 1),
-            corner(0, 1, 1),
-        ],
-    ];
-    for [a, b, cc, d] in faces {
-        if (b - a).cross(cc - a).dot(-a) > 0.0 {
-            tracer.add_quad(a, b, cc, d, 0);
-        } else {
-            tracer.add_quad(a, d, cc, b, 0);
-        }
-    }
+    closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
     let emitters = tracer
         .triangles
         .iter()

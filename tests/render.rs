@@ -9,57 +9,39 @@ use bpm::render::tracer::TriangleTracer;
 use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
 
-/// An axis-aligned box with its faces turned inwards, all of material `material`.
-fn closed_box(tracer: &mut TriangleTracer, lo: Vec3, hi: Vec3, material: u32) {
-    let c = [lo, hi];
-    let corner = |x: usize, y: usize, z: usize| Vec3::new(c[x].x, c[y].y, c[z].z);
-    let centre = (lo + hi) * 0.5;
-    let faces = [
-        [
-            corner(0, 0, 0),
-            corner(0, 1, 0),
-            corner(0, 1, 1),
-            corner(0, 0, 1),
-        ],
-        [
-            corner(1, 0, 0),
-            corner(1, 1, 0),
-            corner(1, 1, 1),
-            corner(1, 0, 1),
-        ],
-        [
-            corner(0, 0, 0),
-            corner(1, 0, 0),
-            corner(1, 0, 1),
-            corner(0, 0, 1),
-        ],
-        [
-            corner(0, 1, 0),
-            corner(1, 1, 0),
-            corner(1, 1, 1),
-            corner(0, 1, 1),
-        ],
-        [
-            corner(0, 0, 0),
-            corner(1, 0, 0),
-            corner(1, 1, 0),
-            corner(0, 1, 0),
-        ],
-        [
-            corner(0, 0, 1),
-            corner(1, 0, 1),
-            corner(1, 1, 1),
-            corner(0, 1, 1),
-        ],
-    ];
-    for [a, b, cc, d] in faces {
-        let n = (b - a).cross(cc - a);
-        if n.dot(centre - a) > 0.0 {
-            tracer.add_quad(a, b, cc, d, material);
-        } else {
-            tracer.add_quad(a, d, cc, b, material);
-        }
+mod common;
+use common::scenes::{closed_box, small_room, sphere};
+
+/// The small room, seen from its open side at 24 x 24, after `phases` photon-mapping phases.
+fn render_room(
+    params: RenderParams,
+    phases: u32,
+) -> (Vec<Vec3>, bpm::render::pipeline::RenderStats) {
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let scene = Scene {
+        camera: room_camera(),
+        materials,
+        emitters,
+        tracer: &tracer,
+    };
+    let mut r = Renderer::new(scene, params);
+    for _ in 0..phases {
+        r.run_phase().unwrap();
     }
+    (r.image(), r.stats())
+}
+
+fn room_camera() -> Camera {
+    Camera::look_at(
+        Vec3::new(0.0, 1.0, -5.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::Y,
+        45.0,
+        24,
+        24,
+    )
+    .unwrap()
 }
 
 fn mean(image: &[Vec3]) -> f32 {
@@ -278,96 +260,6 @@ fn path_tracer_furnace_converges_too() {
         (m - 2.0).abs() < 0.03,
         "path-traced furnace {m}, expected 2"
     );
-}
-
-/// A small grey room with a red and a green wall, a box in it, and a square light under the
-/// ceiling (a Cornell-like test scene).
-fn small_room(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
-    let (w, h) = (2.0f32, 2.0f32);
-    let white = 0;
-    let (red, green, light) = (1, 2, 3);
-    // Floor, ceiling, back wall (white); left red, right green; open towards -z (the camera).
-    tracer.add_quad(
-        Vec3::new(-w, 0.0, -w),
-        Vec3::new(-w, 0.0, w),
-        Vec3::new(w, 0.0, w),
-        Vec3::new(w, 0.0, -w),
-        white,
-    );
-    tracer.add_quad(
-        Vec3::new(-w, h, -w),
-        Vec3::new(w, h, -w),
-        Vec3::new(w, h, w),
-        Vec3::new(-w, h, w),
-        white,
-    );
-    tracer.add_quad(
-        Vec3::new(-w, 0.0, w),
-        Vec3::new(-w, h, w),
-        Vec3::new(w, h, w),
-        Vec3::new(w, 0.0, w),
-        white,
-    );
-    tracer.add_quad(
-        Vec3::new(w, 0.0, -w),
-        Vec3::new(w, 0.0, w),
-        Vec3::new(w, h, w),
-        Vec3::new(w, h, -w),
-        red,
-    );
-    tracer.add_quad(
-        Vec3::new(-w, 0.0, -w),
-        Vec3::new(-w, h, -w),
-        Vec3::new(-w, h, w),
-        Vec3::new(-w, 0.0, w),
-        green,
-    );
-    closed_box(
-        tracer,
-        Vec3::new(-0.9, 0.0, 0.2),
-        Vec3::new(0.1, 0.9, 1.2),
-        white,
-    );
-    // The box's faces point inwards; turn them outwards.
-    let n = tracer.triangles.len();
-    for t in &mut tracer.triangles[n - 12..] {
-        t.v.swap(1, 2);
-    }
-    let s = 0.5;
-    let y = h - 0.01;
-    let first = tracer.triangles.len();
-    tracer.add_quad(
-        Vec3::new(-s, y, -s),
-        Vec3::new(s, y, -s),
-        Vec3::new(s, y, s),
-        Vec3::new(-s, y, s),
-        light,
-    );
-    let le = Vec3::new(8.0, 7.0, 6.0);
-    let emitters = EmitterSet::new(
-        tracer.triangles[first..]
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: le,
-            })
-            .collect(),
-    )
-    .unwrap();
-    let diffuse = |c: Vec3| Material {
-        bsdf: Bsdf::Diffuse { albedo: c },
-        emission: Vec3::ZERO,
-    };
-    let materials = vec![
-        diffuse(Vec3::splat(0.7)),
-        diffuse(Vec3::new(0.63, 0.065, 0.05)),
-        diffuse(Vec3::new(0.14, 0.45, 0.091)),
-        Material {
-            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
-            emission: le,
-        },
-    ];
-    (materials, emitters)
 }
 
 /// RMSE over 4 x 4-pixel blocks of a 24 x 24 image, leaving out the blocks that see the light
@@ -598,40 +490,6 @@ fn stats_count_phases_photons_paths_and_stage_times() {
     assert!(t.geometry > 0.0 && t.photon_search > 0.0 && t.luminance > 0.0);
 }
 
-/// A UV sphere of `n` x `n/2` quads with outward winding.
-fn sphere(tracer: &mut TriangleTracer, c: Vec3, r: f32, n: usize, material: u32) {
-    let p = |i: usize, j: usize| {
-        let (theta, phi) = (
-            std::f32::consts::PI * j as f32 / (n / 2) as f32,
-            std::f32::consts::TAU * i as f32 / n as f32,
-        );
-        c + r * Vec3::new(
-            theta.sin() * phi.cos(),
-            theta.cos(),
-            theta.sin() * phi.sin(),
-        )
-    };
-    for j in 0..n / 2 {
-        for i in 0..n {
-            let (a, b, cc, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
-            for tri in [[a, b, cc], [a, cc, d]] {
-                let nrm = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
-                if nrm.length_squared() < 1e-12 {
-                    continue;
-                }
-                let tri = if nrm.dot(tri[0] - c) < 0.0 {
-                    [tri[0], tri[2], tri[1]]
-                } else {
-                    tri
-                };
-                tracer
-                    .triangles
-                    .push(bpm::render::tracer::Triangle { v: tri, material });
-            }
-        }
-    }
-}
-
 #[test]
 fn glass_sphere_caustic_converges_to_the_path_tracer() {
     // Light through a glass ball onto a diffuse floor: photon mapping gathers the caustic after
@@ -825,36 +683,16 @@ fn stores_grouped_by_material_render_the_same_light() {
         .all(|(a, b)| (*a - *b).abs().max_element() <= 1e-5 * a.max_element().max(1.0)));
     // Several materials: a hit gathers only from its own material's photons, which changes
     // the estimate only at material borders.
-    let mut tracer = TriangleTracer::default();
-    let (materials, emitters) = small_room(&mut tracer);
-    let camera = Camera::look_at(
-        Vec3::new(0.0, 1.0, -5.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        Vec3::Y,
-        45.0,
-        24,
-        24,
-    )
-    .unwrap();
     let render = |group_by_material: bool| {
-        let scene = Scene {
-            camera,
-            materials: materials.clone(),
-            emitters: emitters.clone(),
-            tracer: &tracer,
-        };
-        let mut r = Renderer::new(
-            scene,
+        let (image, stats) = render_room(
             RenderParams {
                 light_paths: 20_000,
                 group_by_material,
                 ..RenderParams::default()
             },
+            4,
         );
-        for _ in 0..4 {
-            r.run_phase().unwrap();
-        }
-        (mean(&r.image()), r.stats())
+        (mean(&image), stats)
     };
     let ((m1, s1), (m2, s2)) = (render(false), render(true));
     assert!((m1 - m2).abs() < 0.03 * m1, "one store {m1}, grouped {m2}");
@@ -880,36 +718,16 @@ fn density_radii_keep_the_furnace_and_the_room() {
     );
     let m = mean(&image);
     assert!((m - 2.0).abs() < 0.05, "furnace with density radii: {m}");
-    let mut tracer = TriangleTracer::default();
-    let (materials, emitters) = small_room(&mut tracer);
-    let camera = Camera::look_at(
-        Vec3::new(0.0, 1.0, -5.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        Vec3::Y,
-        45.0,
-        24,
-        24,
-    )
-    .unwrap();
     let render = |radius_policy: RadiusPolicy| {
-        let scene = Scene {
-            camera,
-            materials: materials.clone(),
-            emitters: emitters.clone(),
-            tracer: &tracer,
-        };
-        let mut r = Renderer::new(
-            scene,
+        render_room(
             RenderParams {
                 light_paths: 20_000,
                 radius_policy,
                 ..RenderParams::default()
             },
-        );
-        for _ in 0..4 {
-            r.run_phase().unwrap();
-        }
-        r.image()
+            4,
+        )
+        .0
     };
     let (a, b) = (
         render(RadiusPolicy::Footprint),

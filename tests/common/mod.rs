@@ -1,1 +1,2 @@
 pub mod datasets;
+pub mod scenes;
