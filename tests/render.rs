@@ -10,7 +10,7 @@ use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
 
 mod common;
-use common::scenes::{closed_box, small_room, sphere};
+use common::scenes::{emitters_of, furnace_box, small_room, sphere};
 
 /// The small room, seen from its open side at 24 x 24, after `phases` photon-mapping phases.
 fn render_room(
@@ -50,27 +50,10 @@ fn mean(image: &[Vec3]) -> f32 {
 
 fn furnace(params: RenderParams, phases: u32) -> Vec<Vec3> {
     let mut tracer = TriangleTracer::default();
-    closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
-    let le = Vec3::ONE;
-    let emitters = EmitterSet::new(
-        tracer
-            .triangles
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: le,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let (materials, emitters) = furnace_box(&mut tracer);
     let scene = Scene {
         camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 12, 12).unwrap(),
-        materials: vec![Material {
-            bsdf: Bsdf::Diffuse {
-                albedo: Vec3::splat(0.5),
-            },
-            emission: le,
-        }],
+        materials,
         emitters,
         tracer: &tracer,
     };
@@ -222,27 +205,10 @@ use bpm::render::path::PathTracer;
 #[test]
 fn path_tracer_furnace_converges_too() {
     let mut tracer = TriangleTracer::default();
-    closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
-    let le = Vec3::ONE;
-    let emitters = EmitterSet::new(
-        tracer
-            .triangles
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: le,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let (materials, emitters) = furnace_box(&mut tracer);
     let scene = Scene {
         camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
-        materials: vec![Material {
-            bsdf: Bsdf::Diffuse {
-                albedo: Vec3::splat(0.5),
-            },
-            emission: le,
-        }],
+        materials,
         emitters,
         tracer: &tracer,
     };
@@ -383,16 +349,7 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
             o + Vec3::new(-a, h, a),
             1,
         );
-        let emitters = EmitterSet::new(
-            tracer.triangles[first..]
-                .iter()
-                .map(|t| Emitter::Triangle {
-                    v: t.v,
-                    radiance: Vec3::splat(le),
-                })
-                .collect(),
-        )
-        .unwrap();
+        let emitters = emitters_of(&tracer.triangles[first..], Vec3::splat(le));
         let camera = Camera::look_at(o + Vec3::new(0.0, 0.8, 0.0), o, Vec3::Z, 2.0, 9, 9).unwrap();
         let scene = Scene {
             camera,
@@ -436,26 +393,10 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
 #[test]
 fn stats_count_phases_photons_paths_and_stage_times() {
     let mut tracer = TriangleTracer::default();
-    closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
-    let emitters = EmitterSet::new(
-        tracer
-            .triangles
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: Vec3::ONE,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let (materials, emitters) = furnace_box(&mut tracer);
     let scene = Scene {
         camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
-        materials: vec![Material {
-            bsdf: Bsdf::Diffuse {
-                albedo: Vec3::splat(0.5),
-            },
-            emission: Vec3::ONE,
-        }],
+        materials,
         emitters,
         tracer: &tracer,
     };
@@ -514,16 +455,7 @@ fn glass_sphere_caustic_converges_to_the_path_tracer() {
         2,
     );
     let le = Vec3::splat(3.0);
-    let emitters = EmitterSet::new(
-        tracer.triangles[first..]
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: le,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let emitters = emitters_of(&tracer.triangles[first..], le);
     let materials = vec![
         Material {
             bsdf: Bsdf::Diffuse {

@@ -15,12 +15,13 @@ use super::sampling::power_heuristic;
 use super::tracer::Hit;
 use glam::Vec3;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 pub struct PathTracer<'a> {
     scene: Scene<'a>,
     params: RenderParams,
     film: Film,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<Arc<rayon::ThreadPool>>,
 }
 
 const CHUNK: usize = 1024;
@@ -48,12 +49,8 @@ impl<'a> PathTracer<'a> {
 
     /// Adds one pass of `samples_per_pixel` paths per pixel.
     pub fn run_pass(&mut self) -> Result<(), RenderError> {
-        match self.pool.take() {
-            Some(pool) => {
-                let r = pool.install(|| self.pass());
-                self.pool = Some(pool);
-                r
-            }
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.pass()),
             None => self.pass(),
         }
     }

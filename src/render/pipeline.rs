@@ -39,6 +39,7 @@ use crate::store::{build_store, BuildError, PhotonStore, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// A surface material: how it scatters and what it emits (on the side its winding faces).
@@ -268,17 +269,18 @@ pub struct Renderer<'a> {
     params: RenderParams,
     film: Film,
     stats: RenderStats,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<Arc<rayon::ThreadPool>>,
 }
 
 /// A pool of `threads` workers, or none for rayon's global pool.
-pub(crate) fn worker_pool(threads: u32) -> Option<rayon::ThreadPool> {
+pub(crate) fn worker_pool(threads: u32) -> Option<Arc<rayon::ThreadPool>> {
     (threads > 0)
         .then(|| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads as usize)
                 .build()
                 .ok()
+                .map(Arc::new)
         })
         .flatten()
 }
@@ -317,12 +319,8 @@ impl<'a> Renderer<'a> {
 
     /// Renders one more phase and adds it to the image.
     pub fn run_phase(&mut self) -> Result<(), RenderError> {
-        match self.pool.take() {
-            Some(pool) => {
-                let r = pool.install(|| self.phase());
-                self.pool = Some(pool);
-                r
-            }
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.phase()),
             None => self.phase(),
         }
     }

@@ -125,16 +125,7 @@ pub fn small_room(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
         light,
     );
     let le = Vec3::new(8.0, 7.0, 6.0);
-    let emitters = EmitterSet::new(
-        tracer.triangles[first..]
-            .iter()
-            .map(|t| Emitter::Triangle {
-                v: t.v,
-                radiance: le,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let emitters = emitters_of(&tracer.triangles[first..], le);
     let diffuse = |c: Vec3| Material {
         bsdf: Bsdf::Diffuse { albedo: c },
         emission: Vec3::ZERO,
@@ -181,4 +172,28 @@ pub fn sphere(tracer: &mut TriangleTracer, c: Vec3, r: f32, n: usize, material: 
             }
         }
     }
+}
+
+/// Emitters for triangles that emit `radiance` (the emissive faces of a scene).
+pub fn emitters_of(triangles: &[Triangle], radiance: Vec3) -> EmitterSet {
+    EmitterSet::new(
+        triangles
+            .iter()
+            .map(|t| Emitter::Triangle { v: t.v, radiance })
+            .collect(),
+    )
+    .unwrap()
+}
+
+/// The furnace: a closed box [-1, 1]^3 of albedo 0.5 emitting 1 everywhere, so the radiance
+/// inside is 1 / (1 - 0.5) = 2.
+pub fn furnace_box(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
+    closed_box(tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
+    let materials = vec![Material {
+        bsdf: Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        },
+        emission: Vec3::ONE,
+    }];
+    (materials, emitters_of(&tracer.triangles, Vec3::ONE))
 }
