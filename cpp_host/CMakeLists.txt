@@ -1,0 +1,46 @@
+# bpm-render: the Embree 3 host. Its pieces are a static library so that the tests use them too.
+find_package(embree 3 REQUIRED)
+find_package(tinyobjloader REQUIRED)
+find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
+
+set(BPM_HOST_WARNINGS -Wall -Wextra -Wpedantic -Werror)
+
+add_library(bpm_host STATIC
+    src/cli.cpp
+    src/embree_tracer.cpp
+    src/image_io.cpp
+    src/renderer.cpp
+    src/scene.cpp)
+target_compile_features(bpm_host PUBLIC cxx_std_17)
+target_compile_options(bpm_host PRIVATE ${BPM_HOST_WARNINGS})
+target_include_directories(bpm_host PUBLIC src)
+target_include_directories(bpm_host SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
+target_link_libraries(bpm_host PUBLIC bpm::bpm embree tinyobjloader::tinyobjloader)
+
+add_executable(bpm-render src/main.cpp)
+target_compile_options(bpm-render PRIVATE ${BPM_HOST_WARNINGS})
+target_link_libraries(bpm-render PRIVATE bpm_host)
+
+if(BPM_BUILD_TESTS)
+    add_executable(bpm_host_tests tests/host_tests.cpp)
+    target_compile_options(bpm_host_tests PRIVATE ${BPM_HOST_WARNINGS})
+    target_compile_definitions(bpm_host_tests PRIVATE
+        BPM_SCENES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+    target_link_libraries(bpm_host_tests PRIVATE bpm_host)
+    foreach(name
+            tracer_known_rays tracer_batch_equals_single tracer_occlusion_agrees
+            tracer_threads tracer_callback_failure
+            scene_materials scene_errors camera_file image_files
+            cornell_box_scene cornell_render_matches_path_tracer)
+        add_test(NAME host.${name} COMMAND bpm_host_tests ${name})
+    endforeach()
+    set_tests_properties(host.cornell_render_matches_path_tracer PROPERTIES TIMEOUT 600)
+
+    # The command line: each error case exits non-zero with one line on stderr.
+    foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases
+                 bad_store phases_and_time missing_value bad_camera render_small)
+        add_test(NAME cli.${case}
+                 COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/cli_test.sh" ${case}
+                         $<TARGET_FILE:bpm-render> "${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+    endforeach()
+endif()

@@ -1,0 +1,46 @@
+#include "renderer.h"
+
+namespace bpm_host {
+
+BpmError::BpmError(const std::string& call, BpmStatus status)
+    : std::runtime_error(call + " failed: " + bpm_status_name(status) + ": " + bpm_last_error_message()),
+      status_(status) {}
+
+Renderer::Renderer(const Scene& scene, const CameraSpec& camera, const BpmRenderParams& params,
+                   const BpmTracer& tracer)
+    : width_(camera.width), height_(camera.height) {
+    BpmScene s{};
+    s.camera = camera.to_bpm();
+    s.materials = scene.materials.data();
+    s.material_count = scene.materials.size();
+    s.emitters = scene.emitters.data();
+    s.emitter_count = scene.emitters.size();
+    BpmStatus st = bpm_renderer_create(&s, &params, &tracer, &handle_);
+    if (st != BPM_OK) throw BpmError("bpm_renderer_create", st);
+}
+
+Renderer::~Renderer() { bpm_renderer_release(handle_); }
+
+void Renderer::run(uint32_t phases, BpmProgressFn progress, void* user) {
+    BpmStatus st = bpm_renderer_run_phases(handle_, phases, progress, user);
+    if (st != BPM_OK) throw BpmError("bpm_renderer_run_phases", st);
+}
+
+Image Renderer::image() const {
+    Image img;
+    img.width = width_;
+    img.height = height_;
+    img.rgb.resize(3 * static_cast<size_t>(width_) * height_);
+    BpmStatus st = bpm_renderer_image(handle_, img.rgb.data(), img.rgb.size());
+    if (st != BPM_OK) throw BpmError("bpm_renderer_image", st);
+    return img;
+}
+
+BpmRenderStats Renderer::stats() const {
+    BpmRenderStats s{};
+    BpmStatus st = bpm_renderer_stats(handle_, &s);
+    if (st != BPM_OK) throw BpmError("bpm_renderer_stats", st);
+    return s;
+}
+
+}  // namespace bpm_host

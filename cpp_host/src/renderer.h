@@ -1,0 +1,42 @@
+// A C++ owner for bpm's renderer handle: creation from a loaded scene, phases, image, stats.
+#pragma once
+
+#include "bpm.h"
+#include "image_io.h"
+#include "scene.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace bpm_host {
+
+// A bpm call that did not return BPM_OK: the status and bpm's own message.
+class BpmError : public std::runtime_error {
+public:
+    BpmError(const std::string& call, BpmStatus status);
+    BpmStatus status() const { return status_; }
+
+private:
+    BpmStatus status_;
+};
+
+class Renderer {
+public:
+    // The tracer's context must outlive the renderer.
+    Renderer(const Scene& scene, const CameraSpec& camera, const BpmRenderParams& params,
+             const BpmTracer& tracer);
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+
+    // Runs `phases` phases; `progress` (may be null) is called after each, as bpm documents.
+    void run(uint32_t phases, BpmProgressFn progress = nullptr, void* user = nullptr);
+    Image image() const;
+    BpmRenderStats stats() const;
+
+private:
+    BpmRenderer* handle_ = nullptr;
+    uint32_t width_, height_;
+};
+
+}  // namespace bpm_host

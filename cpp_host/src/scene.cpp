@@ -1,0 +1,268 @@
+#include "scene.h"
+
+#include <tiny_obj_loader.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace bpm_host {
+namespace {
+
+struct V3 {
+    float x, y, z;
+};
+V3 sub(V3 a, V3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+V3 cross(V3 a, V3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+float length(V3 a) { return std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z); }
+
+float max3(const float* c) { return std::max({c[0], c[1], c[2]}); }
+bool is_black(const float* c) { return max3(c) <= 0.0f; }
+
+// Copies an MTL colour, clamping to [0, 1] with a warning (bpm refuses values outside).
+void set_color(float* out, const float* in, const std::string& what, const std::string& name,
+               std::vector<std::string>& warnings) {
+    bool clamped = false;
+    for (int k = 0; k < 3; ++k) {
+        float v = std::isfinite(in[k]) ? in[k] : 0.0f;
+        float c = std::min(std::max(v, 0.0f), 1.0f);
+        clamped |= c != in[k];
+        out[k] = c;
+    }
+    if (clamped) warnings.push_back("material '" + name + "': " + what + " clamped to [0, 1]");
+}
+
+BpmMaterial to_bpm(const tinyobj::material_t& m, std::vector<std::string>& warnings) {
+    BpmMaterial out{};
+    out.kind = BPM_MATERIAL_DIFFUSE;
+    out.ior = 1.5f;
+    out.roughness = 0.5f;
+    const float white[3] = {1.0f, 1.0f, 1.0f};
+    const bool mirror = m.illum == 3 || m.illum == 5;
+    const bool glass = m.illum == 4 || m.illum == 6 || m.illum == 7;
+    const bool glossy = m.roughness > 0.0f || (m.illum == 2 && max3(m.specular) > max3(m.diffuse));
+    if (mirror) {
+        out.kind = BPM_MATERIAL_MIRROR;
+        set_color(out.color, is_black(m.specular) ? white : m.specular, "Ks", m.name, warnings);
+    } else if (glass) {
+        out.kind = BPM_MATERIAL_DIELECTRIC;
+        set_color(out.color, is_black(m.transmittance) ? white : m.transmittance, "Tf", m.name,
+                  warnings);
+        if (m.ior > 0.0f && std::isfinite(m.ior)) {
+            out.ior = m.ior;
+        } else {
+            warnings.push_back("material '" + m.name + "': Ni must be > 0; using 1.5");
+        }
+    } else if (glossy) {
+        out.kind = BPM_MATERIAL_GLOSSY;
+        set_color(out.color, is_black(m.specular) ? m.diffuse : m.specular, "Ks", m.name, warnings);
+        float r = m.roughness > 0.0f ? m.roughness : std::sqrt(2.0f / (std::max(m.shininess, 0.0f) + 2.0f));
+        out.roughness = std::min(std::max(r, 0.0f), 1.0f);
+    } else {
+        set_color(out.color, m.diffuse, "Kd", m.name, warnings);
+    }
+    for (int k = 0; k < 3; ++k) {
+        float e = m.emission[k];
+        out.emission[k] = std::isfinite(e) && e > 0.0f ? e : 0.0f;
+    }
+    return out;
+}
+
+std::string trim(const std::string& s) {
+    size_t a = s.find_first_not_of(" \t\r\n");
+    if (a == std::string::npos) return "";
+    size_t b = s.find_last_not_of(" \t\r\n");
+    return s.substr(a, b - a + 1);
+}
+
+}  // namespace
+
+BpmCamera CameraSpec::to_bpm() const {
+    BpmCamera c{};
+    std::copy(position, position + 3, c.position);
+    std::copy(look_at, look_at + 3, c.look_at);
+    std::copy(up, up + 3, c.up);
+    c.vfov_degrees = vfov_degrees;
+    c.width = width;
+    c.height = height;
+    return c;
+}
+
+std::string camera_path_for(const std::string& obj_path) {
+    const std::string ext = ".obj";
+    if (obj_path.size() >= ext.size() &&
+        obj_path.compare(obj_path.size() - ext.size(), ext.size(), ext) == 0) {
+        return obj_path.substr(0, obj_path.size() - ext.size()) + ".camera";
+    }
+    return obj_path + ".camera";
+}
+
+Scene load_obj(const std::string& path) {
+    {
+        std::ifstream probe(path);
+        if (!probe) throw SceneError(path + ": cannot open the file");
+    }
+    tinyobj::ObjReaderConfig config;
+    config.triangulate = true;
+    config.vertex_color = false;
+    tinyobj::ObjReader reader;
+    if (!reader.ParseFromFile(path, config)) {
+        throw SceneError(path + ": not a readable OBJ file: " + trim(reader.Error()));
+    }
+    Scene scene;
+    std::istringstream warn(reader.Warning());
+    for (std::string line; std::getline(warn, line);) {
+        if (!trim(line).empty()) scene.warnings.push_back(path + ": " + trim(line));
+    }
+
+    const auto& attrib = reader.GetAttrib();
+    for (const auto& m : reader.GetMaterials()) {
+        scene.materials.push_back(to_bpm(m, scene.warnings));
+        scene.material_names.push_back(m.name);
+    }
+    const uint32_t fallback = static_cast<uint32_t>(scene.materials.size());
+    bool fallback_used = false;
+
+    const size_t vertex_count = attrib.vertices.size() / 3;
+    const size_t normal_count = attrib.normals.size() / 3;
+    Mesh& mesh = scene.mesh;
+    mesh.positions.assign(attrib.vertices.begin(), attrib.vertices.end());
+    for (float v : mesh.positions) {
+        if (!std::isfinite(v)) throw SceneError(path + ": a vertex coordinate is not finite");
+    }
+    size_t degenerate = 0;
+    for (const auto& shape : reader.GetShapes()) {
+        const auto& idx = shape.mesh.indices;
+        for (size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f) {
+            if (shape.mesh.num_face_vertices[f] != 3) {
+                throw SceneError(path + ": shape '" + shape.name + "' has a face that is not a triangle");
+            }
+            const tinyobj::index_t* c = &idx[3 * f];
+            uint32_t vi[3];
+            for (int k = 0; k < 3; ++k) {
+                if (c[k].vertex_index < 0 || static_cast<size_t>(c[k].vertex_index) >= vertex_count) {
+                    throw SceneError(path + ": shape '" + shape.name + "', face " + std::to_string(f + 1) +
+                                     ": vertex index out of range");
+                }
+                vi[k] = static_cast<uint32_t>(c[k].vertex_index);
+            }
+            auto vertex = [&](int k) {
+                const float* p = &mesh.positions[3 * vi[k]];
+                return V3{p[0], p[1], p[2]};
+            };
+            V3 n = cross(sub(vertex(1), vertex(0)), sub(vertex(2), vertex(0)));
+            float len = length(n);
+            if (!(len > 0.0f) || !std::isfinite(len)) {
+                ++degenerate;
+                continue;
+            }
+            n = {n.x / len, n.y / len, n.z / len};
+            for (int k = 0; k < 3; ++k) {
+                mesh.indices.push_back(vi[k]);
+                V3 cn = n;
+                int ni = c[k].normal_index;
+                if (ni >= 0 && static_cast<size_t>(ni) < normal_count) {
+                    const float* a = &attrib.normals[3 * ni];
+                    V3 v{a[0], a[1], a[2]};
+                    float l = length(v);
+                    if (l > 0.0f && std::isfinite(l)) {
+                        cn = {v.x / l, v.y / l, v.z / l};
+                        mesh.has_vertex_normals = true;
+                    }
+                }
+                mesh.corner_normals.insert(mesh.corner_normals.end(), {cn.x, cn.y, cn.z});
+            }
+            int mid = shape.mesh.material_ids.empty() ? -1 : shape.mesh.material_ids[f];
+            uint32_t material = fallback;
+            if (mid >= 0 && static_cast<size_t>(mid) < fallback) {
+                material = static_cast<uint32_t>(mid);
+            } else {
+                fallback_used = true;
+            }
+            mesh.materials.push_back(material);
+
+            const BpmMaterial& m = material < fallback ? scene.materials[material] : BpmMaterial{};
+            if (material < fallback && !is_black(m.emission)) {
+                BpmEmitter e{};
+                e.kind = BPM_EMITTER_TRIANGLE;
+                for (int k = 0; k < 3; ++k) {
+                    V3 p = vertex(k);
+                    e.vertices[k][0] = p.x;
+                    e.vertices[k][1] = p.y;
+                    e.vertices[k][2] = p.z;
+                    e.radiance[k] = m.emission[k];
+                }
+                e.material = material;
+                scene.emitters.push_back(e);
+            }
+        }
+    }
+    if (fallback_used) {
+        BpmMaterial white{};
+        white.kind = BPM_MATERIAL_DIFFUSE;
+        white.color[0] = white.color[1] = white.color[2] = 0.8f;
+        white.ior = 1.5f;
+        white.roughness = 0.5f;
+        scene.materials.push_back(white);
+        scene.material_names.push_back("(default white)");
+        scene.warnings.push_back(path + ": faces without a known material are white diffuse (0.8)");
+    }
+    if (degenerate > 0) {
+        scene.warnings.push_back(path + ": dropped " + std::to_string(degenerate) + " degenerate faces");
+    }
+    if (mesh.triangle_count() == 0) throw SceneError(path + ": no triangles");
+    return scene;
+}
+
+CameraSpec load_camera(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw SceneError(path + ": cannot open the camera file");
+    CameraSpec cam;
+    bool have_position = false, have_look_at = false;
+    int line_no = 0;
+    for (std::string line; std::getline(in, line);) {
+        ++line_no;
+        line = trim(line.substr(0, line.find('#')));
+        if (line.empty()) continue;
+        std::istringstream ss(line);
+        std::string key;
+        ss >> key;
+        auto fail = [&](const std::string& why) {
+            throw SceneError(path + ":" + std::to_string(line_no) + ": " + why);
+        };
+        auto read3 = [&](float* out) {
+            for (int k = 0; k < 3; ++k) {
+                if (!(ss >> out[k]) || !std::isfinite(out[k])) fail("'" + key + "' needs three numbers");
+            }
+        };
+        if (key == "position") {
+            read3(cam.position);
+            have_position = true;
+        } else if (key == "look_at") {
+            read3(cam.look_at);
+            have_look_at = true;
+        } else if (key == "up") {
+            read3(cam.up);
+        } else if (key == "vfov") {
+            if (!(ss >> cam.vfov_degrees) || !(cam.vfov_degrees > 0.0f && cam.vfov_degrees < 180.0f)) {
+                fail("'vfov' needs an angle in degrees in (0, 180)");
+            }
+        } else if (key == "resolution") {
+            long long w = 0, h = 0;
+            if (!(ss >> w >> h) || w <= 0 || h <= 0 || w > 32768 || h > 32768) {
+                fail("'resolution' needs a width and a height in 1..32768");
+            }
+            cam.width = static_cast<uint32_t>(w);
+            cam.height = static_cast<uint32_t>(h);
+        } else {
+            fail("unknown key '" + key + "' (expected position, look_at, up, vfov or resolution)");
+        }
+        std::string extra;
+        if (ss >> extra) fail("unexpected '" + extra + "' after '" + key + "'");
+    }
+    if (!have_position || !have_look_at) throw SceneError(path + ": needs 'position' and 'look_at'");
+    return cam;
+}
+
+}  // namespace bpm_host

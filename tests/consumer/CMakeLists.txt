@@ -1,0 +1,11 @@
+# A renderer's own project that links the installed bpm: find_package(bpm), target bpm::bpm.
+cmake_minimum_required(VERSION 3.19)
+project(bpm_consumer LANGUAGES C CXX)
+find_package(bpm 0.1 REQUIRED)
+add_executable(consumer_c consumer.c)
+target_compile_options(consumer_c PRIVATE -std=c99 -Wall -Wextra -Wpedantic -Werror)
+target_link_libraries(consumer_c PRIVATE bpm::bpm)
+add_executable(consumer_cpp consumer.cpp)
+set_target_properties(consumer_cpp PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+target_compile_options(consumer_cpp PRIVATE -Wall -Wextra -Wpedantic -Werror)
+target_link_libraries(consumer_cpp PRIVATE bpm::bpm)
