@@ -1,14 +1,11 @@
 #!/usr/bin/env bash
-# Builds everything and renders the default scene. Until the Embree host bpm-render exists,
-# it builds the library and shows what the photon stores do on this machine.
+# Builds everything (the Rust library through cargo, the Embree host through CMake) and renders
+# the default scene, the Cornell Box, to build/cornell_box.png (and its linear build/cornell_box.pfm).
+# Extra arguments go to bpm-render, e.g. `--phases 256` or `--store kd-tree`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tests/bootstrap.sh
-cargo build --release --locked
-echo "built: target/release/libbpm.a, target/release/libbpm.so, include/bpm.h"
-if [ -x build/cpp_host/bpm-render ]; then
-    build/cpp_host/bpm-render cpp_host/scenes/cornell_box.obj -o cornell_box.png
-else
-    echo "bpm-render (the Embree host) is not part of this build yet; running the store benchmark instead:"
-    cargo run --release --locked --example store_bench -- --sizes 100000 --points 50000 --segments 5000
-fi
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake --build build -j2
+build/cpp_host/bpm-render cpp_host/scenes/cornell_box.obj -o build/cornell_box.png "$@"
+echo "wrote build/cornell_box.png and build/cornell_box.pfm"

@@ -3,7 +3,9 @@
 set -euo pipefail
 
 need_pkgs=()
-for p in build-essential pkg-config ca-certificates curl; do
+# The C++ host and the CMake build: cmake, g++, make, Embree 3, tinyobjloader, stb.
+for p in build-essential pkg-config ca-certificates curl cmake \
+         libembree-dev libtinyobjloader-dev libstb-dev; do
     dpkg -s "$p" >/dev/null 2>&1 || need_pkgs+=("$p")
 done
 if [ ${#need_pkgs[@]} -gt 0 ]; then
