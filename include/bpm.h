@@ -185,6 +185,10 @@ typedef enum BpmStatus {
      * phase was abandoned and the message has the status.
      */
     BPM_ERROR_CALLBACK_FAILED = 12,
+    /**
+     * A file could not be written; the message has the path and the reason.
+     */
+    BPM_ERROR_IO = 13,
 } BpmStatus;
 
 /**
@@ -643,6 +647,35 @@ enum BpmStatus bpm_renderer_image(const struct BpmRenderer *renderer, float *rgb
  */
 enum BpmStatus bpm_renderer_stats(const struct BpmRenderer *renderer,
                                   struct BpmRenderStats *out_stats);
+
+/**
+ * Turns the capture of each phase's store workload on (nonzero) or off. With it on, each
+ * phase keeps its camera photons (centres and radii) and the light pass's queries (light hits
+ * and light path segments) until the next phase, for `bpm_renderer_write_capture`. The image
+ * does not change. The path tracer has no store: `BPM_ERROR_INVALID_ARGUMENT`.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle.
+ */
+enum BpmStatus bpm_renderer_set_capture(struct BpmRenderer *renderer, uint32_t enabled);
+
+/**
+ * Writes the last captured phase to the file `path` (a NUL-terminated UTF-8 string), in the
+ * little-endian format: magic `BPMCAPT1`; u64 photon, point and segment counts; per photon
+ * f32 x, y, z, radius; per point f32 x, y, z; per segment f32 origin x, y, z, unit direction
+ * x, y, z, tmin, tmax.
+ *
+ * Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase has run with capture on, and
+ * `BPM_ERROR_IO` when the file cannot be written.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+ */
+enum BpmStatus bpm_renderer_write_capture(const struct BpmRenderer *renderer, const char *path);
 
 /**
  * The name of a status code as a static string, such as `"BPM_ERROR_NULL_POINTER"`;

@@ -487,3 +487,68 @@ fn failing_callbacks_bad_hits_cancellation_and_short_buffers() {
     );
     unsafe { bpm_renderer_release(r) };
 }
+
+#[test]
+fn capture_is_written_to_a_file_and_refused_where_it_cannot_be() {
+    use bpm::render::capture::PhaseCapture;
+    let (host, emitters) = furnace_host();
+    let mats = [material()];
+    let scene = BpmScene {
+        camera: camera(),
+        materials: mats.as_ptr(),
+        material_count: 1,
+        emitters: emitters.as_ptr(),
+        emitter_count: emitters.len(),
+    };
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let file = dir.join("ffi_capture.bin");
+    let c_file = std::ffi::CString::new(file.to_str().unwrap()).unwrap();
+    let r = create(&scene, &params(BPM_INTEGRATOR_PHOTON), &host).unwrap();
+    unsafe {
+        assert_eq!(
+            bpm_renderer_write_capture(r, c_file.as_ptr()),
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT
+        );
+        assert!(last_error().contains("capture"));
+        assert_eq!(bpm_renderer_set_capture(r, 1), BpmStatus::BPM_OK);
+        assert_eq!(
+            bpm_renderer_run_phases(r, 1, None, null_mut()),
+            BpmStatus::BPM_OK
+        );
+        assert_eq!(
+            bpm_renderer_write_capture(r, null()),
+            BpmStatus::BPM_ERROR_NULL_POINTER
+        );
+        let bad = std::ffi::CString::new("/nonexistent-dir/x.bin").unwrap();
+        assert_eq!(
+            bpm_renderer_write_capture(r, bad.as_ptr()),
+            BpmStatus::BPM_ERROR_IO
+        );
+        assert!(last_error().contains("/nonexistent-dir/x.bin"));
+        assert_eq!(
+            bpm_renderer_write_capture(r, c_file.as_ptr()),
+            BpmStatus::BPM_OK
+        );
+        assert_eq!(
+            bpm_renderer_set_capture(null_mut(), 1),
+            BpmStatus::BPM_ERROR_NULL_POINTER
+        );
+        bpm_renderer_release(r);
+    }
+    let c = PhaseCapture::read_from(&mut std::fs::File::open(&file).unwrap()).unwrap();
+    assert_eq!(
+        c.centers.len(),
+        256,
+        "one photon per pixel of the closed box"
+    );
+    assert!(!c.points.is_empty() && c.segments.len() >= c.points.len());
+
+    let p = create(&scene, &params(BPM_INTEGRATOR_PATH), &host).unwrap();
+    unsafe {
+        assert_eq!(
+            bpm_renderer_set_capture(p, 1),
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT
+        );
+        bpm_renderer_release(p);
+    }
+}

@@ -669,3 +669,85 @@ fn density_radii_keep_the_furnace_and_the_room() {
     assert!((ma - mb).abs() < 0.04 * ma, "footprint {ma}, density {mb}");
     assert!(a != b, "the density policy changed no radius");
 }
+
+#[test]
+fn capture_keeps_the_phase_workload_and_changes_no_pixel() {
+    let params = RenderParams {
+        light_paths: 4_000,
+        ..RenderParams::default()
+    };
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let scene = || Scene {
+        camera: room_camera(),
+        materials: materials.clone(),
+        emitters: emitters.clone(),
+        tracer: &tracer,
+    };
+    let mut plain = Renderer::new(scene(), params);
+    let mut captured = Renderer::new(scene(), params);
+    captured.set_capture(true);
+    for _ in 0..2 {
+        plain.run_phase().unwrap();
+        captured.run_phase().unwrap();
+    }
+    assert_eq!(plain.image(), captured.image(), "capture changes no pixel");
+    assert!(plain.captured().is_none());
+    let c = captured.captured().expect("the last phase is kept");
+    let s = captured.stats();
+    assert_eq!(c.centers.len(), s.store.photons);
+    assert_eq!(c.radii.len(), c.centers.len());
+    assert!(c.radii.iter().all(|r| r.is_finite() && *r > 0.0));
+    // Every gather came from one point query: the queries find at least the gathered photons.
+    let store = bpm::build_store(
+        &c.centers,
+        &c.radii,
+        &StoreParams::new(StoreKind::BruteForce),
+    )
+    .unwrap();
+    let mut found = Vec::new();
+    let mut total = 0u64;
+    for p in &c.points {
+        found.clear();
+        store.query_point(Vec3::from(*p), &mut found);
+        total += found.len() as u64;
+    }
+    let last_phase_gathers =
+        s.gathers - plain_gathers_of_first_phase(&materials, &emitters, &tracer);
+    assert!(
+        total >= last_phase_gathers && last_phase_gathers > 0,
+        "{total} found, {last_phase_gathers} gathered"
+    );
+    // Light paths: at least one segment per path that hit anything, each from its origin to a hit.
+    assert!(c.segments.len() >= c.points.len() && c.segments.len() > 1000);
+    for seg in &c.segments {
+        assert!(
+            (seg.dir.length() - 1.0).abs() < 1e-4 && seg.tmax > seg.tmin && seg.tmax.is_finite()
+        );
+    }
+    captured.set_capture(false);
+    assert!(captured.captured().is_none());
+}
+
+/// The gathers of phase 1 alone, to isolate the last phase's count in the test above.
+fn plain_gathers_of_first_phase(
+    materials: &[bpm::render::pipeline::Material],
+    emitters: &bpm::render::emitters::EmitterSet,
+    tracer: &TriangleTracer,
+) -> u64 {
+    let scene = Scene {
+        camera: room_camera(),
+        materials: materials.to_vec(),
+        emitters: emitters.clone(),
+        tracer,
+    };
+    let mut r = Renderer::new(
+        scene,
+        RenderParams {
+            light_paths: 4_000,
+            ..RenderParams::default()
+        },
+    );
+    r.run_phase().unwrap();
+    r.stats().gathers
+}

@@ -45,11 +45,13 @@ pub enum BpmStatus {
     /// A host callback (the tracer's `intersect` or `occluded`) returned a nonzero status; the
     /// phase was abandoned and the message has the status.
     BPM_ERROR_CALLBACK_FAILED = 12,
+    /// A file could not be written; the message has the path and the reason.
+    BPM_ERROR_IO = 13,
 }
 
 impl BpmStatus {
     /// Every status, in numeric order.
-    pub const ALL: [BpmStatus; 13] = [
+    pub const ALL: [BpmStatus; 14] = [
         BpmStatus::BPM_OK,
         BpmStatus::BPM_ERROR_NULL_POINTER,
         BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
@@ -63,6 +65,7 @@ impl BpmStatus {
         BpmStatus::BPM_ERROR_INTERNAL,
         BpmStatus::BPM_ERROR_OUT_OF_MEMORY,
         BpmStatus::BPM_ERROR_CALLBACK_FAILED,
+        BpmStatus::BPM_ERROR_IO,
     ];
 
     /// The C name of the status, as a NUL-terminated string.
@@ -81,6 +84,7 @@ impl BpmStatus {
             BpmStatus::BPM_ERROR_INTERNAL => c"BPM_ERROR_INTERNAL",
             BpmStatus::BPM_ERROR_OUT_OF_MEMORY => c"BPM_ERROR_OUT_OF_MEMORY",
             BpmStatus::BPM_ERROR_CALLBACK_FAILED => c"BPM_ERROR_CALLBACK_FAILED",
+            BpmStatus::BPM_ERROR_IO => c"BPM_ERROR_IO",
         }
     }
 
@@ -153,6 +157,7 @@ mod tests {
         assert_eq!(name(6), "BPM_ERROR_BUFFER_TOO_SMALL");
         assert_eq!(name(11), "BPM_ERROR_OUT_OF_MEMORY");
         assert_eq!(name(12), "BPM_ERROR_CALLBACK_FAILED");
+        assert_eq!(name(13), "BPM_ERROR_IO");
         assert_eq!(name(13), "BPM_UNKNOWN_STATUS");
         assert_eq!(name(-3), "BPM_UNKNOWN_STATUS");
         assert_eq!(

@@ -12,6 +12,7 @@
 
 pub mod bsdf;
 pub mod camera;
+pub mod capture;
 pub mod emitters;
 pub mod film;
 pub mod path;

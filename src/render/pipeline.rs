@@ -30,11 +30,13 @@
 
 use super::bsdf::{Bsdf, Transport};
 use super::camera::Camera;
+use super::capture::PhaseCapture;
 use super::emitters::EmitterSet;
 use super::film::{accumulate, primary_ray, Film, PixelGain};
 use super::rng::Rng;
 use super::sampling::Frame;
 use super::tracer::{Hit, Ray, TraceError, Tracer};
+use crate::geom::Segment;
 use crate::store::{build_store, BuildError, PhotonStore, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -270,6 +272,9 @@ pub struct Renderer<'a> {
     film: Film,
     stats: RenderStats,
     pool: Option<Arc<rayon::ThreadPool>>,
+    /// Whether phases keep their store workload, and the last phase's when they do.
+    capture: bool,
+    captured: Option<PhaseCapture>,
 }
 
 /// A pool of `threads` workers, or none for rayon's global pool.
@@ -295,6 +300,8 @@ impl<'a> Renderer<'a> {
             film,
             stats: RenderStats::default(),
             pool,
+            capture: false,
+            captured: None,
         }
     }
 
@@ -305,6 +312,20 @@ impl<'a> Renderer<'a> {
 
     pub fn phases(&self) -> u32 {
         self.film.frames()
+    }
+
+    /// From now on, each phase keeps its camera photons and light-pass queries (for outside
+    /// benchmarks of the store); costs memory and a little time, and changes no pixel.
+    pub fn set_capture(&mut self, on: bool) {
+        self.capture = on;
+        if !on {
+            self.captured = None;
+        }
+    }
+
+    /// The workload of the last phase run with capture on.
+    pub fn captured(&self) -> Option<&PhaseCapture> {
+        self.captured.as_ref()
     }
 
     /// The kind of photon store each phase builds.
@@ -343,7 +364,12 @@ impl<'a> Renderer<'a> {
             self.params.group_by_material,
         )?;
         times.store_build += t.elapsed().as_secs_f64();
-        let (gathered, gathers) = self.light_pass(phase, &photons, &map, &mut times)?;
+        let (gathered, gathers, queries) = self.light_pass(phase, &photons, &map, &mut times)?;
+        if let Some(mut q) = queries {
+            q.centers = photons.iter().map(|p| p.position.to_array()).collect();
+            q.radii = photons.iter().map(|p| p.radius).collect();
+            self.captured = Some(q);
+        }
         self.stats.phases += 1;
         self.stats.camera_photons += photons.len() as u64;
         self.stats.light_paths += self.params.light_paths as u64;
@@ -567,36 +593,52 @@ impl<'a> Renderer<'a> {
         Ok(())
     }
 
-    /// Gathered light per pixel (to be divided by the number of light paths).
-    /// Gathered light per pixel (to be divided by the number of light paths), and the number
-    /// of photon contributions.
+    /// Gathered light per pixel (to be divided by the number of light paths), the number of
+    /// photon contributions, and (with capture on) the queries made.
     fn light_pass(
         &self,
         phase: u64,
         photons: &[CameraPhoton],
         store: &PhotonMap,
         times: &mut StageTimes,
-    ) -> Result<(Vec<Vec3>, u64), RenderError> {
+    ) -> Result<(Vec<Vec3>, u64, Option<PhaseCapture>), RenderError> {
         let n = self.params.light_paths as usize;
-        let chunks: Vec<(Vec<PixelGain>, StageTimes)> = (0..n)
+        type Chunk = (Vec<PixelGain>, StageTimes, Option<PhaseCapture>);
+        let mut chunks: Vec<Chunk> = (0..n)
             .into_par_iter()
             .chunks(CHUNK)
             .map(|items| -> Result<_, RenderError> {
                 let (mut out, mut t) = (Vec::new(), StageTimes::default());
+                let mut queries = self.capture.then(PhaseCapture::default);
                 let start = Instant::now();
-                self.trace_light_chunk(phase, &items, photons, store, &mut out, &mut t)?;
+                self.trace_light_chunk(
+                    phase,
+                    &items,
+                    photons,
+                    store,
+                    &mut out,
+                    &mut t,
+                    &mut queries,
+                )?;
                 t.photon_tracing =
                     start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
-                Ok((out, t))
+                Ok((out, t, queries))
             })
             .collect::<Result<_, _>>()?;
         for c in &chunks {
             *times += c.1;
         }
         let gathers = chunks.iter().map(|c| c.0.len() as u64).sum();
+        let mut queries = self.capture.then(PhaseCapture::default);
+        if let Some(all) = queries.as_mut() {
+            for c in &mut chunks {
+                all.extend_queries(c.2.take().unwrap_or_default());
+            }
+        }
         Ok((
             accumulate(self.film.pixels(), chunks.iter().map(|c| c.0.as_slice())),
             gathers,
+            queries,
         ))
     }
 
@@ -608,6 +650,7 @@ impl<'a> Renderer<'a> {
         store: &PhotonMap,
         out: &mut Vec<(u32, Vec3)>,
         times: &mut StageTimes,
+        queries: &mut Option<PhaseCapture>,
     ) -> Result<(), RenderError> {
         struct Path {
             rng: Rng,
@@ -660,6 +703,13 @@ impl<'a> Renderer<'a> {
                 let wi_world = -Vec3::from(ray.dir);
                 let p = Vec3::from(hit.position);
                 let ng = Vec3::from(hit.geometric_normal);
+                if let Some(q) = queries.as_mut() {
+                    let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
+                    q.segments.push(Segment::new(o, d, ray.tmin, hit.t));
+                    if !m.bsdf.is_specular() && depth > 0 {
+                        q.points.push(p.to_array());
+                    }
+                }
                 if !m.bsdf.is_specular() && depth > 0 {
                     // The light's side of this surface.
                     let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
