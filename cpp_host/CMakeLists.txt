@@ -6,6 +6,7 @@ find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 set(BPM_HOST_WARNINGS -Wall -Wextra -Wpedantic -Werror)
 
 add_library(bpm_host STATIC
+    src/chart.cpp
     src/cli.cpp
     src/embree_tracer.cpp
     src/image_io.cpp
@@ -20,6 +21,11 @@ target_link_libraries(bpm_host PUBLIC bpm::bpm embree tinyobjloader::tinyobjload
 add_executable(bpm-render src/main.cpp)
 target_compile_options(bpm-render PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-render PRIVATE bpm_host)
+
+# The end-to-end benchmark over the three scenes and the store kinds.
+add_executable(bpm-bench src/bench_main.cpp)
+target_compile_options(bpm-bench PRIVATE ${BPM_HOST_WARNINGS})
+target_link_libraries(bpm-bench PRIVATE bpm_host)
 
 if(BPM_BUILD_TESTS)
     add_executable(bpm_host_tests tests/host_tests.cpp)

@@ -26,6 +26,16 @@ void Renderer::run(uint32_t phases, BpmProgressFn progress, void* user) {
     if (st != BPM_OK) throw BpmError("bpm_renderer_run_phases", st);
 }
 
+void Renderer::set_capture(bool on) {
+    BpmStatus st = bpm_renderer_set_capture(handle_, on ? 1u : 0u);
+    if (st != BPM_OK) throw BpmError("bpm_renderer_set_capture", st);
+}
+
+void Renderer::write_capture(const std::string& path) const {
+    BpmStatus st = bpm_renderer_write_capture(handle_, path.c_str());
+    if (st != BPM_OK) throw BpmError("bpm_renderer_write_capture", st);
+}
+
 Image Renderer::image() const {
     Image img;
     img.width = width_;

@@ -31,6 +31,10 @@ public:
 
     // Runs `phases` phases; `progress` (may be null) is called after each, as bpm documents.
     void run(uint32_t phases, BpmProgressFn progress = nullptr, void* user = nullptr);
+    // Keep each phase's photons and queries (bpm_renderer_set_capture), and write the last
+    // captured phase to a file (bpm_renderer_write_capture).
+    void set_capture(bool on);
+    void write_capture(const std::string& path) const;
     Image image() const;
     BpmRenderStats stats() const;
 
