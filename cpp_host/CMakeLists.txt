@@ -27,6 +27,11 @@ add_executable(bpm-bench src/bench_main.cpp)
 target_compile_options(bpm-bench PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-bench PRIVATE bpm_host)
 
+# The outside peer for the stores: Embree 3 over the same spheres, on captured phases.
+add_executable(bpm-store-peer src/store_peer_main.cpp)
+target_compile_options(bpm-store-peer PRIVATE ${BPM_HOST_WARNINGS})
+target_link_libraries(bpm-store-peer PRIVATE bpm_host)
+
 if(BPM_BUILD_TESTS)
     add_executable(bpm_host_tests tests/host_tests.cpp)
     target_compile_options(bpm_host_tests PRIVATE ${BPM_HOST_WARNINGS})

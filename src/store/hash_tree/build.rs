@@ -181,13 +181,11 @@ impl Planner<'_> {
             .min(MAX_DEPTH - dn);
         let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
         let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
-        let mut best = 0;
-        let mut best_leaves = 0;
-        for rel in 1..=max_rel {
-            // Cell references the subtree's leaves would need at this depth.
+        // Cell references the subtree's leaves would need `rel` levels down.
+        let refs_at = |rel: usize| -> u64 {
             let delta = self.levels.delta(dn, dn + rel);
             let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
-            let refs: u64 = subtree_leaves
+            subtree_leaves
                 .iter()
                 .map(|&l| {
                     covered_range(
@@ -199,10 +197,23 @@ impl Planner<'_> {
                     )
                     .map_or(0, |r| r.1)
                 })
-                .sum();
-            if rel > 1 && refs as f64 > budget {
-                break;
+                .sum()
+        };
+        // References only grow with depth (a covered cell always covers one of its halves), so
+        // the deepest depth within the budget is found by bisection; one level is always allowed.
+        let (mut lo, mut hi) = (max_rel.min(1), max_rel);
+        while lo < hi {
+            let mid = (lo + hi).div_ceil(2);
+            if refs_at(mid) as f64 <= budget {
+                lo = mid;
+            } else {
+                hi = mid - 1;
             }
+        }
+        // The most leaves within it (ties: the deeper one).
+        let mut best = 0;
+        let mut best_leaves = 0;
+        for rel in 1..=lo {
             if leaves_at[rel] >= best_leaves {
                 best = rel;
                 best_leaves = leaves_at[rel];

@@ -25,6 +25,9 @@ pub struct Levels {
     pub axis: [u8; MAX_DEPTH],
     /// Splits per axis above each depth (`MAX_DEPTH + 1` entries).
     pub bits: [[u8; 3]; MAX_DEPTH + 1],
+    /// `spread[a][k][v]`: the split-path bits set by byte `k` = `v` of axis `a`'s deepest cell
+    /// coordinate, so that a key is nine table lookups instead of a walk over 60 depths.
+    spread: Box<[[[u64; 256]; 3]; 3]>,
 }
 
 impl Levels {
@@ -35,6 +38,7 @@ impl Levels {
             inv_ext: ext.recip(),
             axis: [3; MAX_DEPTH],
             bits: [[0; 3]; MAX_DEPTH + 1],
+            spread: Box::new([[[0; 256]; 3]; 3]),
         };
         let mut cell = ext.as_dvec3();
         for d in 0..MAX_DEPTH {
@@ -51,6 +55,28 @@ impl Levels {
             }
             lv.axis[d] = best as u8;
             lv.bits[d + 1] = bits;
+        }
+        // Bit j (from the bottom) of axis a's deepest coordinate is the split at the depth where
+        // that axis gets its (full - j)-th bit; it lands on key bit 63 - depth.
+        let full = lv.bits[MAX_DEPTH];
+        let mut key_bit = [[0u64; MAX_AXIS_BITS as usize]; 3];
+        for d in 0..MAX_DEPTH {
+            let a = lv.axis[d] as usize;
+            if a == 3 {
+                break;
+            }
+            let j = (full[a] - lv.bits[d + 1][a]) as usize;
+            key_bit[a][j] = 1u64 << (63 - d);
+        }
+        for a in 0..3 {
+            for k in 0..3 {
+                for v in 0..256usize {
+                    lv.spread[a][k][v] = (0..8)
+                        .filter(|i| v >> i & 1 == 1)
+                        .map(|i| key_bit[a][8 * k + i])
+                        .fold(0, |acc, b| acc | b);
+                }
+            }
         }
         lv
     }
@@ -74,12 +100,32 @@ impl Levels {
     /// The photon's split path: bit `63 - d` says on which side of the split at depth `d` the
     /// centre lies. Computed in f64; only the tree's shape depends on it, never a query's answer.
     pub fn path_key(&self, c: Vec3) -> u64 {
+        let q = self.deepest_cell(c);
+        let mut key = 0u64;
+        for (a, &qa) in q.iter().enumerate() {
+            for k in 0..3 {
+                key |= self.spread[a][k][(qa >> (8 * k)) as usize & 0xff];
+            }
+        }
+        key
+    }
+
+    /// The centre's cell at the deepest level, per axis (f64, so only the tree's shape depends
+    /// on it).
+    fn deepest_cell(&self, c: Vec3) -> [u64; 3] {
         let u = (c.as_dvec3() - self.min.as_dvec3()) * self.inv_ext.as_dvec3();
         let full = self.bits[MAX_DEPTH];
-        let q: [u64; 3] = [0, 1, 2].map(|a| {
+        [0, 1, 2].map(|a| {
             let n = 1u64 << full[a];
             ((u[a] * n as f64).max(0.0) as u64).min(n - 1)
-        });
+        })
+    }
+
+    /// [`Levels::path_key`] the slow way, one depth at a time (the definition; for tests).
+    #[cfg(test)]
+    fn path_key_by_depth(&self, c: Vec3) -> u64 {
+        let full = self.bits[MAX_DEPTH];
+        let q = self.deepest_cell(c);
         let mut key = 0u64;
         for d in 0..MAX_DEPTH {
             let a = self.axis[d] as usize;
@@ -108,5 +154,48 @@ impl Levels {
     /// Extra splits per axis from `from` down to `to`.
     pub fn delta(&self, from: usize, to: usize) -> [u8; 3] {
         [0, 1, 2].map(|a| self.bits[to][a] - self.bits[from][a])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_keys_equal_the_split_path() {
+        // Flat, long and cubic bounds give different axis orders and bit counts per axis.
+        let boxes = [
+            Aabb {
+                min: Vec3::ZERO,
+                max: Vec3::ONE,
+            },
+            Aabb {
+                min: Vec3::new(-5.0, 0.0, 1.0),
+                max: Vec3::new(300.0, 0.01, 2.0),
+            },
+            Aabb {
+                min: Vec3::splat(-1e5),
+                max: Vec3::new(1e5, -99_999.0, 1e5),
+            },
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for b in &boxes {
+            let lv = Levels::new(b);
+            let e = b.extent();
+            for _ in 0..20_000 {
+                // Inside, on the faces, and a little outside (clamped).
+                let u = Vec3::new(next(), next(), next()) * 1.2 - Vec3::splat(0.1);
+                let c = b.min + u * e;
+                assert_eq!(lv.path_key(c), lv.path_key_by_depth(c), "{c:?} in {b:?}");
+            }
+            assert_eq!(lv.path_key(b.max), lv.path_key_by_depth(b.max));
+            assert_eq!(lv.path_key(b.min), lv.path_key_by_depth(b.min));
+        }
     }
 }
