@@ -47,6 +47,18 @@ if(BPM_BUILD_TESTS)
     endforeach()
     set_tests_properties(host.cornell_render_matches_path_tracer PROPERTIES TIMEOUT 600)
 
+    # The benchmark end to end on tiny images (its images must agree across store kinds), then
+    # the outside peer on its captures: every store and Embree give the same answers.
+    set(BENCH_SMOKE "${CMAKE_BINARY_DIR}/bench_smoke")
+    add_test(NAME bench.smoke
+             COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/bench_smoke.sh" $<TARGET_FILE:bpm-bench>
+                     "${CMAKE_CURRENT_SOURCE_DIR}/scenes" "${BENCH_SMOKE}")
+    set_tests_properties(bench.smoke PROPERTIES FIXTURES_SETUP bench_captures)
+    add_test(NAME bench.store_peer_equal_answers
+             COMMAND $<TARGET_FILE:bpm-store-peer> --reps 1 ${BENCH_SMOKE}/cornell_box.capture
+                     ${BENCH_SMOKE}/room.capture ${BENCH_SMOKE}/light_guide.capture)
+    set_tests_properties(bench.store_peer_equal_answers PROPERTIES FIXTURES_REQUIRED bench_captures)
+
     # The command line: each error case exits non-zero with one line on stderr.
     foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases
                  bad_store phases_and_time missing_value bad_camera render_small)

@@ -47,8 +47,17 @@ constexpr int kStages = 6;
 
 struct Run {
     uint32_t store = 0;
-    double wall = 0.0;  // seconds inside run(1), summed over phases
+    double wall = 0.0;                 // seconds inside run(1), summed over phases
+    std::vector<double> phase_seconds;  // each phase's
     BpmRenderStats stats{};
+
+    // The median phase: robust against the spikes of a shared machine.
+    double median_phase() const {
+        std::vector<double> v = phase_seconds;
+        if (v.empty()) return 0.0;
+        std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+        return v[v.size() / 2];
+    }
     Image image;
 
     double stage(int k) const {
@@ -178,7 +187,9 @@ SceneResult bench_scene(const std::string& name, const BenchOptions& o) {
             const int s = int((phase + k) % kStoreCount);  // rotate who goes first
             const auto t0 = Clock::now();
             renderers[s]->run(1);
-            r.runs[s].wall += std::chrono::duration<double>(Clock::now() - t0).count();
+            const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+            r.runs[s].wall += dt;
+            r.runs[s].phase_seconds.push_back(dt);
         }
         std::fprintf(stderr, "\r%s: phase %u/%u", name.c_str(), phase + 1, o.phases);
     }
@@ -209,19 +220,21 @@ void print_tables(const std::vector<SceneResult>& results, const BenchOptions& o
     for (const SceneResult& r : results) {
         const Run& kd = r.runs[kKd];
         std::printf("\nTable %d: %s (%zu triangles, %ux%u)\n", table++, r.name.c_str(), r.triangles, r.width, r.height);
-        std::printf("%-12s %7s %9s %9s %11s %12s %12s %12s %14s\n", "store", "phases", "wall s", "s/phase",
-                    "vs kd-tree", "search s", "store MiB", "build ms", "image max|d|");
+        std::printf("%-12s %7s %9s %9s %11s %10s %11s %10s %10s %10s %13s\n", "store", "phases", "wall s", "s/phase",
+                    "vs kd-tree", "median s", "vs kd (med)", "search s", "store MiB", "build ms", "image max|d|");
         for (int s = 0; s < kStoreCount; ++s) {
             const Run& run = r.runs[s];
             const double phases = double(run.stats.phases);
-            std::printf("%-12s %7llu %9.3f %9.4f %10.2fx %12.3f %12.2f %12.2f %14.2e\n", store_name(run.store),
-                        static_cast<unsigned long long>(run.stats.phases), run.wall, run.wall / phases,
-                        kd.wall / run.wall, run.stats.photon_search_seconds,
+            std::printf("%-12s %7llu %9.3f %9.4f %10.2fx %10.4f %10.2fx %10.3f %10.2f %10.2f %13.2e\n",
+                        store_name(run.store), static_cast<unsigned long long>(run.stats.phases), run.wall,
+                        run.wall / phases, kd.wall / run.wall, run.median_phase(),
+                        kd.median_phase() / run.median_phase(), run.stats.photon_search_seconds,
                         double(run.stats.store.bytes) / double(1 << 20), 1e3 * run.stats.store_build_seconds / phases,
                         r.max_rel_diff[s]);
         }
     }
-    std::printf("\n'vs kd-tree' is phases per second over the kd-tree's, measured side by side. 'image max|d|' is the\n"
+    std::printf("\n'vs kd-tree' is phases per second over the kd-tree's, measured side by side; 'vs kd (med)' the\n"
+                "same from the median phase times. 'image max|d|' is the\n"
                 "largest pixel difference from the hash tree's image, relative to its mean (same seed: equal up to\n"
                 "the order of summation). Stage shares are of CPU seconds summed over worker threads; the store\n"
                 "build is its wall time.\n");
@@ -232,6 +245,7 @@ void write_csv(const std::vector<SceneResult>& results, const std::string& path)
     if (!out) throw std::runtime_error(path + ": cannot write");
     out << "scene,store,phases,wall_seconds,seconds_per_phase,speedup_vs_kd,photon_search_share,photon_tracing_share,"
            "store_build_share,geometry_share,luminance_share,other_share,store_bytes,store_build_ms_per_phase,"
+           "median_phase_seconds,median_speedup_vs_kd,"
            "camera_photons,gathers,image_max_rel_diff\n";
     for (const SceneResult& r : results) {
         for (int s = 0; s < kStoreCount; ++s) {
@@ -241,6 +255,7 @@ void write_csv(const std::vector<SceneResult>& results, const std::string& path)
                 << run.wall / phases << ',' << r.runs[kKd].wall / run.wall;
             for (int k = 0; k < kStages; ++k) out << ',' << run.stage_share(k);
             out << ',' << run.stats.store.bytes << ',' << 1e3 * run.stats.store_build_seconds / phases << ','
+                << run.median_phase() << ',' << r.runs[kKd].median_phase() / run.median_phase() << ','
                 << run.stats.camera_photons << ',' << run.stats.gathers << ',' << r.max_rel_diff[s] << '\n';
         }
     }
@@ -312,7 +327,13 @@ int run(int argc, char** argv) {
     for (const std::string& name : o.scenes) std::printf(", %s/%s.png", o.out_dir.c_str(), name.c_str());
     if (o.capture) std::printf(" and the captures %s/*.capture", o.out_dir.c_str());
     std::printf("\n");
-    return 0;
+    // Same seed, same photons: the store kind may only change the order of summation.
+    bool agree = true;
+    for (const SceneResult& r : results) {
+        for (double d : r.max_rel_diff) agree &= d <= 1e-3;
+    }
+    if (!agree) std::fprintf(stderr, "bpm-bench: the store kinds' images disagree (see 'image max|d|')\n");
+    return agree ? 0 : 1;
 }
 
 }  // namespace

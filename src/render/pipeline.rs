@@ -685,7 +685,17 @@ impl<'a> Renderer<'a> {
             });
         }
         let mut hits = vec![Hit::MISS; rays.len()];
+        /// A light hit that gathers from the camera photons around it.
+        struct Gather {
+            material: u32,
+            p: Vec3,
+            lit_side: Vec3,
+            wi: Vec3,
+            flux: Vec3,
+        }
+        let mut pending: Vec<Gather> = Vec::new();
         let mut found = Vec::new();
+        let mut ends = Vec::new();
         let mut local = Vec::new();
         for depth in 0..self.params.max_depth {
             if rays.is_empty() {
@@ -713,21 +723,13 @@ impl<'a> Renderer<'a> {
                 if !m.bsdf.is_specular() && depth > 0 {
                     // The light's side of this surface.
                     let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
-                    found.clear();
-                    let t0 = Instant::now();
-                    store.query(hit.material, p, &mut found, &mut local);
-                    let t1 = Instant::now();
-                    times.photon_search += (t1 - t0).as_secs_f64();
-                    for &id in &found {
-                        let c = &photons[id as usize];
-                        if c.frame.n.dot(lit_side) <= 0.0 {
-                            continue;
-                        }
-                        let f = c.bsdf.eval(c.wo, c.frame.to_local(wi_world));
-                        let kernel = 1.0 / (PI * c.radius * c.radius);
-                        out.push((c.pixel, c.throughput * f * path.flux * kernel));
-                    }
-                    times.luminance += t1.elapsed().as_secs_f64();
+                    pending.push(Gather {
+                        material: hit.material,
+                        p,
+                        lit_side,
+                        wi: wi_world,
+                        flux: path.flux,
+                    });
                 }
                 if depth + 1 == self.params.max_depth {
                     continue;
@@ -751,6 +753,31 @@ impl<'a> Renderer<'a> {
                 next_rays.push(offset_ray(p, ng, frame.to_world(s.wi), f32::INFINITY));
                 next_paths.push(path);
             }
+            // This bounce's gathers as two batches (search, then luminance), timed once each.
+            let t0 = Instant::now();
+            found.clear();
+            ends.clear();
+            for g in &pending {
+                store.query(g.material, g.p, &mut found, &mut local);
+                ends.push(found.len());
+            }
+            let t1 = Instant::now();
+            let mut start = 0;
+            for (g, &end) in pending.iter().zip(&ends) {
+                for &id in &found[start..end] {
+                    let c = &photons[id as usize];
+                    if c.frame.n.dot(g.lit_side) <= 0.0 {
+                        continue;
+                    }
+                    let f = c.bsdf.eval(c.wo, c.frame.to_local(g.wi));
+                    let kernel = 1.0 / (PI * c.radius * c.radius);
+                    out.push((c.pixel, c.throughput * f * g.flux * kernel));
+                }
+                start = end;
+            }
+            times.photon_search += (t1 - t0).as_secs_f64();
+            times.luminance += t1.elapsed().as_secs_f64();
+            pending.clear();
             rays = next_rays;
             paths = next_paths;
         }
