@@ -270,6 +270,7 @@ Answers bpm_segments(const BpmStore* s, const Capture& cap, std::vector<uint32_t
                      std::vector<size_t>& offsets) {
     const size_t n = cap.segments.size();
     offsets.resize(n + 1);
+    ts.resize(ids.size());  // one capacity for both buffers
     size_t total = 0;
     BpmStatus st = bpm_store_query_segments(s, cap.segments.data(), n, offsets.data(), ids.data(), ts.data(), ids.size(),
                                             &total);
@@ -369,6 +370,8 @@ int run(int argc, char** argv) {
             row.segments_equal = bpm_segments(s, cap, ids, ts, offsets) == want_segments;
             // Timed: the batch calls alone, into buffers already large enough.
             size_t total = 0;
+            offsets.resize(std::max(np, ns) + 1);
+            ts.resize(ids.size());
             row.point_s = best_seconds(reps, [&] {
                 bpm_store_query_points(s, cap.points.data(), 12, np, offsets.data(), ids.data(), ids.size(), &total);
             });
