@@ -11,7 +11,7 @@ log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 status=0
 cargo build --locked --examples || status=1
-cargo test --locked --lib --tests 2>&1 | tee "$log" || status=1
+cargo test --locked --no-fail-fast --lib --tests 2>&1 | tee "$log" || status=1
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release || status=1
 cmake --build build -j2 || status=1
 (cd build && ctest -j2 --output-on-failure) 2>&1 | tee -a "$log" || status=1

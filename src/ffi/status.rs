@@ -136,7 +136,7 @@ mod tests {
             assert_eq!(s as usize, k, "{s}");
             assert_eq!(BpmStatus::from_code(k as i64), Some(s));
         }
-        assert_eq!(BpmStatus::from_code(13), None);
+        assert_eq!(BpmStatus::from_code(14), None);
         assert_eq!(BpmStatus::from_code(-1), None);
         assert_eq!(
             std::mem::size_of::<BpmStatus>(),
@@ -158,7 +158,7 @@ mod tests {
         assert_eq!(name(11), "BPM_ERROR_OUT_OF_MEMORY");
         assert_eq!(name(12), "BPM_ERROR_CALLBACK_FAILED");
         assert_eq!(name(13), "BPM_ERROR_IO");
-        assert_eq!(name(13), "BPM_UNKNOWN_STATUS");
+        assert_eq!(name(14), "BPM_UNKNOWN_STATUS");
         assert_eq!(name(-3), "BPM_UNKNOWN_STATUS");
         assert_eq!(
             BpmStatus::BPM_ERROR_CANCELLED.to_string(),

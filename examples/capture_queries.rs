@@ -1,0 +1,53 @@
+//! Point or segment queries of a captured phase on one store kind, for profilers:
+//! `cargo run --release --example capture_queries -- CAPTURE KIND point|segment [REPS]`.
+use bpm::render::capture::PhaseCapture;
+use bpm::*;
+use glam::Vec3;
+use std::time::Instant;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let usage = "usage: capture_queries CAPTURE KIND point|segment [REPS]";
+    let cap = PhaseCapture::read_from(&mut std::io::BufReader::new(
+        std::fs::File::open(a.get(1).expect(usage)).unwrap(),
+    ))
+    .unwrap();
+    let kind = StoreKind::from_name(a.get(2).expect(usage)).expect("a store kind");
+    let segments = a.get(3).map(|s| s == "segment").unwrap_or(false);
+    let reps: usize = a.get(4).map(|s| s.parse().unwrap()).unwrap_or(10);
+    let store = build_store(&cap.centers, &cap.radii, &StoreParams::new(kind)).unwrap();
+    let (mut ids, mut hits) = (Vec::new(), Vec::new());
+    let mut best = f64::INFINITY;
+    let mut found = 0;
+    for _ in 0..reps {
+        let t = Instant::now();
+        found = 0;
+        if segments {
+            for s in &cap.segments {
+                hits.clear();
+                store.query_segment(s, &mut hits);
+                found += hits.len();
+            }
+        } else {
+            for p in &cap.points {
+                ids.clear();
+                store.query_point(Vec3::from(*p), &mut ids);
+                found += ids.len();
+            }
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    let n = if segments {
+        cap.segments.len()
+    } else {
+        cap.points.len()
+    };
+    println!(
+        "{} {}: {} queries, {} found, {:.0} q/s (best of {reps})",
+        kind.name(),
+        if segments { "segment" } else { "point" },
+        n,
+        found,
+        n as f64 / best
+    );
+}
