@@ -134,6 +134,45 @@ struct CameraPhoton {
     radius: f32,
 }
 
+/// What a gather reads of a camera photon, in 32 bytes (two per cache line), so that the
+/// light pass reads the big [`CameraPhoton`] only for non-diffuse photons.
+#[derive(Clone, Copy)]
+struct GatherPhoton {
+    /// The shading frame's normal.
+    n: Vec3,
+    pixel: u32,
+    /// Diffuse: `throughput * albedo / pi / (pi r^2)`, the whole response to unit flux.
+    weight: Vec3,
+    /// `DIFFUSE_ABOVE`, `DIFFUSE_BELOW` (the camera's direction above or below `n`), or `OTHER`.
+    kind: u32,
+}
+
+const DIFFUSE_ABOVE: u32 = 0;
+const DIFFUSE_BELOW: u32 = 1;
+const OTHER: u32 = 2;
+
+impl GatherPhoton {
+    fn new(c: &CameraPhoton) -> GatherPhoton {
+        let (weight, kind) = match c.bsdf {
+            Bsdf::Diffuse { albedo } if c.wo.z != 0.0 => (
+                c.throughput * (albedo * (1.0 / PI)) * (1.0 / (PI * c.radius * c.radius)),
+                if c.wo.z > 0.0 {
+                    DIFFUSE_ABOVE
+                } else {
+                    DIFFUSE_BELOW
+                },
+            ),
+            _ => (Vec3::ZERO, OTHER),
+        };
+        GatherPhoton {
+            n: c.frame.n,
+            pixel: c.pixel,
+            weight,
+            kind,
+        }
+    }
+}
+
 /// The phase's photon store, or one store per material (`group_by_material`).
 struct PhotonMap {
     stores: Vec<Box<dyn PhotonStore>>,
@@ -602,6 +641,10 @@ impl<'a> Renderer<'a> {
         store: &PhotonMap,
         times: &mut StageTimes,
     ) -> Result<(Vec<Vec3>, u64, Option<PhaseCapture>), RenderError> {
+        let t = Instant::now();
+        let compact: Vec<GatherPhoton> = photons.par_iter().map(GatherPhoton::new).collect();
+        times.luminance += t.elapsed().as_secs_f64();
+        let compact = &compact[..];
         let n = self.params.light_paths as usize;
         type Chunk = (Vec<PixelGain>, StageTimes, Option<PhaseCapture>);
         let mut chunks: Vec<Chunk> = (0..n)
@@ -614,7 +657,7 @@ impl<'a> Renderer<'a> {
                 self.trace_light_chunk(
                     phase,
                     &items,
-                    photons,
+                    (photons, compact),
                     store,
                     &mut out,
                     &mut t,
@@ -646,7 +689,7 @@ impl<'a> Renderer<'a> {
         &self,
         phase: u64,
         items: &[usize],
-        photons: &[CameraPhoton],
+        (photons, compact): (&[CameraPhoton], &[GatherPhoton]),
         store: &PhotonMap,
         out: &mut Vec<(u32, Vec3)>,
         times: &mut StageTimes,
@@ -765,13 +808,23 @@ impl<'a> Renderer<'a> {
             let mut start = 0;
             for (g, &end) in pending.iter().zip(&ends) {
                 for &id in &found[start..end] {
-                    let c = &photons[id as usize];
-                    if c.frame.n.dot(g.lit_side) <= 0.0 {
+                    let c = &compact[id as usize];
+                    if c.n.dot(g.lit_side) <= 0.0 {
                         continue;
                     }
-                    let f = c.bsdf.eval(c.wo, c.frame.to_local(g.wi));
-                    let kernel = 1.0 / (PI * c.radius * c.radius);
-                    out.push((c.pixel, c.throughput * f * g.flux * kernel));
+                    // Diffuse: the response is constant where `wo.z * wi.z > 0`.
+                    let cos_i = c.n.dot(g.wi);
+                    match c.kind {
+                        DIFFUSE_ABOVE if cos_i > 0.0 => out.push((c.pixel, c.weight * g.flux)),
+                        DIFFUSE_BELOW if cos_i < 0.0 => out.push((c.pixel, c.weight * g.flux)),
+                        OTHER => {
+                            let p = &photons[id as usize];
+                            let f = p.bsdf.eval(p.wo, p.frame.to_local(g.wi));
+                            let kernel = 1.0 / (PI * p.radius * p.radius);
+                            out.push((p.pixel, p.throughput * f * g.flux * kernel));
+                        }
+                        _ => {}
+                    }
                 }
                 start = end;
             }
