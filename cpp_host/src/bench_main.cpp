@@ -11,6 +11,8 @@
 #include "renderer.h"
 #include "scene.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -191,9 +193,9 @@ SceneResult bench_scene(const std::string& name, const BenchOptions& o) {
             r.runs[s].wall += dt;
             r.runs[s].phase_seconds.push_back(dt);
         }
-        std::fprintf(stderr, "\r%s: phase %u/%u", name.c_str(), phase + 1, o.phases);
+        if (isatty(STDERR_FILENO)) std::fprintf(stderr, "\r%s: phase %u/%u", name.c_str(), phase + 1, o.phases);
     }
-    std::fputc('\n', stderr);
+    if (isatty(STDERR_FILENO)) std::fputc('\n', stderr);
     for (int s = 0; s < kStoreCount; ++s) {
         r.runs[s].stats = renderers[s]->stats();
         r.runs[s].image = renderers[s]->image();
