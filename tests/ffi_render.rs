@@ -105,6 +105,17 @@ fn camera() -> BpmCamera {
     }
 }
 
+/// The furnace box's scene; `mats` and `emitters` must outlive it.
+fn furnace_scene(mats: &[BpmMaterial], emitters: &[BpmEmitter]) -> BpmScene {
+    BpmScene {
+        camera: camera(),
+        materials: mats.as_ptr(),
+        material_count: mats.len(),
+        emitters: emitters.as_ptr(),
+        emitter_count: emitters.len(),
+    }
+}
+
 fn params(integrator: u32) -> BpmRenderParams {
     let mut p = unsafe {
         let mut p = std::mem::zeroed::<BpmRenderParams>();
@@ -157,13 +168,7 @@ fn image(r: *mut BpmRenderer) -> Vec<f32> {
 fn both_integrators_render_the_furnace() {
     let (host, emitters) = furnace_host();
     let mats = [material()];
-    let scene = BpmScene {
-        camera: camera(),
-        materials: mats.as_ptr(),
-        material_count: 1,
-        emitters: emitters.as_ptr(),
-        emitter_count: emitters.len(),
-    };
+    let scene = furnace_scene(&mats, &emitters);
     for integrator in [BPM_INTEGRATOR_PHOTON, BPM_INTEGRATOR_PATH] {
         let r = create(&scene, &params(integrator), &host).unwrap();
         assert_eq!(
@@ -408,13 +413,7 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
 fn failing_callbacks_bad_hits_cancellation_and_short_buffers() {
     let (mut host, emitters) = furnace_host();
     let mats = [material()];
-    let scene = BpmScene {
-        camera: camera(),
-        materials: mats.as_ptr(),
-        material_count: 1,
-        emitters: emitters.as_ptr(),
-        emitter_count: emitters.len(),
-    };
+    let scene = furnace_scene(&mats, &emitters);
     let p = BpmRenderParams {
         light_paths: 1000,
         ..params(BPM_INTEGRATOR_PHOTON)
@@ -493,13 +492,7 @@ fn capture_is_written_to_a_file_and_refused_where_it_cannot_be() {
     use bpm::render::capture::PhaseCapture;
     let (host, emitters) = furnace_host();
     let mats = [material()];
-    let scene = BpmScene {
-        camera: camera(),
-        materials: mats.as_ptr(),
-        material_count: 1,
-        emitters: emitters.as_ptr(),
-        emitter_count: emitters.len(),
-    };
+    let scene = furnace_scene(&mats, &emitters);
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
     let file = dir.join("ffi_capture.bin");
     let c_file = std::ffi::CString::new(file.to_str().unwrap()).unwrap();

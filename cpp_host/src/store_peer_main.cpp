@@ -237,6 +237,17 @@ Capture sample_of(const Capture& cap, size_t max_queries) {
 
 // --- bpm's stores ---------------------------------------------------------------------------
 
+// A batch call's output (ids in offset ranges, in no order) as sorted per-query sets.
+Answers sorted_answers(const std::vector<uint32_t>& ids, const std::vector<size_t>& offsets, size_t n) {
+    Answers a;
+    for (size_t q = 0; q < n; ++q) {
+        const size_t from = a.ids.size();
+        a.ids.insert(a.ids.end(), ids.begin() + std::ptrdiff_t(offsets[q]), ids.begin() + std::ptrdiff_t(offsets[q + 1]));
+        a.close_query(from);
+    }
+    return a;
+}
+
 BpmStore* build_bpm(uint32_t kind, const Capture& cap) {
     BpmStoreParams params;
     bpm_store_params_default(kind, &params);
@@ -257,13 +268,7 @@ Answers bpm_points(const BpmStore* s, const Capture& cap, std::vector<uint32_t>&
         st = bpm_store_query_points(s, cap.points.data(), 12, n, offsets.data(), ids.data(), ids.size(), &total);
     }
     if (st != BPM_OK) throw std::runtime_error(std::string("bpm_store_query_points: ") + bpm_last_error_message());
-    Answers a;
-    for (size_t q = 0; q < n; ++q) {
-        const size_t from = a.ids.size();
-        a.ids.insert(a.ids.end(), ids.begin() + std::ptrdiff_t(offsets[q]), ids.begin() + std::ptrdiff_t(offsets[q + 1]));
-        a.close_query(from);
-    }
-    return a;
+    return sorted_answers(ids, offsets, n);
 }
 
 Answers bpm_segments(const BpmStore* s, const Capture& cap, std::vector<uint32_t>& ids, std::vector<float>& ts,
@@ -281,13 +286,7 @@ Answers bpm_segments(const BpmStore* s, const Capture& cap, std::vector<uint32_t
                                       &total);
     }
     if (st != BPM_OK) throw std::runtime_error(std::string("bpm_store_query_segments: ") + bpm_last_error_message());
-    Answers a;
-    for (size_t q = 0; q < n; ++q) {
-        const size_t from = a.ids.size();
-        a.ids.insert(a.ids.end(), ids.begin() + std::ptrdiff_t(offsets[q]), ids.begin() + std::ptrdiff_t(offsets[q + 1]));
-        a.close_query(from);
-    }
-    return a;
+    return sorted_answers(ids, offsets, n);
 }
 
 // The best of `reps` timed calls of f (the machine is shared: the fastest run is the least disturbed).
