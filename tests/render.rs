@@ -751,3 +751,141 @@ fn plain_gathers_of_first_phase(
     r.run_phase().unwrap();
     r.stats().gathers
 }
+
+/// The scene filled with a homogeneous medium, as the path tracer sees it.
+fn medium_render(
+    scene: Scene,
+    medium: bpm::render::medium::Medium,
+    params: RenderParams,
+    passes: u32,
+) -> Vec<Vec3> {
+    let mut pt = PathTracer::new(scene, params);
+    pt.set_medium(Some(medium));
+    for _ in 0..passes {
+        pt.run_pass().unwrap();
+    }
+    pt.image()
+}
+
+#[test]
+fn absorbing_medium_attenuates_by_beer_lambert_exactly() {
+    // A camera 3 units in front of an emitting wall (Le = 2), through a medium that only
+    // absorbs (sigma_a per channel): every pixel sees Le exp(-sigma_a d) along its own ray.
+    let mut tracer = TriangleTracer::default();
+    let (a, b, c, d) = (
+        Vec3::new(-50.0, -50.0, 3.0),
+        Vec3::new(-50.0, 50.0, 3.0),
+        Vec3::new(50.0, 50.0, 3.0),
+        Vec3::new(50.0, -50.0, 3.0),
+    );
+    // Wound towards the camera (-z), so its emitting side faces it.
+    tracer.add_quad(a, b, c, d, 0);
+    let emission = Vec3::splat(2.0);
+    let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 40.0, 8, 8).unwrap();
+    let scene = Scene {
+        camera,
+        materials: vec![Material {
+            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+            emission,
+        }],
+        emitters: emitters_of(&tracer.triangles, emission),
+        tracer: &tracer,
+    };
+    let sigma_a = Vec3::new(0.1, 0.3, 0.6);
+    let medium = bpm::render::medium::Medium {
+        sigma_a,
+        sigma_s: Vec3::ZERO,
+        g: 0.0,
+    };
+    let params = RenderParams {
+        samples_per_pixel: 16,
+        ..RenderParams::default()
+    };
+    let image = medium_render(scene, medium, params, 1);
+    for y in 0..8 {
+        for x in 0..8 {
+            // Distances vary within a pixel; bound the expected value by the pixel's corners.
+            let dist = |sx: f32, sy: f32| 3.0 / camera.direction(sx, sy).z;
+            let (near, far) = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                .iter()
+                .map(|(dx, dy)| dist(x as f32 + dx, y as f32 + dy))
+                .fold((f32::MAX, 0.0f32), |(lo, hi), d| (lo.min(d), hi.max(d)));
+            let got = image[y * 8 + x];
+            for ch in 0..3 {
+                let (hi, lo) = (
+                    emission[ch] * (-sigma_a[ch] * near).exp(),
+                    emission[ch] * (-sigma_a[ch] * far).exp(),
+                );
+                assert!(
+                    got[ch] <= hi * 1.0001 && got[ch] >= lo * 0.9999,
+                    "pixel ({x}, {y}) channel {ch}: {} not in [{lo}, {hi}]",
+                    got[ch]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn single_scattering_from_a_point_light_matches_the_integral() {
+    // An infinite thin medium, no geometry, a point light of intensity I beside a narrow
+    // camera ray along +z. With one bounce, the radiance is the single-scattering integral
+    //   L = int_0^inf sigma_s T(t) p(cos) I T(r) / r^2 dt,  x(t) = t z, r = |light - x(t)|.
+    let tracer = TriangleTracer::default();
+    let light = Vec3::new(0.0, 1.0, 2.0);
+    let intensity = 10.0f32;
+    let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 0.2, 1, 1).unwrap();
+    let scene = Scene {
+        camera,
+        materials: vec![Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ZERO,
+        }],
+        emitters: EmitterSet::new(vec![Emitter::Point {
+            position: light,
+            intensity: Vec3::splat(intensity),
+        }])
+        .unwrap(),
+        tracer: &tracer,
+    };
+    let medium = bpm::render::medium::Medium {
+        sigma_a: Vec3::splat(0.02),
+        sigma_s: Vec3::splat(0.08),
+        g: 0.4,
+    };
+    let params = RenderParams {
+        samples_per_pixel: 1 << 16,
+        max_depth: 1,
+        rr_depth: 8,
+        ..RenderParams::default()
+    };
+    let got = medium_render(scene, medium, params, 4)[0];
+    let (sigma_t, sigma_s) = (0.1f64, 0.08f64);
+    let (g, i) = (0.4f64, intensity as f64);
+    let hg = |c: f64| {
+        (1.0 - g * g) / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * c).powf(1.5))
+    };
+    let mut want = 0.0f64;
+    let dt = 1e-3;
+    let mut t = 0.5 * dt;
+    while t < 300.0 {
+        let to = glam::DVec3::new(0.0, 1.0, 2.0 - t);
+        let r = to.length();
+        // The path runs along +z and turns towards the light: cos = z . (to / r).
+        want +=
+            sigma_s * (-sigma_t * t).exp() * hg(to.z / r) * i * (-sigma_t * r).exp() / (r * r) * dt;
+        t += dt;
+    }
+    eprintln!("single scattering: {got:?} vs {want}");
+    for ch in 0..3 {
+        let rel = (got[ch] as f64 - want).abs() / want;
+        assert!(
+            rel < 0.02,
+            "channel {ch}: {} vs {want} ({:.2} %)",
+            got[ch],
+            100.0 * rel
+        );
+    }
+}

@@ -293,8 +293,8 @@ impl Tracer for HostTracer {
 const INVALID_HIT: c_int = c_int::MIN;
 
 enum Integrator {
-    Photon(Renderer<'static>),
-    Path(PathTracer<'static>),
+    Photon(Box<Renderer<'static>>),
+    Path(Box<PathTracer<'static>>),
 }
 
 /// A renderer: a scene, its parameters, the host's tracer, and the image so far.
@@ -642,9 +642,9 @@ pub unsafe extern "C" fn bpm_renderer_create(
                 tracer: tracer_ref,
             };
             let integrator = if path {
-                Integrator::Path(PathTracer::new(scene, params))
+                Integrator::Path(Box::new(PathTracer::new(scene, params)))
             } else {
-                Integrator::Photon(Renderer::new(scene, params))
+                Integrator::Photon(Box::new(Renderer::new(scene, params)))
             };
             let renderer = Box::new(BpmRenderer {
                 integrator,

@@ -15,6 +15,7 @@ pub mod camera;
 pub mod capture;
 pub mod emitters;
 pub mod film;
+pub mod medium;
 pub mod path;
 pub mod pipeline;
 pub mod rng;

@@ -6,9 +6,14 @@
 //! which the power-proportional choice makes `pi mean(Le) / P` per unit area
 //! ([`EmitterSet::area_pdf_for_radiance`]). Emission seen directly or after a specular bounce is
 //! counted in full.
+//!
+//! The scene may be filled with one homogeneous medium ([`PathTracer::set_medium`]): free
+//! flights are sampled along every ray, scattering events sample the light (through the
+//! medium's transmittance) and the phase function, weighted by the same heuristic.
 
 use super::bsdf::Transport;
 use super::film::{accumulate, primary_ray, Film, PixelGain};
+use super::medium::{Flight, Medium};
 use super::pipeline::{RenderError, RenderParams, Scene};
 use super::rng::Rng;
 use super::sampling::power_heuristic;
@@ -22,6 +27,8 @@ pub struct PathTracer<'a> {
     params: RenderParams,
     film: Film,
     pool: Option<Arc<rayon::ThreadPool>>,
+    /// The medium that fills the scene, if any.
+    medium: Option<Medium>,
 }
 
 const CHUNK: usize = 1024;
@@ -35,7 +42,13 @@ impl<'a> PathTracer<'a> {
             params,
             film,
             pool,
+            medium: None,
         }
+    }
+
+    /// Fills the whole scene with a homogeneous medium (or clears it), for the passes to come.
+    pub fn set_medium(&mut self, medium: Option<Medium>) {
+        self.medium = medium;
     }
 
     pub fn passes(&self) -> u32 {
@@ -116,6 +129,59 @@ impl<'a> PathTracer<'a> {
             let mut next_rays = Vec::new();
             let mut next_paths = Vec::new();
             for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
+                // Transmittance to a light through the medium (1 without one).
+                let transmit = |d: f32| self.medium.map_or(Vec3::ONE, |m| m.transmittance(d));
+                if let Some(med) = &self.medium {
+                    let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
+                    match med.sample_flight(t_end, path.rng.next_f32()) {
+                        Flight::Pass { weight } => path.throughput *= weight,
+                        Flight::Scatter { t, weight } => {
+                            path.throughput *= weight;
+                            if depth == self.params.max_depth {
+                                continue;
+                            }
+                            let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
+                            let wo = -Vec3::from(ray.dir);
+                            // Light sampling through the medium, weighted against phase sampling.
+                            let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+                            if let Some(l) = em.sample_direct(x, u_pick, u_pos) {
+                                let f = med.phase(wo, l.wi);
+                                let w = if l.pdf.is_finite() {
+                                    power_heuristic(l.pdf, f)
+                                } else {
+                                    1.0
+                                };
+                                shadow.push(super::pipeline::shadow_ray(
+                                    x,
+                                    l.wi,
+                                    x + l.wi * l.distance,
+                                ));
+                                shadow_gain.push((
+                                    path.pixel,
+                                    path.throughput
+                                        * f
+                                        * l.weight
+                                        * w
+                                        * med.transmittance(l.distance),
+                                ));
+                            }
+                            let (wi, pdf) = med.sample_phase(wo, path.rng.next_2d());
+                            path.bsdf_pdf = Some(pdf);
+                            if !self.roulette(&mut path.throughput, &mut path.rng, depth, spp) {
+                                continue;
+                            }
+                            path.prev = x;
+                            next_rays.push(super::tracer::Ray {
+                                origin: x.to_array(),
+                                tmin: 0.0,
+                                dir: wi.to_array(),
+                                tmax: f32::INFINITY,
+                            });
+                            next_paths.push(path);
+                            continue;
+                        }
+                    }
+                }
                 if !hit.is_hit() {
                     continue;
                 }
@@ -157,7 +223,12 @@ impl<'a> PathTracer<'a> {
                             shadow.push(super::pipeline::shadow_ray(p, ng, p + l.wi * l.distance));
                             shadow_gain.push((
                                 path.pixel,
-                                path.throughput * f * wi.z.abs() * l.weight * w,
+                                path.throughput
+                                    * f
+                                    * wi.z.abs()
+                                    * l.weight
+                                    * w
+                                    * transmit(l.distance),
                             ));
                         }
                     }
@@ -168,14 +239,8 @@ impl<'a> PathTracer<'a> {
                 };
                 path.throughput *= s.weight;
                 path.bsdf_pdf = (!s.specular).then_some(s.pdf);
-                if depth + 1 >= self.params.rr_depth {
-                    // Roulette on the path's own throughput, not on its share of the pixel
-                    // (`1 / spp`), which would kill almost every path and leave rare fireflies.
-                    let survive = (path.throughput.max_element() * spp as f32).min(1.0) * 0.95;
-                    if path.rng.next_f32() >= survive {
-                        continue;
-                    }
-                    path.throughput /= survive;
+                if !self.roulette(&mut path.throughput, &mut path.rng, depth, spp) {
+                    continue;
                 }
                 path.prev = p;
                 next_rays.push(super::pipeline::offset_ray(
@@ -204,5 +269,20 @@ impl<'a> PathTracer<'a> {
             paths = next_paths;
         }
         Ok(out)
+    }
+
+    /// Russian roulette after `rr_depth` bounces; false when the path ends. It plays on the
+    /// path's own throughput, not on its share of the pixel (`1 / spp`), which would kill
+    /// almost every path and leave rare fireflies.
+    fn roulette(&self, throughput: &mut Vec3, rng: &mut Rng, depth: u32, spp: usize) -> bool {
+        if depth + 1 < self.params.rr_depth {
+            return true;
+        }
+        let survive = (throughput.max_element() * spp as f32).min(1.0) * 0.95;
+        if rng.next_f32() >= survive {
+            return false;
+        }
+        *throughput /= survive;
+        true
     }
 }

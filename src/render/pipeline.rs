@@ -685,6 +685,7 @@ impl<'a> Renderer<'a> {
         ))
     }
 
+    #[allow(clippy::too_many_arguments)] // the chunk's inputs and its three outputs
     fn trace_light_chunk(
         &self,
         phase: u64,

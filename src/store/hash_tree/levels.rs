@@ -68,12 +68,12 @@ impl Levels {
             let j = (full[a] - lv.bits[d + 1][a]) as usize;
             key_bit[a][j] = 1u64 << (63 - d);
         }
-        for a in 0..3 {
-            for k in 0..3 {
-                for v in 0..256usize {
-                    lv.spread[a][k][v] = (0..8)
+        for (table, bits) in lv.spread.iter_mut().zip(&key_bit) {
+            for (k, row) in table.iter_mut().enumerate() {
+                for (v, entry) in row.iter_mut().enumerate() {
+                    *entry = (0..8)
                         .filter(|i| v >> i & 1 == 1)
-                        .map(|i| key_bit[a][8 * k + i])
+                        .map(|i| bits[8 * k + i])
                         .fold(0, |acc, b| acc | b);
                 }
             }

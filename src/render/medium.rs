@@ -1,0 +1,206 @@
+//! Homogeneous participating media: absorption and scattering coefficients per RGB channel
+//! (per unit length) and a Henyey-Greenstein phase function.
+//!
+//! Distances are sampled with the channels' mean extinction, `sigma = mean(sigma_t)`, and the
+//! estimators carry the RGB transmittance over that one density, so coloured media stay
+//! unbiased. A medium that does not scatter is never sampled: its transmittance is applied in
+//! closed form (Beer-Lambert), which makes absorption exact and noise-free.
+
+use super::sampling::Frame;
+use glam::Vec3;
+use std::f32::consts::{PI, TAU};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Medium {
+    pub sigma_a: Vec3,
+    pub sigma_s: Vec3,
+    /// Henyey-Greenstein asymmetry in (-1, 1): > 0 scatters forwards.
+    pub g: f32,
+}
+
+/// What happened along a ray segment of length `t_max` in a medium.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Flight {
+    /// Scattered at distance `t`; `weight` is `sigma_s T(t) / pdf(t)`.
+    Scatter { t: f32, weight: Vec3 },
+    /// Reached the segment's end; `weight` is `T(t_max) / P(no event before t_max)`.
+    Pass { weight: Vec3 },
+}
+
+impl Medium {
+    pub fn sigma_t(&self) -> Vec3 {
+        self.sigma_a + self.sigma_s
+    }
+
+    pub fn scatters(&self) -> bool {
+        self.sigma_s.max_element() > 0.0
+    }
+
+    /// Beer-Lambert transmittance over distance `d` (infinite `d` gives 0 where sigma_t > 0).
+    pub fn transmittance(&self, d: f32) -> Vec3 {
+        let st = self.sigma_t();
+        Vec3::new(tr(st.x, d), tr(st.y, d), tr(st.z, d))
+    }
+
+    /// Samples a free flight from a segment's start, with `u` in [0, 1).
+    pub fn sample_flight(&self, t_max: f32, u: f32) -> Flight {
+        if !self.scatters() {
+            return Flight::Pass {
+                weight: self.transmittance(t_max),
+            };
+        }
+        let st = self.sigma_t();
+        let sigma = (st.x + st.y + st.z) / 3.0;
+        let t = -(1.0 - u).ln() / sigma;
+        if t < t_max {
+            // pdf(t) = sigma exp(-sigma t)
+            let pdf = sigma * (-sigma * t).exp();
+            Flight::Scatter {
+                t,
+                weight: self.sigma_s * self.transmittance(t) / pdf,
+            }
+        } else {
+            let p_pass = (-sigma * t_max).exp();
+            Flight::Pass {
+                weight: if p_pass > 0.0 {
+                    self.transmittance(t_max) / p_pass
+                } else {
+                    Vec3::ZERO
+                },
+            }
+        }
+    }
+
+    /// The phase function, with `wo` and `wi` both pointing away from the scattering point: light
+    /// arriving along `-wi` and leaving along `wo` turns by the angle whose cosine is `-wo . wi`.
+    pub fn phase(&self, wo: Vec3, wi: Vec3) -> f32 {
+        henyey_greenstein(-wo.dot(wi), self.g)
+    }
+
+    /// Samples `wi` for an outgoing `wo` (both pointing away); returns the direction and its
+    /// density, which equals the phase function (so the weight is 1).
+    pub fn sample_phase(&self, wo: Vec3, u: [f32; 2]) -> (Vec3, f32) {
+        let g = self.g;
+        // The cosine between the path's direction so far (-wo) and the new one (inverse CDF).
+        let cos = if g.abs() < 1e-3 {
+            1.0 - 2.0 * u[0]
+        } else {
+            let s = (1.0 - g * g) / (1.0 + g - 2.0 * g * u[0]);
+            ((1.0 + g * g - s * s) / (2.0 * g)).clamp(-1.0, 1.0)
+        };
+        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+        let phi = TAU * u[1];
+        let frame = Frame::new(-wo);
+        let wi = frame.to_world(Vec3::new(sin * phi.cos(), sin * phi.sin(), cos));
+        (wi, henyey_greenstein(cos, g))
+    }
+}
+
+fn tr(sigma: f32, d: f32) -> f32 {
+    if sigma == 0.0 {
+        1.0
+    } else {
+        (-sigma * d).exp()
+    }
+}
+
+/// Henyey-Greenstein density over solid angle for the cosine between the propagation
+/// directions before and after scattering.
+pub fn henyey_greenstein(cos: f32, g: f32) -> f32 {
+    let d = 1.0 + g * g - 2.0 * g * cos;
+    (1.0 - g * g) / (4.0 * PI * d * d.max(1e-12).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::rng::Rng;
+
+    fn fog(g: f32) -> Medium {
+        Medium {
+            sigma_a: Vec3::new(0.1, 0.2, 0.3),
+            sigma_s: Vec3::new(0.5, 0.4, 0.3),
+            g,
+        }
+    }
+
+    #[test]
+    fn beer_lambert_in_closed_form() {
+        let m = Medium {
+            sigma_a: Vec3::new(0.5, 1.0, 0.0),
+            sigma_s: Vec3::ZERO,
+            g: 0.0,
+        };
+        let t = m.transmittance(2.0);
+        assert_eq!(t, Vec3::new((-1.0f32).exp(), (-2.0f32).exp(), 1.0));
+        assert_eq!(m.sample_flight(2.0, 0.3), Flight::Pass { weight: t });
+        assert_eq!(m.transmittance(f32::INFINITY).x, 0.0);
+    }
+
+    #[test]
+    fn free_flights_estimate_transmittance_and_scattering_without_bias() {
+        // E[pass weight] = T(d); E[scatter weight at t] integrates sigma_s T(t) over [0, d].
+        let m = fog(0.0);
+        let d = 1.5;
+        let mut rng = Rng::new(3, 0);
+        let (mut pass, mut scatter) = (Vec3::ZERO, Vec3::ZERO);
+        let n = 400_000;
+        for _ in 0..n {
+            match m.sample_flight(d, rng.next_f32()) {
+                Flight::Pass { weight } => pass += weight,
+                Flight::Scatter { weight, t } => {
+                    assert!(t >= 0.0 && t < d);
+                    scatter += weight
+                }
+            }
+        }
+        let (pass, scatter) = (pass / n as f32, scatter / n as f32);
+        let st = m.sigma_t();
+        for c in 0..3 {
+            let t = (-st[c] * d).exp();
+            let s = m.sigma_s[c] / st[c] * (1.0 - t);
+            assert!(
+                (pass[c] - t).abs() < 0.01 * t,
+                "pass {c}: {} vs {t}",
+                pass[c]
+            );
+            assert!(
+                (scatter[c] - s).abs() < 0.01 * s,
+                "scatter {c}: {} vs {s}",
+                scatter[c]
+            );
+        }
+    }
+
+    #[test]
+    fn henyey_greenstein_is_normalised_and_sampled_by_its_density() {
+        for g in [-0.7f32, -0.2, 0.0, 0.3, 0.85] {
+            // Integral over the sphere, midpoint rule in cos.
+            let n = 20_000;
+            let total: f32 = (0..n)
+                .map(|k| {
+                    let c = -1.0 + 2.0 * (k as f32 + 0.5) / n as f32;
+                    henyey_greenstein(c, g) * 2.0 * PI * (2.0 / n as f32)
+                })
+                .sum();
+            assert!((total - 1.0).abs() < 1e-3, "g {g}: integral {total}");
+            // The mean cosine of sampled directions is g; the returned pdf is the density.
+            let m = fog(g);
+            let wo = Vec3::new(0.3, -0.4, 0.866).normalize();
+            let mut rng = Rng::new(7, g.to_bits() as u64);
+            let mut mean_cos = 0.0f64;
+            let samples = 200_000;
+            for _ in 0..samples {
+                let (wi, pdf) = m.sample_phase(wo, rng.next_2d());
+                assert!((wi.length() - 1.0).abs() < 1e-4);
+                assert!((pdf - m.phase(wo, wi)).abs() <= 1e-3 * pdf.max(1.0));
+                mean_cos += (-wo).dot(wi) as f64;
+            }
+            let mean_cos = mean_cos / samples as f64;
+            assert!(
+                (mean_cos - g as f64).abs() < 0.01,
+                "g {g}: mean cosine {mean_cos}"
+            );
+        }
+    }
+}
