@@ -760,7 +760,7 @@ fn medium_render(
     passes: u32,
 ) -> Vec<Vec3> {
     let mut pt = PathTracer::new(scene, params);
-    pt.set_medium(Some(medium));
+    pt.set_media(bpm::render::medium::Media::filling(medium));
     for _ in 0..passes {
         pt.run_pass().unwrap();
     }
@@ -887,5 +887,137 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
             got[ch],
             100.0 * rel
         );
+    }
+}
+
+fn fog() -> bpm::render::medium::Medium {
+    bpm::render::medium::Medium {
+        sigma_a: Vec3::new(0.04, 0.05, 0.06),
+        sigma_s: Vec3::new(0.30, 0.25, 0.20),
+        g: 0.3,
+    }
+}
+
+#[test]
+fn photon_mapping_in_fog_converges_to_the_path_tracer() {
+    // The small room filled with fog: volume camera photons and light segments gathering from
+    // them, against volumetric path tracing of the same scene.
+    use bpm::render::medium::Media;
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let camera = room_camera();
+    // 16 camera samples a phase: light sampling at volume photons near the light is spiky.
+    let params = RenderParams {
+        samples_per_pixel: 16,
+        light_paths: 8_000,
+        max_depth: 12,
+        radius_scale: 1.5,
+        ..RenderParams::default()
+    };
+    let scene = || Scene {
+        camera,
+        materials: materials.clone(),
+        emitters: emitters.clone(),
+        tracer: &tracer,
+    };
+    let mut pt = PathTracer::new(
+        scene(),
+        RenderParams {
+            samples_per_pixel: 4096,
+            ..params
+        },
+    );
+    pt.set_media(Media::filling(fog()));
+    pt.run_pass().unwrap();
+    let reference = pt.image();
+    let mut pm = Renderer::new(scene(), params);
+    pm.set_media(Media::filling(fog()));
+    let mut errors = Vec::new();
+    for phases in [1u32, 4, 16] {
+        while pm.phases() < phases {
+            pm.run_phase().unwrap();
+        }
+        errors.push(rmse(&pm.image(), &reference));
+    }
+    let s = pm.stats();
+    assert!(s.volume_photons > 0 && s.gathers > 0);
+    // Means over the pixels whose centre does not see the light: chosen by geometry, since a
+    // choice by the reference's values would leave out its fireflies and bias the comparison.
+    let away: Vec<bool> = (0..camera.width * camera.height)
+        .map(|k| {
+            let d = camera.direction(
+                (k % camera.width) as f32 + 0.5,
+                (k / camera.width) as f32 + 0.5,
+            );
+            let ray = bpm::render::tracer::Ray {
+                origin: camera.position.to_array(),
+                tmin: 0.0,
+                dir: d.to_array(),
+                tmax: f32::INFINITY,
+            };
+            let mut hit = [bpm::render::tracer::Hit::MISS];
+            bpm::render::tracer::Tracer::intersect(&tracer, &[ray], &mut hit).unwrap();
+            !hit[0].is_hit() || materials[hit[0].material as usize].emission == Vec3::ZERO
+        })
+        .collect();
+    let mean_away = |img: &[Vec3]| {
+        img.iter()
+            .zip(&away)
+            .filter(|(_, a)| **a)
+            .map(|(c, _)| c.x + c.y + c.z)
+            .sum::<f32>()
+            / away.iter().filter(|a| **a).count() as f32
+    };
+    let (m_pm, m_pt) = (mean_away(&pm.image()), mean_away(&reference));
+    eprintln!("fog: RMSE after 1, 4, 16 phases: {errors:?}; means {m_pm} {m_pt}");
+    assert!(
+        (m_pm - m_pt).abs() < 0.05 * m_pt,
+        "photon-mapping mean {m_pm} vs path-traced {m_pt}"
+    );
+    assert!(
+        errors[2] < errors[1] && errors[1] < 0.8 * errors[0],
+        "RMSE does not fall with phases: {errors:?}"
+    );
+    assert!(
+        errors[2] < 0.15 * m_pt / 3.0,
+        "RMSE after 16 phases {}",
+        errors[2]
+    );
+}
+
+#[test]
+fn fog_image_does_not_depend_on_the_store_kind() {
+    use bpm::render::medium::Media;
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let mut images = Vec::new();
+    for kind in [
+        StoreKind::HashTree,
+        StoreKind::KdTree,
+        StoreKind::HashedGrid,
+        StoreKind::BruteForce,
+    ] {
+        let scene = Scene {
+            camera: room_camera(),
+            materials: materials.clone(),
+            emitters: emitters.clone(),
+            tracer: &tracer,
+        };
+        let mut r = Renderer::new(
+            scene,
+            RenderParams {
+                light_paths: 3_000,
+                store: StoreParams::new(kind),
+                ..RenderParams::default()
+            },
+        );
+        r.set_media(Media::filling(fog()));
+        r.run_phase().unwrap();
+        r.run_phase().unwrap();
+        assert!(r.stats().volume_photons > 0);
+        images.push(r.image());
+    }
+    for (k, img) in images.iter().enumerate().skip(1) {
+        assert_eq!(img, &images[0], "store kind {k} changes the fog image");
     }
 }

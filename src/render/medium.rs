@@ -125,6 +125,33 @@ mod tests {
     }
 
     #[test]
+    fn paths_change_medium_only_through_boundaries() {
+        // Fog around everything; material 1 is a glass ball with nothing inside, material 2 a
+        // box of smoke (medium 1), material 0 is no boundary.
+        let media = Media {
+            media: vec![fog(0.0), fog(0.5)],
+            ambient: Some(0),
+            interior: vec![
+                Interior::NotABoundary,
+                Interior::Vacuum,
+                Interior::Medium(1),
+            ],
+        };
+        let n = Vec3::Z; // the surface's outward normal
+        let (down, up) = (-Vec3::Z, Vec3::Z);
+        // Entering (travelling against n and continuing so) and leaving (with n).
+        assert_eq!(media.after_surface(Some(0), 1, n, down, down), None);
+        assert_eq!(media.after_surface(None, 1, n, up, up), Some(0));
+        assert_eq!(media.after_surface(Some(0), 2, n, down, down), Some(1));
+        assert_eq!(media.after_surface(Some(1), 2, n, up, up), Some(0));
+        // Reflection keeps the medium; so does a surface that bounds none.
+        assert_eq!(media.after_surface(Some(0), 1, n, down, up), Some(0));
+        assert_eq!(media.after_surface(Some(0), 0, n, down, down), Some(0));
+        // Materials beyond the list bound nothing.
+        assert_eq!(media.after_surface(Some(0), 9, n, down, down), Some(0));
+    }
+
+    #[test]
     fn beer_lambert_in_closed_form() {
         let m = Medium {
             sigma_a: Vec3::new(0.5, 1.0, 0.0),
@@ -201,6 +228,78 @@ mod tests {
                 (mean_cos - g as f64).abs() < 0.01,
                 "g {g}: mean cosine {mean_cos}"
             );
+        }
+    }
+}
+
+/// What lies behind a material's surface, on the side opposite its winding normal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Interior {
+    /// The surface bounds no medium: crossing it keeps the ray's medium.
+    #[default]
+    NotABoundary,
+    /// A closed mesh with nothing inside (a glass ball in fog).
+    Vacuum,
+    /// A closed mesh filled with `Media::media[i]`.
+    Medium(u32),
+}
+
+/// The media of a scene: the one outside every closed mesh (`ambient`) and those that fill
+/// closed meshes, named by their materials. Media do not nest: leaving a closed mesh returns
+/// to the ambient medium.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Media {
+    pub media: Vec<Medium>,
+    /// Index into `media` of the medium around everything; `None` for vacuum.
+    pub ambient: Option<u32>,
+    /// Per material index; missing entries are `NotABoundary`.
+    pub interior: Vec<Interior>,
+}
+
+impl Media {
+    /// One medium filling the whole scene.
+    pub fn filling(medium: Medium) -> Media {
+        Media {
+            media: vec![medium],
+            ambient: Some(0),
+            interior: Vec::new(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.media.is_empty()
+    }
+
+    pub fn get(&self, id: Option<u32>) -> Option<&Medium> {
+        id.and_then(|i| self.media.get(i as usize))
+    }
+
+    /// The medium a path is in after leaving a surface of `material` along `out`, having
+    /// arrived along `inc` (`ng`: the surface's winding normal).
+    pub fn after_surface(
+        &self,
+        current: Option<u32>,
+        material: u32,
+        ng: Vec3,
+        inc: Vec3,
+        out: Vec3,
+    ) -> Option<u32> {
+        let interior = self
+            .interior
+            .get(material as usize)
+            .copied()
+            .unwrap_or_default();
+        let crossed = (inc.dot(ng) < 0.0) == (out.dot(ng) < 0.0);
+        if interior == Interior::NotABoundary || !crossed {
+            return current;
+        }
+        if out.dot(ng) < 0.0 {
+            match interior {
+                Interior::Medium(i) => Some(i),
+                _ => None,
+            }
+        } else {
+            self.ambient
         }
     }
 }

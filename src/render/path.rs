@@ -7,13 +7,13 @@
 //! ([`EmitterSet::area_pdf_for_radiance`]). Emission seen directly or after a specular bounce is
 //! counted in full.
 //!
-//! The scene may be filled with one homogeneous medium ([`PathTracer::set_medium`]): free
-//! flights are sampled along every ray, scattering events sample the light (through the
-//! medium's transmittance) and the phase function, weighted by the same heuristic.
+//! The scene may hold homogeneous media ([`PathTracer::set_media`]): free flights are sampled
+//! along every ray in a medium, and scattering events sample the light (through the medium's
+//! transmittance) and the phase function, weighted by the same heuristic.
 
 use super::bsdf::Transport;
 use super::film::{accumulate, primary_ray, Film, PixelGain};
-use super::medium::{Flight, Medium};
+use super::medium::{Flight, Media};
 use super::pipeline::{RenderError, RenderParams, Scene};
 use super::rng::Rng;
 use super::sampling::power_heuristic;
@@ -27,8 +27,7 @@ pub struct PathTracer<'a> {
     params: RenderParams,
     film: Film,
     pool: Option<Arc<rayon::ThreadPool>>,
-    /// The medium that fills the scene, if any.
-    medium: Option<Medium>,
+    media: Media,
 }
 
 const CHUNK: usize = 1024;
@@ -42,13 +41,13 @@ impl<'a> PathTracer<'a> {
             params,
             film,
             pool,
-            medium: None,
+            media: Media::default(),
         }
     }
 
-    /// Fills the whole scene with a homogeneous medium (or clears it), for the passes to come.
-    pub fn set_medium(&mut self, medium: Option<Medium>) {
-        self.medium = medium;
+    /// The scene's media, for the passes to come (paths start in the ambient one).
+    pub fn set_media(&mut self, media: Media) {
+        self.media = media;
     }
 
     pub fn passes(&self) -> u32 {
@@ -96,6 +95,7 @@ impl<'a> PathTracer<'a> {
             /// the camera (emission then counts in full).
             bsdf_pdf: Option<f32>,
             prev: Vec3,
+            medium: Option<u32>,
         }
         let cam = &self.scene.camera;
         let em = &self.scene.emitters;
@@ -112,6 +112,7 @@ impl<'a> PathTracer<'a> {
                 throughput: Vec3::splat(1.0 / spp as f32),
                 bsdf_pdf: None,
                 prev: cam.position,
+                medium: self.media.ambient,
             });
         }
         let mut hits = vec![Hit::MISS; rays.len()];
@@ -129,9 +130,11 @@ impl<'a> PathTracer<'a> {
             let mut next_rays = Vec::new();
             let mut next_paths = Vec::new();
             for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
-                // Transmittance to a light through the medium (1 without one).
-                let transmit = |d: f32| self.medium.map_or(Vec3::ONE, |m| m.transmittance(d));
-                if let Some(med) = &self.medium {
+                // Transmittance to a light through the path's medium (1 without one); shadow
+                // rays stop at every surface, so they never cross into another medium.
+                let medium = self.media.get(path.medium).copied();
+                let transmit = |d: f32| medium.map_or(Vec3::ONE, |m| m.transmittance(d));
+                if let Some(med) = &medium {
                     let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
                     match med.sample_flight(t_end, path.rng.next_f32()) {
                         Flight::Pass { weight } => path.throughput *= weight,
@@ -243,12 +246,15 @@ impl<'a> PathTracer<'a> {
                     continue;
                 }
                 path.prev = p;
-                next_rays.push(super::pipeline::offset_ray(
-                    p,
+                let wi_world = frame.to_world(s.wi);
+                path.medium = self.media.after_surface(
+                    path.medium,
+                    hit.material,
                     ng,
-                    frame.to_world(s.wi),
-                    f32::INFINITY,
-                ));
+                    Vec3::from(ray.dir),
+                    wi_world,
+                );
+                next_rays.push(super::pipeline::offset_ray(p, ng, wi_world, f32::INFINITY));
                 next_paths.push(path);
             }
             let mut blocked = vec![false; shadow.len()];

@@ -33,6 +33,7 @@ use super::camera::Camera;
 use super::capture::PhaseCapture;
 use super::emitters::EmitterSet;
 use super::film::{accumulate, primary_ray, Film, PixelGain};
+use super::medium::{Flight, Media};
 use super::rng::Rng;
 use super::sampling::Frame;
 use super::tracer::{Hit, Ray, TraceError, Tracer};
@@ -258,7 +259,72 @@ impl PhotonMap {
 struct CameraChunk {
     direct: Vec<PixelGain>,
     photons: Vec<CameraPhoton>,
+    volume: Vec<VolumePhoton>,
     times: StageTimes,
+}
+
+/// A camera photon in a medium: where a camera path scattered, with its weight (which holds
+/// `sigma_s T / pdf` of the flight) and the direction back along the path.
+#[derive(Clone, Copy, Debug)]
+struct VolumePhoton {
+    position: Vec3,
+    wo: Vec3,
+    medium: u32,
+    pixel: u32,
+    throughput: Vec3,
+    radius: f32,
+}
+
+/// What the camera pass gives: direct light per pixel, surface photons, volume photons.
+type CameraPass = (Vec<Vec3>, Vec<CameraPhoton>, Vec<VolumePhoton>);
+
+/// A light path segment in a medium that gathers from the volume photons it passes.
+struct Beam {
+    origin: Vec3,
+    dir: Vec3,
+    t_end: f32,
+    medium: u32,
+    flux: Vec3,
+}
+
+/// The phase's volume photons and their store (absent when there are none).
+struct Volume {
+    photons: Vec<VolumePhoton>,
+    store: Option<Box<dyn PhotonStore>>,
+    /// A sphere holding every volume photon's ball: beams end where they leave it.
+    center: Vec3,
+    reach: f32,
+}
+
+impl Volume {
+    fn new(photons: Vec<VolumePhoton>, params: &StoreParams) -> Result<Volume, RenderError> {
+        if photons.is_empty() {
+            return Ok(Volume {
+                photons,
+                store: None,
+                center: Vec3::ZERO,
+                reach: 0.0,
+            });
+        }
+        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
+        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
+        let (lo, hi) = photons.iter().fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), p| (lo.min(p.position), hi.max(p.position)),
+        );
+        let r_max = radii.iter().fold(0.0f32, |a, &r| a.max(r));
+        Ok(Volume {
+            store: Some(build_store(&centers, &radii, params).map_err(RenderError::Store)?),
+            photons,
+            center: (lo + hi) * 0.5,
+            reach: (hi - lo).length() * 0.5 + r_max,
+        })
+    }
+
+    /// How far a beam from `o` can go and still meet a volume photon.
+    fn beam_end(&self, o: Vec3, t_end: f32) -> f32 {
+        t_end.min((o - self.center).length() + self.reach)
+    }
 }
 
 /// CPU seconds per stage, in the paper's Table 1 categories, summed over the worker threads
@@ -294,6 +360,8 @@ impl std::ops::AddAssign for StageTimes {
 pub struct RenderStats {
     pub phases: u32,
     pub camera_photons: u64,
+    /// Camera photons in media (not included in `camera_photons`).
+    pub volume_photons: u64,
     pub light_paths: u64,
     /// Photon contributions added by the light pass.
     pub gathers: u64,
@@ -314,6 +382,7 @@ pub struct Renderer<'a> {
     /// Whether phases keep their store workload, and the last phase's when they do.
     capture: bool,
     captured: Option<PhaseCapture>,
+    media: Media,
 }
 
 /// A pool of `threads` workers, or none for rayon's global pool.
@@ -341,6 +410,7 @@ impl<'a> Renderer<'a> {
             pool,
             capture: false,
             captured: None,
+            media: Media::default(),
         }
     }
 
@@ -351,6 +421,13 @@ impl<'a> Renderer<'a> {
 
     pub fn phases(&self) -> u32 {
         self.film.frames()
+    }
+
+    /// The scene's media, for the phases to come: camera paths scatter in them into volume
+    /// photons, and light paths gather from those along their segments (paths start in the
+    /// ambient medium).
+    pub fn set_media(&mut self, media: Media) {
+        self.media = media;
     }
 
     /// From now on, each phase keeps its camera photons and light-pass queries (for outside
@@ -388,7 +465,7 @@ impl<'a> Renderer<'a> {
     fn phase(&mut self) -> Result<(), RenderError> {
         let phase = self.film.frames() as u64 + 1;
         let mut times = StageTimes::default();
-        let (direct, photons) = self.camera_pass(phase, &mut times)?;
+        let (direct, photons, volume_photons) = self.camera_pass(phase, &mut times)?;
         let mut photons = photons;
         if self.params.radius_policy == RadiusPolicy::Density {
             let t = Instant::now();
@@ -402,8 +479,10 @@ impl<'a> Renderer<'a> {
             self.scene.materials.len(),
             self.params.group_by_material,
         )?;
+        let volume = Volume::new(volume_photons, &self.params.store)?;
         times.store_build += t.elapsed().as_secs_f64();
-        let (gathered, gathers, queries) = self.light_pass(phase, &photons, &map, &mut times)?;
+        let (gathered, gathers, queries) =
+            self.light_pass(phase, &photons, &map, &volume, &mut times)?;
         if let Some(mut q) = queries {
             q.centers = photons.iter().map(|p| p.position.to_array()).collect();
             q.radii = photons.iter().map(|p| p.radius).collect();
@@ -411,6 +490,7 @@ impl<'a> Renderer<'a> {
         }
         self.stats.phases += 1;
         self.stats.camera_photons += photons.len() as u64;
+        self.stats.volume_photons += volume.photons.len() as u64;
         self.stats.light_paths += self.params.light_paths as u64;
         self.stats.gathers += gathers;
         self.stats.times += times;
@@ -487,12 +567,8 @@ impl<'a> Renderer<'a> {
         &self.scene.materials[hit.material as usize]
     }
 
-    /// Direct light per pixel, and the camera photons.
-    fn camera_pass(
-        &self,
-        phase: u64,
-        times: &mut StageTimes,
-    ) -> Result<(Vec<Vec3>, Vec<CameraPhoton>), RenderError> {
+    /// Direct light per pixel, the surface camera photons, and the volume ones.
+    fn camera_pass(&self, phase: u64, times: &mut StageTimes) -> Result<CameraPass, RenderError> {
         let cam = &self.scene.camera;
         let pixels = (cam.width * cam.height) as usize;
         let spp = self.params.samples_per_pixel.max(1) as usize;
@@ -513,8 +589,13 @@ impl<'a> Renderer<'a> {
         for c in &chunks {
             *times += c.times;
         }
-        let photons = chunks.into_iter().flat_map(|c| c.photons).collect();
-        Ok((image, photons))
+        let mut photons = Vec::new();
+        let mut volume = Vec::new();
+        for c in chunks {
+            photons.extend(c.photons);
+            volume.extend(c.volume);
+        }
+        Ok((image, photons, volume))
     }
 
     fn trace_camera_chunk(
@@ -528,6 +609,7 @@ impl<'a> Renderer<'a> {
         let CameraChunk {
             direct,
             photons,
+            volume,
             times,
         } = out;
         struct Path {
@@ -535,6 +617,7 @@ impl<'a> Renderer<'a> {
             rng: Rng,
             throughput: Vec3,
             length: f32,
+            medium: Option<u32>,
         }
         let cam = &self.scene.camera;
         let mut paths: Vec<Path> = Vec::with_capacity(items.len());
@@ -548,6 +631,7 @@ impl<'a> Renderer<'a> {
                 rng,
                 throughput: Vec3::splat(1.0 / spp as f32),
                 length: 0.0,
+                medium: self.media.ambient,
             });
         }
         let mut hits = vec![Hit::MISS; rays.len()];
@@ -562,6 +646,44 @@ impl<'a> Renderer<'a> {
             let mut next_rays = Vec::new();
             let mut next_paths = Vec::new();
             for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
+                // In a medium: the path scatters into a volume photon, or passes attenuated.
+                let medium = self.media.get(path.medium).copied();
+                if let Some(med) = medium {
+                    let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
+                    match med.sample_flight(t_end, path.rng.next_f32()) {
+                        Flight::Pass { weight } => path.throughput *= weight,
+                        Flight::Scatter { t, weight } => {
+                            path.throughput *= weight;
+                            let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
+                            let wo = -Vec3::from(ray.dir);
+                            path.length += t;
+                            // Single scattering by next-event estimation, through the medium.
+                            let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+                            let t0 = Instant::now();
+                            if let Some(l) = self.scene.emitters.sample_direct(x, u_pick, u_pos) {
+                                let f = med.phase(wo, l.wi);
+                                shadow.push(shadow_ray(x, l.wi, x + l.wi * l.distance));
+                                shadow_gain.push((
+                                    path.pixel,
+                                    path.throughput * f * l.weight * med.transmittance(l.distance),
+                                ));
+                            }
+                            times.luminance += t0.elapsed().as_secs_f64();
+                            volume.push(VolumePhoton {
+                                position: x,
+                                wo,
+                                medium: path.medium.unwrap_or(0),
+                                pixel: path.pixel,
+                                throughput: path.throughput,
+                                radius: (self.params.radius_scale
+                                    * self.scene.camera.footprint(path.length)
+                                    * shrink)
+                                    .max(1e-30),
+                            });
+                            continue;
+                        }
+                    }
+                }
                 if !hit.is_hit() {
                     continue;
                 }
@@ -584,6 +706,13 @@ impl<'a> Renderer<'a> {
                     if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
                         let wi = frame.to_world(s.wi);
                         path.throughput *= s.weight;
+                        path.medium = self.media.after_surface(
+                            path.medium,
+                            hit.material,
+                            ng,
+                            Vec3::from(ray.dir),
+                            wi,
+                        );
                         next_rays.push(offset_ray(p, ng, wi, f32::INFINITY));
                         next_paths.push(path);
                     }
@@ -596,8 +725,10 @@ impl<'a> Renderer<'a> {
                     let wi = frame.to_local(l.wi);
                     let f = m.bsdf.eval(wo, wi);
                     if f != Vec3::ZERO {
+                        let tr = medium.map_or(Vec3::ONE, |m| m.transmittance(l.distance));
                         shadow.push(shadow_ray(p, ng, p + l.wi * l.distance));
-                        shadow_gain.push((path.pixel, path.throughput * f * wi.z.abs() * l.weight));
+                        shadow_gain
+                            .push((path.pixel, path.throughput * f * wi.z.abs() * l.weight * tr));
                     }
                 }
                 times.luminance += t.elapsed().as_secs_f64();
@@ -639,6 +770,7 @@ impl<'a> Renderer<'a> {
         phase: u64,
         photons: &[CameraPhoton],
         store: &PhotonMap,
+        volume: &Volume,
         times: &mut StageTimes,
     ) -> Result<(Vec<Vec3>, u64, Option<PhaseCapture>), RenderError> {
         let t = Instant::now();
@@ -657,7 +789,7 @@ impl<'a> Renderer<'a> {
                 self.trace_light_chunk(
                     phase,
                     &items,
-                    (photons, compact),
+                    (photons, compact, volume),
                     store,
                     &mut out,
                     &mut t,
@@ -690,7 +822,7 @@ impl<'a> Renderer<'a> {
         &self,
         phase: u64,
         items: &[usize],
-        (photons, compact): (&[CameraPhoton], &[GatherPhoton]),
+        (photons, compact, volume): (&[CameraPhoton], &[GatherPhoton], &Volume),
         store: &PhotonMap,
         out: &mut Vec<(u32, Vec3)>,
         times: &mut StageTimes,
@@ -701,6 +833,7 @@ impl<'a> Renderer<'a> {
             flux: Vec3,
             /// The flux the path started with, the scale of its Russian roulette.
             start: f32,
+            medium: Option<u32>,
         }
         // Light paths use streams after the camera pass's (one per path).
         let base = u64::MAX / 2;
@@ -726,6 +859,7 @@ impl<'a> Renderer<'a> {
                 rng,
                 flux: e.flux,
                 start: e.flux.max_element().max(f32::MIN_POSITIVE),
+                medium: self.media.ambient,
             });
         }
         let mut hits = vec![Hit::MISS; rays.len()];
@@ -738,6 +872,9 @@ impl<'a> Renderer<'a> {
             flux: Vec3,
         }
         let mut pending: Vec<Gather> = Vec::new();
+        let mut beams: Vec<Beam> = Vec::new();
+        let mut beam_hits = Vec::new();
+        let mut beam_ends = Vec::new();
         let mut found = Vec::new();
         let mut ends = Vec::new();
         let mut local = Vec::new();
@@ -750,6 +887,43 @@ impl<'a> Renderer<'a> {
             let mut next_rays = Vec::new();
             let mut next_paths = Vec::new();
             for ((ray, hit), mut path) in rays.iter().zip(&hits).zip(paths.drain(..)) {
+                let medium = self.media.get(path.medium).copied();
+                if let Some(med) = medium {
+                    let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
+                    let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
+                    // After a first scattering (single scattering is the camera pass's light
+                    // sampling), the whole segment gathers from the volume photons it passes.
+                    if depth > 0 && volume.store.is_some() && med.scatters() {
+                        beams.push(Beam {
+                            origin: o,
+                            dir: d,
+                            t_end: volume.beam_end(o, t_end),
+                            medium: path.medium.unwrap_or(0),
+                            flux: path.flux,
+                        });
+                    }
+                    match med.sample_flight(t_end, path.rng.next_f32()) {
+                        Flight::Pass { weight } => path.flux *= weight,
+                        Flight::Scatter { t, weight } => {
+                            path.flux *= weight;
+                            if depth + 1 == self.params.max_depth {
+                                continue;
+                            }
+                            let (wi, _) = med.sample_phase(-d, path.rng.next_2d());
+                            if !self.survives(&mut path.flux, path.start, &mut path.rng, depth) {
+                                continue;
+                            }
+                            next_rays.push(Ray {
+                                origin: (o + d * t).to_array(),
+                                tmin: 0.0,
+                                dir: wi.to_array(),
+                                tmax: f32::INFINITY,
+                            });
+                            next_paths.push(path);
+                            continue;
+                        }
+                    }
+                }
                 if !hit.is_hit() {
                     continue;
                 }
@@ -787,14 +961,18 @@ impl<'a> Renderer<'a> {
                     continue;
                 };
                 path.flux *= s.weight;
-                if depth + 1 >= self.params.rr_depth {
-                    let survive = (path.flux.max_element() / path.start).min(1.0) * 0.95;
-                    if path.rng.next_f32() >= survive {
-                        continue;
-                    }
-                    path.flux /= survive;
+                if !self.survives(&mut path.flux, path.start, &mut path.rng, depth) {
+                    continue;
                 }
-                next_rays.push(offset_ray(p, ng, frame.to_world(s.wi), f32::INFINITY));
+                let wi = frame.to_world(s.wi);
+                path.medium = self.media.after_surface(
+                    path.medium,
+                    hit.material,
+                    ng,
+                    Vec3::from(ray.dir),
+                    wi,
+                );
+                next_rays.push(offset_ray(p, ng, wi, f32::INFINITY));
                 next_paths.push(path);
             }
             // This bounce's gathers as two batches (search, then luminance), timed once each.
@@ -832,10 +1010,88 @@ impl<'a> Renderer<'a> {
             times.photon_search += (t1 - t0).as_secs_f64();
             times.luminance += t1.elapsed().as_secs_f64();
             pending.clear();
+            if let Some(vstore) = &volume.store {
+                self.gather_beams(
+                    &beams,
+                    vstore.as_ref(),
+                    volume,
+                    &mut beam_hits,
+                    &mut beam_ends,
+                    out,
+                    times,
+                );
+            }
+            beams.clear();
             rays = next_rays;
             paths = next_paths;
         }
         Ok(())
+    }
+}
+
+impl Renderer<'_> {
+    /// Russian roulette of a light path after `rr_depth` bounces, relative to its start flux;
+    /// false when the path ends.
+    fn survives(&self, flux: &mut Vec3, start: f32, rng: &mut Rng, depth: u32) -> bool {
+        if depth + 1 < self.params.rr_depth {
+            return true;
+        }
+        let survive = (flux.max_element() / start).min(1.0) * 0.95;
+        if rng.next_f32() >= survive {
+            return false;
+        }
+        *flux /= survive;
+        true
+    }
+
+    /// The point-beam estimate (Jarosz et al. 2011) of the light segments `beams` at the
+    /// volume photons they pass: a photon whose closest approach to the beam lies on it within
+    /// its radius gets `T(t_c) p(wo, -d) flux / (pi r^2)`, times its own weight.
+    #[allow(clippy::too_many_arguments)] // the beams, the store and photons, two scratch buffers, the outputs
+    fn gather_beams(
+        &self,
+        beams: &[Beam],
+        store: &dyn PhotonStore,
+        volume: &Volume,
+        found: &mut Vec<crate::geom::SegmentHit>,
+        ends: &mut Vec<usize>,
+        out: &mut Vec<PixelGain>,
+        times: &mut StageTimes,
+    ) {
+        let t0 = Instant::now();
+        found.clear();
+        ends.clear();
+        for b in beams {
+            store.query_segment(&Segment::new(b.origin, b.dir, 0.0, b.t_end), found);
+            ends.push(found.len());
+        }
+        let t1 = Instant::now();
+        let mut start = 0;
+        for (b, &end) in beams.iter().zip(ends.iter()) {
+            let med = &self.media.media[b.medium as usize];
+            for h in &found[start..end] {
+                let vp = &volume.photons[h.id as usize];
+                if vp.medium != b.medium {
+                    continue;
+                }
+                let to = vp.position - b.origin;
+                let t_c = to.dot(b.dir);
+                if !(0.0..=b.t_end).contains(&t_c)
+                    || (to - b.dir * t_c).length_squared() > vp.radius * vp.radius
+                {
+                    continue;
+                }
+                let kernel = 1.0 / (PI * vp.radius * vp.radius);
+                let f = med.phase(vp.wo, -b.dir);
+                out.push((
+                    vp.pixel,
+                    vp.throughput * f * b.flux * med.transmittance(t_c) * kernel,
+                ));
+            }
+            start = end;
+        }
+        times.photon_search += (t1 - t0).as_secs_f64();
+        times.luminance += t1.elapsed().as_secs_f64();
     }
 }
 
