@@ -83,6 +83,16 @@
 #define BPM_RADIUS_DENSITY 1
 
 /**
+ * The medium id of vacuum (no medium). Medium id `k + 1` is `BpmScene.media[k]`.
+ */
+#define BPM_VACUUM 0
+
+/**
+ * The most media a scene may have.
+ */
+#define BPM_MAX_MEDIA 65536
+
+/**
  * `BpmHit.material` of a ray that hit nothing.
  */
 #define BPM_MISS UINT32_MAX
@@ -341,6 +351,17 @@ typedef struct BpmMaterial {
      * must also appear as `BPM_EMITTER_TRIANGLE` emitters, one per emissive triangle.
      */
     float emission[3];
+    /**
+     * Nonzero: the material's triangles close a volume (their winding faces outwards) filled
+     * with the medium `interior_medium`. A path that passes through such a surface enters it,
+     * or returns to the scene's `ambient_medium` (media do not nest). 0 (the default): the
+     * surface bounds no medium.
+     */
+    uint32_t medium_boundary;
+    /**
+     * The medium inside, as a medium id: `BPM_VACUUM` or `k + 1` for `BpmScene.media[k]`.
+     */
+    uint32_t interior_medium;
 } BpmMaterial;
 
 /**
@@ -364,6 +385,25 @@ typedef struct BpmEmitter {
 } BpmEmitter;
 
 /**
+ * A homogeneous participating medium: coefficients per unit length of the scene, per RGB
+ * channel, and a Henyey-Greenstein phase function.
+ */
+typedef struct BpmMedium {
+    /**
+     * Absorption coefficient, each channel >= 0.
+     */
+    float sigma_a[3];
+    /**
+     * Scattering coefficient, each channel >= 0.
+     */
+    float sigma_s[3];
+    /**
+     * Henyey-Greenstein asymmetry in (-1, 1): 0 is isotropic, > 0 scatters forwards.
+     */
+    float g;
+} BpmMedium;
+
+/**
  * The scene: camera, materials (indexed by `BpmHit.material`) and emitters.
  */
 typedef struct BpmScene {
@@ -372,6 +412,16 @@ typedef struct BpmScene {
     size_t material_count;
     const struct BpmEmitter *emitters;
     size_t emitter_count;
+    /**
+     * The media (may be NULL when `medium_count` is 0).
+     */
+    const struct BpmMedium *media;
+    size_t medium_count;
+    /**
+     * The medium id around everything, where the camera and the lights are: `BPM_VACUUM`
+     * (the default) or `k + 1` for `media[k]`.
+     */
+    uint32_t ambient_medium;
 } BpmScene;
 
 /**
@@ -491,9 +541,13 @@ typedef struct BpmRenderStats {
     double luminance_seconds;
     double camera_pass_seconds;
     /**
-     * The last phase's store.
+     * The last phase's store (of surface photons).
      */
     struct BpmStoreStats store;
+    /**
+     * Camera photons in media, over all phases (not counted in `camera_photons`).
+     */
+    uint64_t volume_photons;
 } BpmRenderStats;
 
 /**

@@ -91,6 +91,8 @@ fn material() -> BpmMaterial {
         ior: 1.5,
         roughness: 0.5,
         emission: [1.0; 3],
+        medium_boundary: 0,
+        interior_medium: BPM_VACUUM,
     }
 }
 
@@ -113,6 +115,9 @@ fn furnace_scene(mats: &[BpmMaterial], emitters: &[BpmEmitter]) -> BpmScene {
         material_count: mats.len(),
         emitters: emitters.as_ptr(),
         emitter_count: emitters.len(),
+        media: null(),
+        medium_count: 0,
+        ambient_medium: BPM_VACUUM,
     }
 }
 
@@ -208,6 +213,9 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
         material_count: 1,
         emitters: emitters.as_ptr(),
         emitter_count: emitters.len(),
+        media: null(),
+        medium_count: 0,
+        ambient_medium: BPM_VACUUM,
     };
     let p = params(BPM_INTEGRATOR_PHOTON);
     let table = BpmTracer {
@@ -334,6 +342,9 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
     expect(
         BpmScene {
             emitter_count: 0,
+            media: null(),
+            medium_count: 0,
+            ambient_medium: BPM_VACUUM,
             ..good
         },
         p,
@@ -350,6 +361,9 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
         BpmScene {
             emitters: flat.as_ptr(),
             emitter_count: 1,
+            media: null(),
+            medium_count: 0,
+            ambient_medium: BPM_VACUUM,
             ..good
         },
         p,
@@ -366,6 +380,9 @@ fn bad_scenes_and_parameters_are_refused_at_create() {
         BpmScene {
             emitters: nan_em.as_ptr(),
             emitter_count: 1,
+            media: null(),
+            medium_count: 0,
+            ambient_medium: BPM_VACUUM,
             ..good
         },
         p,

@@ -13,6 +13,7 @@ use super::store::{BpmStoreParams, BpmStoreStats};
 use crate::render::bsdf::Bsdf;
 use crate::render::camera::Camera;
 use crate::render::emitters::{Emitter, EmitterSet};
+use crate::render::medium::{Interior, Media, Medium};
 use crate::render::path::PathTracer;
 use crate::render::pipeline::{Material, RadiusPolicy, RenderError, RenderParams, Renderer, Scene};
 use crate::render::tracer::{Hit, Ray, TraceError, Tracer};
@@ -45,6 +46,10 @@ pub const BPM_RADIUS_FOOTPRINT: u32 = 0;
 /// Radius policy: footprint radii rescaled by the local photon density (see the crate docs of
 /// `RadiusPolicy::Density`: `r * sqrt(k / max(n, 1))` clamped to `[r/2, 2r]`).
 pub const BPM_RADIUS_DENSITY: u32 = 1;
+/// The medium id of vacuum (no medium). Medium id `k + 1` is `BpmScene.media[k]`.
+pub const BPM_VACUUM: u32 = 0;
+/// The most media a scene may have.
+pub const BPM_MAX_MEDIA: usize = 65_536;
 
 /// `BpmHit.material` of a ray that hit nothing.
 pub const BPM_MISS: u32 = u32::MAX;
@@ -77,6 +82,26 @@ pub struct BpmMaterial {
     /// Emitted radiance on the side the triangle's winding faces (>= 0). An emissive material
     /// must also appear as `BPM_EMITTER_TRIANGLE` emitters, one per emissive triangle.
     pub emission: [f32; 3],
+    /// Nonzero: the material's triangles close a volume (their winding faces outwards) filled
+    /// with the medium `interior_medium`. A path that passes through such a surface enters it,
+    /// or returns to the scene's `ambient_medium` (media do not nest). 0 (the default): the
+    /// surface bounds no medium.
+    pub medium_boundary: u32,
+    /// The medium inside, as a medium id: `BPM_VACUUM` or `k + 1` for `BpmScene.media[k]`.
+    pub interior_medium: u32,
+}
+
+/// A homogeneous participating medium: coefficients per unit length of the scene, per RGB
+/// channel, and a Henyey-Greenstein phase function.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BpmMedium {
+    /// Absorption coefficient, each channel >= 0.
+    pub sigma_a: [f32; 3],
+    /// Scattering coefficient, each channel >= 0.
+    pub sigma_s: [f32; 3],
+    /// Henyey-Greenstein asymmetry in (-1, 1): 0 is isotropic, > 0 scatters forwards.
+    pub g: f32,
 }
 
 /// A light: an emissive triangle or a point light (`BPM_EMITTER_*`).
@@ -102,6 +127,12 @@ pub struct BpmScene {
     pub material_count: usize,
     pub emitters: *const BpmEmitter,
     pub emitter_count: usize,
+    /// The media (may be NULL when `medium_count` is 0).
+    pub media: *const BpmMedium,
+    pub medium_count: usize,
+    /// The medium id around everything, where the camera and the lights are: `BPM_VACUUM`
+    /// (the default) or `k + 1` for `media[k]`.
+    pub ambient_medium: u32,
 }
 
 /// A ray `origin + t * dir` for `t` in `(tmin, tmax)`; `dir` is a unit vector.
@@ -209,8 +240,10 @@ pub struct BpmRenderStats {
     pub geometry_seconds: f64,
     pub luminance_seconds: f64,
     pub camera_pass_seconds: f64,
-    /// The last phase's store.
+    /// The last phase's store (of surface photons).
     pub store: BpmStoreStats,
+    /// Camera photons in media, over all phases (not counted in `camera_photons`).
+    pub volume_photons: u64,
 }
 
 /// Called after each phase with the phases done and asked for; nonzero cancels the rest.
@@ -373,6 +406,80 @@ fn material_from(m: &BpmMaterial, i: usize) -> FfiResult<Material> {
         }
     };
     Ok(Material { bsdf, emission })
+}
+
+fn medium_from(m: &BpmMedium, i: usize) -> FfiResult<Medium> {
+    let what = format!("medium {i}");
+    let sigma_a = colour(m.sigma_a, &format!("{what}'s sigma_a"))?;
+    let sigma_s = colour(m.sigma_s, &format!("{what}'s sigma_s"))?;
+    if !m.g.is_finite() {
+        return Err(fail(
+            BpmStatus::BPM_ERROR_NON_FINITE,
+            format!("{what}'s g is {}", m.g),
+        ));
+    }
+    if !(m.g > -1.0 && m.g < 1.0) {
+        return Err(fail(
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+            format!("{what}'s g is {}; it must be in (-1, 1)", m.g),
+        ));
+    }
+    Ok(Medium {
+        sigma_a,
+        sigma_s,
+        g: m.g,
+    })
+}
+
+/// The scene's media: checked coefficients, and medium ids turned into indices.
+fn media_from(scene: &BpmScene, materials: &[BpmMaterial]) -> FfiResult<Media> {
+    let n = scene.medium_count;
+    if n > BPM_MAX_MEDIA {
+        return Err(fail(
+            BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
+            format!("medium_count {n} exceeds {BPM_MAX_MEDIA}"),
+        ));
+    }
+    let id = |v: u32, what: &str| -> FfiResult<Option<u32>> {
+        if v as usize > n {
+            return Err(fail(
+                BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                format!("{what} is medium id {v}, but the scene has {n} media (ids 0..={n})"),
+            ));
+        }
+        Ok(v.checked_sub(1))
+    };
+    let mut media = Vec::with_capacity(n);
+    if n > 0 {
+        require_for(scene.media, n, "media")?;
+        for i in 0..n {
+            // SAFETY: `media` is non-NULL and holds `medium_count` entries (caller's contract).
+            let m = unsafe {
+                read_at::<BpmMedium>(scene.media as *const u8, i * size_of::<BpmMedium>())
+            };
+            media.push(medium_from(&m, i)?);
+        }
+    }
+    let ambient = id(scene.ambient_medium, "ambient_medium")?;
+    let mut interior = Vec::with_capacity(materials.len());
+    for (i, m) in materials.iter().enumerate() {
+        interior.push(if m.medium_boundary == 0 {
+            Interior::NotABoundary
+        } else {
+            match id(
+                m.interior_medium,
+                &format!("material {i}'s interior_medium"),
+            )? {
+                None => Interior::Vacuum,
+                Some(k) => Interior::Medium(k),
+            }
+        });
+    }
+    Ok(Media {
+        media,
+        ambient,
+        interior,
+    })
 }
 
 fn emitter_from(e: &BpmEmitter, i: usize, materials: usize) -> FfiResult<Emitter> {
@@ -604,6 +711,7 @@ pub unsafe extern "C" fn bpm_renderer_create(
             require_for(scene.materials, scene.material_count, "materials")?;
             require_for(scene.emitters, scene.emitter_count, "emitters")?;
             let mut materials = Vec::with_capacity(scene.material_count);
+            let mut raw_materials = Vec::with_capacity(scene.material_count);
             for i in 0..scene.material_count {
                 // SAFETY: `materials` is non-NULL and holds `material_count` entries (caller's contract).
                 let m = unsafe {
@@ -613,7 +721,14 @@ pub unsafe extern "C" fn bpm_renderer_create(
                     )
                 };
                 materials.push(material_from(&m, i)?);
+                raw_materials.push(m);
             }
+            check_extent(
+                scene.medium_count.min(BPM_MAX_MEDIA + 1),
+                size_of::<BpmMedium>(),
+                "media",
+            )?;
+            let media = media_from(&scene, &raw_materials)?;
             let mut emitters = Vec::with_capacity(scene.emitter_count);
             for i in 0..scene.emitter_count {
                 // SAFETY: as above, for `emitters`.
@@ -642,9 +757,13 @@ pub unsafe extern "C" fn bpm_renderer_create(
                 tracer: tracer_ref,
             };
             let integrator = if path {
-                Integrator::Path(Box::new(PathTracer::new(scene, params)))
+                let mut p = Box::new(PathTracer::new(scene, params));
+                p.set_media(media);
+                Integrator::Path(p)
             } else {
-                Integrator::Photon(Box::new(Renderer::new(scene, params)))
+                let mut r = Box::new(Renderer::new(scene, params));
+                r.set_media(media);
+                Integrator::Photon(r)
             };
             let renderer = Box::new(BpmRenderer {
                 integrator,
@@ -808,6 +927,7 @@ pub unsafe extern "C" fn bpm_renderer_stats(
                         luminance_seconds: t.luminance,
                         camera_pass_seconds: t.camera_pass,
                         store: BpmStoreStats::from_stats(&s.store, p.store_kind()),
+                        volume_photons: s.volume_photons,
                     }
                 }
                 Integrator::Path(p) => BpmRenderStats {

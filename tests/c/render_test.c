@@ -147,7 +147,7 @@ int main(void) {
         memcpy(emitters[i].vertices, host.tris[i].v, sizeof emitters[i].vertices);
         for (int a = 0; a < 3; a++) emitters[i].radiance[a] = 1.0f;
     }
-    BpmMaterial material = {BPM_MATERIAL_DIFFUSE, {0.5f, 0.5f, 0.5f}, 1.5f, 0.5f, {1.0f, 1.0f, 1.0f}};
+    BpmMaterial material = {BPM_MATERIAL_DIFFUSE, {0.5f, 0.5f, 0.5f}, 1.5f, 0.5f, {1.0f, 1.0f, 1.0f}, 0, BPM_VACUUM};
     BpmScene scene;
     memset(&scene, 0, sizeof scene);
     BpmCamera camera = {{0, 0, 0}, {0, 0, 1}, {0, 1, 0}, 60.0f, 16, 16};
@@ -202,6 +202,46 @@ int main(void) {
     bad.emitters = &nan_emitter;
     bad.emitter_count = 1;
     CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_NON_FINITE, "NaN vertex");
+
+    /* Media: the box filled with fog renders; bad media are refused. */
+    BpmMedium fog = {{0.05f, 0.05f, 0.05f}, {0.2f, 0.2f, 0.2f}, 0.3f};
+    BpmScene foggy = scene;
+    foggy.media = &fog;
+    foggy.medium_count = 1;
+    foggy.ambient_medium = 1;
+    params.light_paths = 5000;
+    CHECK(bpm_renderer_create(&foggy, &params, &tracer, &r) == BPM_OK, "create in fog");
+    CHECK(bpm_renderer_run_phases(r, 2, NULL, NULL) == BPM_OK, "phases in fog");
+    {
+        float rgb[16 * 16 * 3];
+        BpmRenderStats stats;
+        CHECK(bpm_renderer_image(r, rgb, 16 * 16 * 3) == BPM_OK && isfinite(rgb[0]) && rgb[0] > 0.0f, "fog image");
+        CHECK(bpm_renderer_stats(r, &stats) == BPM_OK && stats.volume_photons > 0, "volume photons");
+    }
+    bpm_renderer_release(r);
+    r = NULL;
+    BpmMedium bad_medium = fog;
+    bad_medium.sigma_s[1] = -1.0f;
+    bad = foggy;
+    bad.media = &bad_medium;
+    CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_INVALID_ARGUMENT && r == NULL, "negative sigma_s");
+    bad_medium = fog;
+    bad_medium.g = NAN;
+    CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_NON_FINITE, "NaN g");
+    bad_medium.g = 1.0f;
+    CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_INVALID_ARGUMENT, "g = 1");
+    bad = foggy;
+    bad.ambient_medium = 2;
+    CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_INVALID_ARGUMENT, "ambient id out of range");
+    bad.ambient_medium = 1;
+    bad.media = NULL;
+    CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_NULL_POINTER, "NULL media");
+    BpmMaterial boundary = material;
+    boundary.medium_boundary = 1;
+    boundary.interior_medium = 5;
+    bad = foggy;
+    bad.materials = &boundary;
+    CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_INVALID_ARGUMENT, "interior id out of range");
 
     /* A failing host callback stops the phase. */
     host.fail_with = 3;
