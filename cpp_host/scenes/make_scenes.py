@@ -319,6 +319,62 @@ Kd 0.05 0.05 0.06
                 "position 10 22 -14\nlook_at 10 1 7.2\nup 0 1 0\nvfov 38\nresolution 512 384\n")
 
 
+def cornell_fog():
+    """The Cornell Box (its geometry and materials) filled with a thin fog."""
+    with open(os.path.join(HERE, "cornell_box.obj")) as f:
+        obj = f.read()
+    with open(os.path.join(HERE, "cornell_fog.obj"), "w") as f:
+        f.write("# The Cornell Box filled with fog: cornell_box.obj, with media in cornell_fog.camera\n"
+                "# (written by make_scenes.py).\n" + obj)
+    with open(os.path.join(HERE, "cornell_box.camera")) as f:
+        camera = f.read()
+    with open(os.path.join(HERE, "cornell_fog.camera"), "w") as f:
+        f.write(camera + "# A thin fog everywhere (coefficients per millimetre): about a third of the light\n"
+                "# scatters once across the box.\n"
+                "medium fog sigma_a 0.0001 0.0001 0.0001 sigma_s 0.0006 0.0006 0.0006 g 0.2\n"
+                "ambient fog\n")
+    print("cornell_fog.obj: the Cornell Box in fog")
+
+
+def fog_caustic():
+    """A spot (an emitter at the top of a black tube) shining through a glass ball in fog: the
+    ball focuses the beam into a volumetric caustic and a bright spot on the floor."""
+    o = Obj()
+    o.face("floor", (-80, 0, -80), (-80, 0, 80), (80, 0, 80), (80, 0, -80))
+    o.face("wall", (-80, 0, 60), (-80, 90, 60), (80, 90, 60), (80, 0, 60))
+    # The spot: a tube open at the bottom, the emitter near its top facing down.
+    o.cylinder("tube", (0, 52, 0), 3.0, 12.0, 32, caps=False)
+    o.disk("tube", (0, 64, 0), 3.0, 32, up=True)
+    o.disk("spot", (0, 63.5, 0), 2.9, 32, up=False)
+    # The glass ball: nothing inside it (its interior is vacuum, the fog is around it).
+    o.sphere("glass", (0, 30, 0), 9.0, 96, 48)
+    mtl = """# Fog caustic materials.
+newmtl floor
+Kd 0.6 0.6 0.6
+newmtl wall
+Kd 0.5 0.5 0.5
+newmtl tube
+Kd 0.02 0.02 0.02
+newmtl spot
+Kd 0 0 0
+Ke 600 560 500
+newmtl glass
+illum 7
+Ni 1.5
+Tf 1 1 1
+bpm_interior vacuum
+"""
+    header = "# A spot through a glass ball in fog: a volumetric caustic (written by make_scenes.py).\n"
+    o.write("fog_caustic", header, mtl)
+    with open(os.path.join(HERE, "fog_caustic.camera"), "w") as f:
+        f.write("# Fog caustic: from the side, the spot above the ball.\n"
+                "position 0 32 -120\nlook_at 0 28 0\nup 0 1 0\nvfov 42\nresolution 384 384\n"
+                "medium fog sigma_a 0.002 0.002 0.002 sigma_s 0.012 0.012 0.012 g 0.3\n"
+                "ambient fog\n")
+
+
 if __name__ == "__main__":
     room()
     light_guide()
+    cornell_fog()
+    fog_caustic()

@@ -82,15 +82,18 @@ void print_summary(const Options& o, const Scene& scene, const CameraSpec& cam, 
     std::printf("scene       %s: %zu triangles, %zu materials, %zu emitters\n", o.scene.c_str(),
                 scene.mesh.triangle_count(), scene.materials.size(), scene.emitters.size());
     std::printf("image       %ux%u -> %s, %s\n", cam.width, cam.height, o.output.c_str(), hdr_path.c_str());
+    if (!cam.media.empty()) {
+        std::printf("media       %zu, ambient %s\n", cam.media.size(), cam.ambient.empty() ? "vacuum" : cam.ambient.c_str());
+    }
     std::printf("integrator  %s, store %s, seed %llu\n", o.integrator == BPM_INTEGRATOR_PATH ? "path" : "photon",
                 store_name(o.store), static_cast<unsigned long long>(o.seed));
     const double per_phase = s.phases > 0 ? wall / double(s.phases) : 0.0;
     std::printf("phases      %llu in %.2f s, %.4f s/phase\n", static_cast<unsigned long long>(s.phases), wall,
                 per_phase);
     if (o.integrator == BPM_INTEGRATOR_PATH) return;
-    std::printf("work        %llu camera photons, %llu light paths, %llu gathers\n",
-                static_cast<unsigned long long>(s.camera_photons), static_cast<unsigned long long>(s.light_paths),
-                static_cast<unsigned long long>(s.gathers));
+    std::printf("work        %llu camera photons, %llu volume photons, %llu light paths, %llu gathers\n",
+                static_cast<unsigned long long>(s.camera_photons), static_cast<unsigned long long>(s.volume_photons),
+                static_cast<unsigned long long>(s.light_paths), static_cast<unsigned long long>(s.gathers));
     const double stages[] = {s.photon_search_seconds, s.photon_tracing_seconds, s.store_build_seconds,
                              s.geometry_seconds,      s.luminance_seconds,      s.camera_pass_seconds};
     const char* names[] = {"photon search", "photon tracing", "store build",

@@ -9,12 +9,21 @@ BpmError::BpmError(const std::string& call, BpmStatus status)
 Renderer::Renderer(const Scene& scene, const CameraSpec& camera, const BpmRenderParams& params,
                    const BpmTracer& tracer)
     : width_(camera.width), height_(camera.height) {
+    Scene resolved;  // the materials, with their medium fields filled in
+    resolved.materials = scene.materials;
+    resolved.material_names = scene.material_names;
+    resolved.interiors = scene.interiors;
+    uint32_t ambient = BPM_VACUUM;
+    std::vector<BpmMedium> media = resolve_media(resolved, camera, ambient);
     BpmScene s{};
     s.camera = camera.to_bpm();
-    s.materials = scene.materials.data();
-    s.material_count = scene.materials.size();
+    s.materials = resolved.materials.data();
+    s.material_count = resolved.materials.size();
     s.emitters = scene.emitters.data();
     s.emitter_count = scene.emitters.size();
+    s.media = media.data();
+    s.medium_count = media.size();
+    s.ambient_medium = ambient;
     BpmStatus st = bpm_renderer_create(&s, &params, &tracer, &handle_);
     if (st != BPM_OK) throw BpmError("bpm_renderer_create", st);
 }

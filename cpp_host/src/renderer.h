@@ -22,7 +22,8 @@ private:
 
 class Renderer {
 public:
-    // The tracer's context must outlive the renderer.
+    // The tracer's context must outlive the renderer. The scene's media are resolved here
+    // (see resolve_media), so a scene may be passed as loaded.
     Renderer(const Scene& scene, const CameraSpec& camera, const BpmRenderParams& params,
              const BpmTracer& tracer);
     ~Renderer();

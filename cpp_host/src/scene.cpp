@@ -89,6 +89,26 @@ BpmCamera CameraSpec::to_bpm() const {
     return c;
 }
 
+std::vector<BpmMedium> resolve_media(Scene& scene, const CameraSpec& camera, uint32_t& ambient_id) {
+    std::vector<BpmMedium> media;
+    auto id_of = [&](const std::string& name, const std::string& where) -> uint32_t {
+        if (name == "vacuum") return BPM_VACUUM;
+        for (size_t k = 0; k < camera.media.size(); ++k) {
+            if (camera.media[k].name == name) return static_cast<uint32_t>(k + 1);
+        }
+        throw SceneError(where + " names medium '" + name + "', which the camera file does not define");
+    };
+    for (const NamedMedium& nm : camera.media) media.push_back(nm.medium);
+    ambient_id = camera.ambient.empty() ? BPM_VACUUM : id_of(camera.ambient, "'ambient'");
+    for (size_t i = 0; i < scene.materials.size(); ++i) {
+        const std::string& name = i < scene.interiors.size() ? scene.interiors[i] : std::string();
+        if (name.empty()) continue;
+        scene.materials[i].medium_boundary = 1;
+        scene.materials[i].interior_medium = id_of(name, "material '" + scene.material_names[i] + "'");
+    }
+    return media;
+}
+
 std::string camera_path_for(const std::string& obj_path) {
     const std::string ext = ".obj";
     if (obj_path.size() >= ext.size() &&
@@ -120,6 +140,8 @@ Scene load_obj(const std::string& path) {
     for (const auto& m : reader.GetMaterials()) {
         scene.materials.push_back(to_bpm(m, scene.warnings));
         scene.material_names.push_back(m.name);
+        auto interior = m.unknown_parameter.find("bpm_interior");
+        scene.interiors.push_back(interior == m.unknown_parameter.end() ? "" : trim(interior->second));
     }
     const uint32_t fallback = static_cast<uint32_t>(scene.materials.size());
     bool fallback_used = false;
@@ -206,6 +228,7 @@ Scene load_obj(const std::string& path) {
         white.roughness = 0.5f;
         scene.materials.push_back(white);
         scene.material_names.push_back("(default white)");
+        scene.interiors.push_back("");
         scene.warnings.push_back(path + ": faces without a known material are white diffuse (0.8)");
     }
     if (degenerate > 0) {
@@ -248,6 +271,32 @@ CameraSpec load_camera(const std::string& path) {
             if (!(ss >> cam.vfov_degrees) || !(cam.vfov_degrees > 0.0f && cam.vfov_degrees < 180.0f)) {
                 fail("'vfov' needs an angle in degrees in (0, 180)");
             }
+        } else if (key == "medium") {
+            NamedMedium nm;
+            if (!(ss >> nm.name) || nm.name == "vacuum") fail("'medium' needs a name (not 'vacuum')");
+            std::string k1, k2, k3;
+            float* targets[2] = {nm.medium.sigma_a, nm.medium.sigma_s};
+            if (!(ss >> k1) || k1 != "sigma_a") fail("'medium " + nm.name + "': expected 'sigma_a R G B'");
+            for (int c = 0; c < 3; ++c) {
+                if (!(ss >> targets[0][c]) || !std::isfinite(targets[0][c]) || targets[0][c] < 0.0f) {
+                    fail("'medium " + nm.name + "': sigma_a needs three numbers >= 0");
+                }
+            }
+            if (!(ss >> k2) || k2 != "sigma_s") fail("'medium " + nm.name + "': expected 'sigma_s R G B'");
+            for (int c = 0; c < 3; ++c) {
+                if (!(ss >> targets[1][c]) || !std::isfinite(targets[1][c]) || targets[1][c] < 0.0f) {
+                    fail("'medium " + nm.name + "': sigma_s needs three numbers >= 0");
+                }
+            }
+            if (!(ss >> k3) || k3 != "g" || !(ss >> nm.medium.g) || !(nm.medium.g > -1.0f && nm.medium.g < 1.0f)) {
+                fail("'medium " + nm.name + "': expected 'g G' with G in (-1, 1)");
+            }
+            for (const NamedMedium& other : cam.media) {
+                if (other.name == nm.name) fail("medium '" + nm.name + "' is defined twice");
+            }
+            cam.media.push_back(nm);
+        } else if (key == "ambient") {
+            if (!(ss >> cam.ambient)) fail("'ambient' needs a medium name");
         } else if (key == "resolution") {
             long long w = 0, h = 0;
             if (!(ss >> w >> h) || w <= 0 || h <= 0 || w > 32768 || h > 32768) {
@@ -256,7 +305,7 @@ CameraSpec load_camera(const std::string& path) {
             cam.width = static_cast<uint32_t>(w);
             cam.height = static_cast<uint32_t>(h);
         } else {
-            fail("unknown key '" + key + "' (expected position, look_at, up, vfov or resolution)");
+            fail("unknown key '" + key + "' (expected position, look_at, up, vfov, resolution, medium or ambient)");
         }
         std::string extra;
         if (ss >> extra) fail("unexpected '" + extra + "' after '" + key + "'");
