@@ -732,6 +732,23 @@ enum BpmStatus bpm_renderer_set_capture(struct BpmRenderer *renderer, uint32_t e
 enum BpmStatus bpm_renderer_write_capture(const struct BpmRenderer *renderer, const char *path);
 
 /**
+ * Writes the volume part of the last captured phase to the file `path` (a NUL-terminated
+ * UTF-8 string), in the format of `bpm_renderer_write_capture`: its volume photons (camera
+ * photons in media) and, as segment queries, the light path segments that gathered from them;
+ * no point queries.
+ *
+ * Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase with volume photons has run with capture
+ * on, and `BPM_ERROR_IO` when the file cannot be written.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+ */
+enum BpmStatus bpm_renderer_write_volume_capture(const struct BpmRenderer *renderer,
+                                                 const char *path);
+
+/**
  * The name of a status code as a static string, such as `"BPM_ERROR_NULL_POINTER"`;
  * `"BPM_UNKNOWN_STATUS"` for a number that is not a status. The status is taken as an `int`,
  * so any value may be passed. The string is static: never free it.

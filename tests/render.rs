@@ -10,7 +10,7 @@ use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
 
 mod common;
-use common::scenes::{emitters_of, furnace_box, small_room, sphere};
+use common::scenes::{closed_box, emitters_of, furnace_box, small_room, sphere};
 
 /// The small room, seen from its open side at 24 x 24, after `phases` photon-mapping phases.
 fn render_room(
@@ -861,7 +861,27 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
         rr_depth: 8,
         ..RenderParams::default()
     };
+    let scene_pm = Scene {
+        camera: scene.camera,
+        materials: scene.materials.clone(),
+        emitters: scene.emitters.clone(),
+        tracer: scene.tracer,
+    };
     let got = medium_render(scene, medium, params, 4)[0];
+    // The photon pipeline: light sampling at its volume photons gives the same single scattering.
+    let mut pm = Renderer::new(
+        scene_pm,
+        RenderParams {
+            light_paths: 1000,
+            samples_per_pixel: 1 << 14,
+            ..params
+        },
+    );
+    pm.set_media(bpm::render::medium::Media::filling(medium));
+    for _ in 0..4 {
+        pm.run_phase().unwrap();
+    }
+    let got_pm = pm.image()[0];
     let (sigma_t, sigma_s) = (0.1f64, 0.08f64);
     let (g, i) = (0.4f64, intensity as f64);
     let hg = |c: f64| {
@@ -878,8 +898,14 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
             sigma_s * (-sigma_t * t).exp() * hg(to.z / r) * i * (-sigma_t * r).exp() / (r * r) * dt;
         t += dt;
     }
-    eprintln!("single scattering: {got:?} vs {want}");
+    eprintln!("single scattering: path tracer {got:?}, photon mapping {got_pm:?}, integral {want}");
     for ch in 0..3 {
+        let rel_pm = (got_pm[ch] as f64 - want).abs() / want;
+        assert!(
+            rel_pm < 0.02,
+            "photon mapping, channel {ch}: {} vs {want}",
+            got_pm[ch]
+        );
         let rel = (got[ch] as f64 - want).abs() / want;
         assert!(
             rel < 0.02,
@@ -1019,5 +1045,97 @@ fn fog_image_does_not_depend_on_the_store_kind() {
     }
     for (k, img) in images.iter().enumerate().skip(1) {
         assert_eq!(img, &images[0], "store kind {k} changes the fog image");
+    }
+}
+
+#[test]
+fn absorbing_slab_attenuates_both_integrators_by_beer_lambert() {
+    // A slab (a closed box, 1 thick, of IOR 1 glass that bends nothing) filled with an absorbing
+    // medium, between the camera and an emitting wall: L = Le exp(-sigma_a d), d = 1 / cos.
+    use bpm::render::medium::{Interior, Media, Medium};
+    let mut tracer = TriangleTracer::default();
+    tracer.add_quad(
+        Vec3::new(-50.0, -50.0, 4.0),
+        Vec3::new(-50.0, 50.0, 4.0),
+        Vec3::new(50.0, 50.0, 4.0),
+        Vec3::new(50.0, -50.0, 4.0),
+        0,
+    );
+    let emitters = emitters_of(&tracer.triangles, Vec3::splat(2.0));
+    closed_box(
+        &mut tracer,
+        Vec3::new(-20.0, -20.0, 1.5),
+        Vec3::new(20.0, 20.0, 2.5),
+        1,
+    );
+    // closed_box winds inwards; a medium boundary must wind outwards.
+    let n = tracer.triangles.len();
+    for t in &mut tracer.triangles[n - 12..] {
+        t.v.swap(1, 2);
+    }
+    let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 30.0, 8, 8).unwrap();
+    let materials = vec![
+        Material {
+            bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
+            emission: Vec3::splat(2.0),
+        },
+        Material {
+            bsdf: Bsdf::Dielectric {
+                ior: 1.0,
+                transmittance: Vec3::ONE,
+            },
+            emission: Vec3::ZERO,
+        },
+    ];
+    let sigma_a = Vec3::new(0.2, 0.5, 1.0);
+    let media = Media {
+        media: vec![Medium {
+            sigma_a,
+            sigma_s: Vec3::ZERO,
+            g: 0.0,
+        }],
+        ambient: None,
+        interior: vec![Interior::NotABoundary, Interior::Medium(0)],
+    };
+    let scene = || Scene {
+        camera,
+        materials: materials.clone(),
+        emitters: emitters.clone(),
+        tracer: &tracer,
+    };
+    let params = RenderParams {
+        samples_per_pixel: 16,
+        light_paths: 1000,
+        ..RenderParams::default()
+    };
+    let mut pt = PathTracer::new(scene(), params);
+    pt.set_media(media.clone());
+    pt.run_pass().unwrap();
+    let mut pm = Renderer::new(scene(), params);
+    pm.set_media(media);
+    pm.run_phase().unwrap();
+    for (name, image) in [("path tracer", pt.image()), ("photon mapping", pm.image())] {
+        for y in 0..8 {
+            for x in 0..8 {
+                // The slab's thickness along the pixel's rays lies between its corners'.
+                let d = |sx: f32, sy: f32| 1.0 / camera.direction(sx, sy).z;
+                let (near, far) = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                    .iter()
+                    .map(|(dx, dy)| d(x as f32 + dx, y as f32 + dy))
+                    .fold((f32::MAX, 0.0f32), |(lo, hi), v| (lo.min(v), hi.max(v)));
+                let got = image[y * 8 + x];
+                for ch in 0..3 {
+                    let (hi, lo) = (
+                        2.0 * (-sigma_a[ch] * near).exp(),
+                        2.0 * (-sigma_a[ch] * far).exp(),
+                    );
+                    assert!(
+                        got[ch] <= hi * 1.0001 && got[ch] >= lo * 0.9999,
+                        "{name}, pixel ({x}, {y}) channel {ch}: {} not in [{lo}, {hi}]",
+                        got[ch]
+                    );
+                }
+            }
+        }
     }
 }

@@ -125,7 +125,8 @@ BenchOptions parse(int argc, char** argv) {
                 "Renders each scene (default: cornell_box room light_guide) with the hash tree, the kd-tree and\n"
                 "the hashed grid, phase by phase in turn, and prints the paper's tables. Writes DIR/bench.csv,\n"
                 "DIR/bench_chart.png, DIR/<scene>.png and (unless --no-capture) DIR/<scene>.capture, one\n"
-                "phase's photons and queries for bpm-store-peer. Defaults: 8 phases, width 384, 100000 light\n"
+                "phase's photons and queries for bpm-store-peer (and DIR/<scene>.volume.capture, its volume\n"
+                "photons and light segments, for scenes with media). Defaults: 8 phases, width 384, 100000 light\n"
                 "paths, all cores, out build/bench.\n");
             std::exit(0);
         } else {
@@ -177,6 +178,7 @@ SceneResult bench_scene(const std::string& name, const BenchOptions& o) {
         capture.set_capture(true);
         capture.run(1);
         capture.write_capture(o.out_dir + "/" + name + ".capture");
+        capture.write_volume_capture(o.out_dir + "/" + name + ".volume.capture");
     }
 
     std::vector<std::unique_ptr<Renderer>> renderers;

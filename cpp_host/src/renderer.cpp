@@ -45,6 +45,13 @@ void Renderer::write_capture(const std::string& path) const {
     if (st != BPM_OK) throw BpmError("bpm_renderer_write_capture", st);
 }
 
+bool Renderer::write_volume_capture(const std::string& path) const {
+    BpmStatus st = bpm_renderer_write_volume_capture(handle_, path.c_str());
+    if (st == BPM_ERROR_INVALID_ARGUMENT) return false;  // no volume photons in that phase
+    if (st != BPM_OK) throw BpmError("bpm_renderer_write_volume_capture", st);
+    return true;
+}
+
 Image Renderer::image() const {
     Image img;
     img.width = width_;

@@ -36,6 +36,8 @@ public:
     // captured phase to a file (bpm_renderer_write_capture).
     void set_capture(bool on);
     void write_capture(const std::string& path) const;
+    // The volume photons and beams of the last captured phase; false when it had none.
+    bool write_volume_capture(const std::string& path) const;
     Image image() const;
     BpmRenderStats stats() const;
 

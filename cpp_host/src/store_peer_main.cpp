@@ -403,12 +403,14 @@ int run(int argc, char** argv) {
         std::printf("%-12s %10s %14s %10s %14s %10s %8s\n", "store", "build ms", "points q/s", "ht / this",
                     "segments q/s", "ht / this", "equal");
         const Row& ht = rows[0];
+        auto rate = [](size_t n, double s) { return n > 0 && s > 0.0 ? double(n) / s : 0.0; };
+        auto ratio = [](size_t n, double s, double ht_s) { return n > 0 && ht_s > 0.0 ? s / ht_s : 0.0; };
         for (const Row& r : rows) {
             const bool equal = r.points_equal && r.segments_equal;
             all_equal &= equal;
             std::printf("%-12s %10.2f %14.0f %9.2fx %14.0f %9.2fx %8s\n", r.name.c_str(), 1e3 * r.build,
-                        double(np) / r.point_s, r.point_s / ht.point_s, double(ns) / r.segment_s,
-                        r.segment_s / ht.segment_s, equal ? "yes" : "NO");
+                        rate(np, r.point_s), ratio(np, r.point_s, ht.point_s), rate(ns, r.segment_s),
+                        ratio(ns, r.segment_s, ht.segment_s), equal ? "yes" : "NO");
         }
     }
     std::printf("\nSingle-threaded, best of %d runs; 'ht / this' is the hash tree's rate over this row's. 'equal':\n"

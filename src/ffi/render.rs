@@ -1020,3 +1020,49 @@ pub unsafe extern "C" fn bpm_renderer_write_capture(
         })
     })
 }
+
+/// Writes the volume part of the last captured phase to the file `path` (a NUL-terminated
+/// UTF-8 string), in the format of `bpm_renderer_write_capture`: its volume photons (camera
+/// photons in media) and, as segment queries, the light path segments that gathered from them;
+/// no point queries.
+///
+/// Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase with volume photons has run with capture
+/// on, and `BPM_ERROR_IO` when the file cannot be written.
+///
+/// Thread safety: one thread at a time per renderer.
+///
+/// # Safety
+/// `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_renderer_write_volume_capture(
+    renderer: *const BpmRenderer,
+    path: *const std::ffi::c_char,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_renderer_write_volume_capture", || {
+            require(renderer, "renderer")?;
+            require(path, "path")?;
+            // SAFETY: checked non-NULL; the caller passes a NUL-terminated string.
+            let path = unsafe { std::ffi::CStr::from_ptr(path) }
+                .to_str()
+                .map_err(|_| fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, "path is not UTF-8"))?;
+            // SAFETY: checked non-NULL; a live handle.
+            let r = unsafe { &*renderer };
+            let captured = match &r.integrator {
+                Integrator::Photon(p) => p.captured_volume(),
+                Integrator::Path(_) => None,
+            }
+            .ok_or_else(|| {
+                fail(
+                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                    "no phase with volume photons has run with capture on (bpm_renderer_set_capture)",
+                )
+            })?;
+            let io = |e: std::io::Error| fail(BpmStatus::BPM_ERROR_IO, format!("{path}: {e}"));
+            let file = std::fs::File::create(path).map_err(io)?;
+            let mut w = std::io::BufWriter::new(file);
+            captured.write_to(&mut w).map_err(io)?;
+            std::io::Write::flush(&mut w).map_err(io)
+        })
+    })
+}

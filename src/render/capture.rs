@@ -26,6 +26,9 @@ pub struct PhaseCapture {
     pub points: Vec<[f32; 3]>,
     /// Every light path segment from a vertex to the next hit.
     pub segments: Vec<Segment>,
+    /// The light path segments in media that gathered from volume photons (kept in memory;
+    /// the renderer writes them, with the volume photons, as a capture of their own).
+    pub beams: Vec<Segment>,
 }
 
 fn put(w: &mut impl Write, values: &[f32]) -> io::Result<()> {
@@ -106,6 +109,7 @@ impl PhaseCapture {
                     )
                 })
                 .collect(),
+            beams: Vec::new(),
         })
     }
 
@@ -113,6 +117,7 @@ impl PhaseCapture {
     pub(crate) fn extend_queries(&mut self, other: PhaseCapture) {
         self.points.extend(other.points);
         self.segments.extend(other.segments);
+        self.beams.extend(other.beams);
     }
 }
 
@@ -127,6 +132,7 @@ mod tests {
             radii: vec![0.5, 2.0],
             points: vec![[9.0, 8.0, 7.0]],
             segments: vec![Segment::new(Vec3::ZERO, Vec3::X, 0.0, 3.5)],
+            beams: Vec::new(),
         };
         let mut bytes = Vec::new();
         c.write_to(&mut bytes).unwrap();

@@ -382,6 +382,8 @@ pub struct Renderer<'a> {
     /// Whether phases keep their store workload, and the last phase's when they do.
     capture: bool,
     captured: Option<PhaseCapture>,
+    /// The last captured phase's volume photons and beams.
+    captured_volume: Option<PhaseCapture>,
     media: Media,
 }
 
@@ -410,6 +412,7 @@ impl<'a> Renderer<'a> {
             pool,
             capture: false,
             captured: None,
+            captured_volume: None,
             media: Media::default(),
         }
     }
@@ -436,12 +439,20 @@ impl<'a> Renderer<'a> {
         self.capture = on;
         if !on {
             self.captured = None;
+            self.captured_volume = None;
         }
     }
 
     /// The workload of the last phase run with capture on.
     pub fn captured(&self) -> Option<&PhaseCapture> {
         self.captured.as_ref()
+    }
+
+    /// The volume part of the last phase run with capture on: its volume photons, and as
+    /// segment queries the light path segments that gathered from them (no point queries).
+    /// `None` when that phase had no volume photons.
+    pub fn captured_volume(&self) -> Option<&PhaseCapture> {
+        self.captured_volume.as_ref()
     }
 
     /// The kind of photon store each phase builds.
@@ -486,6 +497,17 @@ impl<'a> Renderer<'a> {
         if let Some(mut q) = queries {
             q.centers = photons.iter().map(|p| p.position.to_array()).collect();
             q.radii = photons.iter().map(|p| p.radius).collect();
+            self.captured_volume = (!volume.photons.is_empty()).then(|| PhaseCapture {
+                centers: volume
+                    .photons
+                    .iter()
+                    .map(|p| p.position.to_array())
+                    .collect(),
+                radii: volume.photons.iter().map(|p| p.radius).collect(),
+                points: Vec::new(),
+                segments: std::mem::take(&mut q.beams),
+                beams: Vec::new(),
+            });
             self.captured = Some(q);
         }
         self.stats.phases += 1;
@@ -894,10 +916,14 @@ impl<'a> Renderer<'a> {
                     // After a first scattering (single scattering is the camera pass's light
                     // sampling), the whole segment gathers from the volume photons it passes.
                     if depth > 0 && volume.store.is_some() && med.scatters() {
+                        let beam_end = volume.beam_end(o, t_end);
+                        if let Some(q) = queries.as_mut() {
+                            q.beams.push(Segment::new(o, d, 0.0, beam_end));
+                        }
                         beams.push(Beam {
                             origin: o,
                             dir: d,
-                            t_end: volume.beam_end(o, t_end),
+                            t_end: beam_end,
                             medium: path.medium.unwrap_or(0),
                             flux: path.flux,
                         });
