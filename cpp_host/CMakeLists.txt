@@ -61,7 +61,7 @@ if(BPM_BUILD_TESTS)
 
     # The command line: each error case exits non-zero with one line on stderr.
     foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases
-                 bad_store phases_and_time missing_value bad_camera render_small)
+                 bad_store phases_and_time missing_value bad_camera render_small render_fog)
         add_test(NAME cli.${case}
                  COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/cli_test.sh" ${case}
                          $<TARGET_FILE:bpm-render> "${CMAKE_CURRENT_SOURCE_DIR}/scenes")

@@ -52,6 +52,11 @@ render_small)
     cat "$tmp/out"
     [ -s "$tmp/o.png" ] && [ -s "$tmp/o.pfm" ] || { echo "missing output files"; exit 1; }
     grep -q "^phases      2 in" "$tmp/out" && grep -q "photon search" "$tmp/out" && grep -q "store kd-tree" "$tmp/out" ;;
+render_fog)
+    "$exe" "$scenes/cornell_fog.obj" --width 24 --height 24 --light-paths 5000 --phases 2 \
+        -o "$tmp/o.png" >"$tmp/out" 2>"$tmp/err" || { cat "$tmp/err"; exit 1; }
+    cat "$tmp/out"
+    grep -q "^media       1, ambient fog" "$tmp/out" && grep -qE "[1-9][0-9]* volume photons" "$tmp/out" ;;
 *)
     echo "unknown case $case_name"; exit 2 ;;
 esac

@@ -376,6 +376,41 @@ void camera_file() {
         CHECK(!error_of([&] { load_camera(p); }).empty(), "camera file should be refused: %s", text);
     }
     CHECK(camera_path_for("a/b/scene.obj") == "a/b/scene.camera", "sidecar path");
+
+    // Media in the sidecar, named by materials (bpm_interior) and as the ambient medium.
+    std::string fog = dir.write("fog.camera",
+                                "position 0 0 -5\nlook_at 0 0 0\n"
+                                "medium fog sigma_a 0.1 0.2 0.3 sigma_s 0.5 0.5 0.5 g 0.25\n"
+                                "medium smoke sigma_a 1 1 1 sigma_s 0 0 0 g 0\nambient fog\n");
+    CameraSpec fc = load_camera(fog);
+    CHECK(fc.media.size() == 2 && fc.media[0].name == "fog" && fc.media[0].medium.sigma_a[2] == 0.3f &&
+              fc.media[0].medium.g == 0.25f && fc.ambient == "fog",
+          "media parsed");
+    dir.write("m.mtl", "newmtl glass\nillum 7\nNi 1.5\nbpm_interior vacuum\nnewmtl box\nKd 0.5 0.5 0.5\nbpm_interior smoke\n"
+                       "newmtl plain\nKd 0.5 0.5 0.5\n");
+    std::string obj = dir.write("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl glass\nf 1 2 3\n"
+                                         "usemtl box\nf 1 2 3\nusemtl plain\nf 1 2 3\n");
+    Scene sc = load_obj(obj);
+    uint32_t ambient = 99;
+    std::vector<BpmMedium> media = resolve_media(sc, fc, ambient);
+    CHECK(media.size() == 2 && ambient == 1, "ambient id %u", ambient);
+    CHECK(sc.materials[0].medium_boundary == 1 && sc.materials[0].interior_medium == BPM_VACUUM, "glass: vacuum inside");
+    CHECK(sc.materials[1].medium_boundary == 1 && sc.materials[1].interior_medium == 2, "box: smoke inside");
+    CHECK(sc.materials[2].medium_boundary == 0, "plain: no boundary");
+    CameraSpec no_media = load_camera(good);
+    Scene sc2 = load_obj(obj);
+    CHECK(!error_of([&] { resolve_media(sc2, no_media, ambient); }).empty(), "an unknown medium name is refused");
+    const char* bad_media[] = {
+        "position 0 0 1\nlook_at 0 0 0\nmedium fog sigma_a 0.1 0.1 sigma_s 0 0 0 g 0\n",       // two numbers
+        "position 0 0 1\nlook_at 0 0 0\nmedium fog sigma_a 0 0 0 sigma_s -1 0 0 g 0\n",       // negative
+        "position 0 0 1\nlook_at 0 0 0\nmedium fog sigma_a 0 0 0 sigma_s 0 0 0 g 1\n",        // g = 1
+        "position 0 0 1\nlook_at 0 0 0\nmedium vacuum sigma_a 0 0 0 sigma_s 0 0 0 g 0\n",     // reserved
+        "position 0 0 1\nlook_at 0 0 0\nmedium a sigma_a 0 0 0 sigma_s 0 0 0 g 0\n"
+        "medium a sigma_a 0 0 0 sigma_s 0 0 0 g 0\n"};                                          // twice
+    for (const char* text : bad_media) {
+        std::string p = dir.write("badm.camera", text);
+        CHECK(!error_of([&] { load_camera(p); }).empty(), "medium line should be refused: %s", text);
+    }
 }
 
 void image_files() {
