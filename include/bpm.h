@@ -653,6 +653,22 @@ enum BpmStatus bpm_renderer_create(const struct BpmScene *scene,
                                    struct BpmRenderer **out_renderer);
 
 /**
+ * Runs the phase (pass of the path tracer) with index `index`, counted from 1, and adds it
+ * to the image. A phase's random streams and photon radii come from its index alone, so
+ * renderers in several processes that run disjoint sets of indices, in any order, produce
+ * frames whose sum is the image of one renderer running all of them: the distributed
+ * renderer's building block. `bpm_renderer_run_phases` runs the indices after the phases so
+ * far. Failures are those of `bpm_renderer_run_phases`; index 0 gives
+ * `BPM_ERROR_INVALID_ARGUMENT`.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle.
+ */
+enum BpmStatus bpm_renderer_run_phase_index(struct BpmRenderer *renderer, uint64_t index);
+
+/**
  * Releases a renderer; NULL is allowed and does nothing.
  *
  * Thread safety: no other call may use the renderer at the same time or after.

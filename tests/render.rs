@@ -1139,3 +1139,54 @@ fn absorbing_slab_attenuates_both_integrators_by_beer_lambert() {
         }
     }
 }
+
+#[test]
+fn phases_by_index_in_any_order_sum_to_the_sequential_image() {
+    // The building block of distributed rendering: phase k is the same frame wherever it runs.
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let scene = || Scene {
+        camera: room_camera(),
+        materials: materials.clone(),
+        emitters: emitters.clone(),
+        tracer: &tracer,
+    };
+    let params = RenderParams {
+        light_paths: 2_000,
+        ..RenderParams::default()
+    };
+    let mut sequential = Renderer::new(scene(), params);
+    for _ in 0..4 {
+        sequential.run_phase().unwrap();
+    }
+    let (mut a, mut b) = (
+        Renderer::new(scene(), params),
+        Renderer::new(scene(), params),
+    );
+    for k in [3u64, 1] {
+        a.run_phase_index(k).unwrap();
+    }
+    for k in [4u64, 2] {
+        b.run_phase_index(k).unwrap();
+    }
+    let want = sequential.image();
+    let (ia, ib) = (a.image(), b.image());
+    for (k, w) in want.iter().enumerate() {
+        let got = (ia[k] * 2.0 + ib[k] * 2.0) / 4.0;
+        assert!(
+            (got - *w).abs().max_element() <= 1e-5 * w.max_element().max(1e-3),
+            "pixel {k}: {got:?} vs {w:?}"
+        );
+    }
+    // And the path tracer's passes likewise.
+    let mut pt_seq = PathTracer::new(scene(), params);
+    pt_seq.run_pass().unwrap();
+    pt_seq.run_pass().unwrap();
+    let mut pt = PathTracer::new(scene(), params);
+    pt.run_pass_index(2).unwrap();
+    pt.run_pass_index(1).unwrap();
+    let (s, p) = (pt_seq.image(), pt.image());
+    for (x, y) in s.iter().zip(&p) {
+        assert!((*x - *y).abs().max_element() <= 1e-5 * x.max_element().max(1e-3));
+    }
+}

@@ -38,12 +38,13 @@ mod store;
 pub use error::{bpm_clear_error, bpm_last_error_message, last_error};
 pub use render::{
     bpm_render_params_default, bpm_renderer_create, bpm_renderer_image, bpm_renderer_release,
-    bpm_renderer_run_phases, bpm_renderer_set_capture, bpm_renderer_stats,
-    bpm_renderer_write_capture, bpm_renderer_write_volume_capture, BpmCamera, BpmEmitter, BpmHit,
-    BpmIntersectFn, BpmMaterial, BpmMedium, BpmOccludedFn, BpmProgressFn, BpmRay, BpmRenderParams,
-    BpmRenderStats, BpmRenderer, BpmScene, BpmTracer, BPM_EMITTER_POINT, BPM_EMITTER_TRIANGLE,
-    BPM_INTEGRATOR_PATH, BPM_INTEGRATOR_PHOTON, BPM_MATERIAL_DIELECTRIC, BPM_MATERIAL_DIFFUSE,
-    BPM_MATERIAL_GLOSSY, BPM_MATERIAL_MIRROR, BPM_MAX_MEDIA, BPM_MISS, BPM_VACUUM,
+    bpm_renderer_run_phase_index, bpm_renderer_run_phases, bpm_renderer_set_capture,
+    bpm_renderer_stats, bpm_renderer_write_capture, bpm_renderer_write_volume_capture, BpmCamera,
+    BpmEmitter, BpmHit, BpmIntersectFn, BpmMaterial, BpmMedium, BpmOccludedFn, BpmProgressFn,
+    BpmRay, BpmRenderParams, BpmRenderStats, BpmRenderer, BpmScene, BpmTracer, BPM_EMITTER_POINT,
+    BPM_EMITTER_TRIANGLE, BPM_INTEGRATOR_PATH, BPM_INTEGRATOR_PHOTON, BPM_MATERIAL_DIELECTRIC,
+    BPM_MATERIAL_DIFFUSE, BPM_MATERIAL_GLOSSY, BPM_MATERIAL_MIRROR, BPM_MAX_MEDIA, BPM_MISS,
+    BPM_VACUUM,
 };
 pub use status::{bpm_status_name, BpmStatus};
 pub use store::{

@@ -777,6 +777,61 @@ pub unsafe extern "C" fn bpm_renderer_create(
     })
 }
 
+/// The status and message of a phase that failed.
+fn phase_failure(e: RenderError) -> super::error::Failure {
+    match e {
+        RenderError::Trace(TraceError(INVALID_HIT)) => fail(
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+            "the tracer returned a hit with a material index out of range or NaN data",
+        ),
+        RenderError::Trace(TraceError(code)) => fail(
+            BpmStatus::BPM_ERROR_CALLBACK_FAILED,
+            format!("a tracer callback returned status {code}"),
+        ),
+        RenderError::Store(e) => fail(
+            BpmStatus::BPM_ERROR_INTERNAL,
+            format!("the photon store refused the camera photons: {e}"),
+        ),
+    }
+}
+
+/// Runs the phase (pass of the path tracer) with index `index`, counted from 1, and adds it
+/// to the image. A phase's random streams and photon radii come from its index alone, so
+/// renderers in several processes that run disjoint sets of indices, in any order, produce
+/// frames whose sum is the image of one renderer running all of them: the distributed
+/// renderer's building block. `bpm_renderer_run_phases` runs the indices after the phases so
+/// far. Failures are those of `bpm_renderer_run_phases`; index 0 gives
+/// `BPM_ERROR_INVALID_ARGUMENT`.
+///
+/// Thread safety: one thread at a time per renderer.
+///
+/// # Safety
+/// `renderer` is NULL or a live handle.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_renderer_run_phase_index(
+    renderer: *mut BpmRenderer,
+    index: u64,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_renderer_run_phase_index", || {
+            require(renderer, "renderer")?;
+            if index == 0 {
+                return Err(fail(
+                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                    "phase indices count from 1",
+                ));
+            }
+            // SAFETY: checked non-NULL; the handle is used by one thread at a time (contract).
+            let r = unsafe { &mut *renderer };
+            match &mut r.integrator {
+                Integrator::Photon(p) => p.run_phase_index(index),
+                Integrator::Path(p) => p.run_pass_index(index),
+            }
+            .map_err(phase_failure)
+        })
+    })
+}
+
 /// Releases a renderer; NULL is allowed and does nothing.
 ///
 /// Thread safety: no other call may use the renderer at the same time or after.
@@ -822,24 +877,7 @@ pub unsafe extern "C" fn bpm_renderer_run_phases(
                     Integrator::Photon(p) => p.run_phase(),
                     Integrator::Path(p) => p.run_pass(),
                 };
-                match result {
-                    Ok(()) => {}
-                    Err(RenderError::Trace(TraceError(INVALID_HIT))) => {
-                        return Err(fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, "the tracer returned a hit with a material index out of range or NaN data"));
-                    }
-                    Err(RenderError::Trace(TraceError(code))) => {
-                        return Err(fail(
-                            BpmStatus::BPM_ERROR_CALLBACK_FAILED,
-                            format!("a tracer callback returned status {code}"),
-                        ));
-                    }
-                    Err(RenderError::Store(e)) => {
-                        return Err(fail(
-                            BpmStatus::BPM_ERROR_INTERNAL,
-                            format!("the photon store refused the camera photons: {e}"),
-                        ))
-                    }
-                }
+                result.map_err(phase_failure)?;
                 if let Some(cb) = progress {
                     // SAFETY: the caller's callback with the caller's `user`.
                     if unsafe { cb(user, done, phases) } != 0 {

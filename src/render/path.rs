@@ -61,14 +61,19 @@ impl<'a> PathTracer<'a> {
 
     /// Adds one pass of `samples_per_pixel` paths per pixel.
     pub fn run_pass(&mut self) -> Result<(), RenderError> {
+        self.run_pass_index(self.film.frames() as u64 + 1)
+    }
+
+    /// Adds the pass with index `pass` (from 1); its random streams come from the index alone.
+    pub fn run_pass_index(&mut self, pass: u64) -> Result<(), RenderError> {
+        let pass = pass.max(1);
         match self.pool.clone() {
-            Some(pool) => pool.install(|| self.pass()),
-            None => self.pass(),
+            Some(pool) => pool.install(|| self.pass(pass)),
+            None => self.pass(pass),
         }
     }
 
-    fn pass(&mut self) -> Result<(), RenderError> {
-        let pass = self.film.frames() as u64 + 1;
+    fn pass(&mut self, pass: u64) -> Result<(), RenderError> {
         let spp = self.params.samples_per_pixel.max(1) as usize;
         let items = self.film.pixels() * spp;
         let chunks: Vec<Vec<PixelGain>> = (0..items)

@@ -465,16 +465,24 @@ impl<'a> Renderer<'a> {
         self.film.image()
     }
 
-    /// Renders one more phase and adds it to the image.
+    /// Renders one more phase and adds it to the image: the phase whose index follows the
+    /// phases so far.
     pub fn run_phase(&mut self) -> Result<(), RenderError> {
+        self.run_phase_index(self.film.frames() as u64 + 1)
+    }
+
+    /// Renders the phase with index `phase` (from 1) and adds it to the image. A phase's random
+    /// streams and radii come from its index alone, so phases rendered by several renderers,
+    /// in any order, sum to the image of running them in sequence.
+    pub fn run_phase_index(&mut self, phase: u64) -> Result<(), RenderError> {
+        let phase = phase.max(1);
         match self.pool.clone() {
-            Some(pool) => pool.install(|| self.phase()),
-            None => self.phase(),
+            Some(pool) => pool.install(|| self.phase(phase)),
+            None => self.phase(phase),
         }
     }
 
-    fn phase(&mut self) -> Result<(), RenderError> {
-        let phase = self.film.frames() as u64 + 1;
+    fn phase(&mut self, phase: u64) -> Result<(), RenderError> {
         let mut times = StageTimes::default();
         let (direct, photons, volume_photons) = self.camera_pass(phase, &mut times)?;
         let mut photons = photons;
