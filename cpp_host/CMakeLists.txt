@@ -18,9 +18,21 @@ target_include_directories(bpm_host PUBLIC src)
 target_include_directories(bpm_host SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
 target_link_libraries(bpm_host PUBLIC bpm::bpm embree tinyobjloader::tinyobjloader)
 
-add_executable(bpm-render src/main.cpp)
+# bpm-render; with MPI (Debian's Open MPI) when it is found, so that `mpirun -n K bpm-render`
+# spreads phases over processes. A plain start of the same binary runs without MPI.
+add_executable(bpm-render src/main.cpp src/distributed.cpp)
 target_compile_options(bpm-render PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-render PRIVATE bpm_host)
+if(NOT DEFINED BPM_WITH_MPI)
+    find_package(MPI COMPONENTS CXX QUIET)
+    set(BPM_WITH_MPI ${MPI_CXX_FOUND} CACHE BOOL "Build bpm-render with MPI")
+endif()
+if(BPM_WITH_MPI)
+    find_package(MPI REQUIRED COMPONENTS CXX)
+    target_compile_definitions(bpm-render PRIVATE BPM_WITH_MPI)
+    target_link_libraries(bpm-render PRIVATE MPI::MPI_CXX)
+endif()
+message(STATUS "bpm-render with MPI: ${BPM_WITH_MPI}")
 
 # The end-to-end benchmark over the three scenes and the store kinds.
 add_executable(bpm-bench src/bench_main.cpp)
@@ -58,6 +70,27 @@ if(BPM_BUILD_TESTS)
              COMMAND $<TARGET_FILE:bpm-store-peer> --reps 1 ${BENCH_SMOKE}/cornell_box.capture
                      ${BENCH_SMOKE}/room.capture ${BENCH_SMOKE}/light_guide.capture)
     set_tests_properties(bench.store_peer_equal_answers PROPERTIES FIXTURES_REQUIRED bench_captures)
+
+    # Distributed rendering under mpirun (when built with MPI).
+    if(BPM_WITH_MPI AND MPIEXEC_EXECUTABLE)
+        foreach(case equal_images time_budget failing_rank)
+            add_test(NAME mpi.${case}
+                     COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/mpi_test.sh" ${case}
+                             $<TARGET_FILE:bpm-render> $<TARGET_FILE:bpm_host_tests>
+                             "${CMAKE_CURRENT_SOURCE_DIR}/scenes" "${MPIEXEC_EXECUTABLE}")
+        endforeach()
+        set_tests_properties(mpi.equal_images mpi.time_budget mpi.failing_rank PROPERTIES RUN_SERIAL TRUE)
+        # The build without MPI still compiles and renders the same image.
+        add_executable(bpm-render-serial src/main.cpp src/distributed.cpp)
+        target_compile_options(bpm-render-serial PRIVATE ${BPM_HOST_WARNINGS})
+        target_link_libraries(bpm-render-serial PRIVATE bpm_host)
+        add_test(NAME mpi.serial_build_renders_the_same
+                 COMMAND bash -c "set -e; d=$(mktemp -d); trap 'rm -rf $d' EXIT; \
+                     a=(${CMAKE_CURRENT_SOURCE_DIR}/scenes/cornell_box.obj --width 32 --height 32 --light-paths 5000 --phases 3 -q); \
+                     $<TARGET_FILE:bpm-render-serial> \"\${a[@]}\" -o $d/s.png; \
+                     $<TARGET_FILE:bpm-render> \"\${a[@]}\" -o $d/m.png; \
+                     $<TARGET_FILE:bpm_host_tests> --compare-pfm $d/s.pfm $d/m.pfm 0")
+    endif()
 
     # The command line: each error case exits non-zero with one line on stderr.
     foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases

@@ -1,5 +1,6 @@
 // bpm-render: renders an OBJ scene with bpm's photon pipeline, tracing rays with Embree 3.
 #include "cli.h"
+#include "distributed.h"
 #include "embree_tracer.h"
 #include "image_io.h"
 #include "renderer.h"
@@ -115,33 +116,10 @@ void print_summary(const Options& o, const Scene& scene, const CameraSpec& cam, 
 }
 
 int run(const Options& o) {
-    Scene scene = load_obj(o.scene);
-    for (const std::string& w : scene.warnings) {
-        if (!o.quiet) std::fprintf(stderr, "bpm-render: warning: %s\n", w.c_str());
-    }
-    if (scene.emitters.empty()) throw SceneError(o.scene + ": no emissive faces (give a material Ke > 0)");
-    const std::string camera_file = o.camera_file.empty() ? camera_path_for(o.scene) : o.camera_file;
-    CameraSpec cam = load_camera(camera_file);
-    if (o.width) cam.width = *o.width;
-    if (o.height) cam.height = *o.height;
-
-    BpmRenderParams params;
-    BpmStatus st = bpm_render_params_default(&params);
-    if (st != BPM_OK) throw BpmError("bpm_render_params_default", st);
-    st = bpm_store_params_default(o.store, &params.store);
-    if (st != BPM_OK) throw BpmError("bpm_store_params_default", st);
-    params.integrator = o.integrator;
-    params.seed = o.seed;
-    params.threads = o.threads;
-    params.group_by_material = o.group_by_material ? 1 : 0;
-    if (o.light_paths) params.light_paths = *o.light_paths;
-    if (o.samples_per_pixel) params.samples_per_pixel = *o.samples_per_pixel;
-    if (o.max_depth) params.max_depth = *o.max_depth;
-    if (o.radius_scale) params.radius_scale = *o.radius_scale;
-
-    EmbreeTracer tracer(scene.mesh);
-    BpmTracer table = tracer.callbacks();
-    Renderer renderer(scene, cam, params, table);
+    RenderJob job = prepare_job(o);
+    Scene& scene = job.scene;
+    CameraSpec& cam = job.camera;
+    Renderer& renderer = *job.renderer;
 
     Progress progress;
     progress.enabled = !o.quiet;
@@ -160,15 +138,51 @@ int run(const Options& o) {
     const double wall = seconds_since(t0);
     progress.finish();
 
-    Image image = renderer.image();
-    const std::string hdr_path = o.hdr_output.empty() ? with_extension(o.output, ".pfm") : o.hdr_output;
-    write_png(o.output, image, o.exposure);
-    write_pfm(hdr_path, image);
+    const std::string hdr_path = write_images(o, renderer.image());
     if (!o.quiet) print_summary(o, scene, cam, renderer.stats(), wall, hdr_path);
     return 0;
 }
 
 }  // namespace
+
+RenderJob prepare_job(const Options& o) {
+    RenderJob job;
+    job.scene = load_obj(o.scene);
+    for (const std::string& w : job.scene.warnings) {
+        if (!o.quiet) std::fprintf(stderr, "bpm-render: warning: %s\n", w.c_str());
+    }
+    if (job.scene.emitters.empty()) throw SceneError(o.scene + ": no emissive faces (give a material Ke > 0)");
+    const std::string camera_file = o.camera_file.empty() ? camera_path_for(o.scene) : o.camera_file;
+    job.camera = load_camera(camera_file);
+    if (o.width) job.camera.width = *o.width;
+    if (o.height) job.camera.height = *o.height;
+
+    BpmRenderParams& params = job.params;
+    BpmStatus st = bpm_render_params_default(&params);
+    if (st != BPM_OK) throw BpmError("bpm_render_params_default", st);
+    st = bpm_store_params_default(o.store, &params.store);
+    if (st != BPM_OK) throw BpmError("bpm_store_params_default", st);
+    params.integrator = o.integrator;
+    params.seed = o.seed;
+    params.threads = o.threads;
+    params.group_by_material = o.group_by_material ? 1 : 0;
+    if (o.light_paths) params.light_paths = *o.light_paths;
+    if (o.samples_per_pixel) params.samples_per_pixel = *o.samples_per_pixel;
+    if (o.max_depth) params.max_depth = *o.max_depth;
+    if (o.radius_scale) params.radius_scale = *o.radius_scale;
+
+    job.tracer = std::make_unique<EmbreeTracer>(job.scene.mesh);
+    job.renderer = std::make_unique<Renderer>(job.scene, job.camera, params, job.tracer->callbacks());
+    return job;
+}
+
+std::string write_images(const Options& o, const Image& image) {
+    const std::string hdr_path = o.hdr_output.empty() ? with_extension(o.output, ".pfm") : o.hdr_output;
+    write_png(o.output, image, o.exposure);
+    write_pfm(hdr_path, image);
+    return hdr_path;
+}
+
 }  // namespace bpm_host
 
 int main(int argc, char** argv) {
@@ -179,6 +193,7 @@ int main(int argc, char** argv) {
             std::fputs(usage().c_str(), stdout);
             return 0;
         }
+        if (mpi_launched()) return run_distributed(o);
         return run(o);
     } catch (const UsageError& e) {
         std::fprintf(stderr, "bpm-render: %s\n", e.what());

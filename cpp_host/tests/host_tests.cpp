@@ -7,6 +7,7 @@
 #include "renderer.h"
 #include "scene.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -531,7 +532,26 @@ const std::map<std::string, std::function<void()>>& all_tests() {
 
 }  // namespace
 
+// `--compare-pfm A B TOL`: exit 0 when the two images have the same size and every value
+// differs by at most TOL relative to the larger magnitude (or TOL absolutely below 1).
+int compare_pfm(const char* a, const char* b, double tol) {
+    Image x = read_pfm(a), y = read_pfm(b);
+    if (x.width != y.width || x.height != y.height) {
+        std::printf("sizes differ: %ux%u vs %ux%u\n", x.width, x.height, y.width, y.height);
+        return 1;
+    }
+    double worst = 0.0;
+    for (size_t k = 0; k < x.rgb.size(); ++k) {
+        const double d = std::fabs(double(x.rgb[k]) - double(y.rgb[k]));
+        const double scale = std::max({1.0, std::fabs(double(x.rgb[k])), std::fabs(double(y.rgb[k]))});
+        worst = std::max(worst, d / scale);
+    }
+    std::printf("largest relative difference %.3g (tolerance %.3g)\n", worst, tol);
+    return worst <= tol ? 0 : 1;
+}
+
 int main(int argc, char** argv) {
+    if (argc == 5 && std::string(argv[1]) == "--compare-pfm") return compare_pfm(argv[2], argv[3], std::atof(argv[4]));
     const auto& tests = all_tests();
     std::vector<std::string> names;
     for (int i = 1; i < argc; ++i) names.push_back(argv[i]);
