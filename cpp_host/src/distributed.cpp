@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include <sched.h>
 #include <unistd.h>
 #endif
 
@@ -97,8 +98,14 @@ int distributed(const Options& given) {
     MPI_Comm_free(&local);
     Options o = given;
     if (o.threads == 0) {
+        // Never more threads than the cores this rank may run on: mpirun binds ranks to cores
+        // by default (one core each when there are at most two), and oversubscribing a core
+        // only costs.
         const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-        o.threads = std::max(1u, cores / unsigned(local_size));
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        const unsigned allowed = sched_getaffinity(0, sizeof set, &set) == 0 ? unsigned(CPU_COUNT(&set)) : cores;
+        o.threads = std::max(1u, std::min(allowed, cores / unsigned(local_size)));
     }
     if (rank != 0) o.quiet = true;
 
@@ -179,7 +186,7 @@ int distributed(const Options& given) {
         const double wall = seconds_since(t0);
         std::printf("scene       %s: %zu triangles\n", o.scene.c_str(), job->scene.mesh.triangle_count());
         std::printf("image       %ux%u -> %s, %s\n", width, height, o.output.c_str(), hdr.c_str());
-        std::printf("ranks       %d, %u threads each on rank 0's machine (%d ranks there)\n", size, o.threads,
+        std::printf("ranks       %d; rank 0 runs %u threads (%d ranks on its machine)\n", size, o.threads,
                     local_size);
         std::printf("phases      %.0f in %.2f s: %.2f phases/s in all\n", phases, wall, phases / wall);
         for (int k = 0; k < size; ++k) {
