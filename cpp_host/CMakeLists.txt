@@ -68,7 +68,8 @@ if(BPM_BUILD_TESTS)
     set_tests_properties(bench.smoke PROPERTIES FIXTURES_SETUP bench_captures)
     add_test(NAME bench.store_peer_equal_answers
              COMMAND $<TARGET_FILE:bpm-store-peer> --reps 1 ${BENCH_SMOKE}/cornell_box.capture
-                     ${BENCH_SMOKE}/room.capture ${BENCH_SMOKE}/light_guide.capture)
+                     ${BENCH_SMOKE}/room.capture ${BENCH_SMOKE}/light_guide.capture
+                     ${BENCH_SMOKE}/cornell_fog.volume.capture)
     set_tests_properties(bench.store_peer_equal_answers PROPERTIES FIXTURES_REQUIRED bench_captures)
 
     # Distributed rendering under mpirun (when built with MPI).

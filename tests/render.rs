@@ -1190,3 +1190,36 @@ fn phases_by_index_in_any_order_sum_to_the_sequential_image() {
         assert!((*x - *y).abs().max_element() <= 1e-5 * x.max_element().max(1e-3));
     }
 }
+
+#[test]
+fn dense_fog_with_stores_grouped_by_material_renders() {
+    // Every camera path scatters before it reaches a surface: a phase without surface photons,
+    // whose grouped map holds no store at all.
+    use bpm::render::medium::{Media, Medium};
+    let mut tracer = TriangleTracer::default();
+    let (materials, emitters) = small_room(&mut tracer);
+    let scene = Scene {
+        camera: room_camera(),
+        materials,
+        emitters,
+        tracer: &tracer,
+    };
+    let mut r = Renderer::new(
+        scene,
+        RenderParams {
+            light_paths: 2_000,
+            group_by_material: true,
+            ..RenderParams::default()
+        },
+    );
+    r.set_media(Media::filling(Medium {
+        sigma_a: Vec3::splat(1.0),
+        sigma_s: Vec3::splat(1e4),
+        g: 0.0,
+    }));
+    r.run_phase().unwrap();
+    let s = r.stats();
+    assert_eq!(s.camera_photons, 0);
+    assert!(s.volume_photons > 0);
+    assert!(r.image().iter().all(|c| c.is_finite()));
+}

@@ -50,7 +50,15 @@ class PhaseCounter {
 public:
     PhaseCounter() {
         MPI_Win_allocate(sizeof(int64_t), sizeof(int64_t), MPI_INFO_NULL, MPI_COMM_WORLD, &base_, &win_);
-        *base_ = 0;
+        int rank = 0;
+        MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+        if (rank == 0) {
+            // A local store into the window, made visible inside an access epoch.
+            MPI_Win_lock(MPI_LOCK_EXCLUSIVE, 0, 0, win_);
+            *base_ = 0;
+            MPI_Win_sync(win_);
+            MPI_Win_unlock(0, win_);
+        }
         MPI_Barrier(MPI_COMM_WORLD);
     }
     ~PhaseCounter() { MPI_Win_free(&win_); }
@@ -153,6 +161,17 @@ int distributed(const Options& given) {
                 const char* m = &messages[size_t(k) * kMessage];
                 if (m[0] != '\0') std::fprintf(stderr, "bpm-render: rank %d of %d: %s\n", k, size, m);
             }
+        }
+        return 1;
+    }
+
+    // Every rank's image must have the same size (MPMD runs may give ranks other arguments).
+    long long size_range[2] = {(long long)r.sum.size(), -(long long)r.sum.size()}, all_range[2] = {0, 0};
+    MPI_Allreduce(size_range, all_range, 2, MPI_LONG_LONG, MPI_MAX, MPI_COMM_WORLD);
+    if (all_range[0] != -all_range[1]) {
+        if (rank == 0) {
+            std::fprintf(stderr, "bpm-render: the ranks' images differ in size (from %lld to %lld floats): give every rank the same --width and --height\n",
+                         -all_range[1], all_range[0]);
         }
         return 1;
     }

@@ -230,7 +230,9 @@ Capture sample_of(const Capture& cap, size_t max_queries) {
     s.radii = cap.radii;
     const size_t np = cap.points.size() / 3, ns = cap.segments.size();
     const size_t pstep = std::max<size_t>(1, np / max_queries), sstep = std::max<size_t>(1, ns / max_queries);
-    for (size_t q = 0; q < np; q += pstep) s.points.insert(s.points.end(), &cap.points[3 * q], &cap.points[3 * q + 3]);
+    for (size_t q = 0; q < np; q += pstep) {
+        s.points.insert(s.points.end(), cap.points.data() + 3 * q, cap.points.data() + 3 * q + 3);
+    }
     for (size_t q = 0; q < ns; q += sstep) s.segments.push_back(cap.segments[q]);
     return s;
 }

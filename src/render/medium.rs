@@ -82,7 +82,7 @@ impl Medium {
     pub fn sample_phase(&self, wo: Vec3, u: [f32; 2]) -> (Vec3, f32) {
         let g = self.g;
         // The cosine between the path's direction so far (-wo) and the new one (inverse CDF).
-        let cos = if g.abs() < 1e-3 {
+        let cos = if g.abs() < ISOTROPIC_G {
             1.0 - 2.0 * u[0]
         } else {
             let s = (1.0 - g * g) / (1.0 + g - 2.0 * g * u[0]);
@@ -104,9 +104,15 @@ fn tr(sigma: f32, d: f32) -> f32 {
     }
 }
 
+/// Below this |g| the phase function is taken as isotropic, where its sampling is too.
+const ISOTROPIC_G: f32 = 1e-3;
+
 /// Henyey-Greenstein density over solid angle for the cosine between the propagation
-/// directions before and after scattering.
+/// directions before and after scattering (isotropic for |g| < 1e-3, as it is sampled).
 pub fn henyey_greenstein(cos: f32, g: f32) -> f32 {
+    if g.abs() < ISOTROPIC_G {
+        return 1.0 / (4.0 * PI);
+    }
     let d = 1.0 + g * g - 2.0 * g * cos;
     (1.0 - g * g) / (4.0 * PI * d * d.max(1e-12).sqrt())
 }

@@ -232,8 +232,12 @@ impl PhotonMap {
     /// Global indices of the photons whose spheres contain `p`, from the store that a hit on
     /// `material` reads (`local` is scratch for grouped maps).
     fn query(&self, material: u32, p: Vec3, found: &mut Vec<u32>, local: &mut Vec<u32>) {
-        if self.members.is_empty() {
-            return self.stores[0].query_point(p, found);
+        if self.by_material.is_empty() {
+            // Ungrouped: one store (of possibly no photons).
+            if let Some(store) = self.stores.first() {
+                store.query_point(p, found);
+            }
+            return;
         }
         let Some(&s) = self
             .by_material
@@ -248,9 +252,10 @@ impl PhotonMap {
         found.extend(local.iter().map(|&id| members[id as usize]));
     }
 
-    /// Stats of the first (largest) store.
+    /// Stats of the first (largest) store; empty ones when there is none (a grouped map of
+    /// a phase without surface photons, as in dense fog).
     fn stats(&self) -> crate::store::StoreStats {
-        self.stores[0].stats()
+        self.stores.first().map(|s| s.stats()).unwrap_or_default()
     }
 }
 

@@ -203,6 +203,18 @@ int main(void) {
     bad.emitter_count = 1;
     CHECK(bpm_renderer_create(&bad, &params, &tracer, &r) == BPM_ERROR_NON_FINITE, "NaN vertex");
 
+    /* Phases by index: NULL and index 0 refused; a given index runs. */
+    CHECK(bpm_renderer_run_phase_index(NULL, 1) == BPM_ERROR_NULL_POINTER, "run_phase_index NULL");
+    CHECK(bpm_renderer_create(&scene, &params, &tracer, &r) == BPM_OK, "create for indices");
+    CHECK(bpm_renderer_run_phase_index(r, 0) == BPM_ERROR_INVALID_ARGUMENT, "index 0");
+    CHECK(bpm_renderer_run_phase_index(r, 5) == BPM_OK, "index 5");
+    {
+        BpmRenderStats stats;
+        CHECK(bpm_renderer_stats(r, &stats) == BPM_OK && stats.phases == 1, "one phase by index");
+    }
+    bpm_renderer_release(r);
+    r = NULL;
+
     /* Media: the box filled with fog renders; bad media are refused. */
     BpmMedium fog = {{0.05f, 0.05f, 0.05f}, {0.2f, 0.2f, 0.2f}, 0.3f};
     BpmScene foggy = scene;
@@ -218,6 +230,10 @@ int main(void) {
         CHECK(bpm_renderer_image(r, rgb, 16 * 16 * 3) == BPM_OK && isfinite(rgb[0]) && rgb[0] > 0.0f, "fog image");
         CHECK(bpm_renderer_stats(r, &stats) == BPM_OK && stats.volume_photons > 0, "volume photons");
     }
+    CHECK(bpm_renderer_write_volume_capture(r, "/nonexistent-dir/v.capture") == BPM_ERROR_INVALID_ARGUMENT,
+          "no volume capture without capture on");
+    CHECK(bpm_renderer_set_capture(r, 1) == BPM_OK && bpm_renderer_run_phases(r, 1, NULL, NULL) == BPM_OK, "capture");
+    CHECK(bpm_renderer_write_volume_capture(r, "/nonexistent-dir/v.capture") == BPM_ERROR_IO, "volume capture: IO error");
     bpm_renderer_release(r);
     r = NULL;
     BpmMedium bad_medium = fog;
