@@ -65,17 +65,23 @@ public:
     PhaseCounter(const PhaseCounter&) = delete;
     PhaseCounter& operator=(const PhaseCounter&) = delete;
 
-    // The next index (from 0) of the whole run.
-    int64_t take() {
-        const int64_t one = 1;
+    // The next index (from 0) of the whole run; `kStopped` or more once a rank has failed.
+    int64_t take() { return add(1); }
+
+    // Tells every rank to stop taking phases (a rank failed): no one renders on in vain.
+    void stop() { add(kStopped); }
+
+    static constexpr int64_t kStopped = int64_t(1) << 60;
+
+private:
+    int64_t add(int64_t n) {
         int64_t got = 0;
         MPI_Win_lock(MPI_LOCK_SHARED, 0, 0, win_);
-        MPI_Fetch_and_op(&one, &got, MPI_INT64_T, 0, 0, MPI_SUM, win_);
+        MPI_Fetch_and_op(&n, &got, MPI_INT64_T, 0, 0, MPI_SUM, win_);
         MPI_Win_unlock(0, win_);
         return got;
     }
 
-private:
     int64_t* base_ = nullptr;
     MPI_Win win_ = MPI_WIN_NULL;
 };
@@ -132,6 +138,7 @@ int distributed(const Options& given) {
             // A time budget: every rank renders at least one phase, then until the time is up.
             if (o.phases == 0 && done > 0 && seconds_since(t0) >= o.time_seconds) break;
             const int64_t k = counter.take();
+            if (k >= PhaseCounter::kStopped) break;  // another rank failed
             if (o.phases > 0 && k >= int64_t(o.phases)) break;
             job->renderer->run_index(uint64_t(k) + 1);
             ++done;
@@ -147,6 +154,7 @@ int distributed(const Options& given) {
         for (size_t i = 0; i < mean.rgb.size(); ++i) r.sum[i] = double(mean.rgb[i]) * r.phases;
     } catch (const std::exception& e) {
         fail_with(r, e.what());
+        counter.stop();
     }
     if (rank == 0 && !o.quiet && isatty(2)) std::fputc('\n', stderr);
 
