@@ -1013,6 +1013,50 @@ pub unsafe extern "C" fn bpm_renderer_set_capture(
     })
 }
 
+/// The body of both capture writers: the surface capture, or with `volume` its volume part.
+///
+/// # Safety
+/// As for `bpm_renderer_write_capture`.
+unsafe fn write_capture_file(
+    renderer: *const BpmRenderer,
+    path: *const std::ffi::c_char,
+    function: &str,
+    volume: bool,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of(function, || {
+            require(renderer, "renderer")?;
+            require(path, "path")?;
+            // SAFETY: checked non-NULL; the caller passes a NUL-terminated string.
+            let path = unsafe { std::ffi::CStr::from_ptr(path) }
+                .to_str()
+                .map_err(|_| fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, "path is not UTF-8"))?;
+            // SAFETY: checked non-NULL; a live handle.
+            let r = unsafe { &*renderer };
+            let captured = match &r.integrator {
+                Integrator::Photon(p) if volume => p.captured_volume(),
+                Integrator::Photon(p) => p.captured(),
+                Integrator::Path(_) => None,
+            }
+            .ok_or_else(|| {
+                fail(
+                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                    if volume {
+                        "no phase with volume photons has run with capture on (bpm_renderer_set_capture)"
+                    } else {
+                        "no phase has run with capture on (bpm_renderer_set_capture)"
+                    },
+                )
+            })?;
+            let io = |e: std::io::Error| fail(BpmStatus::BPM_ERROR_IO, format!("{path}: {e}"));
+            let file = std::fs::File::create(path).map_err(io)?;
+            let mut w = std::io::BufWriter::new(file);
+            captured.write_to(&mut w).map_err(io)?;
+            std::io::Write::flush(&mut w).map_err(io)
+        })
+    })
+}
+
 /// Writes the last captured phase to the file `path` (a NUL-terminated UTF-8 string), in the
 /// little-endian format: magic `BPMCAPT1`; u64 photon, point and segment counts; per photon
 /// f32 x, y, z, radius; per point f32 x, y, z; per segment f32 origin x, y, z, unit direction
@@ -1030,33 +1074,8 @@ pub unsafe extern "C" fn bpm_renderer_write_capture(
     renderer: *const BpmRenderer,
     path: *const std::ffi::c_char,
 ) -> BpmStatus {
-    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
-        status_of("bpm_renderer_write_capture", || {
-            require(renderer, "renderer")?;
-            require(path, "path")?;
-            // SAFETY: checked non-NULL; the caller passes a NUL-terminated string.
-            let path = unsafe { std::ffi::CStr::from_ptr(path) }
-                .to_str()
-                .map_err(|_| fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, "path is not UTF-8"))?;
-            // SAFETY: checked non-NULL; a live handle.
-            let r = unsafe { &*renderer };
-            let captured = match &r.integrator {
-                Integrator::Photon(p) => p.captured(),
-                Integrator::Path(_) => None,
-            }
-            .ok_or_else(|| {
-                fail(
-                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
-                    "no phase has run with capture on (bpm_renderer_set_capture)",
-                )
-            })?;
-            let io = |e: std::io::Error| fail(BpmStatus::BPM_ERROR_IO, format!("{path}: {e}"));
-            let file = std::fs::File::create(path).map_err(io)?;
-            let mut w = std::io::BufWriter::new(file);
-            captured.write_to(&mut w).map_err(io)?;
-            std::io::Write::flush(&mut w).map_err(io)
-        })
-    })
+    // SAFETY: forwarded under the same contract.
+    unsafe { write_capture_file(renderer, path, "bpm_renderer_write_capture", false) }
 }
 
 /// Writes the volume part of the last captured phase to the file `path` (a NUL-terminated
@@ -1076,31 +1095,6 @@ pub unsafe extern "C" fn bpm_renderer_write_volume_capture(
     renderer: *const BpmRenderer,
     path: *const std::ffi::c_char,
 ) -> BpmStatus {
-    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
-        status_of("bpm_renderer_write_volume_capture", || {
-            require(renderer, "renderer")?;
-            require(path, "path")?;
-            // SAFETY: checked non-NULL; the caller passes a NUL-terminated string.
-            let path = unsafe { std::ffi::CStr::from_ptr(path) }
-                .to_str()
-                .map_err(|_| fail(BpmStatus::BPM_ERROR_INVALID_ARGUMENT, "path is not UTF-8"))?;
-            // SAFETY: checked non-NULL; a live handle.
-            let r = unsafe { &*renderer };
-            let captured = match &r.integrator {
-                Integrator::Photon(p) => p.captured_volume(),
-                Integrator::Path(_) => None,
-            }
-            .ok_or_else(|| {
-                fail(
-                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
-                    "no phase with volume photons has run with capture on (bpm_renderer_set_capture)",
-                )
-            })?;
-            let io = |e: std::io::Error| fail(BpmStatus::BPM_ERROR_IO, format!("{path}: {e}"));
-            let file = std::fs::File::create(path).map_err(io)?;
-            let mut w = std::io::BufWriter::new(file);
-            captured.write_to(&mut w).map_err(io)?;
-            std::io::Write::flush(&mut w).map_err(io)
-        })
-    })
+    // SAFETY: forwarded under the same contract.
+    unsafe { write_capture_file(renderer, path, "bpm_renderer_write_volume_capture", true) }
 }
