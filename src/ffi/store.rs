@@ -294,6 +294,41 @@ thread_local! {
     static SEGMENT_HITS: Cell<Vec<SegmentHit>> = const { Cell::new(Vec::new()) };
 }
 
+/// The loop both batch calls share: `query(k, total, hits)` fills `hits` with query `k`'s hits
+/// and writes them from position `total` on; the offsets, `*out_total` and the short-buffer
+/// rule are kept here.
+///
+/// # Safety
+/// `offsets` is writable for `n + 1` entries and `out_total` for one.
+unsafe fn run_batch<H: 'static>(
+    scratch: &'static LocalKey<Cell<Vec<H>>>,
+    n: usize,
+    offsets: *mut usize,
+    out_total: *mut usize,
+    capacity: usize,
+    mut query: impl FnMut(usize, usize, &mut Vec<H>) -> FfiResult<()>,
+) -> FfiResult<()> {
+    let total = with_scratch(scratch, |hits| -> FfiResult<usize> {
+        let mut total = 0usize;
+        // SAFETY: `offsets` is writable for `n + 1` entries.
+        unsafe { write_at(offsets, 0, 0) };
+        for k in 0..n {
+            hits.clear();
+            query(k, total, hits)?;
+            total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
+            // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+            unsafe { write_at(offsets, k + 1, total) };
+        }
+        Ok(total)
+    })?;
+    // SAFETY: `out_total` is writable by the contract.
+    unsafe { write_at(out_total, 0, total) };
+    if total > capacity {
+        return Err(too_small(total, capacity));
+    }
+    Ok(())
+}
+
 /// Runs `f` with this thread's scratch vector, empty. The vector is taken out of its slot for
 /// the call, so a callback that queries again on the same thread gets a slot of its own; the
 /// larger of the two is kept afterwards, so the scratch only grows.
@@ -705,28 +740,15 @@ pub unsafe extern "C" fn bpm_store_query_points(
             check_output(ids, capacity, "ids")?;
             // SAFETY: `points` is NULL or readable for `n` points at the stride.
             unsafe { check_points(points, point_stride_bytes, n) }?;
-            let total = with_scratch(&POINT_HITS, |hits| -> FfiResult<usize> {
-                let mut total = 0usize;
-                // SAFETY: `offsets` is writable for `n + 1` entries.
-                unsafe { write_at(offsets, 0, 0) };
-                for k in 0..n {
-                    hits.clear();
-                    // SAFETY: `k < n` and the points were checked above.
-                    store.query_point(unsafe { read_point(points, point_stride_bytes, k) }, hits);
-                    // SAFETY: `ids` is writable for `capacity` elements.
-                    unsafe { write_ids(ids, capacity, total, hits) };
-                    total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
-                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-                    unsafe { write_at(offsets, k + 1, total) };
-                }
-                Ok(total)
-            })?;
-            // SAFETY: `out_total` is non-null and writable by the contract.
-            unsafe { write_at(out_total, 0, total) };
-            if total > capacity {
-                return Err(too_small(total, capacity));
-            }
-            Ok(())
+            let query = |k: usize, total: usize, hits: &mut Vec<_>| {
+                // SAFETY: `k < n` and the points were checked above.
+                store.query_point(unsafe { read_point(points, point_stride_bytes, k) }, hits);
+                // SAFETY: `ids` is writable for `capacity` elements.
+                unsafe { write_ids(ids, capacity, total, hits) };
+                Ok(())
+            };
+            // SAFETY: `offsets` and `out_total` were checked above.
+            unsafe { run_batch(&POINT_HITS, n, offsets, out_total, capacity, query) }
         })
     })
 }
@@ -772,29 +794,16 @@ pub unsafe extern "C" fn bpm_store_query_segments(
             check_output(ts, if ts.is_null() { 0 } else { capacity }, "ts")?;
             // SAFETY: `segments` is NULL or readable for `n` segments.
             unsafe { check_segments(segments, n) }?;
-            let total = with_scratch(&SEGMENT_HITS, |hits| -> FfiResult<usize> {
-                let mut total = 0usize;
-                // SAFETY: `offsets` is writable for `n + 1` entries.
-                unsafe { write_at(offsets, 0, 0) };
-                for k in 0..n {
-                    hits.clear();
-                    // SAFETY: `k < n`; the segment was checked above.
-                    let seg = unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
-                    store.query_segment(&seg, hits);
-                    // SAFETY: `ids` and a non-null `ts` are writable for `capacity` elements.
-                    unsafe { write_segment_hits(ids, ts, capacity, total, hits) };
-                    total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
-                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-                    unsafe { write_at(offsets, k + 1, total) };
-                }
-                Ok(total)
-            })?;
-            // SAFETY: `out_total` is non-null and writable by the contract.
-            unsafe { write_at(out_total, 0, total) };
-            if total > capacity {
-                return Err(too_small(total, capacity));
-            }
-            Ok(())
+            let query = |k: usize, total: usize, hits: &mut Vec<_>| {
+                // SAFETY: `k < n`; the segment was checked above.
+                let seg = unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
+                store.query_segment(&seg, hits);
+                // SAFETY: `ids` and a non-null `ts` are writable for `capacity` elements.
+                unsafe { write_segment_hits(ids, ts, capacity, total, hits) };
+                Ok(())
+            };
+            // SAFETY: `offsets` and `out_total` were checked above.
+            unsafe { run_batch(&SEGMENT_HITS, n, offsets, out_total, capacity, query) }
         })
     })
 }
