@@ -67,10 +67,7 @@ impl<'a> PathTracer<'a> {
     /// Adds the pass with index `pass` (from 1); its random streams come from the index alone.
     pub fn run_pass_index(&mut self, pass: u64) -> Result<(), RenderError> {
         let pass = pass.max(1);
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.pass(pass)),
-            None => self.pass(pass),
-        }
+        super::pipeline::in_pool(self.pool.clone(), || self.pass(pass))
     }
 
     fn pass(&mut self, pass: u64) -> Result<(), RenderError> {

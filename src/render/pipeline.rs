@@ -392,6 +392,25 @@ pub struct Renderer<'a> {
     media: Media,
 }
 
+/// Runs `f` in `pool`, or in rayon's global pool for none.
+pub(crate) fn in_pool<R: Send>(
+    pool: Option<Arc<rayon::ThreadPool>>,
+    f: impl FnOnce() -> R + Send,
+) -> R {
+    match pool {
+        Some(pool) => pool.install(f),
+        None => f(),
+    }
+}
+
+/// Adds the seconds `f` takes to `seconds`.
+fn timed<R>(seconds: &mut f64, f: impl FnOnce() -> R) -> R {
+    let t = Instant::now();
+    let r = f();
+    *seconds += t.elapsed().as_secs_f64();
+    r
+}
+
 /// A pool of `threads` workers, or none for rayon's global pool.
 pub(crate) fn worker_pool(threads: u32) -> Option<Arc<rayon::ThreadPool>> {
     (threads > 0)
@@ -481,10 +500,7 @@ impl<'a> Renderer<'a> {
     /// in any order, sum to the image of running them in sequence.
     pub fn run_phase_index(&mut self, phase: u64) -> Result<(), RenderError> {
         let phase = phase.max(1);
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.phase(phase)),
-            None => self.phase(phase),
-        }
+        in_pool(self.pool.clone(), || self.phase(phase))
     }
 
     fn phase(&mut self, phase: u64) -> Result<(), RenderError> {
@@ -547,14 +563,10 @@ impl<'a> Renderer<'a> {
         hits: &mut [Hit],
         times: &mut StageTimes,
     ) -> Result<(), RenderError> {
-        let t = Instant::now();
-        let r = self
-            .scene
-            .tracer
-            .intersect(rays, hits)
-            .map_err(RenderError::Trace);
-        times.geometry += t.elapsed().as_secs_f64();
-        r
+        timed(&mut times.geometry, || {
+            self.scene.tracer.intersect(rays, hits)
+        })
+        .map_err(RenderError::Trace)
     }
 
     /// The tracer's occluded, timed as geometry.
@@ -564,14 +576,10 @@ impl<'a> Renderer<'a> {
         blocked: &mut [bool],
         times: &mut StageTimes,
     ) -> Result<(), RenderError> {
-        let t = Instant::now();
-        let r = self
-            .scene
-            .tracer
-            .occluded(rays, blocked)
-            .map_err(RenderError::Trace);
-        times.geometry += t.elapsed().as_secs_f64();
-        r
+        timed(&mut times.geometry, || {
+            self.scene.tracer.occluded(rays, blocked)
+        })
+        .map_err(RenderError::Trace)
     }
 
     /// [`RadiusPolicy::Density`]: rescales every radius by the local photon density.
