@@ -93,6 +93,16 @@ if(BPM_BUILD_TESTS)
                      $<TARGET_FILE:bpm_host_tests> --compare-pfm $d/s.pfm $d/m.pfm 0")
     endif()
 
+    # Golden images: each shipped scene, small and with a fixed seed, by both integrators,
+    # equals the recorded image up to summation order (cpp_host/tests/golden_test.sh record
+    # re-records them when a change is meant to change images).
+    foreach(scene cornell_box room light_guide cornell_fog fog_caustic)
+        add_test(NAME golden.${scene}
+                 COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/golden_test.sh" check
+                         $<TARGET_FILE:bpm-render> $<TARGET_FILE:bpm_host_tests>
+                         "${CMAKE_CURRENT_SOURCE_DIR}/scenes" "${CMAKE_CURRENT_SOURCE_DIR}/tests/golden" ${scene})
+    endforeach()
+
     # The command line: each error case exits non-zero with one line on stderr.
     foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases
                  bad_store phases_and_time missing_value bad_camera render_small render_fog)
