@@ -5,8 +5,9 @@
 //! `cargo run --release --example render_bench [-- --phases 8 --size 64 --light-paths 100000]`
 
 use bpm::render::camera::Camera;
-use bpm::render::pipeline::{RenderParams, Renderer, Scene};
+use bpm::render::medium::Media;
 use bpm::render::tracer::TriangleTracer;
+use bpm::render::{RenderParams, Renderer, Scene};
 use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
 
@@ -47,12 +48,14 @@ fn main() {
         (StoreKind::HashTree, true),
         (StoreKind::KdTree, true),
     ] {
-        let scene = Scene {
+        let scene = Scene::new(
             camera,
-            materials: materials.clone(),
-            emitters: emitters.clone(),
-            tracer: &tracer,
-        };
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap();
         let params = RenderParams {
             store: StoreParams::new(kind),
             light_paths,
@@ -60,7 +63,7 @@ fn main() {
             group_by_material,
             ..RenderParams::default()
         };
-        let mut r = Renderer::new(scene, params);
+        let mut r = Renderer::new(scene, params).unwrap();
         let t = Instant::now();
         for _ in 0..phases {
             r.run_phase().expect("phase");

@@ -32,6 +32,27 @@
 #define BPM_VERSION_PATCH 0
 
 /**
+ * Integrator: bidirectional photon mapping with the photon store (the default).
+ */
+#define BPM_INTEGRATOR_PHOTON 0
+
+/**
+ * Integrator: the unbiased reference path tracer (next-event estimation with MIS).
+ */
+#define BPM_INTEGRATOR_PATH 1
+
+/**
+ * Radius policy: `radius_scale` pixel footprints at the photon's distance (the default).
+ */
+#define BPM_RADIUS_FOOTPRINT 0
+
+/**
+ * Radius policy: footprint radii rescaled by the local photon density (see the crate docs of
+ * `RadiusPolicy::Density`: `r * sqrt(k / max(n, 1))` clamped to `[r/2, 2r]`).
+ */
+#define BPM_RADIUS_DENSITY 1
+
+/**
  * Material kind: Lambertian, `color` = albedo.
  */
 #define BPM_MATERIAL_DIFFUSE 0
@@ -62,27 +83,6 @@
 #define BPM_EMITTER_POINT 1
 
 /**
- * Integrator: bidirectional photon mapping with the photon store (the default).
- */
-#define BPM_INTEGRATOR_PHOTON 0
-
-/**
- * Integrator: the unbiased reference path tracer (next-event estimation with MIS).
- */
-#define BPM_INTEGRATOR_PATH 1
-
-/**
- * Radius policy: `radius_scale` pixel footprints at the photon's distance (the default).
- */
-#define BPM_RADIUS_FOOTPRINT 0
-
-/**
- * Radius policy: footprint radii rescaled by the local photon density (see the crate docs of
- * `RadiusPolicy::Density`: `r * sqrt(k / max(n, 1))` clamped to `[r/2, 2r]`).
- */
-#define BPM_RADIUS_DENSITY 1
-
-/**
  * The medium id of vacuum (no medium). Medium id `k + 1` is `BpmScene.media[k]`.
  */
 #define BPM_VACUUM 0
@@ -91,11 +91,6 @@
  * The most media a scene may have.
  */
 #define BPM_MAX_MEDIA 65536
-
-/**
- * `BpmHit.material` of a ray that hit nothing.
- */
-#define BPM_MISS UINT32_MAX
 
 /**
  * Store kind: the tree of hash tables of Zhdanov et al. (the default).
@@ -128,6 +123,11 @@
  * Largest accepted absolute photon coordinate and radius.
  */
 #define BPM_MAX_COORD 1e18
+
+/**
+ * `BpmHit.material` of a ray that hit nothing.
+ */
+#define BPM_MISS UINT32_MAX
 
 /**
  * What a call did: `BPM_OK` (0) on success, otherwise why it failed.
@@ -602,6 +602,52 @@ extern "C" {
 uint32_t bpm_version(void);
 
 /**
+ * Turns the capture of each phase's store workload on (nonzero) or off. With it on, each
+ * phase keeps its camera photons (centres and radii) and the light pass's queries (light hits
+ * and light path segments) until the next phase, for `bpm_renderer_write_capture`. The image
+ * does not change. The path tracer has no store: `BPM_ERROR_INVALID_ARGUMENT`.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle.
+ */
+enum BpmStatus bpm_renderer_set_capture(struct BpmRenderer *renderer, uint32_t enabled);
+
+/**
+ * Writes the last captured phase to the file `path` (a NUL-terminated UTF-8 string), in the
+ * little-endian format: magic `BPMCAPT1`; u64 photon, point and segment counts; per photon
+ * f32 x, y, z, radius; per point f32 x, y, z; per segment f32 origin x, y, z, unit direction
+ * x, y, z, tmin, tmax.
+ *
+ * Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase has run with capture on, and
+ * `BPM_ERROR_IO` when the file cannot be written.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+ */
+enum BpmStatus bpm_renderer_write_capture(const struct BpmRenderer *renderer, const char *path);
+
+/**
+ * Writes the volume part of the last captured phase to the file `path` (a NUL-terminated
+ * UTF-8 string), in the format of `bpm_renderer_write_capture`: its volume photons (camera
+ * photons in media) and, as segment queries, the light path segments that gathered from them;
+ * no point queries.
+ *
+ * Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase with volume photons has run with capture
+ * on, and `BPM_ERROR_IO` when the file cannot be written.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+ */
+enum BpmStatus bpm_renderer_write_volume_capture(const struct BpmRenderer *renderer,
+                                                 const char *path);
+
+/**
  * A human-readable reason for the last failure of a bpm call on the calling thread, or `""` if
  * no call has failed on this thread since it started or since `bpm_clear_error()`.
  *
@@ -717,52 +763,6 @@ enum BpmStatus bpm_renderer_image(const struct BpmRenderer *renderer, float *rgb
  */
 enum BpmStatus bpm_renderer_stats(const struct BpmRenderer *renderer,
                                   struct BpmRenderStats *out_stats);
-
-/**
- * Turns the capture of each phase's store workload on (nonzero) or off. With it on, each
- * phase keeps its camera photons (centres and radii) and the light pass's queries (light hits
- * and light path segments) until the next phase, for `bpm_renderer_write_capture`. The image
- * does not change. The path tracer has no store: `BPM_ERROR_INVALID_ARGUMENT`.
- *
- * Thread safety: one thread at a time per renderer.
- *
- * # Safety
- * `renderer` is NULL or a live handle.
- */
-enum BpmStatus bpm_renderer_set_capture(struct BpmRenderer *renderer, uint32_t enabled);
-
-/**
- * Writes the last captured phase to the file `path` (a NUL-terminated UTF-8 string), in the
- * little-endian format: magic `BPMCAPT1`; u64 photon, point and segment counts; per photon
- * f32 x, y, z, radius; per point f32 x, y, z; per segment f32 origin x, y, z, unit direction
- * x, y, z, tmin, tmax.
- *
- * Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase has run with capture on, and
- * `BPM_ERROR_IO` when the file cannot be written.
- *
- * Thread safety: one thread at a time per renderer.
- *
- * # Safety
- * `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
- */
-enum BpmStatus bpm_renderer_write_capture(const struct BpmRenderer *renderer, const char *path);
-
-/**
- * Writes the volume part of the last captured phase to the file `path` (a NUL-terminated
- * UTF-8 string), in the format of `bpm_renderer_write_capture`: its volume photons (camera
- * photons in media) and, as segment queries, the light path segments that gathered from them;
- * no point queries.
- *
- * Returns `BPM_ERROR_INVALID_ARGUMENT` when no phase with volume photons has run with capture
- * on, and `BPM_ERROR_IO` when the file cannot be written.
- *
- * Thread safety: one thread at a time per renderer.
- *
- * # Safety
- * `renderer` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
- */
-enum BpmStatus bpm_renderer_write_volume_capture(const struct BpmRenderer *renderer,
-                                                 const char *path);
 
 /**
  * The name of a status code as a static string, such as `"BPM_ERROR_NULL_POINTER"`;

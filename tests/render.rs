@@ -4,8 +4,9 @@
 use bpm::render::bsdf::Bsdf;
 use bpm::render::camera::Camera;
 use bpm::render::emitters::{Emitter, EmitterSet};
-use bpm::render::pipeline::{Material, RenderParams, Renderer, Scene};
+use bpm::render::medium::Media;
 use bpm::render::tracer::TriangleTracer;
+use bpm::render::{Material, RenderParams, Renderer, Scene};
 use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
 
@@ -13,19 +14,18 @@ mod common;
 use common::scenes::{closed_box, emitters_of, furnace_box, small_room, sphere};
 
 /// The small room, seen from its open side at 24 x 24, after `phases` photon-mapping phases.
-fn render_room(
-    params: RenderParams,
-    phases: u32,
-) -> (Vec<Vec3>, bpm::render::pipeline::RenderStats) {
+fn render_room(params: RenderParams, phases: u32) -> (Vec<Vec3>, bpm::render::RenderStats) {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = Scene {
-        camera: room_camera(),
+    let scene = Scene::new(
+        room_camera(),
         materials,
         emitters,
-        tracer: &tracer,
-    };
-    let mut r = Renderer::new(scene, params);
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
+    let mut r = Renderer::new(scene, params).unwrap();
     for _ in 0..phases {
         r.run_phase().unwrap();
     }
@@ -51,13 +51,15 @@ fn mean(image: &[Vec3]) -> f32 {
 fn furnace(params: RenderParams, phases: u32) -> Vec<Vec3> {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = furnace_box(&mut tracer);
-    let scene = Scene {
-        camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 12, 12).unwrap(),
+    let scene = Scene::new(
+        Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 12, 12).unwrap(),
         materials,
         emitters,
-        tracer: &tracer,
-    };
-    let mut r = Renderer::new(scene, params);
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
+    let mut r = Renderer::new(scene, params).unwrap();
     for _ in 0..phases {
         r.run_phase().unwrap();
     }
@@ -106,21 +108,23 @@ fn point_light_on_a_plane_gives_the_analytic_radiance() {
         16,
     )
     .unwrap();
-    let scene = Scene {
+    let scene = Scene::new(
         camera,
-        materials: vec![Material {
+        vec![Material {
             bsdf: Bsdf::Diffuse {
                 albedo: Vec3::splat(0.6),
             },
             emission: Vec3::ZERO,
         }],
-        emitters: EmitterSet::new(vec![Emitter::Point {
+        EmitterSet::new(vec![Emitter::Point {
             position: light,
             intensity: Vec3::splat(5.0),
         }])
         .unwrap(),
-        tracer: &tracer,
-    };
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
     let mut r = Renderer::new(
         scene,
         RenderParams {
@@ -128,7 +132,8 @@ fn point_light_on_a_plane_gives_the_analytic_radiance() {
             samples_per_pixel: 64,
             ..RenderParams::default()
         },
-    );
+    )
+    .unwrap();
     r.run_phase().unwrap();
     let image = r.image();
     for y in 0..16 {
@@ -200,18 +205,20 @@ fn image_does_not_depend_on_threads_or_store_kind() {
     }
 }
 
-use bpm::render::path::PathTracer;
+use bpm::render::PathTracer;
 
 #[test]
 fn path_tracer_furnace_converges_too() {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = furnace_box(&mut tracer);
-    let scene = Scene {
-        camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
+    let scene = Scene::new(
+        Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
         materials,
         emitters,
-        tracer: &tracer,
-    };
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
     let mut pt = PathTracer::new(
         scene,
         RenderParams {
@@ -219,7 +226,8 @@ fn path_tracer_furnace_converges_too() {
             max_depth: 40,
             ..RenderParams::default()
         },
-    );
+    )
+    .unwrap();
     pt.run_pass().unwrap();
     let m = mean(&pt.image());
     assert!(
@@ -273,11 +281,15 @@ fn photon_mapping_converges_to_the_path_traced_room() {
         radius_scale: 1.0,
         ..RenderParams::default()
     };
-    let scene = |m: &Vec<Material>, e: &EmitterSet| Scene {
-        camera,
-        materials: m.clone(),
-        emitters: e.clone(),
-        tracer: &tracer,
+    let scene = |m: &Vec<Material>, e: &EmitterSet| {
+        Scene::new(
+            camera,
+            m.clone(),
+            e.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap()
     };
     let mut pt = PathTracer::new(
         scene(&materials, &emitters),
@@ -285,10 +297,11 @@ fn photon_mapping_converges_to_the_path_traced_room() {
             samples_per_pixel: 4096,
             ..params
         },
-    );
+    )
+    .unwrap();
     pt.run_pass().unwrap();
     let reference = pt.image();
-    let mut pm = Renderer::new(scene(&materials, &emitters), params);
+    let mut pm = Renderer::new(scene(&materials, &emitters), params).unwrap();
     let mut errors = Vec::new();
     for phases in [1u32, 4, 16] {
         while pm.phases() < phases {
@@ -351,9 +364,9 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
         );
         let emitters = emitters_of(&tracer.triangles[first..], Vec3::splat(le));
         let camera = Camera::look_at(o + Vec3::new(0.0, 0.8, 0.0), o, Vec3::Z, 2.0, 9, 9).unwrap();
-        let scene = Scene {
+        let scene = Scene::new(
             camera,
-            materials: vec![
+            vec![
                 Material {
                     bsdf: Bsdf::Diffuse {
                         albedo: Vec3::splat(rho),
@@ -366,8 +379,10 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
                 },
             ],
             emitters,
-            tracer: &tracer,
-        };
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap();
         let mut r = Renderer::new(
             scene,
             RenderParams {
@@ -376,7 +391,8 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
                 max_depth: 1,
                 ..RenderParams::default()
             },
-        );
+        )
+        .unwrap();
         r.run_phase().unwrap();
         let x = a / h;
         let q = (1.0 + x * x).sqrt();
@@ -394,12 +410,14 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
 fn stats_count_phases_photons_paths_and_stage_times() {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = furnace_box(&mut tracer);
-    let scene = Scene {
-        camera: Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
+    let scene = Scene::new(
+        Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
         materials,
         emitters,
-        tracer: &tracer,
-    };
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
     let mut r = Renderer::new(
         scene,
         RenderParams {
@@ -407,7 +425,8 @@ fn stats_count_phases_photons_paths_and_stage_times() {
             samples_per_pixel: 2,
             ..RenderParams::default()
         },
-    );
+    )
+    .unwrap();
     r.run_phase().unwrap();
     r.run_phase().unwrap();
     let s = r.stats();
@@ -485,11 +504,15 @@ fn glass_sphere_caustic_converges_to_the_path_tracer() {
         16,
     )
     .unwrap();
-    let scene = || Scene {
-        camera,
-        materials: materials.clone(),
-        emitters: emitters.clone(),
-        tracer: &tracer,
+    let scene = || {
+        Scene::new(
+            camera,
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap()
     };
     let params = RenderParams {
         samples_per_pixel: 1,
@@ -504,10 +527,11 @@ fn glass_sphere_caustic_converges_to_the_path_tracer() {
             samples_per_pixel: 1024,
             ..params
         },
-    );
+    )
+    .unwrap();
     pt.run_pass().unwrap();
     let reference = pt.image();
-    let mut pm = Renderer::new(scene(), params);
+    let mut pm = Renderer::new(scene(), params).unwrap();
     pm.run_phase().unwrap();
     let first = pm.image();
     while pm.phases() < 8 {
@@ -640,7 +664,7 @@ fn stores_grouped_by_material_render_the_same_light() {
 
 #[test]
 fn density_radii_keep_the_furnace_and_the_room() {
-    use bpm::render::pipeline::RadiusPolicy;
+    use bpm::render::RadiusPolicy;
     let image = furnace(
         RenderParams {
             radius_policy: RadiusPolicy::Density,
@@ -678,14 +702,18 @@ fn capture_keeps_the_phase_workload_and_changes_no_pixel() {
     };
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = || Scene {
-        camera: room_camera(),
-        materials: materials.clone(),
-        emitters: emitters.clone(),
-        tracer: &tracer,
+    let scene = || {
+        Scene::new(
+            room_camera(),
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap()
     };
-    let mut plain = Renderer::new(scene(), params);
-    let mut captured = Renderer::new(scene(), params);
+    let mut plain = Renderer::new(scene(), params).unwrap();
+    let mut captured = Renderer::new(scene(), params).unwrap();
     captured.set_capture(true);
     for _ in 0..2 {
         plain.run_phase().unwrap();
@@ -731,23 +759,26 @@ fn capture_keeps_the_phase_workload_and_changes_no_pixel() {
 
 /// The gathers of phase 1 alone, to isolate the last phase's count in the test above.
 fn plain_gathers_of_first_phase(
-    materials: &[bpm::render::pipeline::Material],
+    materials: &[bpm::render::Material],
     emitters: &bpm::render::emitters::EmitterSet,
     tracer: &TriangleTracer,
 ) -> u64 {
-    let scene = Scene {
-        camera: room_camera(),
-        materials: materials.to_vec(),
-        emitters: emitters.clone(),
-        tracer,
-    };
+    let scene = Scene::new(
+        room_camera(),
+        materials.to_vec(),
+        emitters.clone(),
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
     let mut r = Renderer::new(
         scene,
         RenderParams {
             light_paths: 4_000,
             ..RenderParams::default()
         },
-    );
+    )
+    .unwrap();
     r.run_phase().unwrap();
     r.stats().gathers
 }
@@ -759,8 +790,8 @@ fn medium_render(
     params: RenderParams,
     passes: u32,
 ) -> Vec<Vec3> {
-    let mut pt = PathTracer::new(scene, params);
-    pt.set_media(bpm::render::medium::Media::filling(medium));
+    let scene = scene.with_media(Media::filling(medium)).unwrap();
+    let mut pt = PathTracer::new(scene, params).unwrap();
     for _ in 0..passes {
         pt.run_pass().unwrap();
     }
@@ -782,15 +813,17 @@ fn absorbing_medium_attenuates_by_beer_lambert_exactly() {
     tracer.add_quad(a, b, c, d, 0);
     let emission = Vec3::splat(2.0);
     let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 40.0, 8, 8).unwrap();
-    let scene = Scene {
+    let scene = Scene::new(
         camera,
-        materials: vec![Material {
+        vec![Material {
             bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
             emission,
         }],
-        emitters: emitters_of(&tracer.triangles, emission),
-        tracer: &tracer,
-    };
+        emitters_of(&tracer.triangles, emission),
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
     let sigma_a = Vec3::new(0.1, 0.3, 0.6);
     let medium = bpm::render::medium::Medium {
         sigma_a,
@@ -835,21 +868,23 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
     let light = Vec3::new(0.0, 1.0, 2.0);
     let intensity = 10.0f32;
     let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 0.2, 1, 1).unwrap();
-    let scene = Scene {
+    let scene = Scene::new(
         camera,
-        materials: vec![Material {
+        vec![Material {
             bsdf: Bsdf::Diffuse {
                 albedo: Vec3::splat(0.5),
             },
             emission: Vec3::ZERO,
         }],
-        emitters: EmitterSet::new(vec![Emitter::Point {
+        EmitterSet::new(vec![Emitter::Point {
             position: light,
             intensity: Vec3::splat(intensity),
         }])
         .unwrap(),
-        tracer: &tracer,
-    };
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
     let medium = bpm::render::medium::Medium {
         sigma_a: Vec3::splat(0.02),
         sigma_s: Vec3::splat(0.08),
@@ -861,23 +896,25 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
         rr_depth: 8,
         ..RenderParams::default()
     };
-    let scene_pm = Scene {
-        camera: scene.camera,
-        materials: scene.materials.clone(),
-        emitters: scene.emitters.clone(),
-        tracer: scene.tracer,
-    };
+    let scene_pm = Scene::new(
+        scene.camera,
+        scene.materials.clone(),
+        scene.emitters.clone(),
+        Media::default(),
+        scene.tracer.clone(),
+    )
+    .unwrap();
     let got = medium_render(scene, medium, params, 4)[0];
     // The photon pipeline: light sampling at its volume photons gives the same single scattering.
     let mut pm = Renderer::new(
-        scene_pm,
+        scene_pm.with_media(Media::filling(medium)).unwrap(),
         RenderParams {
             light_paths: 1000,
             samples_per_pixel: 1 << 14,
             ..params
         },
-    );
-    pm.set_media(bpm::render::medium::Media::filling(medium));
+    )
+    .unwrap();
     for _ in 0..4 {
         pm.run_phase().unwrap();
     }
@@ -940,24 +977,28 @@ fn photon_mapping_in_fog_converges_to_the_path_tracer() {
         radius_scale: 1.5,
         ..RenderParams::default()
     };
-    let scene = || Scene {
-        camera,
-        materials: materials.clone(),
-        emitters: emitters.clone(),
-        tracer: &tracer,
+    let scene = || {
+        Scene::new(
+            camera,
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap()
     };
+    let foggy = || scene().with_media(Media::filling(fog())).unwrap();
     let mut pt = PathTracer::new(
-        scene(),
+        foggy(),
         RenderParams {
             samples_per_pixel: 4096,
             ..params
         },
-    );
-    pt.set_media(Media::filling(fog()));
+    )
+    .unwrap();
     pt.run_pass().unwrap();
     let reference = pt.image();
-    let mut pm = Renderer::new(scene(), params);
-    pm.set_media(Media::filling(fog()));
+    let mut pm = Renderer::new(foggy(), params).unwrap();
     let mut errors = Vec::new();
     for phases in [1u32, 4, 16] {
         while pm.phases() < phases {
@@ -1023,21 +1064,23 @@ fn fog_image_does_not_depend_on_the_store_kind() {
         StoreKind::HashedGrid,
         StoreKind::BruteForce,
     ] {
-        let scene = Scene {
-            camera: room_camera(),
-            materials: materials.clone(),
-            emitters: emitters.clone(),
-            tracer: &tracer,
-        };
+        let scene = Scene::new(
+            room_camera(),
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap();
         let mut r = Renderer::new(
-            scene,
+            scene.with_media(Media::filling(fog())).unwrap(),
             RenderParams {
                 light_paths: 3_000,
                 store: StoreParams::new(kind),
                 ..RenderParams::default()
             },
-        );
-        r.set_media(Media::filling(fog()));
+        )
+        .unwrap();
         r.run_phase().unwrap();
         r.run_phase().unwrap();
         assert!(r.stats().volume_photons > 0);
@@ -1097,22 +1140,24 @@ fn absorbing_slab_attenuates_both_integrators_by_beer_lambert() {
         ambient: None,
         interior: vec![Interior::NotABoundary, Interior::Medium(0)],
     };
-    let scene = || Scene {
-        camera,
-        materials: materials.clone(),
-        emitters: emitters.clone(),
-        tracer: &tracer,
+    let scene = || {
+        Scene::new(
+            camera,
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap()
     };
     let params = RenderParams {
         samples_per_pixel: 16,
         light_paths: 1000,
         ..RenderParams::default()
     };
-    let mut pt = PathTracer::new(scene(), params);
-    pt.set_media(media.clone());
+    let mut pt = PathTracer::new(scene().with_media(media.clone()).unwrap(), params).unwrap();
     pt.run_pass().unwrap();
-    let mut pm = Renderer::new(scene(), params);
-    pm.set_media(media);
+    let mut pm = Renderer::new(scene().with_media(media).unwrap(), params).unwrap();
     pm.run_phase().unwrap();
     for (name, image) in [("path tracer", pt.image()), ("photon mapping", pm.image())] {
         for y in 0..8 {
@@ -1145,23 +1190,27 @@ fn phases_by_index_in_any_order_sum_to_the_sequential_image() {
     // The building block of distributed rendering: phase k is the same frame wherever it runs.
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = || Scene {
-        camera: room_camera(),
-        materials: materials.clone(),
-        emitters: emitters.clone(),
-        tracer: &tracer,
+    let scene = || {
+        Scene::new(
+            room_camera(),
+            materials.clone(),
+            emitters.clone(),
+            Media::default(),
+            tracer.clone(),
+        )
+        .unwrap()
     };
     let params = RenderParams {
         light_paths: 2_000,
         ..RenderParams::default()
     };
-    let mut sequential = Renderer::new(scene(), params);
+    let mut sequential = Renderer::new(scene(), params).unwrap();
     for _ in 0..4 {
         sequential.run_phase().unwrap();
     }
     let (mut a, mut b) = (
-        Renderer::new(scene(), params),
-        Renderer::new(scene(), params),
+        Renderer::new(scene(), params).unwrap(),
+        Renderer::new(scene(), params).unwrap(),
     );
     for k in [3u64, 1] {
         a.run_phase_index(k).unwrap();
@@ -1179,10 +1228,10 @@ fn phases_by_index_in_any_order_sum_to_the_sequential_image() {
         );
     }
     // And the path tracer's passes likewise.
-    let mut pt_seq = PathTracer::new(scene(), params);
+    let mut pt_seq = PathTracer::new(scene(), params).unwrap();
     pt_seq.run_pass().unwrap();
     pt_seq.run_pass().unwrap();
-    let mut pt = PathTracer::new(scene(), params);
+    let mut pt = PathTracer::new(scene(), params).unwrap();
     pt.run_pass_index(2).unwrap();
     pt.run_pass_index(1).unwrap();
     let (s, p) = (pt_seq.image(), pt.image());
@@ -1198,25 +1247,28 @@ fn dense_fog_with_stores_grouped_by_material_renders() {
     use bpm::render::medium::{Media, Medium};
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = Scene {
-        camera: room_camera(),
+    let scene = Scene::new(
+        room_camera(),
         materials,
         emitters,
-        tracer: &tracer,
-    };
+        Media::default(),
+        tracer.clone(),
+    )
+    .unwrap();
+    let dense = Media::filling(Medium {
+        sigma_a: Vec3::splat(1.0),
+        sigma_s: Vec3::splat(1e4),
+        g: 0.0,
+    });
     let mut r = Renderer::new(
-        scene,
+        scene.with_media(dense).unwrap(),
         RenderParams {
             light_paths: 2_000,
             group_by_material: true,
             ..RenderParams::default()
         },
-    );
-    r.set_media(Media::filling(Medium {
-        sigma_a: Vec3::splat(1.0),
-        sigma_s: Vec3::splat(1e4),
-        g: 0.0,
-    }));
+    )
+    .unwrap();
     r.run_phase().unwrap();
     let s = r.stats();
     assert_eq!(s.camera_photons, 0);

@@ -8,7 +8,10 @@
 //! - `panic`: `ffi_guard!`, the panic boundary every export is wrapped in.
 //! - `ptr`: pointer and size checks, and the unaligned reads and writes of caller memory.
 //! - `store`: the [`BpmStore`] handle and its functions.
-//! - `render`: scene structs, the host's tracer callbacks, and the [`BpmRenderer`] handle.
+//! - `scene`: the scene structs (camera, materials, media, emitters), checked into a Rust scene.
+//! - `tracer`: rays, hits and the host's batched tracer callbacks.
+//! - `renderer`: render parameters and stats, and the [`BpmRenderer`] handle.
+//! - `capture`: a renderer's phase captures, written to files.
 //!
 //! # Conventions
 //!
@@ -28,23 +31,30 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 #![warn(clippy::undocumented_unsafe_blocks)]
 
+mod capture;
 mod error;
 mod panic;
 mod ptr;
-mod render;
+mod renderer;
+mod scene;
 mod status;
 mod store;
+mod tracer;
 
+pub use capture::{
+    bpm_renderer_set_capture, bpm_renderer_write_capture, bpm_renderer_write_volume_capture,
+};
 pub use error::{bpm_clear_error, bpm_last_error_message, last_error};
-pub use render::{
+pub use renderer::{
     bpm_render_params_default, bpm_renderer_create, bpm_renderer_image, bpm_renderer_release,
-    bpm_renderer_run_phase_index, bpm_renderer_run_phases, bpm_renderer_set_capture,
-    bpm_renderer_stats, bpm_renderer_write_capture, bpm_renderer_write_volume_capture, BpmCamera,
-    BpmEmitter, BpmHit, BpmIntersectFn, BpmMaterial, BpmMedium, BpmOccludedFn, BpmProgressFn,
-    BpmRay, BpmRenderParams, BpmRenderStats, BpmRenderer, BpmScene, BpmTracer, BPM_EMITTER_POINT,
-    BPM_EMITTER_TRIANGLE, BPM_INTEGRATOR_PATH, BPM_INTEGRATOR_PHOTON, BPM_MATERIAL_DIELECTRIC,
-    BPM_MATERIAL_DIFFUSE, BPM_MATERIAL_GLOSSY, BPM_MATERIAL_MIRROR, BPM_MAX_MEDIA, BPM_MISS,
-    BPM_VACUUM,
+    bpm_renderer_run_phase_index, bpm_renderer_run_phases, bpm_renderer_stats, BpmProgressFn,
+    BpmRenderParams, BpmRenderStats, BpmRenderer, BPM_INTEGRATOR_PATH, BPM_INTEGRATOR_PHOTON,
+    BPM_RADIUS_DENSITY, BPM_RADIUS_FOOTPRINT,
+};
+pub use scene::{
+    BpmCamera, BpmEmitter, BpmMaterial, BpmMedium, BpmScene, BPM_EMITTER_POINT,
+    BPM_EMITTER_TRIANGLE, BPM_MATERIAL_DIELECTRIC, BPM_MATERIAL_DIFFUSE, BPM_MATERIAL_GLOSSY,
+    BPM_MATERIAL_MIRROR, BPM_MAX_MEDIA, BPM_VACUUM,
 };
 pub use status::{bpm_status_name, BpmStatus};
 pub use store::{
@@ -55,6 +65,7 @@ pub use store::{
     BPM_MAX_COORD, BPM_MAX_PHOTONS, BPM_STORE_BRUTE_FORCE, BPM_STORE_HASHED_GRID,
     BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE,
 };
+pub use tracer::{BpmHit, BpmIntersectFn, BpmOccludedFn, BpmRay, BpmTracer, BPM_MISS};
 
 /// Major version of the library this header belongs to (`bpm_version() >> 16`).
 pub const BPM_VERSION_MAJOR: u32 = 0;

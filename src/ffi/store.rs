@@ -294,41 +294,6 @@ thread_local! {
     static SEGMENT_HITS: Cell<Vec<SegmentHit>> = const { Cell::new(Vec::new()) };
 }
 
-/// The loop both batch calls share: `query(k, total, hits)` fills `hits` with query `k`'s hits
-/// and writes them from position `total` on; the offsets, `*out_total` and the short-buffer
-/// rule are kept here.
-///
-/// # Safety
-/// `offsets` is writable for `n + 1` entries and `out_total` for one.
-unsafe fn run_batch<H: 'static>(
-    scratch: &'static LocalKey<Cell<Vec<H>>>,
-    n: usize,
-    offsets: *mut usize,
-    out_total: *mut usize,
-    capacity: usize,
-    mut query: impl FnMut(usize, usize, &mut Vec<H>) -> FfiResult<()>,
-) -> FfiResult<()> {
-    let total = with_scratch(scratch, |hits| -> FfiResult<usize> {
-        let mut total = 0usize;
-        // SAFETY: `offsets` is writable for `n + 1` entries.
-        unsafe { write_at(offsets, 0, 0) };
-        for k in 0..n {
-            hits.clear();
-            query(k, total, hits)?;
-            total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
-            // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-            unsafe { write_at(offsets, k + 1, total) };
-        }
-        Ok(total)
-    })?;
-    // SAFETY: `out_total` is writable by the contract.
-    unsafe { write_at(out_total, 0, total) };
-    if total > capacity {
-        return Err(too_small(total, capacity));
-    }
-    Ok(())
-}
-
 /// Runs `f` with this thread's scratch vector, empty. The vector is taken out of its slot for
 /// the call, so a callback that queries again on the same thread gets a slot of its own; the
 /// larger of the two is kept afterwards, so the scratch only grows.
@@ -363,90 +328,10 @@ unsafe fn store_ref<'a>(store: *const BpmStore) -> FfiResult<&'a dyn PhotonStore
     }
 }
 
-/// Copies `hits` to `ids[first..]` as far as `capacity` allows.
-///
-/// # Safety
-/// `ids` is writable for `capacity` elements (or `capacity` is 0).
-unsafe fn write_ids(ids: *mut u32, capacity: usize, first: usize, hits: &[u32]) {
-    for (k, &id) in hits.iter().enumerate().take(capacity.saturating_sub(first)) {
-        // SAFETY: `first + k < capacity`, and `ids` is writable for `capacity` elements.
-        unsafe { write_at(ids, first + k, id) };
-    }
-}
-
-/// Copies `hits` to `ids[first..]` and, when `ts` is not NULL, their parameters to `ts[first..]`,
-/// as far as `capacity` allows.
-///
-/// # Safety
-/// `ids`, and `ts` unless NULL, are writable for `capacity` elements (or `capacity` is 0).
-unsafe fn write_segment_hits(
-    ids: *mut u32,
-    ts: *mut f32,
-    capacity: usize,
-    first: usize,
-    hits: &[SegmentHit],
-) {
-    for (k, h) in hits.iter().enumerate().take(capacity.saturating_sub(first)) {
-        // SAFETY: `first + k < capacity`, and both arrays are writable for `capacity` elements.
-        unsafe {
-            write_at(ids, first + k, h.id);
-            if !ts.is_null() {
-                write_at(ts, first + k, h.t);
-            }
-        }
-    }
-}
-
 /// Checks an output array of `capacity` elements that may be NULL only when `capacity` is 0.
 fn check_output<T>(p: *mut T, capacity: usize, name: &str) -> FfiResult<()> {
     require_for(p.cast_const(), capacity, name)?;
     check_extent(capacity, size_of::<T>(), name)
-}
-
-/// Checks a strided array of `n` query points and every point in it.
-///
-/// # Safety
-/// `points` is NULL or readable for `n` points at `stride`.
-unsafe fn check_points(points: *const f32, stride: usize, n: usize) -> FfiResult<()> {
-    check_strided(n, stride, 3 * size_of::<f32>(), false, "points")?;
-    require_for(points, n, "points")?;
-    for k in 0..n {
-        // SAFETY: `points` is non-null (n > 0) and readable for `n` points at the checked stride.
-        to_point(unsafe { read_strided(points.cast(), k, stride) }, Some(k))?;
-    }
-    Ok(())
-}
-
-/// Checks an array of `n` segments and every segment in it.
-///
-/// # Safety
-/// `segments` is NULL or readable for `n` segments.
-unsafe fn check_segments(segments: *const BpmSegment, n: usize) -> FfiResult<()> {
-    check_extent(n, size_of::<BpmSegment>(), "segments")?;
-    require_for(segments, n, "segments")?;
-    for k in 0..n {
-        // SAFETY: `segments` is non-null (n > 0) and readable for `n` segments.
-        unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
-    }
-    Ok(())
-}
-
-/// Reads point `k` of a strided array that [`check_points`] accepted.
-///
-/// # Safety
-/// As for [`check_points`], with `k < n`.
-unsafe fn read_point(points: *const f32, stride: usize, k: usize) -> Vec3 {
-    // SAFETY: forwarded to the caller.
-    Vec3::from_array(unsafe { read_strided(points.cast(), k, stride) })
-}
-
-/// Reads segment `k`.
-///
-/// # Safety
-/// `segments` is readable for more than `k` segments.
-unsafe fn read_segment(segments: *const BpmSegment, k: usize) -> BpmSegment {
-    // SAFETY: forwarded to the caller; the array was checked to fit the address space.
-    unsafe { read_at(segments.cast(), k * size_of::<BpmSegment>()) }
 }
 
 /// Checks an `offsets` array of `n + 1` entries.
@@ -459,6 +344,286 @@ fn check_offsets(offsets: *mut usize, n: usize) -> FfiResult<()> {
         )
     })?;
     check_extent(entries, size_of::<usize>(), "offsets")
+}
+
+/// The caller's queries of one kind, points or segments: everything that differs between the
+/// two at the C boundary. The single, batch and callback calls of both kinds share one body
+/// each ([`query_single`], [`query_batch`], [`for_each_hit`]).
+trait Queries {
+    /// What the store returns per hit.
+    type Hit: Copy + 'static;
+    /// This thread's scratch vector for the hits.
+    fn scratch() -> &'static LocalKey<Cell<Vec<Self::Hit>>>;
+    /// The hit's photon id and, for segments, its entry parameter (NaN for points).
+    fn id_and_t(hit: &Self::Hit) -> (u32, f32);
+    fn len(&self) -> usize;
+    /// Checks the array and every query in it, before anything is run or written.
+    ///
+    /// # Safety
+    /// The array is NULL or readable for its queries.
+    unsafe fn check(&self) -> FfiResult<()>;
+    /// Answers query `k` (checked, `k < len`) into `hits`.
+    ///
+    /// # Safety
+    /// As for `check`, which has accepted the array.
+    unsafe fn answer(
+        &self,
+        store: &dyn PhotonStore,
+        k: usize,
+        hits: &mut Vec<Self::Hit>,
+    ) -> FfiResult<()>;
+}
+
+/// Point queries: `n` points at `stride` bytes (`single`: the one point of a single call,
+/// named without an index in messages).
+struct Points {
+    points: *const f32,
+    stride: usize,
+    n: usize,
+    single: bool,
+}
+
+impl Points {
+    /// Reads point `k`, refusing NaN and infinity.
+    ///
+    /// # Safety
+    /// The array is readable for more than `k` points at the stride.
+    unsafe fn point(&self, k: usize) -> FfiResult<Vec3> {
+        // SAFETY: forwarded to the caller.
+        let p = unsafe { read_strided(self.points.cast(), k, self.stride) };
+        to_point(p, (!self.single).then_some(k))
+    }
+}
+
+impl Queries for Points {
+    type Hit = u32;
+    fn scratch() -> &'static LocalKey<Cell<Vec<u32>>> {
+        &POINT_HITS
+    }
+    fn id_and_t(hit: &u32) -> (u32, f32) {
+        (*hit, f32::NAN)
+    }
+    fn len(&self) -> usize {
+        self.n
+    }
+    unsafe fn check(&self) -> FfiResult<()> {
+        check_strided(self.n, self.stride, 3 * size_of::<f32>(), false, "points")?;
+        require_for(self.points, self.n, "points")?;
+        for k in 0..self.n {
+            // SAFETY: non-null (n > 0) and readable for `n` points at the checked stride.
+            unsafe { self.point(k) }?;
+        }
+        Ok(())
+    }
+    unsafe fn answer(
+        &self,
+        store: &dyn PhotonStore,
+        k: usize,
+        hits: &mut Vec<u32>,
+    ) -> FfiResult<()> {
+        // SAFETY: `k < n` and the array was checked.
+        store.query_point(unsafe { self.point(k) }?, hits);
+        Ok(())
+    }
+}
+
+/// Segment queries: `n` segments (`single`: the one segment of a single call).
+struct Segments {
+    segments: *const BpmSegment,
+    n: usize,
+    single: bool,
+}
+
+impl Segments {
+    /// Reads segment `k`, refusing non-finite components and `tmin > tmax`.
+    ///
+    /// # Safety
+    /// The array is readable for more than `k` segments.
+    unsafe fn segment(&self, k: usize) -> FfiResult<Segment> {
+        // SAFETY: forwarded to the caller; the array was checked to fit the address space.
+        let s: BpmSegment = unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) };
+        s.to_segment((!self.single).then_some(k))
+    }
+}
+
+impl Queries for Segments {
+    type Hit = SegmentHit;
+    fn scratch() -> &'static LocalKey<Cell<Vec<SegmentHit>>> {
+        &SEGMENT_HITS
+    }
+    fn id_and_t(hit: &SegmentHit) -> (u32, f32) {
+        (hit.id, hit.t)
+    }
+    fn len(&self) -> usize {
+        self.n
+    }
+    unsafe fn check(&self) -> FfiResult<()> {
+        check_extent(self.n, size_of::<BpmSegment>(), "segments")?;
+        require_for(self.segments, self.n, "segments")?;
+        for k in 0..self.n {
+            // SAFETY: non-null (n > 0) and readable for `n` segments.
+            unsafe { self.segment(k) }?;
+        }
+        Ok(())
+    }
+    unsafe fn answer(
+        &self,
+        store: &dyn PhotonStore,
+        k: usize,
+        hits: &mut Vec<SegmentHit>,
+    ) -> FfiResult<()> {
+        // SAFETY: `k < n` and the array was checked.
+        store.query_segment(&unsafe { self.segment(k) }?, hits);
+        Ok(())
+    }
+}
+
+/// Where the hits of a single or batch call go: `capacity` ids, and their entry parameters
+/// unless `ts` is NULL (always NULL for points).
+struct HitBuffer {
+    ids: *mut u32,
+    ts: *mut f32,
+    capacity: usize,
+}
+
+impl HitBuffer {
+    fn check(&self) -> FfiResult<()> {
+        check_output(self.ids, self.capacity, "ids")?;
+        let ts_capacity = if self.ts.is_null() { 0 } else { self.capacity };
+        check_output(self.ts, ts_capacity, "ts")
+    }
+
+    /// Copies `hits` to positions `first..` as far as the capacity allows.
+    ///
+    /// # Safety
+    /// `ids`, and `ts` unless NULL, are writable for `capacity` elements (checked by `check`).
+    unsafe fn write<Q: Queries>(&self, first: usize, hits: &[Q::Hit]) {
+        let room = self.capacity.saturating_sub(first);
+        for (k, h) in hits.iter().enumerate().take(room) {
+            let (id, t) = Q::id_and_t(h);
+            // SAFETY: `first + k < capacity`, and both arrays are writable for `capacity`.
+            unsafe {
+                write_at(self.ids, first + k, id);
+                if !self.ts.is_null() {
+                    write_at(self.ts, first + k, t);
+                }
+            }
+        }
+    }
+}
+
+/// The body of the single query calls: the count to `*out_count`, the first hits to `out`.
+///
+/// # Safety
+/// `store` is NULL or live; the query array is NULL or readable for one query; `out` is
+/// writable for its capacity; `out_count` is NULL or writable.
+unsafe fn query_single<Q: Queries>(
+    store: *const BpmStore,
+    query: &Q,
+    query_ptr: *const u8,
+    query_name: &str,
+    out: HitBuffer,
+    out_count: *mut usize,
+) -> FfiResult<()> {
+    // SAFETY: `store` is NULL or live by the contract.
+    let store = unsafe { store_ref(store) }?;
+    require(query_ptr, query_name)?;
+    require(out_count.cast_const(), "out_count")?;
+    out.check()?;
+    // SAFETY: the query is readable by the contract.
+    unsafe { query.check() }?;
+    let count = with_scratch(Q::scratch(), |hits| -> FfiResult<usize> {
+        // SAFETY: the query was checked above.
+        unsafe { query.answer(store, 0, hits) }?;
+        // SAFETY: `out` was checked above.
+        unsafe { out.write::<Q>(0, hits) };
+        Ok(hits.len())
+    })?;
+    // SAFETY: `out_count` is non-null and writable by the contract.
+    unsafe { write_at(out_count, 0, count) };
+    if count > out.capacity {
+        return Err(too_small(count, out.capacity));
+    }
+    Ok(())
+}
+
+/// The body of the batch calls: query `k`'s hits at `offsets[k] .. offsets[k + 1]` of `out`,
+/// the total to `*out_total`, and the short-buffer rule.
+///
+/// # Safety
+/// `store` is NULL or live; the queries are NULL or readable; `offsets` is NULL or writable
+/// for `n + 1` entries; `out` is writable for its capacity; `out_total` is NULL or writable.
+unsafe fn query_batch<Q: Queries>(
+    store: *const BpmStore,
+    queries: &Q,
+    offsets: *mut usize,
+    out: HitBuffer,
+    out_total: *mut usize,
+) -> FfiResult<()> {
+    // SAFETY: `store` is NULL or live by the contract.
+    let store = unsafe { store_ref(store) }?;
+    let n = queries.len();
+    check_offsets(offsets, n)?;
+    require(out_total.cast_const(), "out_total")?;
+    out.check()?;
+    // SAFETY: the queries are NULL or readable by the contract.
+    unsafe { queries.check() }?;
+    let total = with_scratch(Q::scratch(), |hits| -> FfiResult<usize> {
+        let mut total = 0usize;
+        // SAFETY: `offsets` is writable for `n + 1` entries (checked above).
+        unsafe { write_at(offsets, 0, 0) };
+        for k in 0..n {
+            hits.clear();
+            // SAFETY: `k < n`; the queries were checked above.
+            unsafe { queries.answer(store, k, hits) }?;
+            // SAFETY: `out` was checked above.
+            unsafe { out.write::<Q>(total, hits) };
+            total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
+            // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+            unsafe { write_at(offsets, k + 1, total) };
+        }
+        Ok(total)
+    })?;
+    // SAFETY: `out_total` is non-null and writable by the contract.
+    unsafe { write_at(out_total, 0, total) };
+    if total > out.capacity {
+        return Err(too_small(total, out.capacity));
+    }
+    Ok(())
+}
+
+/// The body of the callback calls: `call(k, hit)` for every hit of query `k`, queries in
+/// order; a nonzero return stops the walk with `BPM_ERROR_CANCELLED`.
+///
+/// # Safety
+/// `store` is NULL or live; the queries are NULL or readable.
+unsafe fn for_each_hit<Q: Queries>(
+    store: *const BpmStore,
+    queries: &Q,
+    what: &str,
+    mut call: impl FnMut(usize, &Q::Hit) -> c_int,
+) -> FfiResult<()> {
+    // SAFETY: `store` is NULL or live by the contract.
+    let store = unsafe { store_ref(store) }?;
+    // SAFETY: the queries are NULL or readable by the contract.
+    unsafe { queries.check() }?;
+    with_scratch(Q::scratch(), |hits| {
+        for k in 0..queries.len() {
+            hits.clear();
+            // SAFETY: `k < n`; the queries were checked above.
+            unsafe { queries.answer(store, k, hits) }?;
+            for h in hits.iter() {
+                let r = call(k, h);
+                if r != 0 {
+                    return Err(fail(
+                        BpmStatus::BPM_ERROR_CANCELLED,
+                        format!("the callback returned {r} at {what} {k}; the walk stopped"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    })
 }
 
 /// Fills `*out_params` with the default build parameters of `kind` (one of the `BPM_STORE_*`
@@ -622,25 +787,19 @@ pub unsafe extern "C" fn bpm_store_query_point(
 ) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
         status_of("bpm_store_query_point", || {
-            // SAFETY: `store` is NULL or live by the contract.
-            let store = unsafe { store_ref(store) }?;
-            require(point, "point")?;
-            require(out_count.cast_const(), "out_count")?;
-            check_output(ids, capacity, "ids")?;
-            // SAFETY: `point` is non-null and readable for 3 floats by the contract.
-            let p = to_point(unsafe { read_at(point.cast(), 0) }, None)?;
-            let count = with_scratch(&POINT_HITS, |hits| {
-                store.query_point(p, hits);
-                // SAFETY: `ids` is writable for `capacity` elements by the contract.
-                unsafe { write_ids(ids, capacity, 0, hits) };
-                hits.len()
-            });
-            // SAFETY: `out_count` is non-null and writable by the contract.
-            unsafe { write_at(out_count, 0, count) };
-            if count > capacity {
-                return Err(too_small(count, capacity));
-            }
-            Ok(())
+            let query = Points {
+                points: point,
+                stride: 3 * size_of::<f32>(),
+                n: 1,
+                single: true,
+            };
+            let out = HitBuffer {
+                ids,
+                ts: std::ptr::null_mut(),
+                capacity,
+            };
+            // SAFETY: the caller's pointers, as the contract above states.
+            unsafe { query_single(store, &query, point.cast(), "point", out, out_count) }
         })
     })
 }
@@ -674,26 +833,14 @@ pub unsafe extern "C" fn bpm_store_query_segment(
 ) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
         status_of("bpm_store_query_segment", || {
-            // SAFETY: `store` is NULL or live by the contract.
-            let store = unsafe { store_ref(store) }?;
-            require(segment, "segment")?;
-            require(out_count.cast_const(), "out_count")?;
-            check_output(ids, capacity, "ids")?;
-            check_output(ts, if ts.is_null() { 0 } else { capacity }, "ts")?;
-            // SAFETY: `segment` is non-null and readable by the contract.
-            let seg = unsafe { read_segment(segment, 0) }.to_segment(None)?;
-            let count = with_scratch(&SEGMENT_HITS, |hits| {
-                store.query_segment(&seg, hits);
-                // SAFETY: `ids` and a non-null `ts` are writable for `capacity` elements.
-                unsafe { write_segment_hits(ids, ts, capacity, 0, hits) };
-                hits.len()
-            });
-            // SAFETY: `out_count` is non-null and writable by the contract.
-            unsafe { write_at(out_count, 0, count) };
-            if count > capacity {
-                return Err(too_small(count, capacity));
-            }
-            Ok(())
+            let query = Segments {
+                segments: segment,
+                n: 1,
+                single: true,
+            };
+            let out = HitBuffer { ids, ts, capacity };
+            // SAFETY: the caller's pointers, as the contract above states.
+            unsafe { query_single(store, &query, segment.cast(), "segment", out, out_count) }
         })
     })
 }
@@ -733,22 +880,19 @@ pub unsafe extern "C" fn bpm_store_query_points(
 ) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
         status_of("bpm_store_query_points", || {
-            // SAFETY: `store` is NULL or live by the contract.
-            let store = unsafe { store_ref(store) }?;
-            check_offsets(offsets, n)?;
-            require(out_total.cast_const(), "out_total")?;
-            check_output(ids, capacity, "ids")?;
-            // SAFETY: `points` is NULL or readable for `n` points at the stride.
-            unsafe { check_points(points, point_stride_bytes, n) }?;
-            let query = |k: usize, total: usize, hits: &mut Vec<_>| {
-                // SAFETY: `k < n` and the points were checked above.
-                store.query_point(unsafe { read_point(points, point_stride_bytes, k) }, hits);
-                // SAFETY: `ids` is writable for `capacity` elements.
-                unsafe { write_ids(ids, capacity, total, hits) };
-                Ok(())
+            let queries = Points {
+                points,
+                stride: point_stride_bytes,
+                n,
+                single: false,
             };
-            // SAFETY: `offsets` and `out_total` were checked above.
-            unsafe { run_batch(&POINT_HITS, n, offsets, out_total, capacity, query) }
+            let out = HitBuffer {
+                ids,
+                ts: std::ptr::null_mut(),
+                capacity,
+            };
+            // SAFETY: the caller's pointers, as the contract above states.
+            unsafe { query_batch(store, &queries, offsets, out, out_total) }
         })
     })
 }
@@ -786,24 +930,14 @@ pub unsafe extern "C" fn bpm_store_query_segments(
 ) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
         status_of("bpm_store_query_segments", || {
-            // SAFETY: `store` is NULL or live by the contract.
-            let store = unsafe { store_ref(store) }?;
-            check_offsets(offsets, n)?;
-            require(out_total.cast_const(), "out_total")?;
-            check_output(ids, capacity, "ids")?;
-            check_output(ts, if ts.is_null() { 0 } else { capacity }, "ts")?;
-            // SAFETY: `segments` is NULL or readable for `n` segments.
-            unsafe { check_segments(segments, n) }?;
-            let query = |k: usize, total: usize, hits: &mut Vec<_>| {
-                // SAFETY: `k < n`; the segment was checked above.
-                let seg = unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
-                store.query_segment(&seg, hits);
-                // SAFETY: `ids` and a non-null `ts` are writable for `capacity` elements.
-                unsafe { write_segment_hits(ids, ts, capacity, total, hits) };
-                Ok(())
+            let queries = Segments {
+                segments,
+                n,
+                single: false,
             };
-            // SAFETY: `offsets` and `out_total` were checked above.
-            unsafe { run_batch(&SEGMENT_HITS, n, offsets, out_total, capacity, query) }
+            let out = HitBuffer { ids, ts, capacity };
+            // SAFETY: the caller's pointers, as the contract above states.
+            unsafe { query_batch(store, &queries, offsets, out, out_total) }
         })
     })
 }
@@ -836,31 +970,21 @@ pub unsafe extern "C" fn bpm_store_for_each_point(
 ) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
         status_of("bpm_store_for_each_point", || {
-            // SAFETY: `store` is NULL or live by the contract.
-            let store = unsafe { store_ref(store) }?;
             let callback = callback
-                .ok_or_else(|| fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`callback` is NULL"))?;
-            // SAFETY: `points` is NULL or readable for `n` points at the stride.
-            unsafe { check_points(points, point_stride_bytes, n) }?;
-            with_scratch(&POINT_HITS, |hits| {
-                for k in 0..n {
-                    hits.clear();
-                    // SAFETY: `k < n` and the points were checked above.
-                    store.query_point(unsafe { read_point(points, point_stride_bytes, k) }, hits);
-                    for &id in hits.iter() {
-                        // SAFETY: `callback` is a valid function of this signature by the
-                        // contract; `user` is the caller's and passed through untouched.
-                        let r = unsafe { callback(user, k, id) };
-                        if r != 0 {
-                            return Err(fail(
-                                BpmStatus::BPM_ERROR_CANCELLED,
-                                format!("the callback returned {r} at query {k}; the walk stopped"),
-                            ));
-                        }
-                    }
-                }
-                Ok(())
-            })
+                .ok_or_else(|| fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`callback` is NULL"));
+            let queries = Points {
+                points,
+                stride: point_stride_bytes,
+                n,
+                single: false,
+            };
+            // SAFETY: the caller's pointers, as the contract above states; `callback` is a
+            // function of this signature, and `user` is passed through untouched.
+            unsafe {
+                store_ref(store)?;
+                let callback = callback?;
+                for_each_hit(store, &queries, "query", |k, &id| callback(user, k, id))
+            }
         })
     })
 }
@@ -891,34 +1015,22 @@ pub unsafe extern "C" fn bpm_store_for_each_segment(
 ) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
         status_of("bpm_store_for_each_segment", || {
-            // SAFETY: `store` is NULL or live by the contract.
-            let store = unsafe { store_ref(store) }?;
             let callback = callback
-                .ok_or_else(|| fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`callback` is NULL"))?;
-            // SAFETY: `segments` is NULL or readable for `n` segments.
-            unsafe { check_segments(segments, n) }?;
-            with_scratch(&SEGMENT_HITS, |hits| {
-                for k in 0..n {
-                    hits.clear();
-                    // SAFETY: `k < n`; the segment was checked above.
-                    let seg = unsafe { read_segment(segments, k) }.to_segment(Some(k))?;
-                    store.query_segment(&seg, hits);
-                    for h in hits.iter() {
-                        // SAFETY: `callback` is a valid function of this signature by the
-                        // contract; `user` is the caller's and passed through untouched.
-                        let r = unsafe { callback(user, k, h.id, h.t) };
-                        if r != 0 {
-                            return Err(fail(
-                                BpmStatus::BPM_ERROR_CANCELLED,
-                                format!(
-                                    "the callback returned {r} at segment {k}; the walk stopped"
-                                ),
-                            ));
-                        }
-                    }
-                }
-                Ok(())
-            })
+                .ok_or_else(|| fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`callback` is NULL"));
+            let queries = Segments {
+                segments,
+                n,
+                single: false,
+            };
+            // SAFETY: the caller's pointers, as the contract above states; `callback` is a
+            // function of this signature, and `user` is passed through untouched.
+            unsafe {
+                store_ref(store)?;
+                let callback = callback?;
+                for_each_hit(store, &queries, "segment", |k, h| {
+                    callback(user, k, h.id, h.t)
+                })
+            }
         })
     })
 }

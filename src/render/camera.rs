@@ -51,6 +51,11 @@ impl Camera {
         })
     }
 
+    /// The number of pixels of the image.
+    pub fn pixels(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+
     /// Unit direction through image position `(x, y)` in pixels (0,0 is the top-left corner of
     /// the image, `(width, height)` the bottom-right).
     pub fn direction(&self, x: f32, y: f32) -> Vec3 {

@@ -2,15 +2,8 @@
 //! store was built from, and the queries of the light pass (its light hits and the segments
 //! of its light paths).
 //!
-//! File format (little-endian), written by [`PhaseCapture::write_to`]:
-//!
-//! | bytes | contents |
-//! |---|---|
-//! | 8 | magic `BPMCAPT1` |
-//! | 3 x u64 | photons `n`, points `m`, segments `s` |
-//! | n x 4 x f32 | photon centre x, y, z and radius |
-//! | m x 3 x f32 | point queries (light hits) |
-//! | s x 8 x f32 | segment queries: origin x, y, z, unit direction x, y, z, tmin, tmax |
+//! The file format ([`PhaseCapture::write_to`], [`PhaseCapture::read_from`]) is documented
+//! once, with `bpm_renderer_write_capture` in `include/bpm.h`.
 
 use crate::geom::Segment;
 use glam::Vec3;
@@ -24,11 +17,9 @@ pub struct PhaseCapture {
     pub radii: Vec<f32>,
     /// Where the light pass gathered (one point query each).
     pub points: Vec<[f32; 3]>,
-    /// Every light path segment from a vertex to the next hit.
+    /// Every light path segment from a vertex to the next hit (in a volume capture: the
+    /// light path segments in media that gathered from the volume photons).
     pub segments: Vec<Segment>,
-    /// The light path segments in media that gathered from volume photons (kept in memory;
-    /// the renderer writes them, with the volume photons, as a capture of their own).
-    pub beams: Vec<Segment>,
 }
 
 fn put(w: &mut impl Write, values: &[f32]) -> io::Result<()> {
@@ -109,15 +100,7 @@ impl PhaseCapture {
                     )
                 })
                 .collect(),
-            beams: Vec::new(),
         })
-    }
-
-    /// Appends another chunk's queries (the light pass merges its chunks in order).
-    pub(crate) fn extend_queries(&mut self, other: PhaseCapture) {
-        self.points.extend(other.points);
-        self.segments.extend(other.segments);
-        self.beams.extend(other.beams);
     }
 }
 
@@ -132,7 +115,6 @@ mod tests {
             radii: vec![0.5, 2.0],
             points: vec![[9.0, 8.0, 7.0]],
             segments: vec![Segment::new(Vec3::ZERO, Vec3::X, 0.0, 3.5)],
-            beams: Vec::new(),
         };
         let mut bytes = Vec::new();
         c.write_to(&mut bytes).unwrap();

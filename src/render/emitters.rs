@@ -1,6 +1,7 @@
 //! Light sources: emissive triangles (one-sided, radiance `radiance` on the side the winding
 //! faces) and point lights (intensity `intensity`), chosen in proportion to their power.
 
+use super::input::{check_colour, InputError};
 use super::sampling::{
     cosine_hemisphere, uniform_sphere, uniform_triangle, Frame, UNIFORM_SPHERE_PDF,
 };
@@ -88,10 +89,14 @@ pub struct EmitterSet {
 }
 
 impl EmitterSet {
-    /// `None` if any emitter is invalid or there is no power at all.
-    pub fn new(emitters: Vec<Emitter>) -> Option<EmitterSet> {
-        if emitters.is_empty() || !emitters.iter().all(Emitter::is_valid) {
-            return None;
+    /// The set of `emitters`, refused when there are none or one is invalid (NaN or
+    /// infinite data, a negative colour, no area or no power).
+    pub fn new(emitters: Vec<Emitter>) -> Result<EmitterSet, InputError> {
+        if emitters.is_empty() {
+            return Err(InputError::out_of_range("the scene has no emitters"));
+        }
+        for (i, e) in emitters.iter().enumerate() {
+            check_emitter(e, i)?;
         }
         let total_power: f32 = emitters.iter().map(Emitter::power).sum();
         let mut acc = 0.0;
@@ -108,7 +113,7 @@ impl EmitterSet {
             total_power,
         };
         *set.cdf.last_mut().expect("not empty") = 1.0;
-        Some(set)
+        Ok(set)
     }
 
     pub fn emitters(&self) -> &[Emitter] {
@@ -240,6 +245,30 @@ impl EmitterSet {
     }
 }
 
+/// Why `e`, emitter `i` of a scene, cannot light it, if it cannot.
+fn check_emitter(e: &Emitter, i: usize) -> Result<(), InputError> {
+    let what = format!("emitter {i}");
+    let (points, colour): (&[Vec3], Vec3) = match e {
+        Emitter::Triangle { v, radiance } => (v, *radiance),
+        Emitter::Point {
+            position,
+            intensity,
+        } => (std::slice::from_ref(position), *intensity),
+    };
+    if !points.iter().all(|p| p.is_finite()) {
+        return Err(InputError::non_finite(format!(
+            "{what} has a NaN or infinite vertex"
+        )));
+    }
+    check_colour(colour, &format!("{what}'s radiance"))?;
+    if !e.is_valid() {
+        return Err(InputError::out_of_range(format!(
+            "{what} emits nothing (zero area or zero radiance)"
+        )));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -338,17 +367,17 @@ mod tests {
             v: [Vec3::ZERO, Vec3::X, Vec3::X * 2.0],
             radiance: Vec3::ONE,
         };
-        assert!(EmitterSet::new(vec![zero_area]).is_none());
-        assert!(EmitterSet::new(vec![]).is_none());
+        assert!(EmitterSet::new(vec![zero_area]).is_err());
+        assert!(EmitterSet::new(vec![]).is_err());
         assert!(EmitterSet::new(vec![Emitter::Point {
             position: Vec3::NAN,
             intensity: Vec3::ONE
         }])
-        .is_none());
+        .is_err());
         assert!(EmitterSet::new(vec![Emitter::Point {
             position: Vec3::ZERO,
             intensity: Vec3::ZERO
         }])
-        .is_none());
+        .is_err());
     }
 }

@@ -18,7 +18,7 @@ pub struct Film {
 impl Film {
     pub fn new(camera: &Camera) -> Film {
         Film {
-            sum: vec![Vec3::ZERO; (camera.width * camera.height) as usize],
+            sum: vec![Vec3::ZERO; camera.pixels()],
             frames: 0,
         }
     }

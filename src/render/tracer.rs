@@ -50,11 +50,21 @@ impl Hit {
 pub struct TraceError(pub i32);
 
 /// Ray intersection in batches, called from worker threads at once.
-pub trait Tracer: Sync {
+pub trait Tracer: Send + Sync {
     /// The closest hit of every ray (`hits.len() == rays.len()`).
     fn intersect(&self, rays: &[Ray], hits: &mut [Hit]) -> Result<(), TraceError>;
     /// Whether anything blocks each ray (`occluded.len() == rays.len()`).
     fn occluded(&self, rays: &[Ray], occluded: &mut [bool]) -> Result<(), TraceError>;
+}
+
+/// A shared tracer traces as the one it shares.
+impl<T: Tracer + ?Sized> Tracer for std::sync::Arc<T> {
+    fn intersect(&self, rays: &[Ray], hits: &mut [Hit]) -> Result<(), TraceError> {
+        (**self).intersect(rays, hits)
+    }
+    fn occluded(&self, rays: &[Ray], occluded: &mut [bool]) -> Result<(), TraceError> {
+        (**self).occluded(rays, occluded)
+    }
 }
 
 /// One triangle of a [`TriangleTracer`].

@@ -4,8 +4,8 @@
 
 use bpm::render::bsdf::Bsdf;
 use bpm::render::emitters::{Emitter, EmitterSet};
-use bpm::render::pipeline::Material;
 use bpm::render::tracer::{Triangle, TriangleTracer};
+use bpm::render::Material;
 use glam::Vec3;
 
 /// An axis-aligned box with its faces turned inwards, all of material `material`.

@@ -1,0 +1,95 @@
+//! The parameters both integrators run with, and their checks.
+
+use super::scene::InputError;
+use crate::store::StoreParams;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderParams {
+    pub store: StoreParams,
+    pub samples_per_pixel: u32,
+    pub light_paths: u32,
+    /// Most bounces of a camera or light path.
+    pub max_depth: u32,
+    /// Russian roulette starts after this many bounces of a light path.
+    pub rr_depth: u32,
+    /// Initial radius in pixel footprints.
+    pub radius_scale: f32,
+    /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
+    pub alpha: f32,
+    pub seed: u64,
+    /// Worker threads of the renderer; 0 uses rayon's global pool. The image does not depend on
+    /// it (up to floating-point summation order).
+    pub threads: u32,
+    /// How camera photon radii are set (see [`RadiusPolicy`]).
+    pub radius_policy: RadiusPolicy,
+    /// The paper's parallel option: one store per material, built in parallel largest first; a
+    /// light hit gathers only from the store of the material it landed on.
+    pub group_by_material: bool,
+}
+
+/// The most worker threads a renderer may ask for.
+pub const MAX_THREADS: u32 = 1024;
+
+impl Default for RenderParams {
+    fn default() -> Self {
+        RenderParams {
+            store: StoreParams::default(),
+            samples_per_pixel: 1,
+            light_paths: 100_000,
+            max_depth: 16,
+            rr_depth: 3,
+            radius_scale: 2.0,
+            alpha: 2.0 / 3.0,
+            seed: 1,
+            threads: 0,
+            radius_policy: RadiusPolicy::Footprint,
+            group_by_material: false,
+        }
+    }
+}
+
+impl RenderParams {
+    /// Refuses values no phase can run with: zero samples or depth, a radius scale that is not
+    /// finite and positive, `alpha` outside (0, 1], more than [`MAX_THREADS`] threads.
+    pub fn check(&self) -> Result<(), InputError> {
+        if self.samples_per_pixel == 0 || self.max_depth == 0 {
+            return Err(InputError::out_of_range(format!(
+                "samples_per_pixel ({}) and max_depth ({}) must be >= 1",
+                self.samples_per_pixel, self.max_depth
+            )));
+        }
+        if !(self.radius_scale.is_finite() && self.radius_scale > 0.0) {
+            return Err(InputError::out_of_range(format!(
+                "radius_scale {} must be finite and > 0",
+                self.radius_scale
+            )));
+        }
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(InputError::out_of_range(format!(
+                "alpha {} must be in (0, 1]",
+                self.alpha
+            )));
+        }
+        if self.threads > MAX_THREADS {
+            return Err(InputError::out_of_range(format!(
+                "threads {} must be <= {MAX_THREADS}",
+                self.threads
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// How a camera photon's radius is chosen. Both are shrunk from phase to phase the same way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RadiusPolicy {
+    /// `radius_scale` pixel footprints at the photon's path length from the camera.
+    Footprint,
+    /// The paper's recomputation from the local density, done here once the footprint radii
+    /// are known. With `n` the number of photons whose footprint spheres contain the photon,
+    /// and `k = pi * radius_scale^2 * samples_per_pixel` the count a surface facing the camera
+    /// would give, the radius becomes `r * sqrt(k / max(n, 1))`, clamped to `[r / 2, 2 r]`:
+    /// larger where photons are sparse (grazing or distant surfaces), smaller where they
+    /// crowd.
+    Density,
+}

@@ -1,0 +1,395 @@
+//! The camera pass: jittered rays per pixel follow specular bounces. Emission seen directly or
+//! through specular chains counts. At the first non-specular vertex, next-event estimation
+//! adds direct light and a camera photon is stored. In a medium, a path that scatters leaves a
+//! volume photon and samples the lights through the medium (single scattering).
+//!
+//! A photon's radius is `radius_scale` pixel footprints at the path's length, shrunk from
+//! phase to phase as `k^((alpha - 1) / 2)` (Knaus and Zwicker 2011).
+
+use crate::render::bsdf::{Bsdf, Transport};
+use crate::render::film::{accumulate, primary_ray, PixelGain};
+use crate::render::medium::Medium;
+use crate::render::params::RenderParams;
+use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
+use crate::render::rng::Rng;
+use crate::render::sampling::Frame;
+use crate::render::scene::Scene;
+use crate::render::stats::StageTimes;
+use crate::render::tracer::{Hit, Ray};
+use crate::render::wavefront::{self, Handler, PathState, Vertex, Wave};
+use crate::render::workers::in_chunks;
+use crate::render::RenderError;
+use glam::Vec3;
+use std::time::Instant;
+
+/// A camera photon: a non-specular camera-path vertex. Its centre and radius are kept apart,
+/// in [`SurfacePhotons`], since the store is built from them.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CameraPhoton {
+    pub material: u32,
+    /// Shading frame, its normal turned towards the camera side.
+    pub frame: Frame,
+    pub wo: Vec3,
+    pub bsdf: Bsdf,
+    pub pixel: u32,
+    pub throughput: Vec3,
+}
+
+/// The phase's surface photons, their centres and radii in step.
+#[derive(Default)]
+pub(crate) struct SurfacePhotons {
+    pub photons: Vec<CameraPhoton>,
+    pub centers: Vec<[f32; 3]>,
+    pub radii: Vec<f32>,
+}
+
+impl SurfacePhotons {
+    fn push(&mut self, photon: CameraPhoton, center: Vec3, radius: f32) {
+        self.photons.push(photon);
+        self.centers.push(center.to_array());
+        self.radii.push(radius);
+    }
+
+    fn append(&mut self, other: SurfacePhotons) {
+        self.photons.extend(other.photons);
+        self.centers.extend(other.centers);
+        self.radii.extend(other.radii);
+    }
+
+    pub fn len(&self) -> usize {
+        self.photons.len()
+    }
+}
+
+/// A camera photon in a medium: where a camera path scattered, with its weight (which holds
+/// `sigma_s T / pdf` of the flight) and the direction back along the path.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct VolumePhoton {
+    pub position: Vec3,
+    pub wo: Vec3,
+    pub medium: u32,
+    pub pixel: u32,
+    pub throughput: Vec3,
+    pub radius: f32,
+}
+
+/// What the camera pass gives: direct light per pixel, surface photons, volume photons.
+pub(crate) struct CameraPass {
+    pub direct: Vec<Vec3>,
+    pub surface: SurfacePhotons,
+    pub volume: Vec<VolumePhoton>,
+}
+
+/// A camera path: its pixel, random stream, throughput, length so far (for the footprint)
+/// and medium.
+struct CameraPath {
+    pixel: u32,
+    rng: Rng,
+    throughput: Vec3,
+    length: f32,
+    medium: Option<u32>,
+}
+
+impl PathState for CameraPath {
+    fn rng(&mut self) -> &mut Rng {
+        &mut self.rng
+    }
+    fn weight(&mut self) -> &mut Vec3 {
+        &mut self.throughput
+    }
+    fn medium(&self) -> Option<u32> {
+        self.medium
+    }
+}
+
+/// The camera pass's part of the bounce loop, for one chunk of pixel samples.
+struct CameraVertices<'a> {
+    scene: &'a Scene,
+    params: &'a RenderParams,
+    /// This phase's radius factor, `phase^((alpha - 1) / 2)`.
+    shrink: f32,
+    surface: SurfacePhotons,
+    volume: Vec<VolumePhoton>,
+}
+
+impl CameraVertices<'_> {
+    /// The integration radius of a photon at path length `length` from the camera.
+    fn radius(&self, length: f32) -> f32 {
+        (self.params.radius_scale * self.scene.camera.footprint(length) * self.shrink).max(1e-30)
+    }
+}
+
+impl Handler for CameraVertices<'_> {
+    type Path = CameraPath;
+
+    fn scattered(
+        &mut self,
+        v: &mut Vertex<'_, CameraPath>,
+        ray: &Ray,
+        t: f32,
+        medium: &Medium,
+        mut path: CameraPath,
+    ) {
+        let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
+        let wo = -Vec3::from(ray.dir);
+        path.length += t;
+        // Single scattering by next-event estimation, through the medium.
+        let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+        let t0 = Instant::now();
+        if let Some(l) = self.scene.emitters.sample_direct(x, u_pick, u_pos) {
+            let f = medium.phase(wo, l.wi);
+            v.shadow(
+                shadow_ray(x, l.wi, x + l.wi * l.distance),
+                path.pixel,
+                path.throughput * f * l.weight * medium.transmittance(l.distance),
+            );
+        }
+        v.times.luminance += t0.elapsed().as_secs_f64();
+        self.volume.push(VolumePhoton {
+            position: x,
+            wo,
+            medium: path.medium.unwrap_or(0),
+            pixel: path.pixel,
+            throughput: path.throughput,
+            radius: self.radius(path.length),
+        });
+    }
+
+    fn surface(
+        &mut self,
+        v: &mut Vertex<'_, CameraPath>,
+        ray: &Ray,
+        hit: &Hit,
+        mut path: CameraPath,
+    ) {
+        let scene = self.scene;
+        let m = &scene.materials[hit.material as usize];
+        let wo_world = -Vec3::from(ray.dir);
+        let p = Vec3::from(hit.position);
+        let ng = Vec3::from(hit.geometric_normal);
+        path.length += hit.t;
+        // Emission seen directly or through specular bounces.
+        if ng.dot(wo_world) > 0.0 {
+            v.out.push((path.pixel, path.throughput * m.emission));
+        }
+        let frame = shading_frame(&m.bsdf, hit, wo_world);
+        let wo = frame.to_local(wo_world);
+        if m.bsdf.is_specular() {
+            if v.depth == self.params.max_depth {
+                return;
+            }
+            let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
+            if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
+                let wi = frame.to_world(s.wi);
+                path.throughput *= s.weight;
+                path.medium = scene.media.after_surface(
+                    path.medium,
+                    hit.material,
+                    ng,
+                    Vec3::from(ray.dir),
+                    wi,
+                );
+                v.go_on(offset_ray(p, ng, wi, f32::INFINITY), path);
+            }
+            return;
+        }
+        // Next-event estimation of direct light.
+        let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
+        let t = Instant::now();
+        if let Some(l) = scene.emitters.sample_direct(p, u_pick, u_pos) {
+            let wi = frame.to_local(l.wi);
+            let f = m.bsdf.eval(wo, wi);
+            if f != Vec3::ZERO {
+                let tr = scene
+                    .media
+                    .get(path.medium)
+                    .map_or(Vec3::ONE, |m| m.transmittance(l.distance));
+                v.shadow(
+                    shadow_ray(p, ng, p + l.wi * l.distance),
+                    path.pixel,
+                    path.throughput * f * wi.z.abs() * l.weight * tr,
+                );
+            }
+        }
+        v.times.luminance += t.elapsed().as_secs_f64();
+        let photon = CameraPhoton {
+            material: hit.material,
+            frame,
+            wo,
+            bsdf: m.bsdf,
+            pixel: path.pixel,
+            throughput: path.throughput,
+        };
+        self.surface.push(photon, p, self.radius(path.length));
+    }
+}
+
+/// What one chunk of the camera pass produces.
+struct CameraChunk {
+    direct: Vec<PixelGain>,
+    surface: SurfacePhotons,
+    volume: Vec<VolumePhoton>,
+    times: StageTimes,
+}
+
+/// Runs the camera pass of phase `phase`: direct light per pixel, the surface camera photons,
+/// and the volume ones.
+pub(crate) fn camera_pass(
+    scene: &Scene,
+    params: &RenderParams,
+    phase: u64,
+    times: &mut StageTimes,
+) -> Result<CameraPass, RenderError> {
+    let pixels = scene.pixels();
+    let spp = params.samples_per_pixel.max(1) as usize;
+    let shrink = (phase as f32).powf((params.alpha - 1.0) / 2.0);
+    let chunks = in_chunks(pixels * spp, |items| -> Result<_, RenderError> {
+        let start = Instant::now();
+        let mut wave = Wave::with_capacity(items.len());
+        for &item in items {
+            let mut rng = Rng::for_item(params.seed, phase, item as u64);
+            let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
+            let path = CameraPath {
+                pixel,
+                rng,
+                throughput: Vec3::splat(1.0 / spp as f32),
+                length: 0.0,
+                medium: scene.media.ambient,
+            };
+            wave.push(ray, path);
+        }
+        let mut vertices = CameraVertices {
+            scene,
+            params,
+            shrink,
+            surface: SurfacePhotons::default(),
+            volume: Vec::new(),
+        };
+        let (mut direct, mut t) = (Vec::new(), StageTimes::default());
+        let bounces = params.max_depth + 1;
+        wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
+        t.camera_pass = start.elapsed().as_secs_f64() - t.geometry - t.luminance;
+        Ok(CameraChunk {
+            direct,
+            surface: vertices.surface,
+            volume: vertices.volume,
+            times: t,
+        })
+    })?;
+    let direct = accumulate(pixels, chunks.iter().map(|c| c.direct.as_slice()));
+    let mut surface = SurfacePhotons::default();
+    let mut volume = Vec::new();
+    for c in chunks {
+        *times += c.times;
+        surface.append(c.surface);
+        volume.extend(c.volume);
+    }
+    Ok(CameraPass {
+        direct,
+        surface,
+        volume,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::camera::Camera;
+    use crate::render::emitters::{Emitter, EmitterSet};
+    use crate::render::medium::Media;
+    use crate::render::scene::Material;
+    use crate::render::tracer::TriangleTracer;
+
+    /// A camera at the origin looking along +z at a wall of `bsdf` at z = 2, lit by a point
+    /// light beside the camera; optionally a mirror at z = 2 turned so that it shows a
+    /// diffuse floor instead.
+    fn wall_scene(bsdf: Bsdf) -> Scene {
+        let mut t = TriangleTracer::default();
+        let (a, b, c, d) = (
+            Vec3::new(-9.0, -9.0, 2.0),
+            Vec3::new(-9.0, 9.0, 2.0),
+            Vec3::new(9.0, 9.0, 2.0),
+            Vec3::new(9.0, -9.0, 2.0),
+        );
+        t.add_quad(a, b, c, d, 0);
+        let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 40.0, 4, 3).unwrap();
+        let light = Emitter::Point {
+            position: Vec3::new(0.0, 0.0, 0.5),
+            intensity: Vec3::ONE,
+        };
+        let wall = Material {
+            bsdf,
+            emission: Vec3::ZERO,
+        };
+        Scene::new(
+            camera,
+            vec![wall],
+            EmitterSet::new(vec![light]).unwrap(),
+            Media::default(),
+            t,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn one_photon_per_sample_with_the_footprint_radius() {
+        let scene = wall_scene(Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        });
+        let params = RenderParams {
+            samples_per_pixel: 2,
+            ..RenderParams::default()
+        };
+        let pass = camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap();
+        assert_eq!(pass.surface.len(), 4 * 3 * 2);
+        assert!(pass.volume.is_empty());
+        for (i, c) in pass.surface.centers.iter().enumerate() {
+            let length = Vec3::from(*c).length();
+            let want = params.radius_scale * scene.camera.footprint(length);
+            let r = pass.surface.radii[i];
+            assert!(
+                (r - want).abs() <= 1e-5 * want,
+                "photon {i}: radius {r}, want {want}"
+            );
+            assert!((c[2] - 2.0).abs() < 1e-5);
+            assert!(pass.surface.photons[i].pixel < 12);
+        }
+        // Direct light of a point light at distance ~1.5 on a wall of albedo 0.5.
+        let centre = pass.direct.iter().map(|d| d.x).fold(0.0f32, f32::max);
+        let want = 0.5 / std::f32::consts::PI / (1.5 * 1.5);
+        assert!((centre - want).abs() < 0.1 * want, "{centre} vs {want}");
+    }
+
+    #[test]
+    fn photons_shrink_from_phase_to_phase() {
+        let scene = wall_scene(Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        });
+        let params = RenderParams::default();
+        let later = camera_pass(&scene, &params, 64, &mut StageTimes::default()).unwrap();
+        let shrink = 64f32.powf((params.alpha - 1.0) / 2.0);
+        for (c, &r) in later.surface.centers.iter().zip(&later.surface.radii) {
+            let footprint = scene.camera.footprint(Vec3::from(*c).length());
+            let want = params.radius_scale * footprint * shrink;
+            assert!((r - want).abs() <= 1e-5 * want, "{r} vs {want}");
+        }
+    }
+
+    #[test]
+    fn specular_surfaces_leave_no_photons_before_the_depth_limit() {
+        // A mirror wall facing the camera reflects every ray back past the camera into
+        // nothing: no photons at all, and no direct light.
+        let scene = wall_scene(Bsdf::Mirror {
+            reflectance: Vec3::ONE,
+        });
+        let pass = camera_pass(
+            &scene,
+            &RenderParams::default(),
+            1,
+            &mut StageTimes::default(),
+        )
+        .unwrap();
+        assert_eq!(pass.surface.len(), 0);
+        assert!(pass.direct.iter().all(|d| *d == Vec3::ZERO));
+    }
+}

@@ -1,0 +1,489 @@
+//! The light pass: paths from the emitters (power-proportional choice, cosine emission). At
+//! every non-specular vertex after the first scattering (the first hit is direct light,
+//! already counted by the camera pass), every camera photon whose sphere contains the hit
+//! receives `throughput * f(wo, wi) * flux / (pi r^2)`.
+//!
+//! A photon gathers only light that lands on its side of the surface: the light hit's normal,
+//! turned towards where the light came from, must face the same way as the photon's normal,
+//! turned towards the camera. Light therefore does not leak through a thin wall into the room
+//! behind it. Paths continue by BSDF sampling with Russian roulette; specular vertices are
+//! passed through, so caustics count. In a medium, the whole segment of a path after its
+//! first scattering gathers from the volume photons it passes ([`super::beams`]).
+
+use super::beams::{Beam, BeamScratch, Volume};
+use super::camera_pass::SurfacePhotons;
+use super::photon_map::{GatherKind, GatherPhoton, PhotonMap};
+use crate::geom::Segment;
+use crate::render::bsdf::Transport;
+use crate::render::film::{accumulate, PixelGain};
+use crate::render::medium::Medium;
+use crate::render::params::RenderParams;
+use crate::render::rays::{free_ray, offset_ray, shading_frame};
+use crate::render::rng::Rng;
+use crate::render::scene::Scene;
+use crate::render::stats::StageTimes;
+use crate::render::tracer::{Hit, Ray};
+use crate::render::wavefront::{self, roulette, Handler, PathState, Vertex, Wave};
+use crate::render::workers::in_chunks;
+use crate::render::RenderError;
+use glam::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::PI;
+use std::time::Instant;
+
+/// The store queries a light pass made, for a phase capture.
+#[derive(Default)]
+pub(crate) struct LightQueries {
+    /// Where the light pass gathered (one point query each).
+    pub points: Vec<[f32; 3]>,
+    /// Every light path segment from a vertex to the next hit.
+    pub segments: Vec<Segment>,
+    /// The segments in media that gathered from volume photons.
+    pub beams: Vec<Segment>,
+}
+
+impl LightQueries {
+    fn append(&mut self, other: LightQueries) {
+        self.points.extend(other.points);
+        self.segments.extend(other.segments);
+        self.beams.extend(other.beams);
+    }
+}
+
+/// What the light pass gives.
+pub(crate) struct LightPass {
+    /// Gathered light per pixel, to be divided by the number of light paths.
+    pub gathered: Vec<Vec3>,
+    /// Photon contributions added.
+    pub gathers: u64,
+    /// The queries made, with capture on.
+    pub queries: Option<LightQueries>,
+}
+
+/// What the light pass reads of the phase: the surface photons, their gather records, the
+/// photon map and the volume photons.
+pub(crate) struct PhaseMaps<'a> {
+    pub photons: &'a SurfacePhotons,
+    pub map: &'a PhotonMap,
+    pub volume: &'a Volume,
+}
+
+/// A light path: its random stream, its flux, the flux it started with (the scale of its
+/// Russian roulette) and its medium.
+struct LightPath {
+    rng: Rng,
+    flux: Vec3,
+    start: f32,
+    medium: Option<u32>,
+}
+
+impl PathState for LightPath {
+    fn rng(&mut self) -> &mut Rng {
+        &mut self.rng
+    }
+    fn weight(&mut self) -> &mut Vec3 {
+        &mut self.flux
+    }
+    fn medium(&self) -> Option<u32> {
+        self.medium
+    }
+}
+
+/// A light hit that gathers from the camera photons around it.
+struct Gather {
+    material: u32,
+    p: Vec3,
+    /// The light's side of the surface.
+    lit_side: Vec3,
+    wi: Vec3,
+    flux: Vec3,
+}
+
+/// The light pass's part of the bounce loop, for one chunk of light paths. Gathers are
+/// collected per bounce and answered in two batches (search, then luminance), timed once each.
+struct LightVertices<'a> {
+    scene: &'a Scene,
+    params: &'a RenderParams,
+    maps: &'a PhaseMaps<'a>,
+    compact: &'a [GatherPhoton],
+    pending: Vec<Gather>,
+    beams: Vec<Beam>,
+    found: Vec<u32>,
+    ends: Vec<usize>,
+    local: Vec<u32>,
+    beam_scratch: BeamScratch,
+    queries: Option<LightQueries>,
+}
+
+impl LightVertices<'_> {
+    /// Russian roulette after `rr_depth` bounces, relative to the path's start flux.
+    fn survives(&self, path: &mut LightPath, depth: u32) -> bool {
+        if depth + 1 < self.params.rr_depth {
+            return true;
+        }
+        let relative = path.flux.max_element() / path.start;
+        roulette(&mut path.flux, relative, &mut path.rng)
+    }
+
+    /// Answers this bounce's light hits: every photon around each receives its share.
+    fn gather_surfaces(&mut self, out: &mut Vec<PixelGain>, times: &mut StageTimes) {
+        let t0 = Instant::now();
+        self.found.clear();
+        self.ends.clear();
+        for g in &self.pending {
+            self.maps
+                .map
+                .query(g.material, g.p, &mut self.found, &mut self.local);
+            self.ends.push(self.found.len());
+        }
+        let t1 = Instant::now();
+        let photons = self.maps.photons;
+        let mut start = 0;
+        for (g, &end) in self.pending.iter().zip(&self.ends) {
+            for &id in &self.found[start..end] {
+                let c = &self.compact[id as usize];
+                if c.n.dot(g.lit_side) <= 0.0 {
+                    continue;
+                }
+                // Diffuse: the response is constant where `wo.z * wi.z > 0`.
+                let cos_i = c.n.dot(g.wi);
+                match c.kind {
+                    GatherKind::DiffuseAbove if cos_i > 0.0 => {
+                        out.push((c.pixel, c.weight * g.flux))
+                    }
+                    GatherKind::DiffuseBelow if cos_i < 0.0 => {
+                        out.push((c.pixel, c.weight * g.flux))
+                    }
+                    GatherKind::Other => {
+                        let p = &photons.photons[id as usize];
+                        let r = photons.radii[id as usize];
+                        let f = p.bsdf.eval(p.wo, p.frame.to_local(g.wi));
+                        let kernel = 1.0 / (PI * r * r);
+                        out.push((p.pixel, p.throughput * f * g.flux * kernel));
+                    }
+                    _ => {}
+                }
+            }
+            start = end;
+        }
+        times.photon_search += (t1 - t0).as_secs_f64();
+        times.luminance += t1.elapsed().as_secs_f64();
+        self.pending.clear();
+    }
+}
+
+impl Handler for LightVertices<'_> {
+    type Path = LightPath;
+
+    fn in_medium(&mut self, depth: u32, ray: &Ray, t_end: f32, path: &LightPath) {
+        // After a first scattering (single scattering is the camera pass's light sampling),
+        // the whole segment gathers from the volume photons it passes.
+        let volume = self.maps.volume;
+        let scatters = self
+            .scene
+            .media
+            .get(path.medium)
+            .is_some_and(Medium::scatters);
+        if depth == 0 || volume.store.is_none() || !scatters {
+            return;
+        }
+        let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
+        let beam_end = volume.beam_end(o, t_end);
+        if let Some(q) = self.queries.as_mut() {
+            q.beams.push(Segment::new(o, d, 0.0, beam_end));
+        }
+        self.beams.push(Beam {
+            origin: o,
+            dir: d,
+            t_end: beam_end,
+            medium: path.medium.unwrap_or(0),
+            flux: path.flux,
+        });
+    }
+
+    fn scattered(
+        &mut self,
+        v: &mut Vertex<'_, LightPath>,
+        ray: &Ray,
+        t: f32,
+        medium: &Medium,
+        mut path: LightPath,
+    ) {
+        if v.depth + 1 == self.params.max_depth {
+            return;
+        }
+        let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
+        let (wi, _) = medium.sample_phase(-d, path.rng.next_2d());
+        if !self.survives(&mut path, v.depth) {
+            return;
+        }
+        v.go_on(free_ray(o + d * t, wi), path);
+    }
+
+    fn surface(
+        &mut self,
+        v: &mut Vertex<'_, LightPath>,
+        ray: &Ray,
+        hit: &Hit,
+        mut path: LightPath,
+    ) {
+        let scene = self.scene;
+        let m = &scene.materials[hit.material as usize];
+        let wi_world = -Vec3::from(ray.dir);
+        let p = Vec3::from(hit.position);
+        let ng = Vec3::from(hit.geometric_normal);
+        let gathers = !m.bsdf.is_specular() && v.depth > 0;
+        if let Some(q) = self.queries.as_mut() {
+            let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
+            q.segments.push(Segment::new(o, d, ray.tmin, hit.t));
+            if gathers {
+                q.points.push(p.to_array());
+            }
+        }
+        if gathers {
+            let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
+            self.pending.push(Gather {
+                material: hit.material,
+                p,
+                lit_side,
+                wi: wi_world,
+                flux: path.flux,
+            });
+        }
+        if v.depth + 1 == self.params.max_depth {
+            return;
+        }
+        let frame = shading_frame(&m.bsdf, hit, wi_world);
+        let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
+        let Some(s) = m
+            .bsdf
+            .sample(frame.to_local(wi_world), u, uc, Transport::Importance)
+        else {
+            return;
+        };
+        path.flux *= s.weight;
+        if !self.survives(&mut path, v.depth) {
+            return;
+        }
+        let wi = frame.to_world(s.wi);
+        path.medium =
+            scene
+                .media
+                .after_surface(path.medium, hit.material, ng, Vec3::from(ray.dir), wi);
+        v.go_on(offset_ray(p, ng, wi, f32::INFINITY), path);
+    }
+
+    fn bounce_done(
+        &mut self,
+        _depth: u32,
+        out: &mut Vec<PixelGain>,
+        times: &mut StageTimes,
+    ) -> Result<(), RenderError> {
+        self.gather_surfaces(out, times);
+        let volume = self.maps.volume;
+        let t0 = Instant::now();
+        let searched = volume.gather(&self.beams, &self.scene.media, &mut self.beam_scratch, out);
+        if volume.store.is_some() {
+            let all = t0.elapsed().as_secs_f64();
+            times.photon_search += searched.as_secs_f64();
+            times.luminance += all - searched.as_secs_f64();
+        }
+        self.beams.clear();
+        Ok(())
+    }
+}
+
+/// Runs the light pass of phase `phase` over the phase's maps.
+pub(crate) fn light_pass(
+    scene: &Scene,
+    params: &RenderParams,
+    phase: u64,
+    maps: &PhaseMaps<'_>,
+    capture: bool,
+    times: &mut StageTimes,
+) -> Result<LightPass, RenderError> {
+    let t = Instant::now();
+    let compact: Vec<GatherPhoton> = maps
+        .photons
+        .photons
+        .par_iter()
+        .zip(maps.photons.radii.par_iter())
+        .map(|(c, &r)| GatherPhoton::new(c, r))
+        .collect();
+    times.luminance += t.elapsed().as_secs_f64();
+    let n = params.light_paths as usize;
+    // Light paths use streams after the camera pass's (one per path).
+    let base = u64::MAX / 2;
+    let chunks = in_chunks(n, |items| -> Result<_, RenderError> {
+        let start = Instant::now();
+        let mut wave = Wave::with_capacity(items.len());
+        for &item in items {
+            let mut rng = Rng::for_item(params.seed, phase, base + item as u64);
+            let e = scene
+                .emitters
+                .sample_emission(rng.next_f32(), rng.next_2d(), rng.next_2d());
+            let ray = match e.normal {
+                Some(n) => offset_ray(e.position, n, e.dir, f32::INFINITY),
+                None => free_ray(e.position, e.dir),
+            };
+            let path = LightPath {
+                rng,
+                flux: e.flux,
+                start: e.flux.max_element().max(f32::MIN_POSITIVE),
+                medium: scene.media.ambient,
+            };
+            wave.push(ray, path);
+        }
+        let mut vertices = LightVertices {
+            scene,
+            params,
+            maps,
+            compact: &compact,
+            pending: Vec::new(),
+            beams: Vec::new(),
+            found: Vec::new(),
+            ends: Vec::new(),
+            local: Vec::new(),
+            beam_scratch: BeamScratch::default(),
+            queries: capture.then(LightQueries::default),
+        };
+        let (mut out, mut t) = (Vec::new(), StageTimes::default());
+        wavefront::trace(
+            scene,
+            &mut vertices,
+            wave,
+            params.max_depth,
+            &mut out,
+            &mut t,
+        )?;
+        t.photon_tracing =
+            start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
+        Ok((out, t, vertices.queries))
+    })?;
+    let gathers = chunks.iter().map(|c| c.0.len() as u64).sum();
+    let mut queries = capture.then(LightQueries::default);
+    for c in &chunks {
+        *times += c.1;
+    }
+    let gathered = accumulate(scene.pixels(), chunks.iter().map(|c| c.0.as_slice()));
+    if let Some(all) = queries.as_mut() {
+        for c in chunks {
+            all.append(c.2.unwrap_or_default());
+        }
+    }
+    Ok(LightPass {
+        gathered,
+        gathers,
+        queries,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::bsdf::Bsdf;
+    use crate::render::camera::Camera;
+    use crate::render::emitters::{Emitter, EmitterSet};
+    use crate::render::medium::Media;
+    use crate::render::photon::camera_pass::CameraPhoton;
+    use crate::render::sampling::Frame;
+    use crate::render::scene::Material;
+    use crate::render::tracer::TriangleTracer;
+    use crate::store::StoreParams;
+
+    /// Two facing diffuse walls, z = 0 (facing +z) and z = 1 (facing -z), and a point light
+    /// between them: light reaches the floor wall after one bounce off the ceiling wall.
+    fn corridor() -> Scene {
+        let mut t = TriangleTracer::default();
+        let q = |z: f32| {
+            [
+                Vec3::new(-20.0, -20.0, z),
+                Vec3::new(20.0, -20.0, z),
+                Vec3::new(20.0, 20.0, z),
+                Vec3::new(-20.0, 20.0, z),
+            ]
+        };
+        let [a, b, c, d] = q(0.0);
+        t.add_quad(a, b, c, d, 0);
+        let [a, b, c, d] = q(1.0);
+        t.add_quad(d, c, b, a, 0);
+        let camera =
+            Camera::look_at(Vec3::new(0.0, 0.0, 0.9), Vec3::ZERO, Vec3::Y, 40.0, 2, 1).unwrap();
+        let wall = Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ZERO,
+        };
+        let light = Emitter::Point {
+            position: Vec3::new(0.0, 0.0, 0.5),
+            intensity: Vec3::ONE,
+        };
+        Scene::new(
+            camera,
+            vec![wall],
+            EmitterSet::new(vec![light]).unwrap(),
+            Media::default(),
+            t,
+        )
+        .unwrap()
+    }
+
+    /// Photon 0 on the floor's lit side (pixel 0), photon 1 at the same place but on the
+    /// floor's other side (pixel 1).
+    fn photons() -> SurfacePhotons {
+        let mut s = SurfacePhotons::default();
+        for (pixel, n) in [(0u32, Vec3::Z), (1, Vec3::NEG_Z)] {
+            s.photons.push(CameraPhoton {
+                material: 0,
+                frame: Frame::new(n),
+                wo: Vec3::Z,
+                bsdf: Bsdf::Diffuse {
+                    albedo: Vec3::splat(0.5),
+                },
+                pixel,
+                throughput: Vec3::ONE,
+            });
+            s.centers.push([0.0, 0.0, 0.0]);
+            s.radii.push(0.25);
+        }
+        s
+    }
+
+    #[test]
+    fn light_lands_only_on_the_photons_of_its_side() {
+        let scene = corridor();
+        let params = RenderParams {
+            light_paths: 20_000,
+            max_depth: 2,
+            ..RenderParams::default()
+        };
+        let surface = photons();
+        let map = PhotonMap::build(&surface, &StoreParams::default(), 1, false).unwrap();
+        let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
+        let maps = PhaseMaps {
+            photons: &surface,
+            map: &map,
+            volume: &volume,
+        };
+        let pass = light_pass(&scene, &params, 1, &maps, true, &mut StageTimes::default()).unwrap();
+        let n = params.light_paths as f32;
+        let (lit, other) = (pass.gathered[0].x / n, pass.gathered[1].x);
+        assert!(lit > 0.0 && pass.gathers > 0);
+        assert_eq!(other, 0.0, "no light through the floor");
+        // With max_depth 2 a gathered path has bounced once, off the ceiling: the floor's
+        // one-bounce radiance under the light is L = (rho / pi) E1, with E1 the integral over
+        // the ceiling of its radiance (rho / pi) 0.5 / (s^2 + 1/4)^(3/2) times
+        // 2 pi s / (s^2 + 1)^2 ds: E1 = 0.3877, L = 0.0617 (the kernel's blur lowers it a
+        // little).
+        let want = 0.0617;
+        assert!(
+            (lit - want).abs() < 0.1 * want,
+            "one-bounce radiance {lit}, want {want}"
+        );
+        let q = pass.queries.unwrap();
+        assert!(q.points.len() as u64 * 2 >= pass.gathers);
+        assert!(q.segments.len() >= params.light_paths as usize);
+        assert!(q.beams.is_empty());
+    }
+}

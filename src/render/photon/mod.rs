@@ -1,0 +1,190 @@
+//! The bidirectional photon pipeline, one phase at a time (architecture page, "Render
+//! pipeline"):
+//!
+//! 1. [`camera_pass`]: camera paths to their first non-specular vertex, where direct light is
+//!    estimated and a camera photon stored (in media: volume photons).
+//! 2. Store build over the photons' centres and radii ([`photon_map`], [`beams`]).
+//! 3. [`light_pass`]: paths from the emitters gather into the photons around their hits, and
+//!    in media into the volume photons along their segments.
+//! 4. Film: the phase image is the camera pass's direct light plus the gathered light over the
+//!    number of light paths; the image after k phases is their mean.
+//!
+//! On the tests' small room and glass-ball scenes, the photon image converges to the path
+//! tracer's: the mean away from the light agrees within about 2%, the open floor by the ball
+//! within 2%, and the caustic under the ball within 7%.
+//!
+//! Rays go to the scene's tracer in batches (one per chunk of pixels or light paths, per
+//! bounce), from rayon's worker threads. Every random number comes from a stream keyed by
+//! (seed, phase, pixel or path), and every chunk accumulates into its own buffer, merged in
+//! chunk order. The image is therefore the same for any thread count, up to floating-point
+//! summation order.
+
+pub(crate) mod beams;
+pub(crate) mod camera_pass;
+pub(crate) mod light_pass;
+pub(crate) mod photon_map;
+
+use super::capture::PhaseCapture;
+use super::film::Film;
+use super::params::{RadiusPolicy, RenderParams};
+use super::scene::{InputError, Scene};
+use super::stats::{RenderStats, StageTimes};
+use super::workers::{in_pool, worker_pool};
+use super::RenderError;
+use beams::Volume;
+use camera_pass::camera_pass;
+use glam::Vec3;
+use light_pass::{light_pass, PhaseMaps};
+use photon_map::{adapt_radii, PhotonMap};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The photon-mapping renderer: a scene, its parameters, and the image of its phases so far.
+pub struct Renderer {
+    scene: Scene,
+    params: RenderParams,
+    film: Film,
+    stats: RenderStats,
+    pool: Option<Arc<rayon::ThreadPool>>,
+    /// Whether phases keep their store workload, and the last phase's when they do.
+    capture: bool,
+    captured: Option<PhaseCapture>,
+    /// The last captured phase's volume photons and beams.
+    captured_volume: Option<PhaseCapture>,
+}
+
+impl Renderer {
+    /// A renderer of `scene`; refuses parameters no phase can run with
+    /// ([`RenderParams::check`]).
+    pub fn new(scene: Scene, params: RenderParams) -> Result<Renderer, InputError> {
+        params.check()?;
+        Ok(Renderer {
+            film: Film::new(&scene.camera),
+            pool: worker_pool(params.threads),
+            scene,
+            params,
+            stats: RenderStats::default(),
+            capture: false,
+            captured: None,
+            captured_volume: None,
+        })
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Counts and stage times over the phases so far.
+    pub fn stats(&self) -> RenderStats {
+        self.stats
+    }
+
+    pub fn phases(&self) -> u32 {
+        self.film.frames()
+    }
+
+    /// From now on, each phase keeps its camera photons and light-pass queries (for outside
+    /// benchmarks of the store); costs memory and a little time, and changes no pixel.
+    pub fn set_capture(&mut self, on: bool) {
+        self.capture = on;
+        if !on {
+            self.captured = None;
+            self.captured_volume = None;
+        }
+    }
+
+    /// The workload of the last phase run with capture on.
+    pub fn captured(&self) -> Option<&PhaseCapture> {
+        self.captured.as_ref()
+    }
+
+    /// The volume part of the last phase run with capture on: its volume photons, and as
+    /// segment queries the light path segments that gathered from them (no point queries).
+    /// `None` when that phase had no volume photons.
+    pub fn captured_volume(&self) -> Option<&PhaseCapture> {
+        self.captured_volume.as_ref()
+    }
+
+    /// The kind of photon store each phase builds.
+    pub fn store_kind(&self) -> crate::store::StoreKind {
+        self.params.store.kind
+    }
+
+    /// The mean radiance of the phases so far, row by row from the top-left pixel.
+    pub fn image(&self) -> Vec<Vec3> {
+        self.film.image()
+    }
+
+    /// Renders one more phase and adds it to the image: the phase whose index follows the
+    /// phases so far.
+    pub fn run_phase(&mut self) -> Result<(), RenderError> {
+        self.run_phase_index(self.film.frames() as u64 + 1)
+    }
+
+    /// Renders the phase with index `phase` (from 1) and adds it to the image. A phase's random
+    /// streams and radii come from its index alone, so phases rendered by several renderers,
+    /// in any order, sum to the image of running them in sequence.
+    pub fn run_phase_index(&mut self, phase: u64) -> Result<(), RenderError> {
+        let phase = phase.max(1);
+        in_pool(self.pool.clone(), || self.phase(phase))
+    }
+
+    fn phase(&mut self, phase: u64) -> Result<(), RenderError> {
+        let (scene, params) = (&self.scene, &self.params);
+        let mut times = StageTimes::default();
+        let pass = camera_pass(scene, params, phase, &mut times)?;
+        let mut surface = pass.surface;
+        let t = Instant::now();
+        if params.radius_policy == RadiusPolicy::Density {
+            adapt_radii(&mut surface, params)?;
+        }
+        let map = PhotonMap::build(
+            &surface,
+            &params.store,
+            scene.materials.len(),
+            params.group_by_material,
+        )?;
+        let volume = Volume::new(pass.volume, &params.store)?;
+        times.store_build += t.elapsed().as_secs_f64();
+        let maps = PhaseMaps {
+            photons: &surface,
+            map: &map,
+            volume: &volume,
+        };
+        let light = light_pass(scene, params, phase, &maps, self.capture, &mut times)?;
+
+        self.stats.phases += 1;
+        self.stats.camera_photons += surface.len() as u64;
+        self.stats.volume_photons += volume.photons.len() as u64;
+        self.stats.light_paths += params.light_paths as u64;
+        self.stats.gathers += light.gathers;
+        self.stats.times += times;
+        self.stats.store = map.stats();
+        let n = params.light_paths.max(1) as f32;
+        let frame: Vec<Vec3> = pass
+            .direct
+            .iter()
+            .zip(&light.gathered)
+            .map(|(d, g)| *d + *g / n)
+            .collect();
+        self.film.add_frame(&frame);
+        if let Some(q) = light.queries {
+            self.captured_volume = (!volume.photons.is_empty()).then(|| {
+                let (centers, radii) = Volume::spheres(&volume.photons);
+                PhaseCapture {
+                    centers,
+                    radii,
+                    points: Vec::new(),
+                    segments: q.beams,
+                }
+            });
+            self.captured = Some(PhaseCapture {
+                centers: surface.centers,
+                radii: surface.radii,
+                points: q.points,
+                segments: q.segments,
+            });
+        }
+        Ok(())
+    }
+}
