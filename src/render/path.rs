@@ -21,7 +21,7 @@ use super::sampling::power_heuristic;
 use super::scene::{InputError, Scene};
 use super::stats::StageTimes;
 use super::tracer::{Hit, Ray};
-use super::wavefront::{self, roulette, Handler, PathState, Vertex, Wave};
+use super::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
 use super::workers::{in_chunks, in_pool, worker_pool};
 use super::RenderError;
 use glam::Vec3;
@@ -79,12 +79,14 @@ impl PathTracer {
                 let mut rng = Rng::for_item(params.seed, pass, item as u64);
                 let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
                 let path = RadiancePath {
-                    pixel,
                     rng,
-                    throughput: Vec3::splat(1.0 / spp as f32),
-                    bsdf_pdf: None,
-                    prev: scene.camera.position,
+                    weight: Vec3::splat(1.0 / spp as f32),
                     medium: scene.media.ambient,
+                    state: RadianceWalk {
+                        pixel,
+                        bsdf_pdf: None,
+                        prev: scene.camera.position,
+                    },
                 };
                 wave.push(ray, path);
             }
@@ -107,29 +109,17 @@ impl PathTracer {
     }
 }
 
-/// A camera path of the path tracer.
-struct RadiancePath {
+/// A path tracer's camera path, its own state. Its weight is its throughput.
+struct RadianceWalk {
     pixel: u32,
-    rng: Rng,
-    throughput: Vec3,
     /// Solid-angle pdf of the last BSDF or phase sample, or `None` after a specular bounce or
     /// at the camera (emission then counts in full).
     bsdf_pdf: Option<f32>,
+    /// The vertex the path left last.
     prev: Vec3,
-    medium: Option<u32>,
 }
 
-impl PathState for RadiancePath {
-    fn rng(&mut self) -> &mut Rng {
-        &mut self.rng
-    }
-    fn weight(&mut self) -> &mut Vec3 {
-        &mut self.throughput
-    }
-    fn medium(&self) -> Option<u32> {
-        self.medium
-    }
-}
+type RadiancePath = Path<RadianceWalk>;
 
 /// The path tracer's part of the bounce loop.
 struct PathVertices<'a> {
@@ -146,8 +136,8 @@ impl PathVertices<'_> {
         if depth + 1 < self.params.rr_depth {
             return true;
         }
-        let relative = path.throughput.max_element() * self.spp as f32;
-        roulette(&mut path.throughput, relative, &mut path.rng)
+        let relative = path.weight.max_element() * self.spp as f32;
+        roulette(&mut path.weight, relative, &mut path.rng)
     }
 
     /// Transmittance over `d` in the path's medium (1 without one). Shadow rays stop at every
@@ -161,11 +151,11 @@ impl PathVertices<'_> {
 }
 
 impl Handler for PathVertices<'_> {
-    type Path = RadiancePath;
+    type State = RadianceWalk;
 
     fn scattered(
         &mut self,
-        v: &mut Vertex<'_, RadiancePath>,
+        v: &mut Vertex<'_, RadianceWalk>,
         ray: &Ray,
         t: f32,
         medium: &Medium,
@@ -187,22 +177,22 @@ impl Handler for PathVertices<'_> {
             };
             v.shadow(
                 shadow_ray(x, l.wi, x + l.wi * l.distance),
-                path.pixel,
-                path.throughput * f * l.weight * w * medium.transmittance(l.distance),
+                path.state.pixel,
+                path.weight * f * l.weight * w * medium.transmittance(l.distance),
             );
         }
         let (wi, pdf) = medium.sample_phase(wo, path.rng.next_2d());
-        path.bsdf_pdf = Some(pdf);
+        path.state.bsdf_pdf = Some(pdf);
         if !self.survives(&mut path, v.depth) {
             return;
         }
-        path.prev = x;
+        path.state.prev = x;
         v.go_on(free_ray(x, wi), path);
     }
 
     fn surface(
         &mut self,
-        v: &mut Vertex<'_, RadiancePath>,
+        v: &mut Vertex<'_, RadianceWalk>,
         ray: &Ray,
         hit: &Hit,
         mut path: RadiancePath,
@@ -215,16 +205,16 @@ impl Handler for PathVertices<'_> {
         // Emission, weighted against light sampling after a non-specular bounce.
         let cos_l = ng.dot(wo_world);
         if cos_l > 0.0 && m.emission != Vec3::ZERO {
-            let w = match path.bsdf_pdf {
+            let w = match path.state.bsdf_pdf {
                 None => 1.0,
                 Some(pdf_b) => {
                     let pdf_l = em.area_pdf_for_radiance(m.emission)
-                        * (p - path.prev).length_squared()
+                        * (p - path.state.prev).length_squared()
                         / cos_l;
                     power_heuristic(pdf_b, pdf_l)
                 }
             };
-            v.out.push((path.pixel, path.throughput * m.emission * w));
+            v.out.push((path.state.pixel, path.weight * m.emission * w));
         }
         if v.depth == self.params.max_depth {
             return;
@@ -243,13 +233,17 @@ impl Handler for PathVertices<'_> {
                     } else {
                         1.0
                     };
-                    let gain = path.throughput
+                    let gain = path.weight
                         * f
                         * wi.z.abs()
                         * l.weight
                         * w
                         * self.transmittance(&path, l.distance);
-                    v.shadow(shadow_ray(p, ng, p + l.wi * l.distance), path.pixel, gain);
+                    v.shadow(
+                        shadow_ray(p, ng, p + l.wi * l.distance),
+                        path.state.pixel,
+                        gain,
+                    );
                 }
             }
         }
@@ -257,12 +251,12 @@ impl Handler for PathVertices<'_> {
         let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) else {
             return;
         };
-        path.throughput *= s.weight;
-        path.bsdf_pdf = (!s.specular).then_some(s.pdf);
+        path.weight *= s.weight;
+        path.state.bsdf_pdf = (!s.specular).then_some(s.pdf);
         if !self.survives(&mut path, v.depth) {
             return;
         }
-        path.prev = p;
+        path.state.prev = p;
         let wi_world = frame.to_world(s.wi);
         path.medium =
             scene

@@ -16,31 +16,33 @@ use super::tracer::{Hit, Ray};
 use super::RenderError;
 use glam::Vec3;
 
-/// What the driver needs of a path's state.
-pub(crate) trait PathState {
-    fn rng(&mut self) -> &mut Rng;
+/// A live path: what the driver reads and scales (its random stream, its weight and its
+/// medium), and the integrator's own state `S`.
+pub(crate) struct Path<S> {
+    pub rng: Rng,
     /// What the path carries, scaled by free flights: throughput (camera paths) or flux
     /// (light paths).
-    fn weight(&mut self) -> &mut Vec3;
+    pub weight: Vec3,
     /// The medium the path is in (`None`: vacuum).
-    fn medium(&self) -> Option<u32>;
+    pub medium: Option<u32>,
+    pub state: S,
 }
 
 /// Live paths and their rays, in step.
-pub(crate) struct Wave<P> {
+pub(crate) struct Wave<S> {
     rays: Vec<Ray>,
-    paths: Vec<P>,
+    paths: Vec<Path<S>>,
 }
 
-impl<P> Wave<P> {
-    pub(crate) fn with_capacity(n: usize) -> Wave<P> {
+impl<S> Wave<S> {
+    pub(crate) fn with_capacity(n: usize) -> Wave<S> {
         Wave {
             rays: Vec::with_capacity(n),
             paths: Vec::with_capacity(n),
         }
     }
 
-    pub(crate) fn push(&mut self, ray: Ray, path: P) {
+    pub(crate) fn push(&mut self, ray: Ray, path: Path<S>) {
         self.rays.push(ray);
         self.paths.push(path);
     }
@@ -91,18 +93,18 @@ impl Shadows {
 
 /// One vertex's view of the bounce: its depth, the next wave, the shadow batch, the output
 /// gains and the stage times.
-pub(crate) struct Vertex<'w, P> {
+pub(crate) struct Vertex<'w, S> {
     /// Bounces before this vertex (0: the first hit of the path's first ray).
     pub depth: u32,
-    next: &'w mut Wave<P>,
+    next: &'w mut Wave<S>,
     shadows: &'w mut Shadows,
     pub out: &'w mut Vec<PixelGain>,
     pub times: &'w mut StageTimes,
 }
 
-impl<P> Vertex<'_, P> {
+impl<S> Vertex<'_, S> {
     /// The path goes on along `ray` in the next bounce.
-    pub(crate) fn go_on(&mut self, ray: Ray, path: P) {
+    pub(crate) fn go_on(&mut self, ray: Ray, path: Path<S>) {
         self.next.push(ray, path);
     }
 
@@ -115,24 +117,31 @@ impl<P> Vertex<'_, P> {
 
 /// An integrator's part of the bounce loop: what happens at each vertex.
 pub(crate) trait Handler {
-    type Path: PathState;
+    /// The integrator's own part of a path's state.
+    type State;
 
     /// A path's ray in a medium, before its free flight is sampled (`t_end`: where the ray
     /// meets a surface, or infinity).
-    fn in_medium(&mut self, _depth: u32, _ray: &Ray, _t_end: f32, _path: &Self::Path) {}
+    fn in_medium(&mut self, _depth: u32, _ray: &Ray, _t_end: f32, _path: &Path<Self::State>) {}
 
     /// The path scattered in `medium` at `t` along `ray`; its weight holds the flight's.
     fn scattered(
         &mut self,
-        v: &mut Vertex<'_, Self::Path>,
+        v: &mut Vertex<'_, Self::State>,
         ray: &Ray,
         t: f32,
         medium: &Medium,
-        path: Self::Path,
+        path: Path<Self::State>,
     );
 
     /// The path's ray reached a surface (after passing through its medium, if any).
-    fn surface(&mut self, v: &mut Vertex<'_, Self::Path>, ray: &Ray, hit: &Hit, path: Self::Path);
+    fn surface(
+        &mut self,
+        v: &mut Vertex<'_, Self::State>,
+        ray: &Ray,
+        hit: &Hit,
+        path: Path<Self::State>,
+    );
 
     /// Called once a bounce's vertices are handled and its shadow rays traced.
     fn bounce_done(
@@ -151,7 +160,7 @@ pub(crate) trait Handler {
 pub(crate) fn trace<H: Handler>(
     scene: &Scene,
     handler: &mut H,
-    mut wave: Wave<H::Path>,
+    mut wave: Wave<H::State>,
     bounces: u32,
     out: &mut Vec<PixelGain>,
     times: &mut StageTimes,
@@ -177,13 +186,13 @@ pub(crate) fn trace<H: Handler>(
             times,
         };
         for ((ray, hit), mut path) in wave.rays.iter().zip(&hits).zip(wave.paths.drain(..)) {
-            if let Some(medium) = scene.media.get(path.medium()) {
+            if let Some(medium) = scene.media.get(path.medium) {
                 let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
                 handler.in_medium(depth, ray, t_end, &path);
-                match medium.sample_flight(t_end, path.rng().next_f32()) {
-                    Flight::Pass { weight } => *path.weight() *= weight,
+                match medium.sample_flight(t_end, path.rng.next_f32()) {
+                    Flight::Pass { weight } => path.weight *= weight,
                     Flight::Scatter { t, weight } => {
-                        *path.weight() *= weight;
+                        path.weight *= weight;
                         handler.scattered(&mut v, ray, t, medium, path);
                         continue;
                     }
@@ -224,23 +233,7 @@ mod tests {
     use crate::render::scene::Material;
     use crate::render::tracer::TriangleTracer;
 
-    struct Probe {
-        rng: Rng,
-        weight: Vec3,
-        medium: Option<u32>,
-    }
-
-    impl PathState for Probe {
-        fn rng(&mut self) -> &mut Rng {
-            &mut self.rng
-        }
-        fn weight(&mut self) -> &mut Vec3 {
-            &mut self.weight
-        }
-        fn medium(&self) -> Option<u32> {
-            self.medium
-        }
-    }
+    type Probe = Path<()>;
 
     /// Bounces straight back at every surface, counts what it sees, and at every hit asks for
     /// a shadow ray to `light` that adds 1 to pixel 0.
@@ -255,14 +248,14 @@ mod tests {
     }
 
     impl Handler for Recorder {
-        type Path = Probe;
+        type State = ();
         fn in_medium(&mut self, _: u32, _: &Ray, _: f32, _: &Probe) {
             self.media_rays += 1;
         }
-        fn scattered(&mut self, _: &mut Vertex<'_, Probe>, _: &Ray, _: f32, _: &Medium, _: Probe) {
+        fn scattered(&mut self, _: &mut Vertex<'_, ()>, _: &Ray, _: f32, _: &Medium, _: Probe) {
             self.scatters += 1;
         }
-        fn surface(&mut self, v: &mut Vertex<'_, Probe>, ray: &Ray, hit: &Hit, path: Probe) {
+        fn surface(&mut self, v: &mut Vertex<'_, ()>, ray: &Ray, hit: &Hit, path: Probe) {
             self.hits.push(v.depth);
             self.passed.push(path.weight);
             let p = Vec3::from(hit.position);
@@ -319,7 +312,7 @@ mod tests {
         .expect("scene")
     }
 
-    fn one_path(medium: Option<u32>) -> Wave<Probe> {
+    fn one_path(medium: Option<u32>) -> Wave<()> {
         let mut wave = Wave::with_capacity(1);
         wave.push(
             Ray {
@@ -332,6 +325,7 @@ mod tests {
                 rng: Rng::for_item(1, 1, 0),
                 weight: Vec3::ONE,
                 medium,
+                state: (),
             },
         );
         wave

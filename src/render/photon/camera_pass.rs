@@ -16,7 +16,7 @@ use crate::render::sampling::Frame;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
-use crate::render::wavefront::{self, Handler, PathState, Vertex, Wave};
+use crate::render::wavefront::{self, Handler, Path, Vertex, Wave};
 use crate::render::workers::in_chunks;
 use crate::render::RenderError;
 use glam::Vec3;
@@ -80,27 +80,14 @@ pub(crate) struct CameraPass {
     pub volume: Vec<VolumePhoton>,
 }
 
-/// A camera path: its pixel, random stream, throughput, length so far (for the footprint)
-/// and medium.
-struct CameraPath {
+/// A camera path's own state: its pixel, and its length so far (for the footprint). Its
+/// weight is its throughput.
+struct CameraWalk {
     pixel: u32,
-    rng: Rng,
-    throughput: Vec3,
     length: f32,
-    medium: Option<u32>,
 }
 
-impl PathState for CameraPath {
-    fn rng(&mut self) -> &mut Rng {
-        &mut self.rng
-    }
-    fn weight(&mut self) -> &mut Vec3 {
-        &mut self.throughput
-    }
-    fn medium(&self) -> Option<u32> {
-        self.medium
-    }
-}
+type CameraPath = Path<CameraWalk>;
 
 /// The camera pass's part of the bounce loop, for one chunk of pixel samples.
 struct CameraVertices<'a> {
@@ -120,11 +107,11 @@ impl CameraVertices<'_> {
 }
 
 impl Handler for CameraVertices<'_> {
-    type Path = CameraPath;
+    type State = CameraWalk;
 
     fn scattered(
         &mut self,
-        v: &mut Vertex<'_, CameraPath>,
+        v: &mut Vertex<'_, CameraWalk>,
         ray: &Ray,
         t: f32,
         medium: &Medium,
@@ -132,7 +119,7 @@ impl Handler for CameraVertices<'_> {
     ) {
         let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
         let wo = -Vec3::from(ray.dir);
-        path.length += t;
+        path.state.length += t;
         // Single scattering by next-event estimation, through the medium.
         let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
         let t0 = Instant::now();
@@ -140,8 +127,8 @@ impl Handler for CameraVertices<'_> {
             let f = medium.phase(wo, l.wi);
             v.shadow(
                 shadow_ray(x, l.wi, x + l.wi * l.distance),
-                path.pixel,
-                path.throughput * f * l.weight * medium.transmittance(l.distance),
+                path.state.pixel,
+                path.weight * f * l.weight * medium.transmittance(l.distance),
             );
         }
         v.times.luminance += t0.elapsed().as_secs_f64();
@@ -149,15 +136,15 @@ impl Handler for CameraVertices<'_> {
             position: x,
             wo,
             medium: path.medium.unwrap_or(0),
-            pixel: path.pixel,
-            throughput: path.throughput,
-            radius: self.radius(path.length),
+            pixel: path.state.pixel,
+            throughput: path.weight,
+            radius: self.radius(path.state.length),
         });
     }
 
     fn surface(
         &mut self,
-        v: &mut Vertex<'_, CameraPath>,
+        v: &mut Vertex<'_, CameraWalk>,
         ray: &Ray,
         hit: &Hit,
         mut path: CameraPath,
@@ -167,10 +154,10 @@ impl Handler for CameraVertices<'_> {
         let wo_world = -Vec3::from(ray.dir);
         let p = Vec3::from(hit.position);
         let ng = Vec3::from(hit.geometric_normal);
-        path.length += hit.t;
+        path.state.length += hit.t;
         // Emission seen directly or through specular bounces.
         if ng.dot(wo_world) > 0.0 {
-            v.out.push((path.pixel, path.throughput * m.emission));
+            v.out.push((path.state.pixel, path.weight * m.emission));
         }
         let frame = shading_frame(&m.bsdf, hit, wo_world);
         let wo = frame.to_local(wo_world);
@@ -181,7 +168,7 @@ impl Handler for CameraVertices<'_> {
             let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
             if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
                 let wi = frame.to_world(s.wi);
-                path.throughput *= s.weight;
+                path.weight *= s.weight;
                 path.medium = scene.media.after_surface(
                     path.medium,
                     hit.material,
@@ -206,8 +193,8 @@ impl Handler for CameraVertices<'_> {
                     .map_or(Vec3::ONE, |m| m.transmittance(l.distance));
                 v.shadow(
                     shadow_ray(p, ng, p + l.wi * l.distance),
-                    path.pixel,
-                    path.throughput * f * wi.z.abs() * l.weight * tr,
+                    path.state.pixel,
+                    path.weight * f * wi.z.abs() * l.weight * tr,
                 );
             }
         }
@@ -217,10 +204,10 @@ impl Handler for CameraVertices<'_> {
             frame,
             wo,
             bsdf: m.bsdf,
-            pixel: path.pixel,
-            throughput: path.throughput,
+            pixel: path.state.pixel,
+            throughput: path.weight,
         };
-        self.surface.push(photon, p, self.radius(path.length));
+        self.surface.push(photon, p, self.radius(path.state.length));
     }
 }
 
@@ -250,11 +237,10 @@ pub(crate) fn camera_pass(
             let mut rng = Rng::for_item(params.seed, phase, item as u64);
             let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
             let path = CameraPath {
-                pixel,
                 rng,
-                throughput: Vec3::splat(1.0 / spp as f32),
-                length: 0.0,
+                weight: Vec3::splat(1.0 / spp as f32),
                 medium: scene.media.ambient,
+                state: CameraWalk { pixel, length: 0.0 },
             };
             wave.push(ray, path);
         }

@@ -23,7 +23,7 @@ use crate::render::rng::Rng;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
-use crate::render::wavefront::{self, roulette, Handler, PathState, Vertex, Wave};
+use crate::render::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
 use crate::render::workers::in_chunks;
 use crate::render::RenderError;
 use glam::Vec3;
@@ -68,26 +68,13 @@ pub(crate) struct PhaseMaps<'a> {
     pub volume: &'a Volume,
 }
 
-/// A light path: its random stream, its flux, the flux it started with (the scale of its
-/// Russian roulette) and its medium.
-struct LightPath {
-    rng: Rng,
-    flux: Vec3,
+/// A light path's own state: the flux it started with, the scale of its Russian roulette.
+/// Its weight is its flux.
+struct LightWalk {
     start: f32,
-    medium: Option<u32>,
 }
 
-impl PathState for LightPath {
-    fn rng(&mut self) -> &mut Rng {
-        &mut self.rng
-    }
-    fn weight(&mut self) -> &mut Vec3 {
-        &mut self.flux
-    }
-    fn medium(&self) -> Option<u32> {
-        self.medium
-    }
-}
+type LightPath = Path<LightWalk>;
 
 /// A light hit that gathers from the camera photons around it.
 struct Gather {
@@ -121,8 +108,8 @@ impl LightVertices<'_> {
         if depth + 1 < self.params.rr_depth {
             return true;
         }
-        let relative = path.flux.max_element() / path.start;
-        roulette(&mut path.flux, relative, &mut path.rng)
+        let relative = path.weight.max_element() / path.state.start;
+        roulette(&mut path.weight, relative, &mut path.rng)
     }
 
     /// Answers this bounce's light hits: every photon around each receives its share.
@@ -173,7 +160,7 @@ impl LightVertices<'_> {
 }
 
 impl Handler for LightVertices<'_> {
-    type Path = LightPath;
+    type State = LightWalk;
 
     fn in_medium(&mut self, depth: u32, ray: &Ray, t_end: f32, path: &LightPath) {
         // After a first scattering (single scattering is the camera pass's light sampling),
@@ -197,13 +184,13 @@ impl Handler for LightVertices<'_> {
             dir: d,
             t_end: beam_end,
             medium: path.medium.unwrap_or(0),
-            flux: path.flux,
+            flux: path.weight,
         });
     }
 
     fn scattered(
         &mut self,
-        v: &mut Vertex<'_, LightPath>,
+        v: &mut Vertex<'_, LightWalk>,
         ray: &Ray,
         t: f32,
         medium: &Medium,
@@ -222,7 +209,7 @@ impl Handler for LightVertices<'_> {
 
     fn surface(
         &mut self,
-        v: &mut Vertex<'_, LightPath>,
+        v: &mut Vertex<'_, LightWalk>,
         ray: &Ray,
         hit: &Hit,
         mut path: LightPath,
@@ -247,7 +234,7 @@ impl Handler for LightVertices<'_> {
                 p,
                 lit_side,
                 wi: wi_world,
-                flux: path.flux,
+                flux: path.weight,
             });
         }
         if v.depth + 1 == self.params.max_depth {
@@ -261,7 +248,7 @@ impl Handler for LightVertices<'_> {
         else {
             return;
         };
-        path.flux *= s.weight;
+        path.weight *= s.weight;
         if !self.survives(&mut path, v.depth) {
             return;
         }
@@ -328,9 +315,11 @@ pub(crate) fn light_pass(
             };
             let path = LightPath {
                 rng,
-                flux: e.flux,
-                start: e.flux.max_element().max(f32::MIN_POSITIVE),
+                weight: e.flux,
                 medium: scene.media.ambient,
+                state: LightWalk {
+                    start: e.flux.max_element().max(f32::MIN_POSITIVE),
+                },
             };
             wave.push(ray, path);
         }
