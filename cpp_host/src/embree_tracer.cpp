@@ -174,26 +174,30 @@ void EmbreeTracer::occluded(const BpmRay* rays, uint8_t* flags, size_t n) const 
     }
 }
 
-int EmbreeTracer::intersect_callback(void* ctx, const BpmRay* rays, BpmHit* hits, size_t n) noexcept {
+namespace {
+
+// The body of both callbacks: an empty batch succeeds; a NULL pointer or an exception fails
+// the batch (bpm then stops the phase with BPM_ERROR_CALLBACK_FAILED).
+template <typename Out, typename Trace>
+int guarded_batch(void* ctx, const BpmRay* rays, Out* out, size_t n, Trace trace) noexcept {
     if (n == 0) return 0;
-    if (!ctx || !rays || !hits) return kCallbackFailed;
+    if (!ctx || !rays || !out) return kCallbackFailed;
     try {
-        static_cast<const EmbreeTracer*>(ctx)->intersect(rays, hits, n);
+        trace(*static_cast<const EmbreeTracer*>(ctx));
         return 0;
     } catch (...) {
         return kCallbackFailed;
     }
 }
 
+}  // namespace
+
+int EmbreeTracer::intersect_callback(void* ctx, const BpmRay* rays, BpmHit* hits, size_t n) noexcept {
+    return guarded_batch(ctx, rays, hits, n, [&](const EmbreeTracer& t) { t.intersect(rays, hits, n); });
+}
+
 int EmbreeTracer::occluded_callback(void* ctx, const BpmRay* rays, uint8_t* flags, size_t n) noexcept {
-    if (n == 0) return 0;
-    if (!ctx || !rays || !flags) return kCallbackFailed;
-    try {
-        static_cast<const EmbreeTracer*>(ctx)->occluded(rays, flags, n);
-        return 0;
-    } catch (...) {
-        return kCallbackFailed;
-    }
+    return guarded_batch(ctx, rays, flags, n, [&](const EmbreeTracer& t) { t.occluded(rays, flags, n); });
 }
 
 BpmTracer EmbreeTracer::callbacks() const {
