@@ -10,17 +10,48 @@ option(BPM_BUILD_HOST "Build the Embree host bpm-render" ON)
 option(BPM_BUILD_TESTS "Build the C/C++ tests and register them with ctest" ON)
 option(BPM_SANITIZER_TESTS "Also build the C/C++ tests with AddressSanitizer + UBSan" ON)
 
-find_package(Threads REQUIRED)
-
 # --- The Rust library, built by cargo ------------------------------------------------------
 # Plain CMake around cargo: one custom target runs `cargo build --release` (cargo decides what
 # is stale), and an interface target carries the static library, the header and the system
-# libraries that Rust's standard library needs (cargo's `--print native-static-libs`).
+# libraries that the static library needs (Rust's standard library's and any crate's).
 find_program(CARGO_EXECUTABLE cargo HINTS "$ENV{HOME}/.cargo/bin" REQUIRED)
 set(BPM_CARGO_TARGET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/target" CACHE PATH "cargo's target directory")
 set(BPM_STATIC_LIB "${BPM_CARGO_TARGET_DIR}/release/${CMAKE_STATIC_LIBRARY_PREFIX}bpm${CMAKE_STATIC_LIBRARY_SUFFIX}")
 set(BPM_INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/include")
-set(BPM_SYSTEM_LIBS Threads::Threads ${CMAKE_DL_LIBS} m rt util)
+
+# Those system libraries, as cargo reports them: the note of `cargo rustc --release --lib
+# --crate-type staticlib -- --print native-static-libs`. Cargo prints it only when it compiles
+# the crate, so the question is asked in a target directory of its own (removed afterwards;
+# target/ is left alone), once per build tree: the answer stays in the cache as
+# BPM_NATIVE_STATIC_LIBS (give -DBPM_NATIVE_STATIC_LIBS="-l..." to skip the question). When
+# cargo does not answer, the list falls back to what it says on Linux with glibc, with a
+# warning, and the next configure asks again. This one list goes to the build tree's bpm::bpm,
+# the installed bpmConfig.cmake and bpm.pc.
+set(BPM_NATIVE_STATIC_LIBS_FALLBACK "-lpthread -ldl -lm -lrt -lutil")
+if(NOT BPM_NATIVE_STATIC_LIBS)
+    set(probe_dir "${CMAKE_CURRENT_BINARY_DIR}/native-static-libs")
+    message(STATUS "Asking cargo for the static library's native libraries")
+    execute_process(
+        COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${probe_dir}
+                ${CARGO_EXECUTABLE} rustc --release --locked --lib --crate-type staticlib
+                -- --print native-static-libs
+        WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
+        RESULT_VARIABLE probe_status
+        OUTPUT_VARIABLE probe_output
+        ERROR_VARIABLE probe_output)
+    file(REMOVE_RECURSE "${probe_dir}")
+    if(probe_status EQUAL 0 AND probe_output MATCHES "native-static-libs: ([^\r\n]+)")
+        string(STRIP "${CMAKE_MATCH_1}" probe_libs)
+        set(BPM_NATIVE_STATIC_LIBS "${probe_libs}" CACHE STRING
+            "System libraries for libbpm.a, from cargo's --print native-static-libs" FORCE)
+    else()
+        message(WARNING "cargo did not report the native libraries of libbpm.a (status ${probe_status}); "
+                        "using ${BPM_NATIVE_STATIC_LIBS_FALLBACK}")
+        set(BPM_NATIVE_STATIC_LIBS "${BPM_NATIVE_STATIC_LIBS_FALLBACK}")
+    endif()
+endif()
+message(STATUS "libbpm.a needs: ${BPM_NATIVE_STATIC_LIBS}")
+separate_arguments(BPM_SYSTEM_LIBS UNIX_COMMAND "${BPM_NATIVE_STATIC_LIBS}")
 
 add_custom_target(bpm_cargo ALL
     COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${BPM_CARGO_TARGET_DIR}
@@ -51,21 +82,19 @@ endif()
 
 # --- Install: library, header, CMake package, pkg-config file --------------------------------
 # The installed package is the static library alone: a renderer links it and the system
-# libraries listed in bpmConfig.cmake and bpm.pc, and needs no run-time path.
+# libraries (BPM_NATIVE_STATIC_LIBS, in bpmConfig.cmake and bpm.pc), and needs no run-time path.
 install(FILES "${BPM_STATIC_LIB}" DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(FILES "${BPM_INCLUDE_DIR}/bpm.h" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
 set(BPM_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/bpm")
 file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/bpmConfig.cmake.in" [=[
 # bpm: backward photon mapping, as installed; the imported target bpm::bpm.
 @PACKAGE_INIT@
-include(CMakeFindDependencyMacro)
-find_dependency(Threads)
 if(NOT TARGET bpm::bpm)
     add_library(bpm::bpm STATIC IMPORTED)
     set_target_properties(bpm::bpm PROPERTIES
         IMPORTED_LOCATION "@PACKAGE_CMAKE_INSTALL_LIBDIR@/libbpm.a"
         INTERFACE_INCLUDE_DIRECTORIES "@PACKAGE_CMAKE_INSTALL_INCLUDEDIR@"
-        INTERFACE_LINK_LIBRARIES "Threads::Threads;dl;m;rt;util")
+        INTERFACE_LINK_LIBRARIES "@BPM_SYSTEM_LIBS@")
 endif()
 check_required_components(bpm)
 ]=])
@@ -90,7 +119,7 @@ Name: bpm
 Description: Backward photon mapping: a tree of hash tables for camera photons, with a C ABI
 Version: @PROJECT_VERSION@
 Cflags: -I${includedir}
-Libs: -L${libdir} -lbpm -lpthread -ldl -lm -lrt -lutil
+Libs: -L${libdir} -lbpm @BPM_NATIVE_STATIC_LIBS@
 ]=])
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/bpm.pc" DESTINATION "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
 if(BPM_BUILD_HOST)
