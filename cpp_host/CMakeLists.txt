@@ -1,4 +1,6 @@
-# bpm-render: the Embree 3 host. Its pieces are a static library so that the tests use them too.
+# The Embree 3 host: the library in src/ (command line, scene loading, Embree tracer, images,
+# the render job and its summary, the chart) and the programs in apps/. The
+# programs are written to this folder of the build tree (build/cpp_host/bpm-render, ...).
 find_package(embree 3 REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
@@ -10,8 +12,11 @@ add_library(bpm_host STATIC
     src/cli.cpp
     src/embree_tracer.cpp
     src/image_io.cpp
+    src/job.cpp
+    src/progress.cpp
     src/renderer.cpp
-    src/scene.cpp)
+    src/scene.cpp
+    src/summary.cpp)
 target_compile_features(bpm_host PUBLIC cxx_std_17)
 target_compile_options(bpm_host PRIVATE ${BPM_HOST_WARNINGS})
 target_include_directories(bpm_host PUBLIC src)
@@ -19,19 +24,29 @@ target_include_directories(bpm_host SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
 target_link_libraries(bpm_host PUBLIC bpm::bpm embree tinyobjloader::tinyobjloader)
 
 # bpm-render; with MPI (Debian's Open MPI) when it is found, so that `mpirun -n K bpm-render`
-# spreads phases over processes. A plain start of the same binary runs without MPI.
-add_executable(bpm-render src/main.cpp src/distributed.cpp)
-target_compile_options(bpm-render PRIVATE ${BPM_HOST_WARNINGS})
-target_link_libraries(bpm-render PRIVATE bpm_host)
+# spreads phases over processes. A plain start of the same binary runs without MPI. Its main
+# is compiled once and linked with the MPI driver, or with the driver's stand-in (no_mpi.cpp).
 if(NOT DEFINED BPM_WITH_MPI)
     find_package(MPI COMPONENTS CXX QUIET)
     set(BPM_WITH_MPI ${MPI_CXX_FOUND} CACHE BOOL "Build bpm-render with MPI")
 endif()
+add_library(bpm_render_main OBJECT apps/bpm-render/main.cpp)
+target_compile_options(bpm_render_main PRIVATE ${BPM_HOST_WARNINGS})
+target_link_libraries(bpm_render_main PRIVATE bpm_host)
+add_library(bpm_render_no_mpi STATIC apps/bpm-render/no_mpi.cpp)
+target_compile_options(bpm_render_no_mpi PRIVATE ${BPM_HOST_WARNINGS})
+target_link_libraries(bpm_render_no_mpi PRIVATE bpm_host)
 if(BPM_WITH_MPI)
     find_package(MPI REQUIRED COMPONENTS CXX)
-    target_compile_definitions(bpm-render PRIVATE BPM_WITH_MPI)
-    target_link_libraries(bpm-render PRIVATE MPI::MPI_CXX)
+    add_library(bpm_render_mpi STATIC apps/bpm-render/distributed.cpp)
+    target_compile_options(bpm_render_mpi PRIVATE ${BPM_HOST_WARNINGS})
+    target_link_libraries(bpm_render_mpi PRIVATE bpm_host MPI::MPI_CXX)
+    set(BPM_RENDER_DRIVER bpm_render_mpi)
+else()
+    set(BPM_RENDER_DRIVER bpm_render_no_mpi)
 endif()
+add_executable(bpm-render $<TARGET_OBJECTS:bpm_render_main>)
+target_link_libraries(bpm-render PRIVATE ${BPM_RENDER_DRIVER} bpm_host)
 message(STATUS "bpm-render with MPI: ${BPM_WITH_MPI}")
 
 # The end-to-end benchmark over the three scenes and the store kinds.
@@ -81,10 +96,9 @@ if(BPM_BUILD_TESTS)
                              "${CMAKE_CURRENT_SOURCE_DIR}/scenes" "${MPIEXEC_EXECUTABLE}")
         endforeach()
         set_tests_properties(mpi.equal_images mpi.time_budget mpi.failing_rank PROPERTIES RUN_SERIAL TRUE)
-        # The build without MPI still compiles and renders the same image.
-        add_executable(bpm-render-serial src/main.cpp src/distributed.cpp)
-        target_compile_options(bpm-render-serial PRIVATE ${BPM_HOST_WARNINGS})
-        target_link_libraries(bpm-render-serial PRIVATE bpm_host)
+        # bpm-render linked without the MPI driver renders the same image.
+        add_executable(bpm-render-serial $<TARGET_OBJECTS:bpm_render_main>)
+        target_link_libraries(bpm-render-serial PRIVATE bpm_render_no_mpi bpm_host)
         add_test(NAME mpi.serial_build_renders_the_same
                  COMMAND bash -c "set -e; d=$(mktemp -d); trap 'rm -rf $d' EXIT; \
                      a=(${CMAKE_CURRENT_SOURCE_DIR}/scenes/cornell_box.obj --width 32 --height 32 --light-paths 5000 --phases 3 -q); \

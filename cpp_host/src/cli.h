@@ -4,6 +4,7 @@
 #include "bpm.h"
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -43,5 +44,9 @@ Options parse_args(const std::vector<std::string>& args);
 std::string usage();
 
 const char* store_name(uint32_t kind);
+
+// A program's main around `body`: its status, or for an exception one line "PROGRAM: what" on
+// stderr and the status 2 (a UsageError) or 1 (anything else).
+int run_main(const char* program, const std::function<int()>& body);
 
 }  // namespace bpm_host

@@ -1,5 +1,5 @@
-// bpm-render across processes with MPI (when built with it), and the pieces of a render that
-// the single-process and the distributed runs share.
+// A render of bpm-render: the scene, camera, tracer and renderer that the options ask for, and
+// the image files it writes. The single-process run and the MPI driver share these.
 #pragma once
 
 #include "cli.h"
@@ -22,18 +22,15 @@ struct RenderJob {
     std::unique_ptr<Renderer> renderer;
 };
 
-// Loads the scene and camera file and creates the renderer for the options.
+// Loads the scene and camera file and creates the renderer for the options. The loader's
+// warnings go to stderr unless quiet. Throws SceneError for a scene that cannot be used (also
+// one without emitters) and BpmError for what bpm refuses (such as a degenerate camera).
 RenderJob prepare_job(const Options& o);
+
+// The linear image's path: --hdr, or the PNG's path with its extension replaced by .pfm.
+std::string hdr_path_for(const Options& o);
 
 // Writes the PNG and the PFM; returns the PFM's path.
 std::string write_images(const Options& o, const Image& image);
-
-// Whether this process was started by mpirun (Open MPI, or a PMI launcher) in a build with
-// MPI; a plain start runs as one process, without MPI.
-bool mpi_launched();
-
-// The distributed run: phase indices handed out on demand from a counter on rank 0, frames
-// and stats reduced to rank 0, which writes the one image. Returns the exit status.
-int run_distributed(const Options& o);
 
 }  // namespace bpm_host

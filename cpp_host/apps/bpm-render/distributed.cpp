@@ -1,34 +1,26 @@
+// The MPI driver of bpm-render (compiled only in a build with MPI; see distributed.h).
 #include "distributed.h"
 
-#include <cstdio>
-#include <cstdlib>
+#include "job.h"
+#include "summary.h"
+#include "timing.h"
 
-#ifdef BPM_WITH_MPI
 #include <mpi.h>
 
 #include <algorithm>
-#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <memory>
+#include <string>
 #include <thread>
 #include <vector>
 
 #include <sched.h>
 #include <unistd.h>
-#endif
 
 namespace bpm_host {
-
-#ifndef BPM_WITH_MPI
-
-bool mpi_launched() { return false; }
-
-int run_distributed(const Options&) {
-    std::fprintf(stderr, "bpm-render: this build has no MPI\n");
-    return 1;
-}
-
-#else
 
 bool mpi_launched() {
     return std::getenv("OMPI_COMM_WORLD_SIZE") != nullptr || std::getenv("PMI_SIZE") != nullptr ||
@@ -36,10 +28,6 @@ bool mpi_launched() {
 }
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // A failure message of fixed size, gathered to rank 0.
 constexpr int kMessage = 512;
@@ -191,11 +179,9 @@ int distributed(const Options& given) {
     double counts[2] = {r.phases, double(r.stats.volume_photons)};
     double all_counts[2] = {0, 0};
     MPI_Reduce(counts, all_counts, 2, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
-    const double stage[6] = {r.stats.photon_search_seconds, r.stats.photon_tracing_seconds,
-                             r.stats.store_build_seconds,   r.stats.geometry_seconds,
-                             r.stats.luminance_seconds,     r.stats.camera_pass_seconds};
-    double all_stage[6] = {};
-    MPI_Reduce(stage, all_stage, 6, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
+    const StageSeconds stage = stage_seconds(r.stats);
+    StageSeconds all_stage{};
+    MPI_Reduce(stage.data(), all_stage.data(), kStageCount, MPI_DOUBLE, MPI_SUM, 0, MPI_COMM_WORLD);
     const double mine[2] = {r.phases, r.seconds};
     std::vector<double> per_rank(rank == 0 ? 2 * size_t(size) : 0);
     MPI_Gather(mine, 2, MPI_DOUBLE, per_rank.data(), 2, MPI_DOUBLE, 0, MPI_COMM_WORLD);
@@ -210,25 +196,24 @@ int distributed(const Options& given) {
     for (size_t i = 0; i < total.size(); ++i) image.rgb[i] = float(total[i] / std::max(phases, 1.0));
     const std::string hdr = write_images(o, image);
     if (!o.quiet) {
-        const double wall = seconds_since(t0);
-        std::printf("scene       %s: %zu triangles\n", o.scene.c_str(), job->scene.mesh.triangle_count());
-        std::printf("image       %ux%u -> %s, %s\n", width, height, o.output.c_str(), hdr.c_str());
-        std::printf("ranks       %d; rank 0 runs %u threads (%d ranks on its machine)\n", size, o.threads,
-                    local_size);
-        std::printf("phases      %.0f in %.2f s: %.2f phases/s in all\n", phases, wall, phases / wall);
+        DistributedSummary d;
+        d.triangles = job->scene.mesh.triangle_count();
+        d.width = width;
+        d.height = height;
+        d.hdr_path = hdr;
+        d.ranks = size;
+        d.threads = o.threads;
+        d.local_ranks = local_size;
+        d.phases = phases;
+        d.wall = seconds_since(t0);
         for (int k = 0; k < size; ++k) {
-            const double p = per_rank[2 * size_t(k)], t = per_rank[2 * size_t(k) + 1];
-            std::printf("              rank %d: %.0f phases, %.2f phases/s\n", k, p, t > 0.0 ? p / t : 0.0);
+            d.rank_phases.push_back(per_rank[2 * size_t(k)]);
+            d.rank_seconds.push_back(per_rank[2 * size_t(k) + 1]);
         }
-        std::printf("reduction   %.4f s for %zu floats\n", reduce_seconds, total.size());
-        const char* names[6] = {"photon search", "photon tracing", "store build", "geometry", "luminance",
-                                "camera pass (other)"};
-        double sum = 0.0;
-        for (double t : all_stage) sum += t;
-        std::printf("stages      share of CPU time over all ranks (%.2f CPU s):\n", sum);
-        for (int k = 0; k < 6; ++k) {
-            std::printf("              %-20s %5.1f %%\n", names[k], sum > 0.0 ? 100.0 * all_stage[k] / sum : 0.0);
-        }
+        d.reduce_seconds = reduce_seconds;
+        d.floats = total.size();
+        d.stages = all_stage;
+        print_distributed_summary(stdout, o, d);
     }
     return 0;
 }
@@ -250,7 +235,5 @@ int run_distributed(const Options& o) {
     MPI_Finalize();
     return status;
 }
-
-#endif
 
 }  // namespace bpm_host

@@ -1,0 +1,26 @@
+// bpm-render's progress bar on stderr: redrawn in place on a terminal, a line per tenth otherwise.
+#pragma once
+
+#include "timing.h"
+
+#include <cstdint>
+
+namespace bpm_host {
+
+struct Progress {
+    Clock::time_point start = Clock::now();
+    bool enabled = true;
+    bool tty = false;          // stderr is a terminal (set by the constructor)
+    uint32_t done_before = 0;  // phases of earlier run() calls (the --time loop)
+    uint32_t total = 0;        // 0: a time budget
+    double budget = 0.0;
+    int last_tenth = -1;
+
+    Progress();
+    void draw(uint32_t done);
+    void finish();
+    // A BpmProgressFn: `user` is the Progress.
+    static int callback(void* user, uint32_t done, uint32_t total);
+};
+
+}  // namespace bpm_host
