@@ -8,6 +8,7 @@ find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
 set(BPM_HOST_WARNINGS -Wall -Wextra -Wpedantic -Werror)
 
 add_library(bpm_host STATIC
+    src/capture.cpp
     src/chart.cpp
     src/cli.cpp
     src/embree_tracer.cpp
@@ -55,7 +56,8 @@ target_compile_options(bpm-bench PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-bench PRIVATE bpm_host)
 
 # The outside peer for the stores: Embree 3 over the same spheres, on captured phases.
-add_executable(bpm-store-peer src/store_peer_main.cpp)
+add_executable(bpm-store-peer apps/bpm-store-peer/main.cpp apps/bpm-store-peer/bpm_stores.cpp
+                              apps/bpm-store-peer/embree_spheres.cpp)
 target_compile_options(bpm-store-peer PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-store-peer PRIVATE bpm_host)
 
