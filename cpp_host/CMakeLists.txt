@@ -1,5 +1,5 @@
 # The Embree 3 host: the library in src/ (command line, scene loading, Embree tracer, images,
-# the render job and its summary, the chart) and the programs in apps/. The
+# the render job and its summary, capture reading, the chart) and the programs in apps/. The
 # programs are written to this folder of the build tree (build/cpp_host/bpm-render, ...).
 find_package(embree 3 REQUIRED)
 find_package(tinyobjloader REQUIRED)
@@ -51,7 +51,7 @@ target_link_libraries(bpm-render PRIVATE ${BPM_RENDER_DRIVER} bpm_host)
 message(STATUS "bpm-render with MPI: ${BPM_WITH_MPI}")
 
 # The end-to-end benchmark over the three scenes and the store kinds.
-add_executable(bpm-bench src/bench_main.cpp)
+add_executable(bpm-bench apps/bpm-bench/main.cpp apps/bpm-bench/bench.cpp apps/bpm-bench/report.cpp)
 target_compile_options(bpm-bench PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-bench PRIVATE bpm_host)
 
