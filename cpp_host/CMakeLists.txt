@@ -71,7 +71,9 @@ if(BPM_BUILD_TESTS)
             tracer_known_rays tracer_batch_equals_single tracer_occlusion_agrees
             tracer_threads tracer_callback_failure
             scene_materials scene_errors camera_file image_files
-            cornell_box_scene cornell_render_matches_path_tracer)
+            cornell_box_scene job_output_names job_writes_images job_prepares_renderer
+            job_refuses_bad_input summary_single_process summary_stages_and_ranks capture_files
+            cornell_render_matches_path_tracer)
         add_test(NAME host.${name} COMMAND bpm_host_tests ${name})
     endforeach()
     set_tests_properties(host.cornell_render_matches_path_tracer PROPERTIES TIMEOUT 600)
