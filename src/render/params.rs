@@ -8,9 +8,10 @@ pub struct RenderParams {
     pub store: StoreParams,
     pub samples_per_pixel: u32,
     pub light_paths: u32,
-    /// Most bounces of a camera or light path.
+    /// Most bounces of a camera or light path: a safety net, since Russian roulette decides
+    /// path lengths; paths it cuts are counted ([`RenderStats::paths_cut`](super::RenderStats)).
     pub max_depth: u32,
-    /// Russian roulette starts after this many bounces of a light path.
+    /// Russian roulette starts after this many bounces.
     pub rr_depth: u32,
     /// Initial radius in pixel footprints.
     pub radius_scale: f32,
@@ -36,7 +37,7 @@ impl Default for RenderParams {
             store: StoreParams::default(),
             samples_per_pixel: 1,
             light_paths: 100_000,
-            max_depth: 16,
+            max_depth: 1024,
             rr_depth: 3,
             radius_scale: 2.0,
             alpha: 2.0 / 3.0,

@@ -21,7 +21,7 @@ use super::sampling::power_heuristic;
 use super::scene::{InputError, Scene};
 use super::stats::StageTimes;
 use super::tracer::{Hit, Ray};
-use super::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
+use super::wavefront::{self, eta_factor, roulette, Handler, Path, Vertex, Wave};
 use super::workers::{in_chunks, in_pool, worker_pool};
 use super::RenderError;
 use glam::Vec3;
@@ -32,6 +32,7 @@ pub struct PathTracer {
     params: RenderParams,
     film: Film,
     pool: Option<Arc<rayon::ThreadPool>>,
+    paths_cut: u64,
 }
 
 impl PathTracer {
@@ -43,11 +44,18 @@ impl PathTracer {
             pool: worker_pool(params.threads),
             scene,
             params,
+            paths_cut: 0,
         })
     }
 
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+
+    /// Paths cut by the depth limit (`max_depth`) over the passes so far; 0 unless the limit
+    /// is low enough to bias the image.
+    pub fn paths_cut(&self) -> u64 {
+        self.paths_cut
     }
 
     pub fn passes(&self) -> u32 {
@@ -86,6 +94,7 @@ impl PathTracer {
                         pixel,
                         bsdf_pdf: None,
                         prev: scene.camera.position,
+                        eta_scale: 1.0,
                     },
                 };
                 wave.push(ray, path);
@@ -93,18 +102,13 @@ impl PathTracer {
             let mut vertices = PathVertices { scene, params, spp };
             let mut out = Vec::new();
             let bounces = params.max_depth + 1;
-            wavefront::trace(
-                scene,
-                &mut vertices,
-                wave,
-                bounces,
-                &mut out,
-                &mut StageTimes::default(),
-            )?;
-            Ok(out)
+            let mut times = StageTimes::default();
+            let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut out, &mut times)?;
+            Ok((out, cut))
         })?;
-        let frame = accumulate(self.film.pixels(), chunks.iter().map(Vec::as_slice));
+        let frame = accumulate(self.film.pixels(), chunks.iter().map(|c| c.0.as_slice()));
         self.film.add_frame(&frame);
+        self.paths_cut += chunks.iter().map(|c| c.1).sum::<u64>();
         Ok(())
     }
 }
@@ -117,6 +121,8 @@ struct RadianceWalk {
     bsdf_pdf: Option<f32>,
     /// The vertex the path left last.
     prev: Vec3,
+    /// Radiance compression by refraction so far (see [`eta_factor`]).
+    eta_scale: f32,
 }
 
 type RadiancePath = Path<RadianceWalk>;
@@ -131,12 +137,13 @@ struct PathVertices<'a> {
 impl PathVertices<'_> {
     /// Russian roulette after `rr_depth` bounces. It plays on the path's own throughput, not
     /// on its share of the pixel (`1 / spp`), which would kill almost every path and leave
-    /// rare fireflies.
+    /// rare fireflies, and not on the radiance compression of refraction, which would kill
+    /// paths inside glass.
     fn survives(&self, path: &mut RadiancePath, depth: u32) -> bool {
         if depth + 1 < self.params.rr_depth {
             return true;
         }
-        let relative = path.weight.max_element() * self.spp as f32;
+        let relative = path.weight.max_element() * self.spp as f32 * path.state.eta_scale;
         roulette(&mut path.weight, relative, &mut path.rng)
     }
 
@@ -161,9 +168,6 @@ impl Handler for PathVertices<'_> {
         medium: &Medium,
         mut path: RadiancePath,
     ) {
-        if v.depth == self.params.max_depth {
-            return;
-        }
         let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
         let wo = -Vec3::from(ray.dir);
         // Light sampling through the medium, weighted against phase sampling.
@@ -216,9 +220,6 @@ impl Handler for PathVertices<'_> {
             };
             v.out.push((path.state.pixel, path.weight * m.emission * w));
         }
-        if v.depth == self.params.max_depth {
-            return;
-        }
         let frame = shading_frame(&m.bsdf, hit, wo_world);
         let wo = frame.to_local(wo_world);
         if !m.bsdf.is_specular() {
@@ -253,6 +254,7 @@ impl Handler for PathVertices<'_> {
         };
         path.weight *= s.weight;
         path.state.bsdf_pdf = (!s.specular).then_some(s.pdf);
+        path.state.eta_scale *= eta_factor(&m.bsdf, wo, s.wi);
         if !self.survives(&mut path, v.depth) {
             return;
         }

@@ -40,6 +40,9 @@ pub struct RenderStats {
     pub light_paths: u64,
     /// Photon contributions added by the light pass.
     pub gathers: u64,
+    /// Camera and light paths cut by the depth limit (`max_depth`): 0 unless the limit is low
+    /// enough to bias the image.
+    pub paths_cut: u64,
     pub times: StageTimes,
     /// The last phase's store.
     pub store: crate::store::StoreStats,

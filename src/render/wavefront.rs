@@ -156,7 +156,8 @@ pub(crate) trait Handler {
 
 /// Traces `wave` through at most `bounces` intersections, handing every vertex to `handler`.
 /// Gains go to `out` (the handler's, and the unblocked shadow rays'); time inside the tracer
-/// goes to `times.geometry`.
+/// goes to `times.geometry`. Returns how many paths the bounce limit cut: those still going on
+/// after the last bounce (Russian roulette decides path lengths; the limit is a safety net).
 pub(crate) fn trace<H: Handler>(
     scene: &Scene,
     handler: &mut H,
@@ -164,7 +165,7 @@ pub(crate) fn trace<H: Handler>(
     bounces: u32,
     out: &mut Vec<PixelGain>,
     times: &mut StageTimes,
-) -> Result<(), RenderError> {
+) -> Result<u64, RenderError> {
     let mut next = Wave::with_capacity(wave.rays.len());
     let mut hits: Vec<Hit> = Vec::with_capacity(wave.rays.len());
     let mut shadows = Shadows::default();
@@ -207,7 +208,24 @@ pub(crate) fn trace<H: Handler>(
         std::mem::swap(&mut wave, &mut next);
         next.clear();
     }
-    Ok(())
+    Ok(wave.rays.len() as u64)
+}
+
+/// How a sampled bounce at `bsdf` scales a radiance path's `eta_scale`: refraction into a
+/// dielectric compresses radiance by `1 / ior^2` (and leaving it expands it), which Russian
+/// roulette must undo so that a path inside glass is not killed for carrying compressed
+/// radiance (pbrt's `etaScale`, Mitsuba's `eta`).
+pub(crate) fn eta_factor(bsdf: &crate::render::bsdf::Bsdf, wo: Vec3, wi: Vec3) -> f32 {
+    match *bsdf {
+        crate::render::bsdf::Bsdf::Dielectric { ior, .. } if wo.z * wi.z < 0.0 => {
+            if wo.z > 0.0 {
+                ior * ior
+            } else {
+                1.0 / (ior * ior)
+            }
+        }
+        _ => 1.0,
+    }
 }
 
 /// Russian roulette: the path goes on with probability `0.95 min(1, relative)`, its weight
@@ -339,8 +357,9 @@ mod tests {
             ..Recorder::default()
         };
         let (mut out, mut times) = (Vec::new(), StageTimes::default());
-        trace(&scene, &mut h, one_path(None), 5, &mut out, &mut times).unwrap();
+        let cut = trace(&scene, &mut h, one_path(None), 5, &mut out, &mut times).unwrap();
         assert_eq!(h.hits, vec![0, 1, 2, 3, 4]);
+        assert_eq!(cut, 1, "the path was still going when the limit came");
         assert_eq!(h.bounces_done, vec![0, 1, 2, 3, 4]);
         // Every shadow ray reaches the light between the quads.
         assert_eq!(out.len(), 5);

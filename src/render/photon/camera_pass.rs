@@ -16,7 +16,7 @@ use crate::render::sampling::Frame;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
-use crate::render::wavefront::{self, Handler, Path, Vertex, Wave};
+use crate::render::wavefront::{self, eta_factor, roulette, Handler, Path, Vertex, Wave};
 use crate::render::workers::in_chunks;
 use crate::render::RenderError;
 use glam::Vec3;
@@ -78,6 +78,8 @@ pub(crate) struct CameraPass {
     pub direct: Vec<Vec3>,
     pub surface: SurfacePhotons,
     pub volume: Vec<VolumePhoton>,
+    /// Camera paths cut by the depth limit.
+    pub cut: u64,
 }
 
 /// A camera path's own state: its pixel, and its length so far (for the footprint). Its
@@ -85,6 +87,8 @@ pub(crate) struct CameraPass {
 struct CameraWalk {
     pixel: u32,
     length: f32,
+    /// Radiance compression by refraction so far (see [`eta_factor`]).
+    eta_scale: f32,
 }
 
 type CameraPath = Path<CameraWalk>;
@@ -162,13 +166,19 @@ impl Handler for CameraVertices<'_> {
         let frame = shading_frame(&m.bsdf, hit, wo_world);
         let wo = frame.to_local(wo_world);
         if m.bsdf.is_specular() {
-            if v.depth == self.params.max_depth {
-                return;
-            }
             let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
             if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
                 let wi = frame.to_world(s.wi);
                 path.weight *= s.weight;
+                path.state.eta_scale *= eta_factor(&m.bsdf, wo, s.wi);
+                // Specular chains (light guides, glass) end by Russian roulette.
+                if v.depth + 1 >= self.params.rr_depth {
+                    let spp = self.params.samples_per_pixel.max(1) as f32;
+                    let relative = path.weight.max_element() * spp * path.state.eta_scale;
+                    if !roulette(&mut path.weight, relative, &mut path.rng) {
+                        return;
+                    }
+                }
                 path.medium = scene.media.after_surface(
                     path.medium,
                     hit.material,
@@ -217,6 +227,7 @@ struct CameraChunk {
     surface: SurfacePhotons,
     volume: Vec<VolumePhoton>,
     times: StageTimes,
+    cut: u64,
 }
 
 /// Runs the camera pass of phase `phase`: direct light per pixel, the surface camera photons,
@@ -240,7 +251,11 @@ pub(crate) fn camera_pass(
                 rng,
                 weight: Vec3::splat(1.0 / spp as f32),
                 medium: scene.media.ambient,
-                state: CameraWalk { pixel, length: 0.0 },
+                state: CameraWalk {
+                    pixel,
+                    length: 0.0,
+                    eta_scale: 1.0,
+                },
             };
             wave.push(ray, path);
         }
@@ -253,20 +268,23 @@ pub(crate) fn camera_pass(
         };
         let (mut direct, mut t) = (Vec::new(), StageTimes::default());
         let bounces = params.max_depth + 1;
-        wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
+        let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
         t.camera_pass = start.elapsed().as_secs_f64() - t.geometry - t.luminance;
         Ok(CameraChunk {
             direct,
             surface: vertices.surface,
             volume: vertices.volume,
             times: t,
+            cut,
         })
     })?;
     let direct = accumulate(pixels, chunks.iter().map(|c| c.direct.as_slice()));
     let mut surface = SurfacePhotons::default();
     let mut volume = Vec::new();
+    let mut cut = 0;
     for c in chunks {
         *times += c.times;
+        cut += c.cut;
         surface.append(c.surface);
         volume.extend(c.volume);
     }
@@ -274,6 +292,7 @@ pub(crate) fn camera_pass(
         direct,
         surface,
         volume,
+        cut,
     })
 }
 

@@ -58,6 +58,8 @@ pub(crate) struct LightPass {
     pub gathers: u64,
     /// The queries made, with capture on.
     pub queries: Option<LightQueries>,
+    /// Light paths cut by the depth limit.
+    pub cut: u64,
 }
 
 /// What the light pass reads of the phase: the surface photons, their gather records, the
@@ -129,7 +131,8 @@ impl LightVertices<'_> {
         for (g, &end) in self.pending.iter().zip(&self.ends) {
             for &id in &self.found[start..end] {
                 let c = &self.compact[id as usize];
-                if c.n.dot(g.lit_side) <= 0.0 {
+                // Only light on the photon's side of its surface, and on its surface.
+                if c.n.dot(g.lit_side) <= 0.0 || (c.n.dot(g.p) - c.plane).abs() > c.slab {
                     continue;
                 }
                 // Diffuse: the response is constant where `wo.z * wi.z > 0`.
@@ -196,9 +199,6 @@ impl Handler for LightVertices<'_> {
         medium: &Medium,
         mut path: LightPath,
     ) {
-        if v.depth + 1 == self.params.max_depth {
-            return;
-        }
         let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
         let (wi, _) = medium.sample_phase(-d, path.rng.next_2d());
         if !self.survives(&mut path, v.depth) {
@@ -236,9 +236,6 @@ impl Handler for LightVertices<'_> {
                 wi: wi_world,
                 flux: path.weight,
             });
-        }
-        if v.depth + 1 == self.params.max_depth {
-            return;
         }
         let frame = shading_frame(&m.bsdf, hit, wi_world);
         let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
@@ -295,7 +292,8 @@ pub(crate) fn light_pass(
         .photons
         .par_iter()
         .zip(maps.photons.radii.par_iter())
-        .map(|(c, &r)| GatherPhoton::new(c, r))
+        .zip(maps.photons.centers.par_iter())
+        .map(|((c, &r), &center)| GatherPhoton::new(c, Vec3::from(center), r))
         .collect();
     times.luminance += t.elapsed().as_secs_f64();
     let n = params.light_paths as usize;
@@ -337,19 +335,14 @@ pub(crate) fn light_pass(
             queries: capture.then(LightQueries::default),
         };
         let (mut out, mut t) = (Vec::new(), StageTimes::default());
-        wavefront::trace(
-            scene,
-            &mut vertices,
-            wave,
-            params.max_depth,
-            &mut out,
-            &mut t,
-        )?;
+        let bounces = params.max_depth;
+        let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut out, &mut t)?;
         t.photon_tracing =
             start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
-        Ok((out, t, vertices.queries))
+        Ok((out, t, vertices.queries, cut))
     })?;
     let gathers = chunks.iter().map(|c| c.0.len() as u64).sum();
+    let cut = chunks.iter().map(|c| c.3).sum();
     let mut queries = capture.then(LightQueries::default);
     for c in &chunks {
         *times += c.1;
@@ -364,6 +357,7 @@ pub(crate) fn light_pass(
         gathered,
         gathers,
         queries,
+        cut,
     })
 }
 

@@ -158,6 +158,7 @@ impl Renderer {
         self.stats.volume_photons += volume.photons.len() as u64;
         self.stats.light_paths += params.light_paths as u64;
         self.stats.gathers += light.gathers;
+        self.stats.paths_cut += pass.cut + light.cut;
         self.stats.times += times;
         self.stats.store = map.stats();
         let n = params.light_paths.max(1) as f32;

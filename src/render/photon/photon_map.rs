@@ -95,8 +95,8 @@ impl PhotonMap {
     }
 }
 
-/// What a gather reads of a camera photon, in 32 bytes (two per cache line), so that the
-/// light pass reads the big [`CameraPhoton`] only for non-diffuse photons.
+/// What a gather reads of a camera photon, in 40 bytes, so that the light pass reads the big
+/// [`CameraPhoton`] only for non-diffuse photons.
 #[derive(Clone, Copy)]
 pub(crate) struct GatherPhoton {
     /// The shading frame's normal.
@@ -106,7 +106,19 @@ pub(crate) struct GatherPhoton {
     pub weight: Vec3,
     /// How the photon responds: see [`GatherKind`].
     pub kind: GatherKind,
+    /// The photon's tangent plane, `n . centre`.
+    pub plane: f32,
+    /// Half the thickness of the photon's kernel across its surface: the store finds the
+    /// spheres around a light hit, and of those the gather keeps the hits within `slab` of
+    /// the photon's tangent plane. The kernel is thereby a disc of radius `r` (its
+    /// normalisation `1 / (pi r^2)`), and light landing on a nearby parallel surface (a
+    /// reflector under a plate, the floor under a thin object) is not collected.
+    pub slab: f32,
 }
+
+/// The kernel's half thickness in radii ([`GatherPhoton::slab`]). A surface curved with a
+/// radius of at least `r / (2 KERNEL_FLATNESS)` stays inside the slab over the whole disc.
+pub(crate) const KERNEL_FLATNESS: f32 = 0.25;
 
 /// A gather record's response to light arriving from `wi`.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
@@ -121,7 +133,7 @@ pub(crate) enum GatherKind {
 }
 
 impl GatherPhoton {
-    pub fn new(c: &CameraPhoton, radius: f32) -> GatherPhoton {
+    pub fn new(c: &CameraPhoton, center: Vec3, radius: f32) -> GatherPhoton {
         let (weight, kind) = match c.bsdf {
             Bsdf::Diffuse { albedo } if c.wo.z != 0.0 => (
                 c.throughput * (albedo * (1.0 / PI)) * (1.0 / (PI * radius * radius)),
@@ -138,6 +150,8 @@ impl GatherPhoton {
             pixel: c.pixel,
             weight,
             kind,
+            plane: c.frame.n.dot(center),
+            slab: KERNEL_FLATNESS * radius,
         }
     }
 }
@@ -197,18 +211,22 @@ mod tests {
     fn diffuse_records_hold_the_whole_response() {
         let albedo = Vec3::new(0.5, 0.25, 1.0);
         let c = photon(Bsdf::Diffuse { albedo }, Vec3::Z, 0);
-        let g = GatherPhoton::new(&c, 2.0);
+        let g = GatherPhoton::new(&c, Vec3::ZERO, 2.0);
         assert_eq!(g.kind, GatherKind::DiffuseAbove);
         let want = albedo / PI / (PI * 4.0);
         assert!((g.weight - want).abs().max_element() < 1e-7);
-        let below = GatherPhoton::new(&photon(Bsdf::Diffuse { albedo }, -Vec3::Z, 0), 2.0);
+        let below = GatherPhoton::new(
+            &photon(Bsdf::Diffuse { albedo }, -Vec3::Z, 0),
+            Vec3::ZERO,
+            2.0,
+        );
         assert_eq!(below.kind, GatherKind::DiffuseBelow);
         let glossy = Bsdf::Glossy {
             reflectance: Vec3::ONE,
             roughness: 0.3,
         };
         assert_eq!(
-            GatherPhoton::new(&photon(glossy, Vec3::Z, 0), 1.0).kind,
+            GatherPhoton::new(&photon(glossy, Vec3::Z, 0), Vec3::ZERO, 1.0).kind,
             GatherKind::Other
         );
     }
