@@ -280,7 +280,8 @@ typedef struct BpmRenderParams {
      */
     uint32_t light_paths;
     /**
-     * Most bounces of a path (>= 1).
+     * Most bounces of a path (>= 1): a safety net, since Russian roulette ends paths; paths it
+     * cuts are counted by `bpm_renderer_paths_cut`.
      */
     uint32_t max_depth;
     /**
@@ -309,6 +310,12 @@ typedef struct BpmRenderParams {
      * parallel option); a light hit gathers from its material's store only.
      */
     uint32_t group_by_material;
+    /**
+     * Light hits a photon's kernel must hold in a phase for the photon to use a disc of half
+     * or a quarter of its radius (0: always the full radius); each half of the light paths
+     * chooses the disc for the other half's estimate, so the choice adds no bias.
+     */
+    uint32_t adaptive_hits;
 } BpmRenderParams;
 
 /**
@@ -763,6 +770,18 @@ enum BpmStatus bpm_renderer_image(const struct BpmRenderer *renderer, float *rgb
  */
 enum BpmStatus bpm_renderer_stats(const struct BpmRenderer *renderer,
                                   struct BpmRenderStats *out_stats);
+
+/**
+ * Writes to `*out_paths` how many camera and light paths (path-tracer paths) the depth limit
+ * `max_depth` has cut over the phases so far. Russian roulette ends paths, so a nonzero
+ * count means the limit is low enough to darken the image.
+ *
+ * Thread safety: one thread at a time per renderer.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `out_paths` is NULL or writable.
+ */
+enum BpmStatus bpm_renderer_paths_cut(const struct BpmRenderer *renderer, uint64_t *out_paths);
 
 /**
  * The name of a status code as a static string, such as `"BPM_ERROR_NULL_POINTER"`;

@@ -93,8 +93,11 @@ std::string usage() {
            "      --seed S            random seed (default 1)\n"
            "      --light-paths N     light paths per phase (default 100000)\n"
            "      --spp N             camera samples per pixel per phase (default 1)\n"
-           "      --max-depth N       most bounces of a path (default 16)\n"
-           "      --radius-scale F    initial photon radius in pixel footprints (default 2)\n"
+           "      --max-depth N       most bounces of a path, a safety net: Russian roulette ends\n"
+           "                          paths (default 1024; the summary says if it cut any)\n"
+           "      --radius-scale F    initial photon radius in pixel footprints (default 1)\n"
+           "      --adaptive-hits N   light hits a photon's kernel needs in a phase to shrink\n"
+           "                          to a half or a quarter radius; 0 = never (default 4)\n"
            "      --group-by-material one photon store per material\n"
            "      --exposure EV       PNG exposure in stops (default 0)\n"
            "  -q, --quiet             no progress bar and no summary\n"
@@ -146,7 +149,9 @@ Options parse_args(const std::vector<std::string>& args) {
         } else if (a == "--spp") {
             o.samples_per_pixel = static_cast<uint32_t>(parse_uint(a, value(), 1, 1u << 16));
         } else if (a == "--max-depth") {
-            o.max_depth = static_cast<uint32_t>(parse_uint(a, value(), 1, 1024));
+            o.max_depth = static_cast<uint32_t>(parse_uint(a, value(), 1, 1u << 20));
+        } else if (a == "--adaptive-hits") {
+            o.adaptive_hits = static_cast<uint32_t>(parse_uint(a, value(), 0, 1u << 30));
         } else if (a == "--radius-scale") {
             o.radius_scale = static_cast<float>(parse_real(a, value(), 1e-3, 1e3));
         } else if (a == "--group-by-material") {

@@ -24,7 +24,7 @@ struct Options {
     std::optional<uint32_t> width, height;
     uint32_t threads = 0;
     uint64_t seed = 1;
-    std::optional<uint32_t> light_paths, samples_per_pixel, max_depth;
+    std::optional<uint32_t> light_paths, samples_per_pixel, max_depth, adaptive_hits;
     std::optional<float> radius_scale;
     float exposure = 0.0f;
     bool group_by_material = false;

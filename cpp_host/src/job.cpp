@@ -39,6 +39,7 @@ RenderJob prepare_job(const Options& o) {
     if (o.samples_per_pixel) params.samples_per_pixel = *o.samples_per_pixel;
     if (o.max_depth) params.max_depth = *o.max_depth;
     if (o.radius_scale) params.radius_scale = *o.radius_scale;
+    if (o.adaptive_hits) params.adaptive_hits = *o.adaptive_hits;
 
     job.tracer = std::make_unique<EmbreeTracer>(job.scene.mesh);
     job.renderer = std::make_unique<Renderer>(job.scene, job.camera, params, job.tracer->callbacks());

@@ -74,4 +74,11 @@ BpmRenderStats Renderer::stats() const {
     return s;
 }
 
+uint64_t Renderer::paths_cut() const {
+    uint64_t cut = 0;
+    BpmStatus st = bpm_renderer_paths_cut(handle_, &cut);
+    if (st != BPM_OK) throw BpmError("bpm_renderer_paths_cut", st);
+    return cut;
+}
+
 }  // namespace bpm_host

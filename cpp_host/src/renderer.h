@@ -42,6 +42,8 @@ public:
     bool write_volume_capture(const std::string& path) const;
     Image image() const;
     BpmRenderStats stats() const;
+    // Paths the depth limit cut (bpm_renderer_paths_cut).
+    uint64_t paths_cut() const;
 
 private:
     BpmRenderer* handle_ = nullptr;

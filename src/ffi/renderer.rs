@@ -39,7 +39,8 @@ pub struct BpmRenderParams {
     pub samples_per_pixel: u32,
     /// Light paths per phase (photon mapping).
     pub light_paths: u32,
-    /// Most bounces of a path (>= 1).
+    /// Most bounces of a path (>= 1): a safety net, since Russian roulette ends paths; paths it
+    /// cuts are counted by `bpm_renderer_paths_cut`.
     pub max_depth: u32,
     /// Russian roulette starts after this many bounces.
     pub rr_depth: u32,
@@ -55,6 +56,10 @@ pub struct BpmRenderParams {
     /// Nonzero: one photon store per material, built in parallel largest first (the paper's
     /// parallel option); a light hit gathers from its material's store only.
     pub group_by_material: u32,
+    /// Light hits a photon's kernel must hold in a phase for the photon to use a disc of half
+    /// or a quarter of its radius (0: always the full radius); each half of the light paths
+    /// chooses the disc for the other half's estimate, so the choice adds no bias.
+    pub adaptive_hits: u32,
 }
 
 /// What a renderer did over its phases, with CPU seconds per stage in the paper's Table 1
@@ -131,6 +136,7 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         threads: p.threads,
         radius_policy,
         group_by_material: p.group_by_material != 0,
+        adaptive_hits: p.adaptive_hits,
     };
     params.check().map_err(input_failure)?;
     Ok((params, path))
@@ -161,6 +167,7 @@ pub unsafe extern "C" fn bpm_render_params_default(out_params: *mut BpmRenderPar
                 radius_policy: BPM_RADIUS_FOOTPRINT,
                 threads: 0,
                 group_by_material: d.group_by_material as u32,
+                adaptive_hits: d.adaptive_hits,
             };
             // SAFETY: checked non-NULL; the caller provides a writable BpmRenderParams.
             unsafe { write_at(out_params, 0, p) };
@@ -424,6 +431,36 @@ pub unsafe extern "C" fn bpm_renderer_stats(
             };
             // SAFETY: checked non-NULL.
             unsafe { write_at(out_stats, 0, stats) };
+            Ok(())
+        })
+    })
+}
+
+/// Writes to `*out_paths` how many camera and light paths (path-tracer paths) the depth limit
+/// `max_depth` has cut over the phases so far. Russian roulette ends paths, so a nonzero
+/// count means the limit is low enough to darken the image.
+///
+/// Thread safety: one thread at a time per renderer.
+///
+/// # Safety
+/// `renderer` is NULL or a live handle; `out_paths` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_renderer_paths_cut(
+    renderer: *const BpmRenderer,
+    out_paths: *mut u64,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_renderer_paths_cut", || {
+            require(renderer, "renderer")?;
+            require(out_paths, "out_paths")?;
+            // SAFETY: checked non-NULL; a live handle.
+            let r = unsafe { &*renderer };
+            let cut = match &r.integrator {
+                Integrator::Photon(p) => p.stats().paths_cut,
+                Integrator::Path(p) => p.paths_cut(),
+            };
+            // SAFETY: checked non-NULL.
+            unsafe { write_at(out_paths, 0, cut) };
             Ok(())
         })
     })

@@ -26,6 +26,11 @@ pub struct RenderParams {
     /// The paper's parallel option: one store per material, built in parallel largest first; a
     /// light hit gathers only from the store of the material it landed on.
     pub group_by_material: bool,
+    /// Light hits a photon's kernel must hold in a phase for the photon to use a smaller disc
+    /// (a half or a quarter of its radius; 0: always the full radius). Where light is
+    /// plentiful the kernel shrinks below small features, which removes most of the
+    /// kernel's bias there.
+    pub adaptive_hits: u32,
 }
 
 /// The most worker threads a renderer may ask for.
@@ -39,12 +44,13 @@ impl Default for RenderParams {
             light_paths: 100_000,
             max_depth: 1024,
             rr_depth: 3,
-            radius_scale: 2.0,
+            radius_scale: 1.0,
             alpha: 2.0 / 3.0,
             seed: 1,
             threads: 0,
             radius_policy: RadiusPolicy::Footprint,
             group_by_material: false,
+            adaptive_hits: 4,
         }
     }
 }

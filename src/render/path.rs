@@ -99,12 +99,17 @@ impl PathTracer {
                 };
                 wave.push(ray, path);
             }
-            let mut vertices = PathVertices { scene, params, spp };
+            let mut vertices = PathVertices {
+                scene,
+                params,
+                spp,
+                cut: 0,
+            };
             let mut out = Vec::new();
             let bounces = params.max_depth + 1;
             let mut times = StageTimes::default();
             let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut out, &mut times)?;
-            Ok((out, cut))
+            Ok((out, cut + vertices.cut))
         })?;
         let frame = accumulate(self.film.pixels(), chunks.iter().map(|c| c.0.as_slice()));
         self.film.add_frame(&frame);
@@ -132,6 +137,8 @@ struct PathVertices<'a> {
     scene: &'a Scene,
     params: &'a RenderParams,
     spp: usize,
+    /// Paths that reached the depth limit.
+    cut: u64,
 }
 
 impl PathVertices<'_> {
@@ -168,6 +175,11 @@ impl Handler for PathVertices<'_> {
         medium: &Medium,
         mut path: RadiancePath,
     ) {
+        // The last vertex a path may have gives only emission (none in a medium).
+        if v.depth == self.params.max_depth {
+            self.cut += 1;
+            return;
+        }
         let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
         let wo = -Vec3::from(ray.dir);
         // Light sampling through the medium, weighted against phase sampling.
@@ -219,6 +231,10 @@ impl Handler for PathVertices<'_> {
                 }
             };
             v.out.push((path.state.pixel, path.weight * m.emission * w));
+        }
+        if v.depth == self.params.max_depth {
+            self.cut += 1;
+            return;
         }
         let frame = shading_frame(&m.bsdf, hit, wo_world);
         let wo = frame.to_local(wo_world);

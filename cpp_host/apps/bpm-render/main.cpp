@@ -38,6 +38,10 @@ int run(const Options& o) {
     progress.finish();
 
     const std::string hdr_path = write_images(o, renderer.image());
+    if (const uint64_t cut = renderer.paths_cut(); cut > 0 && !o.quiet) {
+        std::fprintf(stderr, "bpm-render: warning: --max-depth cut %llu paths; the image is darker than it should be\n",
+                     static_cast<unsigned long long>(cut));
+    }
     if (!o.quiet) print_summary(stdout, o, job.scene, job.camera, renderer.stats(), wall, hdr_path);
     return 0;
 }

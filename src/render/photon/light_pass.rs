@@ -12,7 +12,7 @@
 
 use super::beams::{Beam, BeamScratch, Volume};
 use super::camera_pass::SurfacePhotons;
-use super::photon_map::{GatherKind, GatherPhoton, PhotonMap};
+use super::photon_map::{chosen_ring, GatherKind, GatherPhoton, PhotonMap, RINGS};
 use crate::geom::Segment;
 use crate::render::bsdf::Transport;
 use crate::render::film::{accumulate, PixelGain};
@@ -74,12 +74,17 @@ pub(crate) struct PhaseMaps<'a> {
 /// Its weight is its flux.
 struct LightWalk {
     start: f32,
+    /// Which half of the phase's light paths the path belongs to (its index's parity): each
+    /// half's hits choose the kernel ring for the other half's estimate.
+    half: u32,
 }
 
 type LightPath = Path<LightWalk>;
 
 /// A light hit that gathers from the camera photons around it.
 struct Gather {
+    /// The half of the light paths it comes from.
+    half: u32,
     material: u32,
     p: Vec3,
     /// The light's side of the surface.
@@ -102,6 +107,16 @@ struct LightVertices<'a> {
     local: Vec<u32>,
     beam_scratch: BeamScratch,
     queries: Option<LightQueries>,
+    /// The surface gathers of this chunk.
+    hits: Vec<PhotonGain>,
+}
+
+/// What a light hit gives a surface photon: its share before the kernel, and where it is
+/// summed: `3 * half + ring`, with the innermost kernel ring holding the hit.
+struct PhotonGain {
+    id: u32,
+    slot: u32,
+    gain: Vec3,
 }
 
 impl LightVertices<'_> {
@@ -114,8 +129,9 @@ impl LightVertices<'_> {
         roulette(&mut path.weight, relative, &mut path.rng)
     }
 
-    /// Answers this bounce's light hits: every photon around each receives its share.
-    fn gather_surfaces(&mut self, out: &mut Vec<PixelGain>, times: &mut StageTimes) {
+    /// Answers this bounce's light hits: every photon around each receives its share (before
+    /// the kernel, which is chosen once the phase's hits are known).
+    fn gather_surfaces(&mut self, times: &mut StageTimes) {
         let t0 = Instant::now();
         self.found.clear();
         self.ends.clear();
@@ -132,27 +148,28 @@ impl LightVertices<'_> {
             for &id in &self.found[start..end] {
                 let c = &self.compact[id as usize];
                 // Only light on the photon's side of its surface, and on its surface.
-                if c.n.dot(g.lit_side) <= 0.0 || (c.n.dot(g.p) - c.plane).abs() > c.slab {
+                if c.n.dot(g.lit_side) <= 0.0 {
                     continue;
                 }
+                let Some(ring) = c.ring(g.p) else {
+                    continue;
+                };
                 // Diffuse: the response is constant where `wo.z * wi.z > 0`.
                 let cos_i = c.n.dot(g.wi);
-                match c.kind {
-                    GatherKind::DiffuseAbove if cos_i > 0.0 => {
-                        out.push((c.pixel, c.weight * g.flux))
-                    }
-                    GatherKind::DiffuseBelow if cos_i < 0.0 => {
-                        out.push((c.pixel, c.weight * g.flux))
-                    }
+                let gain = match c.kind {
+                    GatherKind::DiffuseAbove if cos_i > 0.0 => c.weight * g.flux,
+                    GatherKind::DiffuseBelow if cos_i < 0.0 => c.weight * g.flux,
                     GatherKind::Other => {
                         let p = &photons.photons[id as usize];
-                        let r = photons.radii[id as usize];
-                        let f = p.bsdf.eval(p.wo, p.frame.to_local(g.wi));
-                        let kernel = 1.0 / (PI * r * r);
-                        out.push((p.pixel, p.throughput * f * g.flux * kernel));
+                        p.throughput * p.bsdf.eval(p.wo, p.frame.to_local(g.wi)) * g.flux
                     }
-                    _ => {}
-                }
+                    _ => continue,
+                };
+                self.hits.push(PhotonGain {
+                    id,
+                    slot: 3 * g.half + ring as u32,
+                    gain,
+                });
             }
             start = end;
         }
@@ -230,6 +247,7 @@ impl Handler for LightVertices<'_> {
         if gathers {
             let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
             self.pending.push(Gather {
+                half: path.state.half,
                 material: hit.material,
                 p,
                 lit_side,
@@ -263,7 +281,7 @@ impl Handler for LightVertices<'_> {
         out: &mut Vec<PixelGain>,
         times: &mut StageTimes,
     ) -> Result<(), RenderError> {
-        self.gather_surfaces(out, times);
+        self.gather_surfaces(times);
         let volume = self.maps.volume;
         let t0 = Instant::now();
         let searched = volume.gather(&self.beams, &self.scene.media, &mut self.beam_scratch, out);
@@ -274,6 +292,39 @@ impl Handler for LightVertices<'_> {
         }
         self.beams.clear();
         Ok(())
+    }
+}
+
+/// Adds every surface photon's estimate to its pixel. Each half of the light paths gives
+/// one: its hits within the ring that [`chosen_ring`] picks from the *other* half's counts,
+/// over that ring's disc area. The choice is thereby independent of the hits it weighs, and
+/// adds no bias of its own. Chunks are summed in order, so the image does not depend on the
+/// thread count.
+fn add_surface_gathers<'h>(
+    gathered: &mut [Vec3],
+    compact: &[GatherPhoton],
+    chunks: impl Iterator<Item = &'h [PhotonGain]>,
+    wanted: u32,
+) {
+    let mut sums = vec![[Vec3::ZERO; 6]; compact.len()];
+    let mut counts = vec![[0u32; 6]; compact.len()];
+    for chunk in chunks {
+        for h in chunk {
+            sums[h.id as usize][h.slot as usize] += h.gain;
+            counts[h.id as usize][h.slot as usize] += 1;
+        }
+    }
+    for ((c, s), n) in compact.iter().zip(&sums).zip(&counts) {
+        if n.iter().all(|&k| k == 0) {
+            continue;
+        }
+        for half in 0..2 {
+            let other = 3 * (1 - half);
+            let ring = chosen_ring([n[other], n[other + 1], n[other + 2]], wanted);
+            let sum: Vec3 = s[3 * half..=3 * half + ring].iter().copied().sum();
+            let area = PI * c.r2 * RINGS[ring] * RINGS[ring];
+            gathered[c.pixel as usize] += sum / area;
+        }
     }
 }
 
@@ -317,6 +368,7 @@ pub(crate) fn light_pass(
                 medium: scene.media.ambient,
                 state: LightWalk {
                     start: e.flux.max_element().max(f32::MIN_POSITIVE),
+                    half: (item % 2) as u32,
                 },
             };
             wave.push(ray, path);
@@ -333,21 +385,30 @@ pub(crate) fn light_pass(
             local: Vec::new(),
             beam_scratch: BeamScratch::default(),
             queries: capture.then(LightQueries::default),
+            hits: Vec::new(),
         };
         let (mut out, mut t) = (Vec::new(), StageTimes::default());
         let bounces = params.max_depth;
         let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut out, &mut t)?;
         t.photon_tracing =
             start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
-        Ok((out, t, vertices.queries, cut))
+        Ok((out, t, vertices.queries, cut, vertices.hits))
     })?;
-    let gathers = chunks.iter().map(|c| c.0.len() as u64).sum();
+    let gathers = chunks.iter().map(|c| (c.0.len() + c.4.len()) as u64).sum();
     let cut = chunks.iter().map(|c| c.3).sum();
     let mut queries = capture.then(LightQueries::default);
     for c in &chunks {
         *times += c.1;
     }
-    let gathered = accumulate(scene.pixels(), chunks.iter().map(|c| c.0.as_slice()));
+    let mut gathered = accumulate(scene.pixels(), chunks.iter().map(|c| c.0.as_slice()));
+    let t = Instant::now();
+    add_surface_gathers(
+        &mut gathered,
+        &compact,
+        chunks.iter().map(|c| c.4.as_slice()),
+        params.adaptive_hits,
+    );
+    times.luminance += t.elapsed().as_secs_f64();
     if let Some(all) = queries.as_mut() {
         for c in chunks {
             all.append(c.2.unwrap_or_default());
@@ -439,6 +500,8 @@ mod tests {
         let params = RenderParams {
             light_paths: 20_000,
             max_depth: 2,
+            // One photon and one phase: the full disc, whose estimate has the least noise.
+            adaptive_hits: 0,
             ..RenderParams::default()
         };
         let surface = photons();
@@ -468,5 +531,86 @@ mod tests {
         assert!(q.points.len() as u64 * 2 >= pass.gathers);
         assert!(q.segments.len() >= params.light_paths as usize);
         assert!(q.beams.is_empty());
+    }
+
+    /// A photon of radius 1 at the origin, facing +z, with unit diffuse weight.
+    fn unit_photon() -> GatherPhoton {
+        let c = CameraPhoton {
+            material: 0,
+            frame: Frame::new(Vec3::Z),
+            wo: Vec3::Z,
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(std::f32::consts::PI),
+            },
+            pixel: 0,
+            throughput: Vec3::ONE,
+        };
+        GatherPhoton::new(&c, Vec3::ZERO, 1.0)
+    }
+
+    /// `n` hits of unit gain at uniform points of the disc of radius `a`, alternating halves.
+    fn hits_in_disc(photon: &GatherPhoton, n: usize, a: f32, rng: &mut Rng) -> Vec<PhotonGain> {
+        (0..n)
+            .map(|k| {
+                let [u, v] = rng.next_2d();
+                let (r, phi) = (a * u.sqrt(), 2.0 * PI * v);
+                let p = Vec3::new(r * phi.cos(), r * phi.sin(), 0.0);
+                let ring = photon.ring(p).unwrap() as u32;
+                PhotonGain {
+                    id: 0,
+                    slot: 3 * (k as u32 % 2) + ring,
+                    gain: Vec3::ONE,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_small_lit_feature_keeps_its_density_with_the_adaptive_kernel() {
+        // Light lands only on a spot a fifth of the photon's radius across (a dot, a caustic):
+        // the full disc spreads it over 25 times its area, the adaptive one over the quarter
+        // radius disc, which holds the whole spot.
+        let photon = unit_photon();
+        let mut rng = Rng::for_item(5, 1, 0);
+        let hits = hits_in_disc(&photon, 2000, 0.2, &mut rng);
+        let density = 2000.0 / (PI * 0.2 * 0.2);
+        let estimate = |wanted| {
+            let mut g = vec![Vec3::ZERO];
+            add_surface_gathers(&mut g, &[photon], std::iter::once(hits.as_slice()), wanted);
+            g[0].x
+        };
+        let full = estimate(0);
+        let adaptive = estimate(4);
+        assert!(
+            (full - 2000.0 / PI).abs() < 1e-2 * full,
+            "full disc: {full}"
+        );
+        // The quarter disc (radius 0.25) holds the spot: 0.64 of the spot's density.
+        let want = density * (0.2f32 * 0.2) / (0.25 * 0.25);
+        assert!(
+            (adaptive - want).abs() < 1e-2 * want,
+            "{adaptive} vs {want}"
+        );
+    }
+
+    #[test]
+    fn the_adaptive_choice_adds_no_bias_on_a_uniform_density() {
+        // Hits of a uniform density over the whole disc, a handful per phase: the mean of the
+        // adaptive estimates over many phases is the density, although each phase's choice of
+        // disc depends on its (random) hit counts.
+        let photon = unit_photon();
+        let mut rng = Rng::for_item(9, 1, 0);
+        let (phases, mut sum) = (20_000, 0.0f64);
+        for _ in 0..phases {
+            // Poisson-like counts: 0 to 16 hits, 8 on average.
+            let n = (rng.next_f32() * 17.0) as usize;
+            let hits = hits_in_disc(&photon, n, 1.0, &mut rng);
+            let mut g = vec![Vec3::ZERO];
+            add_surface_gathers(&mut g, &[photon], std::iter::once(hits.as_slice()), 4);
+            sum += g[0].x as f64;
+        }
+        let mean = sum / phases as f64;
+        let want = 8.0 / std::f64::consts::PI;
+        assert!((mean - want).abs() < 0.02 * want, "mean {mean} vs {want}");
     }
 }

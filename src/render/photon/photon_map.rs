@@ -95,30 +95,72 @@ impl PhotonMap {
     }
 }
 
-/// What a gather reads of a camera photon, in 40 bytes, so that the light pass reads the big
+/// What a gather reads of a camera photon, in 48 bytes, so that the light pass reads the big
 /// [`CameraPhoton`] only for non-diffuse photons.
 #[derive(Clone, Copy)]
 pub(crate) struct GatherPhoton {
     /// The shading frame's normal.
     pub n: Vec3,
     pub pixel: u32,
-    /// Diffuse: `throughput * albedo / pi / (pi r^2)`, the whole response to unit flux.
+    /// Diffuse: `throughput * albedo / pi`, the whole response to unit flux before the kernel.
     pub weight: Vec3,
     /// How the photon responds: see [`GatherKind`].
     pub kind: GatherKind,
-    /// The photon's tangent plane, `n . centre`.
-    pub plane: f32,
-    /// Half the thickness of the photon's kernel across its surface: the store finds the
-    /// spheres around a light hit, and of those the gather keeps the hits within `slab` of
-    /// the photon's tangent plane. The kernel is thereby a disc of radius `r` (its
-    /// normalisation `1 / (pi r^2)`), and light landing on a nearby parallel surface (a
-    /// reflector under a plate, the floor under a thin object) is not collected.
-    pub slab: f32,
+    pub center: Vec3,
+    /// The squared radius.
+    pub r2: f32,
 }
 
-/// The kernel's half thickness in radii ([`GatherPhoton::slab`]). A surface curved with a
-/// radius of at least `r / (2 KERNEL_FLATNESS)` stays inside the slab over the whole disc.
+/// The kernel's half thickness across the photon's surface, in radii. The store finds the
+/// spheres around a light hit; of those, the gather keeps the hits within this distance of
+/// the photon's tangent plane. The kernel is thereby a disc (normalised by its area), and
+/// light landing on a nearby parallel surface (a reflector under a plate, the floor under a
+/// thin object) is not collected. A surface curved with a radius of at least
+/// `r / (2 KERNEL_FLATNESS)` stays inside the slab over the whole disc.
 pub(crate) const KERNEL_FLATNESS: f32 = 0.25;
+
+/// The nested kernel radii, as fractions of a photon's radius. A photon's estimate uses the
+/// smallest disc that holds at least [`RenderParams::adaptive_hits`] light hits of the phase,
+/// so that where light is plentiful the kernel is smaller than small features (extraction
+/// dots, caustics, the corners of a room), and where it is scarce the full radius keeps the
+/// variance down.
+pub(crate) const RINGS: [f32; 3] = [0.25, 0.5, 1.0];
+
+impl GatherPhoton {
+    /// The innermost ring (index into [`RINGS`]) holding a hit at squared distance `d2`, or
+    /// `None` when the hit is off the photon's surface.
+    pub fn ring(&self, p: Vec3) -> Option<usize> {
+        let to = p - self.center;
+        let off = self.n.dot(to);
+        if off * off > KERNEL_FLATNESS * KERNEL_FLATNESS * self.r2 {
+            return None;
+        }
+        let d2 = to.length_squared();
+        Some(if d2 <= RINGS[0] * RINGS[0] * self.r2 {
+            0
+        } else if d2 <= RINGS[1] * RINGS[1] * self.r2 {
+            1
+        } else {
+            2
+        })
+    }
+}
+
+/// The ring a photon's estimate uses, from its hits per ring: the smallest whose disc holds
+/// at least `wanted` hits (the full radius when none does, or when `wanted` is 0).
+pub(crate) fn chosen_ring(hits: [u32; 3], wanted: u32) -> usize {
+    if wanted == 0 {
+        return 2;
+    }
+    let mut inside = 0;
+    for (ring, h) in hits.iter().enumerate().take(2) {
+        inside += h;
+        if inside >= wanted {
+            return ring;
+        }
+    }
+    2
+}
 
 /// A gather record's response to light arriving from `wi`.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
@@ -136,7 +178,7 @@ impl GatherPhoton {
     pub fn new(c: &CameraPhoton, center: Vec3, radius: f32) -> GatherPhoton {
         let (weight, kind) = match c.bsdf {
             Bsdf::Diffuse { albedo } if c.wo.z != 0.0 => (
-                c.throughput * (albedo * (1.0 / PI)) * (1.0 / (PI * radius * radius)),
+                c.throughput * (albedo * (1.0 / PI)),
                 if c.wo.z > 0.0 {
                     GatherKind::DiffuseAbove
                 } else {
@@ -150,8 +192,8 @@ impl GatherPhoton {
             pixel: c.pixel,
             weight,
             kind,
-            plane: c.frame.n.dot(center),
-            slab: KERNEL_FLATNESS * radius,
+            center,
+            r2: radius * radius,
         }
     }
 }
@@ -213,7 +255,7 @@ mod tests {
         let c = photon(Bsdf::Diffuse { albedo }, Vec3::Z, 0);
         let g = GatherPhoton::new(&c, Vec3::ZERO, 2.0);
         assert_eq!(g.kind, GatherKind::DiffuseAbove);
-        let want = albedo / PI / (PI * 4.0);
+        let want = albedo / PI;
         assert!((g.weight - want).abs().max_element() < 1e-7);
         let below = GatherPhoton::new(
             &photon(Bsdf::Diffuse { albedo }, -Vec3::Z, 0),
@@ -228,6 +270,32 @@ mod tests {
         assert_eq!(
             GatherPhoton::new(&photon(glossy, Vec3::Z, 0), Vec3::ZERO, 1.0).kind,
             GatherKind::Other
+        );
+    }
+
+    #[test]
+    fn rings_nest_and_the_disc_keeps_to_its_surface() {
+        let c = photon(Bsdf::Diffuse { albedo: Vec3::ONE }, Vec3::Z, 0);
+        let g = GatherPhoton::new(&c, Vec3::new(1.0, 1.0, 0.0), 2.0);
+        let at = |x: f32, z: f32| g.ring(Vec3::new(1.0 + x, 1.0, z));
+        assert_eq!(at(0.4, 0.0), Some(0));
+        assert_eq!(at(0.9, 0.0), Some(1));
+        assert_eq!(at(1.9, 0.0), Some(2));
+        // A parallel surface a third of the radius away, and one just inside the slab.
+        assert_eq!(at(0.1, 0.67), None);
+        assert_eq!(at(0.1, 0.45), Some(0));
+        assert_eq!(at(0.1, -0.67), None);
+    }
+
+    #[test]
+    fn the_smallest_ring_with_enough_hits_is_chosen() {
+        assert_eq!(chosen_ring([40, 0, 0], 32), 0);
+        assert_eq!(chosen_ring([20, 20, 100], 32), 1);
+        assert_eq!(chosen_ring([2, 3, 100], 32), 2);
+        assert_eq!(
+            chosen_ring([100, 100, 100], 0),
+            2,
+            "0: always the full radius"
         );
     }
 
@@ -265,7 +333,10 @@ mod tests {
         photons.photons.push(photon(diffuse, Vec3::Z, 0));
         photons.centers.push([100.0, 0.0, 0.0]);
         photons.radii.push(0.5);
-        let params = RenderParams::default();
+        let params = RenderParams {
+            radius_scale: 2.0,
+            ..RenderParams::default()
+        };
         adapt_radii(&mut photons, &params).unwrap();
         assert_eq!(photons.radii[0], 0.25, "crowded: halved (the clamp)");
         assert_eq!(photons.radii[200], 1.0, "alone: doubled (the clamp)");
