@@ -17,6 +17,8 @@ option(BPM_SANITIZER_TESTS "Also build the C/C++ tests with AddressSanitizer + U
 find_program(CARGO_EXECUTABLE cargo HINTS "$ENV{HOME}/.cargo/bin" REQUIRED)
 set(BPM_CARGO_TARGET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/target" CACHE PATH "cargo's target directory")
 set(BPM_STATIC_LIB "${BPM_CARGO_TARGET_DIR}/release/${CMAKE_STATIC_LIBRARY_PREFIX}bpm${CMAKE_STATIC_LIBRARY_SUFFIX}")
+# The same crate as a shared library (cargo's cdylib; build.rs gives it the soname libbpm.so.0).
+set(BPM_SHARED_LIB "${BPM_CARGO_TARGET_DIR}/release/${CMAKE_SHARED_LIBRARY_PREFIX}bpm${CMAKE_SHARED_LIBRARY_SUFFIX}")
 set(BPM_INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/include")
 
 # Those system libraries, as cargo reports them: the note of `cargo rustc --release --lib
@@ -57,7 +59,7 @@ add_custom_target(bpm_cargo ALL
     COMMAND ${CMAKE_COMMAND} -E env CARGO_TARGET_DIR=${BPM_CARGO_TARGET_DIR}
             ${CARGO_EXECUTABLE} build --release --locked --lib
     WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-    BYPRODUCTS "${BPM_STATIC_LIB}"
+    BYPRODUCTS "${BPM_STATIC_LIB}" "${BPM_SHARED_LIB}"
     COMMENT "cargo build --release (libbpm)"
     USES_TERMINAL)
 
@@ -80,21 +82,45 @@ if(BPM_BUILD_TESTS)
     add_subdirectory(tests)
 endif()
 
-# --- Install: library, header, CMake package, pkg-config file --------------------------------
-# The installed package is the static library alone: a renderer links it and the system
-# libraries (BPM_NATIVE_STATIC_LIBS, in bpmConfig.cmake and bpm.pc), and needs no run-time path.
+# --- Install: libraries, header, CMake package, pkg-config file ------------------------------
+# Both libraries are installed: libbpm.so.X.Y.Z with its soname link libbpm.so.X and the
+# development link libbpm.so, and libbpm.a. The package's bpm::bpm is the shared library and
+# bpm::bpm_static the static one with its system libraries (BPM_NATIVE_STATIC_LIBS); bpm.pc
+# gives the shared one, with those libraries in Libs.private for `pkg-config --static`.
+set(BPM_SONAME "libbpm.so.${PROJECT_VERSION_MAJOR}")
+set(BPM_SHARED_REALNAME "libbpm.so.${PROJECT_VERSION}")
+file(CREATE_LINK "${BPM_SHARED_REALNAME}" "${CMAKE_CURRENT_BINARY_DIR}/${BPM_SONAME}" SYMBOLIC)
+file(CREATE_LINK "${BPM_SONAME}" "${CMAKE_CURRENT_BINARY_DIR}/libbpm.so" SYMBOLIC)
 install(FILES "${BPM_STATIC_LIB}" DESTINATION "${CMAKE_INSTALL_LIBDIR}")
+install(PROGRAMS "${BPM_SHARED_LIB}" DESTINATION "${CMAKE_INSTALL_LIBDIR}" RENAME "${BPM_SHARED_REALNAME}")
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/${BPM_SONAME}" "${CMAKE_CURRENT_BINARY_DIR}/libbpm.so"
+        DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(FILES "${BPM_INCLUDE_DIR}/bpm.h" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
 set(BPM_CMAKE_DIR "${CMAKE_INSTALL_LIBDIR}/cmake/bpm")
 file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/bpmConfig.cmake.in" [=[
-# bpm: backward photon mapping, as installed; the imported target bpm::bpm.
+# bpm: backward photon mapping, as installed. Imported targets:
+#   bpm::bpm_shared  libbpm.so (soname @BPM_SONAME@); found at run time through the run path
+#                    CMake records, or the loader's search path
+#   bpm::bpm_static  libbpm.a with the system libraries it needs; nothing to find at run time
+#   bpm::bpm         bpm::bpm_shared, or bpm::bpm_static when BPM_STATIC is ON before find_package
 @PACKAGE_INIT@
-if(NOT TARGET bpm::bpm)
-    add_library(bpm::bpm STATIC IMPORTED)
-    set_target_properties(bpm::bpm PROPERTIES
+if(NOT TARGET bpm::bpm_shared)
+    add_library(bpm::bpm_shared SHARED IMPORTED)
+    set_target_properties(bpm::bpm_shared PROPERTIES
+        IMPORTED_LOCATION "@PACKAGE_CMAKE_INSTALL_LIBDIR@/@BPM_SHARED_REALNAME@"
+        IMPORTED_SONAME "@BPM_SONAME@"
+        INTERFACE_INCLUDE_DIRECTORIES "@PACKAGE_CMAKE_INSTALL_INCLUDEDIR@")
+    add_library(bpm::bpm_static STATIC IMPORTED)
+    set_target_properties(bpm::bpm_static PROPERTIES
         IMPORTED_LOCATION "@PACKAGE_CMAKE_INSTALL_LIBDIR@/libbpm.a"
         INTERFACE_INCLUDE_DIRECTORIES "@PACKAGE_CMAKE_INSTALL_INCLUDEDIR@"
         INTERFACE_LINK_LIBRARIES "@BPM_SYSTEM_LIBS@")
+    add_library(bpm::bpm INTERFACE IMPORTED)
+    if(BPM_STATIC)
+        set_target_properties(bpm::bpm PROPERTIES INTERFACE_LINK_LIBRARIES bpm::bpm_static)
+    else()
+        set_target_properties(bpm::bpm PROPERTIES INTERFACE_LINK_LIBRARIES bpm::bpm_shared)
+    endif()
 endif()
 check_required_components(bpm)
 ]=])
@@ -114,12 +140,14 @@ file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/bpm.pc" @ONLY CONTENT [=[
 prefix=${pcfiledir}/@BPM_PC_TO_PREFIX@
 libdir=${prefix}/@CMAKE_INSTALL_LIBDIR@
 includedir=${prefix}/@CMAKE_INSTALL_INCLUDEDIR@
+staticlib=${libdir}/libbpm.a
 
 Name: bpm
 Description: Backward photon mapping: a tree of hash tables for camera photons, with a C ABI
 Version: @PROJECT_VERSION@
 Cflags: -I${includedir}
-Libs: -L${libdir} -lbpm @BPM_NATIVE_STATIC_LIBS@
+Libs: -L${libdir} -lbpm
+Libs.private: @BPM_NATIVE_STATIC_LIBS@
 ]=])
 install(FILES "${CMAKE_CURRENT_BINARY_DIR}/bpm.pc" DESTINATION "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
 if(BPM_BUILD_HOST)

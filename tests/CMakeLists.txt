@@ -29,8 +29,9 @@ if(TARGET cpp_api_test_asan)
     set_target_properties(cpp_api_test_asan PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
 endif()
 
-# The installed tree, used from outside: find_package(bpm) and pkg-config.
-foreach(way cmake pkg-config)
+# The installed tree, used from outside: find_package(bpm) and pkg-config, each with the shared
+# and with the static library.
+foreach(way cmake cmake-static pkg-config pkg-config-static)
     add_test(NAME package.${way}
              COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.sh" ${way}
                      "${CMAKE_BINARY_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/consumer")

@@ -1,11 +1,18 @@
-# A renderer's own project that links the installed bpm: find_package(bpm), target bpm::bpm.
+# A renderer's own project that links the installed bpm: find_package(bpm), and the target
+# bpm::bpm (the shared library), or bpm::bpm_static with -DCONSUMER_STATIC=ON.
 cmake_minimum_required(VERSION 3.19)
 project(bpm_consumer LANGUAGES C CXX)
+option(CONSUMER_STATIC "Link libbpm.a (bpm::bpm_static) instead of libbpm.so (bpm::bpm)" OFF)
 find_package(bpm 0.1 REQUIRED)
+if(CONSUMER_STATIC)
+    set(bpm_target bpm::bpm_static)
+else()
+    set(bpm_target bpm::bpm)
+endif()
 add_executable(consumer_c consumer.c)
 target_compile_options(consumer_c PRIVATE -std=c99 -Wall -Wextra -Wpedantic -Werror)
-target_link_libraries(consumer_c PRIVATE bpm::bpm)
+target_link_libraries(consumer_c PRIVATE ${bpm_target})
 add_executable(consumer_cpp consumer.cpp)
 set_target_properties(consumer_cpp PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
 target_compile_options(consumer_cpp PRIVATE -Wall -Wextra -Wpedantic -Werror)
-target_link_libraries(consumer_cpp PRIVATE bpm::bpm)
+target_link_libraries(consumer_cpp PRIVATE ${bpm_target})
