@@ -437,6 +437,13 @@ typedef struct BpmRay {
 /**
  * The closest hit of a ray; `material` is `BPM_MISS` when it hit nothing (the other fields are
  * then ignored).
+ *
+ * Textures: a host that textures its surfaces looks the texture up itself (at the hit's
+ * texture coordinates, with its own filtering) and reports the colour in `albedo` with
+ * `has_albedo = 1`; the renderer multiplies the material's colour by it at that hit (the
+ * albedo, reflectance or transmittance, by kind; emission is not textured). A zeroed hit, or
+ * one whose `has_albedo` the host leaves alone, is untextured: the renderer sets `has_albedo`
+ * to 0 before each `intersect` call.
  */
 typedef struct BpmHit {
     float t;
@@ -450,6 +457,16 @@ typedef struct BpmHit {
      */
     float shading_normal[3];
     uint32_t material;
+    /**
+     * Linear RGB texture colour at the hit, each channel in [0, 1]; read when `has_albedo` is
+     * nonzero (a channel outside [0, 1] or NaN stops the phase with
+     * `BPM_ERROR_INVALID_ARGUMENT`).
+     */
+    float albedo[3];
+    /**
+     * Nonzero: `albedo` multiplies the material's colour at this hit. 0: untextured.
+     */
+    uint32_t has_albedo;
 } BpmHit;
 
 /**

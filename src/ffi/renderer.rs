@@ -231,7 +231,7 @@ fn phase_failure(e: RenderError) -> Failure {
     match e {
         RenderError::Trace(TraceError(INVALID_HIT)) => fail(
             BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
-            "the tracer returned a hit with a material index out of range or NaN data",
+            "the tracer returned a hit with a material index out of range, NaN data, or an albedo outside [0, 1]",
         ),
         RenderError::Trace(TraceError(code)) => fail(
             BpmStatus::BPM_ERROR_CALLBACK_FAILED,

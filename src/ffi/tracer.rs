@@ -23,6 +23,13 @@ pub struct BpmRay {
 
 /// The closest hit of a ray; `material` is `BPM_MISS` when it hit nothing (the other fields are
 /// then ignored).
+///
+/// Textures: a host that textures its surfaces looks the texture up itself (at the hit's
+/// texture coordinates, with its own filtering) and reports the colour in `albedo` with
+/// `has_albedo = 1`; the renderer multiplies the material's colour by it at that hit (the
+/// albedo, reflectance or transmittance, by kind; emission is not textured). A zeroed hit, or
+/// one whose `has_albedo` the host leaves alone, is untextured: the renderer sets `has_albedo`
+/// to 0 before each `intersect` call.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BpmHit {
@@ -33,6 +40,12 @@ pub struct BpmHit {
     /// Unit shading normal (the geometric one where there are no vertex normals).
     pub shading_normal: [f32; 3],
     pub material: u32,
+    /// Linear RGB texture colour at the hit, each channel in [0, 1]; read when `has_albedo` is
+    /// nonzero (a channel outside [0, 1] or NaN stops the phase with
+    /// `BPM_ERROR_INVALID_ARGUMENT`).
+    pub albedo: [f32; 3],
+    /// Nonzero: `albedo` multiplies the material's colour at this hit. 0: untextured.
+    pub has_albedo: u32,
 }
 
 // The renderer hands its own ray and hit arrays to the host: the layouts must be the same.
@@ -103,6 +116,10 @@ thread_local! {
 impl Tracer for HostTracer {
     fn intersect(&self, rays: &[Ray], hits: &mut [Hit]) -> Result<(), TraceError> {
         let f = self.table.intersect.expect("checked at create");
+        // Hosts that do not texture never write `has_albedo`: it starts at 0 in every call.
+        for h in hits.iter_mut() {
+            h.has_albedo = 0;
+        }
         // SAFETY: `Ray`/`BpmRay` and `Hit`/`BpmHit` have the same layout (asserted above); the
         // host reads `n` rays and writes `n` hits, both within the slices.
         let status = unsafe {
@@ -123,7 +140,8 @@ impl Tracer for HostTracer {
                     .chain(&h.geometric_normal)
                     .chain(&h.shading_normal)
                     .all(|v| v.is_finite());
-            if h.material != BPM_MISS && (h.material >= self.materials || !finite) {
+            let albedo_ok = h.has_albedo == 0 || h.albedo.iter().all(|c| (0.0..=1.0).contains(c));
+            if h.material != BPM_MISS && (h.material >= self.materials || !finite || !albedo_ok) {
                 return Err(TraceError(INVALID_HIT));
             }
         }

@@ -8,6 +8,7 @@
 //! - [`rng`]: random streams keyed by work item;
 //! - [`sampling`]: sampling routines and shading frames;
 //! - [`bsdf`]: the surface materials;
+//! - [`shading`]: a hit's material, with the texture colour the tracer reports;
 //! - [`camera`]: the pinhole camera and pixel footprints;
 //! - [`emitters`]: emissive triangles and point lights, chosen by power;
 //! - [`medium`]: homogeneous media;
@@ -30,6 +31,7 @@ pub(crate) mod rays;
 pub mod rng;
 pub mod sampling;
 pub mod scene;
+pub mod shading;
 pub mod stats;
 pub mod tracer;
 pub(crate) mod wavefront;

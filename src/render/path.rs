@@ -198,7 +198,7 @@ impl Handler for PathVertices<'_> {
         mut path: RadiancePath,
     ) {
         let (scene, em) = (self.scene, &self.scene.emitters);
-        let m = &scene.materials[hit.material as usize];
+        let m = &crate::render::shading::material_at(scene, hit);
         let wo_world = -Vec3::from(ray.dir);
         let p = Vec3::from(hit.position);
         let ng = Vec3::from(hit.geometric_normal);

@@ -93,6 +93,7 @@ mod tests {
             geometric_normal: [0.0, 0.0, 1.0],
             shading_normal: [0.0, 0.0, 1.0],
             material: 0,
+            ..Hit::MISS
         };
         let below = Vec3::new(0.0, 0.0, -1.0);
         let diffuse = Bsdf::Diffuse { albedo: Vec3::ONE };

@@ -29,6 +29,11 @@ pub struct Hit {
     pub shading_normal: [f32; 3],
     /// Material index, or [`MISS`].
     pub material: u32,
+    /// A texture's colour at the hit (linear RGB in [0, 1]) that multiplies the material's
+    /// colour there, read only when `has_albedo` is nonzero (see [`crate::render::shading`]).
+    pub albedo: [f32; 3],
+    /// Nonzero: `albedo` applies. 0: the material's colour alone.
+    pub has_albedo: u32,
 }
 
 impl Hit {
@@ -38,6 +43,8 @@ impl Hit {
         geometric_normal: [0.0; 3],
         shading_normal: [0.0; 3],
         material: MISS,
+        albedo: [1.0; 3],
+        has_albedo: 0,
     };
 
     pub fn is_hit(&self) -> bool {
@@ -113,6 +120,7 @@ impl TriangleTracer {
                     geometric_normal: n.to_array(),
                     shading_normal: n.to_array(),
                     material: tri.material,
+                    ..Hit::MISS
                 };
             }
         }

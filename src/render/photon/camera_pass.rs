@@ -150,7 +150,7 @@ impl Handler for CameraVertices<'_> {
         mut path: CameraPath,
     ) {
         let scene = self.scene;
-        let m = &scene.materials[hit.material as usize];
+        let m = &crate::render::shading::material_at(scene, hit);
         let wo_world = -Vec3::from(ray.dir);
         let p = Vec3::from(hit.position);
         let ng = Vec3::from(hit.geometric_normal);

@@ -215,7 +215,7 @@ impl Handler for LightVertices<'_> {
         mut path: LightPath,
     ) {
         let scene = self.scene;
-        let m = &scene.materials[hit.material as usize];
+        let m = &crate::render::shading::material_at(scene, hit);
         let wi_world = -Vec3::from(ray.dir);
         let p = Vec3::from(hit.position);
         let ng = Vec3::from(hit.geometric_normal);
