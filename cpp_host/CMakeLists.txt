@@ -4,6 +4,10 @@
 find_package(embree 3 REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_path(STB_INCLUDE_DIR stb_image_write.h PATH_SUFFIXES stb REQUIRED)
+# glTF 2.0 through Debian's assimp (libassimp-dev), EXR through Debian's tinyexr (libtinyexr-dev).
+find_package(assimp REQUIRED)
+find_path(TINYEXR_INCLUDE_DIR tinyexr.h REQUIRED)
+find_library(TINYEXR_LIBRARY tinyexr REQUIRED)
 
 set(BPM_HOST_WARNINGS -Wall -Wextra -Wpedantic -Werror)
 
@@ -12,17 +16,21 @@ add_library(bpm_host STATIC
     src/chart.cpp
     src/cli.cpp
     src/embree_tracer.cpp
+    src/exr_io.cpp
+    src/gltf_scene.cpp
     src/image_io.cpp
     src/job.cpp
     src/progress.cpp
     src/renderer.cpp
     src/scene.cpp
-    src/summary.cpp)
+    src/summary.cpp
+    src/texture.cpp)
 target_compile_features(bpm_host PUBLIC cxx_std_17)
 target_compile_options(bpm_host PRIVATE ${BPM_HOST_WARNINGS})
 target_include_directories(bpm_host PUBLIC src)
-target_include_directories(bpm_host SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
+target_include_directories(bpm_host SYSTEM PRIVATE "${STB_INCLUDE_DIR}" "${TINYEXR_INCLUDE_DIR}")
 target_link_libraries(bpm_host PUBLIC bpm::bpm embree tinyobjloader::tinyobjloader)
+target_link_libraries(bpm_host PRIVATE assimp::assimp "${TINYEXR_LIBRARY}")
 
 # bpm-render; with MPI (Debian's Open MPI) when it is found, so that `mpirun -n K bpm-render`
 # spreads phases over processes. A plain start of the same binary runs without MPI. Its main
@@ -78,6 +86,20 @@ if(BPM_BUILD_TESTS)
     endforeach()
     set_tests_properties(host.cornell_render_matches_path_tracer PROPERTIES TIMEOUT 600)
 
+    # The file formats: glTF scenes, textures, EXR, and the one-line errors of bad files.
+    add_executable(bpm_format_tests tests/format_tests.cpp)
+    target_compile_options(bpm_format_tests PRIVATE ${BPM_HOST_WARNINGS})
+    target_include_directories(bpm_format_tests SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
+    target_link_libraries(bpm_format_tests PRIVATE bpm_host)
+    foreach(name gltf_loads texture_lookup gltf_texture_renders obj_map_kd exr_round_trip bad_files)
+        add_test(NAME format.${name} COMMAND bpm_format_tests ${name})
+    endforeach()
+    foreach(case bad_gltf missing_texture bad_exr_path render_gltf_demo)
+        add_test(NAME format.cli_${case}
+                 COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/format_cli_test.sh" ${case}
+                         $<TARGET_FILE:bpm-render> "${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+    endforeach()
+
     # The benchmark end to end on tiny images (its images must agree across store kinds), then
     # the outside peer on its captures: every store and Embree give the same answers.
     set(BENCH_SMOKE "${CMAKE_BINARY_DIR}/bench_smoke")
@@ -90,6 +112,17 @@ if(BPM_BUILD_TESTS)
                      ${BENCH_SMOKE}/room.capture ${BENCH_SMOKE}/light_guide.capture
                      ${BENCH_SMOKE}/cornell_fog.volume.capture)
     set_tests_properties(bench.store_peer_equal_answers PROPERTIES FIXTURES_REQUIRED bench_captures)
+    # The matplotlib plots of that CSV (skipped where matplotlib is not installed).
+    # Debian's python3 first: that is the one apt's python3-matplotlib belongs to.
+    find_program(BPM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+    find_program(BPM_PYTHON3 python3)
+    if(BPM_PYTHON3)
+        add_test(NAME bench.plots
+                 COMMAND bash -c "set -e; '${BPM_PYTHON3}' '${CMAKE_CURRENT_SOURCE_DIR}/apps/bpm-bench/plot.py' \
+                     '${BENCH_SMOKE}/bench.csv' --out '${BENCH_SMOKE}/plots' || exit $?; \
+                     test -s '${BENCH_SMOKE}/plots/bench_stages.png' && test -s '${BENCH_SMOKE}/plots/bench_speedup.png'")
+        set_tests_properties(bench.plots PROPERTIES FIXTURES_REQUIRED bench_captures SKIP_RETURN_CODE 77)
+    endif()
 
     # Distributed rendering under mpirun (when built with MPI).
     if(BPM_WITH_MPI AND MPIEXEC_EXECUTABLE)

@@ -3,9 +3,11 @@
 set -euo pipefail
 
 need_pkgs=()
-# The C++ host and the CMake build: cmake, g++, make, Embree 3, tinyobjloader, stb, Open MPI.
+# The C++ host and the CMake build: cmake, g++, make, Embree 3, tinyobjloader, stb, Open MPI,
+# assimp (glTF scenes) and tinyexr (EXR files).
 for p in build-essential pkg-config ca-certificates curl cmake \
-         libembree-dev libtinyobjloader-dev libstb-dev openmpi-bin libopenmpi-dev; do
+         libembree-dev libtinyobjloader-dev libstb-dev openmpi-bin libopenmpi-dev \
+         libassimp-dev libtinyexr-dev; do
     dpkg -s "$p" >/dev/null 2>&1 || need_pkgs+=("$p")
 done
 if [ ${#need_pkgs[@]} -gt 0 ]; then

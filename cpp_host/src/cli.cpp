@@ -75,13 +75,14 @@ int run_main(const char* program, const std::function<int()>& body) {
 }
 
 std::string usage() {
-    return "usage: bpm-render SCENE.obj [-o out.png] [options]\n"
+    return "usage: bpm-render SCENE.obj|SCENE.gltf|SCENE.glb [-o out.png] [options]\n"
            "\n"
-           "Renders a Wavefront OBJ scene with backward photon mapping (bpm) on Embree 3.\n"
-           "Writes the image as a tone-mapped sRGB PNG and as linear RGB in a PFM file.\n"
+           "Renders a Wavefront OBJ or glTF 2.0 scene with backward photon mapping (bpm) on Embree 3.\n"
+           "Writes the image as a tone-mapped sRGB PNG and as linear RGB in a PFM or EXR file.\n"
            "\n"
-           "  -o, --output FILE       PNG to write (default out.png)\n"
-           "      --hdr FILE          linear PFM to write (default: the PNG's path with .pfm)\n"
+           "  -o, --output FILE       PNG to write (default out.png); FILE.exr: only the linear EXR\n"
+           "      --hdr FILE          linear image to write, EXR for .exr, else PFM (default: the\n"
+           "                          PNG's path with .pfm)\n"
            "      --phases N          phases to render (default 32)\n"
            "      --time S            render phases until S seconds have passed (instead of --phases)\n"
            "      --store KIND        hash-tree | kd-tree | hashed-grid | brute-force (default hash-tree)\n"

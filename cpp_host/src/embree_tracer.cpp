@@ -41,15 +41,20 @@ RTCRay to_rtc(const BpmRay& r) {
 
 }  // namespace
 
-EmbreeTracer::EmbreeTracer(const Mesh& mesh)
+EmbreeTracer::EmbreeTracer(const Mesh& mesh, const SurfaceTextures* textures)
     : positions_(mesh.positions),
       indices_(mesh.indices),
       corner_normals_(mesh.corner_normals),
       materials_(mesh.materials),
       smooth_(mesh.has_vertex_normals) {
     const size_t tris = mesh.triangle_count();
-    if (materials_.size() != tris || corner_normals_.size() != 9 * tris) {
+    if (materials_.size() != tris || corner_normals_.size() != 9 * tris ||
+        (!mesh.corner_uvs.empty() && mesh.corner_uvs.size() != 6 * tris)) {
         throw std::runtime_error("EmbreeTracer: the mesh's per-triangle arrays disagree in length");
+    }
+    if (textures && !textures->empty() && !mesh.corner_uvs.empty()) {
+        textures_ = *textures;
+        corner_uvs_ = mesh.corner_uvs;
     }
     if (tris > std::numeric_limits<unsigned>::max() / 3) throw std::runtime_error("EmbreeTracer: too many triangles");
     face_normals_.resize(3 * tris);
@@ -141,6 +146,14 @@ void EmbreeTracer::fill_hit(const RTCRayHit& rh, BpmHit& hit) const {
         std::copy(ng, ng + 3, hit.shading_normal);
     }
     hit.material = materials_[prim];
+    // A textured material: its texture at the interpolated texture coordinates.
+    hit.albedo[0] = hit.albedo[1] = hit.albedo[2] = 1.0f;
+    hit.has_albedo = 0;
+    if (const Texture* tex = corner_uvs_.empty() ? nullptr : textures_.of(hit.material)) {
+        const float* uv = &corner_uvs_[6 * prim];
+        tex->sample(w * uv[0] + u * uv[2] + v * uv[4], w * uv[1] + u * uv[3] + v * uv[5], hit.albedo);
+        hit.has_albedo = 1;
+    }
 }
 
 void EmbreeTracer::intersect(const BpmRay* rays, BpmHit* hits, size_t n) const {

@@ -15,8 +15,10 @@ namespace bpm_host {
 class EmbreeTracer {
 public:
     // Copies the mesh into one Embree scene (high build quality, robust traversal). Throws
-    // std::runtime_error with Embree's message when the device or the scene fails.
-    explicit EmbreeTracer(const Mesh& mesh);
+    // std::runtime_error with Embree's message when the device or the scene fails. With
+    // `textures`, hits on a material with a base-colour texture report its colour at the
+    // mesh's texture coordinates in BpmHit.albedo (bilinear; the mesh needs corner_uvs).
+    explicit EmbreeTracer(const Mesh& mesh, const SurfaceTextures* textures = nullptr);
     ~EmbreeTracer();
     EmbreeTracer(const EmbreeTracer&) = delete;
     EmbreeTracer& operator=(const EmbreeTracer&) = delete;
@@ -44,6 +46,8 @@ private:
     std::vector<float> face_normals_;    // unit geometric normal per triangle, as it winds
     std::vector<float> corner_normals_;  // nine per triangle
     std::vector<uint32_t> materials_;    // per triangle
+    std::vector<float> corner_uvs_;      // six per triangle, or empty
+    SurfaceTextures textures_;
     bool smooth_ = false;
 };
 

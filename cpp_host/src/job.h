@@ -27,10 +27,12 @@ struct RenderJob {
 // one without emitters) and BpmError for what bpm refuses (such as a degenerate camera).
 RenderJob prepare_job(const Options& o);
 
-// The linear image's path: --hdr, or the PNG's path with its extension replaced by .pfm.
+// The linear image's path: --hdr, else the output itself when it is an EXR, else the PNG's path
+// with its extension replaced by .pfm.
 std::string hdr_path_for(const Options& o);
 
-// Writes the PNG and the PFM; returns the PFM's path.
+// Writes the PNG (or, for `-o X.exr`, the EXR) and the linear image (an EXR where its path ends
+// in .exr, else a PFM); returns the linear image's path.
 std::string write_images(const Options& o, const Image& image);
 
 }  // namespace bpm_host

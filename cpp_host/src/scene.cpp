@@ -110,10 +110,11 @@ std::vector<BpmMedium> resolve_media(Scene& scene, const CameraSpec& camera, uin
 }
 
 std::string camera_path_for(const std::string& obj_path) {
-    const std::string ext = ".obj";
-    if (obj_path.size() >= ext.size() &&
-        obj_path.compare(obj_path.size() - ext.size(), ext.size(), ext) == 0) {
-        return obj_path.substr(0, obj_path.size() - ext.size()) + ".camera";
+    for (const std::string ext : {".obj", ".gltf", ".glb"}) {
+        if (obj_path.size() >= ext.size() &&
+            obj_path.compare(obj_path.size() - ext.size(), ext.size(), ext) == 0) {
+            return obj_path.substr(0, obj_path.size() - ext.size()) + ".camera";
+        }
     }
     return obj_path + ".camera";
 }
@@ -137,9 +138,23 @@ Scene load_obj(const std::string& path) {
     }
 
     const auto& attrib = reader.GetAttrib();
+    const size_t slash = path.find_last_of('/');
+    const std::string dir = slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
     for (const auto& m : reader.GetMaterials()) {
         scene.materials.push_back(to_bpm(m, scene.warnings));
         scene.material_names.push_back(m.name);
+        // map_Kd: a base-colour texture, beside the OBJ unless its path is absolute.
+        int32_t texture = -1;
+        if (!m.diffuse_texname.empty()) {
+            const std::string file = m.diffuse_texname[0] == '/' ? m.diffuse_texname : dir + m.diffuse_texname;
+            try {
+                scene.textures.textures.push_back(load_texture(file));
+            } catch (const SceneError& e) {
+                throw SceneError(path + ": material '" + m.name + "': " + e.what());
+            }
+            texture = static_cast<int32_t>(scene.textures.textures.size() - 1);
+        }
+        scene.textures.base_color.push_back(texture);
         auto interior = m.unknown_parameter.find("bpm_interior");
         scene.interiors.push_back(interior == m.unknown_parameter.end() ? "" : trim(interior->second));
     }
@@ -194,6 +209,10 @@ Scene load_obj(const std::string& path) {
                     }
                 }
                 mesh.corner_normals.insert(mesh.corner_normals.end(), {cn.x, cn.y, cn.z});
+                const int ti = c[k].texcoord_index;
+                const bool has_uv = ti >= 0 && 2 * static_cast<size_t>(ti) + 1 < attrib.texcoords.size();
+                mesh.corner_uvs.push_back(has_uv ? attrib.texcoords[2 * ti] : 0.0f);
+                mesh.corner_uvs.push_back(has_uv ? attrib.texcoords[2 * ti + 1] : 0.0f);
             }
             int mid = shape.mesh.material_ids.empty() ? -1 : shape.mesh.material_ids[f];
             uint32_t material = fallback;
@@ -229,12 +248,14 @@ Scene load_obj(const std::string& path) {
         scene.materials.push_back(white);
         scene.material_names.push_back("(default white)");
         scene.interiors.push_back("");
+        scene.textures.base_color.push_back(-1);
         scene.warnings.push_back(path + ": faces without a known material are white diffuse (0.8)");
     }
     if (degenerate > 0) {
         scene.warnings.push_back(path + ": dropped " + std::to_string(degenerate) + " degenerate faces");
     }
     if (mesh.triangle_count() == 0) throw SceneError(path + ": no triangles");
+    if (scene.textures.empty()) mesh.corner_uvs.clear();
     return scene;
 }
 

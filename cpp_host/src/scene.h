@@ -2,6 +2,7 @@
 #pragma once
 
 #include "bpm.h"
+#include "texture.h"
 
 #include <cstdint>
 #include <stdexcept>
@@ -17,6 +18,8 @@ struct Mesh {
     std::vector<float> corner_normals;  // nine floats per triangle: the OBJ's vertex normals, or
                                         // the geometric normal where the face has none
     std::vector<uint32_t> materials;    // material index per triangle
+    std::vector<float> corner_uvs;      // six floats per triangle (u, v per corner), or empty
+                                        // when no material is textured
     bool has_vertex_normals = false;
 
     size_t triangle_count() const { return indices.size() / 3; }
@@ -48,8 +51,11 @@ struct Scene {
     std::vector<BpmMaterial> materials;       // indexed by Mesh::materials
     std::vector<std::string> material_names;  // for messages and the summary
     std::vector<std::string> interiors;       // per material: `bpm_interior` (empty: none)
-    std::vector<BpmEmitter> emitters;         // one per emissive triangle
+    std::vector<BpmEmitter> emitters;         // one per emissive triangle, and point lights
     std::vector<std::string> warnings;        // what the loader changed or ignored
+    SurfaceTextures textures;                 // base-colour textures (empty: none)
+    bool has_camera = false;                  // the file had a camera (glTF): `camera`
+    CameraSpec camera;
 };
 
 // A scene or camera file that cannot be used; the message names the file and the reason.
@@ -64,6 +70,7 @@ public:
 //   Pr > 0, or illum 2 with Ks > Kd glossy GGX, colour Ks, roughness Pr or sqrt(2 / (Ns + 2))
 //   anything else                   diffuse, albedo Kd
 //   Ke > 0 on any of them           emission; each such face becomes a triangle emitter
+//   map_Kd FILE                     base-colour texture (PNG, JPEG) at the faces' vt coordinates
 //   bpm_interior NAME | vacuum      the material closes a volume filled with the sidecar's
 //                                   medium NAME (or nothing); see resolve_media
 // Faces without a material get a white diffuse one (0.8). Degenerate faces are dropped.
@@ -80,7 +87,8 @@ CameraSpec load_camera(const std::string& path);
 // Throws SceneError for a name the sidecar does not define.
 std::vector<BpmMedium> resolve_media(Scene& scene, const CameraSpec& camera, uint32_t& ambient_id);
 
-// The sidecar that belongs to `obj_path`: the same path with `.camera` for `.obj`.
+// The sidecar that belongs to `obj_path`: the same path with `.camera` for `.obj` (or
+// `.gltf`, `.glb`).
 std::string camera_path_for(const std::string& obj_path);
 
 }  // namespace bpm_host
