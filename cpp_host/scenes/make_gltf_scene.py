@@ -170,7 +170,7 @@ def main():
         {"name": "green", "pbrMetallicRoughness": {"baseColorFactor": [0.12, 0.45, 0.12, 1],
                                                    "metallicFactor": 0.0}},
         {"name": "gold", "pbrMetallicRoughness": {"baseColorFactor": [0.95, 0.7, 0.3, 1],
-                                                  "metallicFactor": 1.0, "roughnessFactor": 0.3}},
+                                                  "metallicFactor": 1.0, "roughnessFactor": 0.4}},
         {"name": "glass", "pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 0.0,
                                                    "roughnessFactor": 0.0},
          "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0},
