@@ -13,7 +13,7 @@
 namespace bpm_host {
 
 struct Options {
-    std::string scene;             // the OBJ file
+    std::string scene;             // the OBJ or glTF file
     std::string output = "out.png";
     std::string hdr_output;        // empty: the PNG's path with .pfm
     std::string camera_file;       // empty: the scene's .camera sidecar

@@ -477,6 +477,23 @@ struct Loader {
         scene.has_camera = true;
     }
 
+    // A warning for each extension the file uses that bpm-render does not map (geometry
+    // compression is assimp's to decode).
+    void extensions() {
+        static const char* const mapped[] = {"KHR_materials_emissive_strength", "KHR_materials_transmission",
+                                             "KHR_materials_ior", "KHR_lights_punctual",
+                                             "KHR_draco_mesh_compression", "KHR_mesh_quantization"};
+        const Json* used = json.get("extensionsUsed");
+        if (!used || used->kind != Json::Array) return;
+        for (const Json& e : used->items) {
+            if (e.kind != Json::String) continue;
+            if (std::find_if(std::begin(mapped), std::end(mapped), [&](const char* m) { return e.text == m; }) ==
+                std::end(mapped)) {
+                warn("extension " + e.text + " is ignored");
+            }
+        }
+    }
+
     void lights() {
         size_t ignored = 0;
         for (unsigned i = 0; i < ai->mNumLights; ++i) {
@@ -538,6 +555,7 @@ Scene load_gltf(const std::string& path) {
     }
     load.camera();
     load.lights();
+    load.extensions();
     if (load.degenerate > 0) load.warn("dropped " + std::to_string(load.degenerate) + " degenerate triangles");
     if (load.scene.mesh.triangle_count() == 0) throw SceneError(path + ": no triangles");
     if (!load.any_texture) load.scene.mesh.corner_uvs.clear();

@@ -226,6 +226,15 @@ void gltf_loads() {
     CHECK(near(c.vfov_degrees, 0.5f * 180.0f / static_cast<float>(M_PI), 1e-4f), "vfov %g", c.vfov_degrees);
     CHECK(c.width == 1024 && c.height == 512, "aspect ratio 2 at height 512: %ux%u", c.width, c.height);
     CHECK(s.mesh.corner_uvs.empty(), "no texture, no texture coordinates kept");
+    for (const std::string& w : s.warnings) CHECK(false, "unexpected warning: %s", w.c_str());
+    // An extension bpm-render does not map is named in a warning.
+    std::string with_transform = five_squares_gltf();
+    const std::string used = R"("KHR_lights_punctual"])";
+    with_transform.replace(with_transform.find(used), used.size(), R"("KHR_lights_punctual", "KHR_texture_transform"])");
+    write_file(dir.path + "/transform.gltf", with_transform);
+    const Scene t = load_gltf(dir.path + "/transform.gltf");
+    CHECK(t.warnings.size() == 1 && t.warnings[0].find("extension KHR_texture_transform is ignored") != std::string::npos,
+          "a warning for KHR_texture_transform (%zu warnings)", t.warnings.size());
 
     // The same scene as a .glb: a JSON chunk, and the buffer in the binary chunk.
     std::vector<unsigned char> bin;
