@@ -260,7 +260,7 @@ void gltf_loads() {
 
 // A square of side 2 about the origin facing +z, textured with `image`, a point light at the
 // camera and the camera at z = 3 looking at it.
-std::string textured_square_gltf(const std::string& image) {
+std::string textured_square_gltf(const std::string& image, std::vector<unsigned char>* bin = nullptr) {
     return R"({
   "asset": {"version": "2.0"},
   "extensionsUsed": ["KHR_lights_punctual"],
@@ -270,10 +270,10 @@ std::string textured_square_gltf(const std::string& image) {
   "meshes": [)" + prim(0) + R"(],
   "materials": [{"name": "checker", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0}}],
   "textures": [{"source": 0}],
-  "images": [{"uri": ")" + image + R"("}],
+  "images": [)" + (bin ? image : R"({"uri": ")" + image + R"("})") + R"(],
   "cameras": [{"type": "perspective", "perspective": {"yfov": 0.5235987755982988, "aspectRatio": 1.0, "znear": 0.1}}],
   "extensions": {"KHR_lights_punctual": {"lights": [{"type": "point", "color": [1, 1, 1], "intensity": 30}]}},
-  )" + square_buffer(2.0f, -1.0f) + "\n}\n";
+  )" + square_buffer(2.0f, -1.0f, bin) + "\n}\n";
 }
 
 // Four 8 x 8 quadrants: red top left, green top right, blue bottom left, white bottom right.
@@ -289,6 +289,37 @@ void write_quadrants_png(const std::string& path) {
         }
     }
     stbi_write_png(path.c_str(), 16, 16, 3, px.data(), 16 * 3);
+}
+
+// A .glb of the textured square with the PNG in its binary chunk (an image in a bufferView).
+std::string textured_square_glb(const std::string& png_path) {
+    std::ifstream in(png_path, std::ios::binary);
+    std::vector<unsigned char> png((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::vector<unsigned char> bin;
+    std::string text = textured_square_gltf(R"({"bufferView": 4, "mimeType": "image/png"})", &bin);
+    const size_t image_at = bin.size();
+    bin.insert(bin.end(), png.begin(), png.end());
+    const std::string last_view = R"("byteOffset": 128, "byteLength": 24}])";
+    text.replace(text.find(last_view), last_view.size(),
+                 R"("byteOffset": 128, "byteLength": 24}, {"buffer": 0, "byteOffset": )" + std::to_string(image_at) +
+                     R"(, "byteLength": )" + std::to_string(png.size()) + "}]");
+    const std::string length = R"("byteLength": )" + std::to_string(image_at) + "}]";
+    text.replace(text.find(length), length.size(), R"("byteLength": )" + std::to_string(bin.size()) + "}]");
+    while (text.size() % 4) text += ' ';
+    while (bin.size() % 4) bin.push_back(0);
+    std::string glb = "glTF";
+    auto put32 = [&](uint32_t v) {
+        for (int k = 0; k < 4; ++k) glb += static_cast<char>((v >> (8 * k)) & 0xff);
+    };
+    put32(2);
+    put32(static_cast<uint32_t>(12 + 8 + text.size() + 8 + bin.size()));
+    put32(static_cast<uint32_t>(text.size()));
+    put32(0x4E4F534Au);
+    glb += text;
+    put32(static_cast<uint32_t>(bin.size()));
+    put32(0x004E4942u);
+    glb.append(bin.begin(), bin.end());
+    return glb;
 }
 
 void texture_lookup() {
@@ -338,6 +369,12 @@ void gltf_texture_renders() {
                   near(hit.albedo[1], c[1], 1e-6f) && near(hit.albedo[2], c[2], 1e-6f),
               "%s: hit albedo (%g, %g, %g)", names[q], hit.albedo[0], hit.albedo[1], hit.albedo[2]);
     }
+    // The same square as a .glb with the texture embedded.
+    write_file(dir.path + "/square.glb", textured_square_glb(dir.path + "/quadrants.png"));
+    const Scene glb = load_gltf(dir.path + "/square.glb");
+    CHECK(glb.textures.textures.size() == 1 && glb.textures.textures[0].width == 16 &&
+              glb.textures.textures[0].rgb == job.scene.textures.textures[0].rgb,
+          "the embedded texture is the file's");
     // The rendered image: each quadrant's colour in its pixels, nothing of the others'.
     job.renderer->run(2);
     const Image img = job.renderer->image();
