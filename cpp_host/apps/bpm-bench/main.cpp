@@ -83,7 +83,8 @@ int run(int argc, char** argv) {
     std::printf("\nwrote %s/bench.csv, %s/bench_chart.png", o.out_dir.c_str(), o.out_dir.c_str());
     for (const std::string& name : o.scenes) std::printf(", %s/%s.png", o.out_dir.c_str(), name.c_str());
     if (o.capture) std::printf(" and the captures %s/*.capture", o.out_dir.c_str());
-    std::printf("\n");
+    std::printf("\nplots with axes and labels (matplotlib): python3 cpp_host/apps/bpm-bench/plot.py %s/bench.csv\n",
+                o.out_dir.c_str());
     // Same seed, same photons: the store kind may only change the order of summation.
     bool agree = true;
     for (const SceneResult& r : results) {

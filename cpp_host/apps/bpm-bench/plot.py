@@ -71,6 +71,8 @@ def plot_speedups(plt, rows, path):
     by = {(r["scene"], r["store"]): r for r in rows}
     fig, ax = plt.subplots(figsize=(max(6, 1.9 * len(scenes) + 2), 4.2))
     width = 0.8 / max(1, len(stores))
+    top = max(1.2, max(max(float(r["speedup_vs_kd"]), float(r["median_speedup_vs_kd"])) for r in rows) * 1.18)
+    pad = 0.035 * top
     for k, store in enumerate(stores):
         xs = [i + (k - (len(stores) - 1) / 2) * width for i in range(len(scenes))]
         total = [float(by[(s, store)]["speedup_vs_kd"]) if (s, store) in by else 0.0 for s in scenes]
@@ -79,13 +81,13 @@ def plot_speedups(plt, rows, path):
         ax.scatter(xs, median, marker="D", s=18, color="black", zorder=3,
                    label="from the median phase" if k == 0 else None)
         for b, v, m in zip(bars, total, median):
-            ax.text(b.get_x() + b.get_width() / 2, max(v, m) + 0.02, f"{v:.2f}x", ha="center", va="bottom",
+            ax.text(b.get_x() + b.get_width() / 2, max(v, m) + pad, f"{v:.2f}x", ha="center", va="bottom",
                     fontsize=8)
     ax.axhline(1.0, color="black", linewidth=0.8)
     ax.set_xticks(range(len(scenes)))
     ax.set_xticklabels(scenes)
     ax.set_ylabel("phases per second over the kd-tree's (x)")
-    ax.set_ylim(0, max(1.2, max(float(r["speedup_vs_kd"]) for r in rows) * 1.18))
+    ax.set_ylim(0, top)
     ax.set_title("bpm-bench: speed-up over the kd-tree, measured side by side")
     ax.legend(fontsize=8, loc="upper right")
     ax.grid(axis="y", alpha=0.3)
