@@ -558,7 +558,7 @@ Scene load_gltf(const std::string& path) {
     load.extensions();
     if (load.degenerate > 0) load.warn("dropped " + std::to_string(load.degenerate) + " degenerate triangles");
     if (load.scene.mesh.triangle_count() == 0) throw SceneError(path + ": no triangles");
-    if (!load.any_texture) load.scene.mesh.corner_uvs.clear();
+    if (!load.any_texture) std::vector<float>().swap(load.scene.mesh.corner_uvs);
     return std::move(load.scene);
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace bpm_host {
@@ -140,6 +141,7 @@ Scene load_obj(const std::string& path) {
     const auto& attrib = reader.GetAttrib();
     const size_t slash = path.find_last_of('/');
     const std::string dir = slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
+    std::map<std::string, int32_t> texture_ids;  // each file loaded once
     for (const auto& m : reader.GetMaterials()) {
         scene.materials.push_back(to_bpm(m, scene.warnings));
         scene.material_names.push_back(m.name);
@@ -147,12 +149,17 @@ Scene load_obj(const std::string& path) {
         int32_t texture = -1;
         if (!m.diffuse_texname.empty()) {
             const std::string file = m.diffuse_texname[0] == '/' ? m.diffuse_texname : dir + m.diffuse_texname;
-            try {
-                scene.textures.textures.push_back(load_texture(file));
-            } catch (const SceneError& e) {
-                throw SceneError(path + ": material '" + m.name + "': " + e.what());
+            auto known = texture_ids.find(file);
+            if (known != texture_ids.end()) {
+                texture = known->second;
+            } else {
+                try {
+                    scene.textures.textures.push_back(load_texture(file));
+                } catch (const SceneError& e) {
+                    throw SceneError(path + ": material '" + m.name + "': " + e.what());
+                }
+                texture = texture_ids[file] = static_cast<int32_t>(scene.textures.textures.size() - 1);
             }
-            texture = static_cast<int32_t>(scene.textures.textures.size() - 1);
         }
         scene.textures.base_color.push_back(texture);
         auto interior = m.unknown_parameter.find("bpm_interior");
@@ -255,7 +262,7 @@ Scene load_obj(const std::string& path) {
         scene.warnings.push_back(path + ": dropped " + std::to_string(degenerate) + " degenerate faces");
     }
     if (mesh.triangle_count() == 0) throw SceneError(path + ": no triangles");
-    if (scene.textures.empty()) mesh.corner_uvs.clear();
+    if (scene.textures.empty()) std::vector<float>().swap(mesh.corner_uvs);
     return scene;
 }
 
