@@ -169,6 +169,18 @@ impl EmitterSet {
 
     /// A light sample seen from `p`; `None` when it cannot light `p` (behind a one-sided
     /// emitter, or degenerate).
+    /// The light point [`EmitterSet::sample_direct`] picks for these random numbers, whatever
+    /// the shading point: equiangular sampling chooses where along a ray to scatter towards it.
+    pub fn sample_point(&self, u_pick: f32, u_pos: [f32; 2]) -> Vec3 {
+        match self.emitters[self.pick(u_pick)] {
+            Emitter::Triangle { v, .. } => {
+                let (b0, b1) = uniform_triangle(u_pos);
+                v[0] * b0 + v[1] * b1 + v[2] * (1.0 - b0 - b1)
+            }
+            Emitter::Point { position, .. } => position,
+        }
+    }
+
     pub fn sample_direct(&self, p: Vec3, u_pick: f32, u_pos: [f32; 2]) -> Option<DirectSample> {
         let i = self.pick(u_pick);
         let p_pick = self.pick_probability(i);

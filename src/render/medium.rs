@@ -109,6 +109,29 @@ const ISOTROPIC_G: f32 = 1e-3;
 
 /// Henyey-Greenstein density over solid angle for the cosine between the propagation
 /// directions before and after scattering (isotropic for |g| < 1e-3, as it is sampled).
+/// Equiangular sampling (Kulla and Fajardo 2012) of a distance `t` in `[0, t_max]` along the
+/// ray `o + t d` (unit `d`) towards the point `q`, with density proportional to
+/// `1 / |o + t d - q|^2`: the light's falloff, which free-flight sampling misses near a small
+/// light. Returns `t` and its density; `None` when `q` lies on the ray's line.
+pub fn sample_equiangular(o: Vec3, d: Vec3, q: Vec3, t_max: f32, u: f32) -> Option<(f32, f32)> {
+    let delta = (q - o).dot(d);
+    let h = (q - (o + d * delta)).length();
+    // NaN-safe: a NaN distance is refused too.
+    if h.is_nan() || h <= 1e-7 * (1.0 + q.abs().max_element()) {
+        return None;
+    }
+    let theta_a = (-delta / h).atan();
+    let theta_b = ((t_max - delta) / h).atan();
+    if theta_b.is_nan() || theta_b <= theta_a {
+        return None;
+    }
+    let theta = theta_a + u * (theta_b - theta_a);
+    let t = (delta + h * theta.tan()).clamp(0.0, t_max);
+    let along = t - delta;
+    let pdf = h / ((theta_b - theta_a) * (h * h + along * along));
+    Some((t, pdf))
+}
+
 pub fn henyey_greenstein(cos: f32, g: f32) -> f32 {
     if g.abs() < ISOTROPIC_G {
         return 1.0 / (4.0 * PI);
@@ -120,6 +143,25 @@ pub fn henyey_greenstein(cos: f32, g: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn equiangular_samples_integrate_the_inverse_square() {
+        // The integral of 1 / |x(t) - q|^2 over t in [0, 5] for a point 0.3 off the ray at
+        // t = 1: (atan(4 / 0.3) + atan(1 / 0.3)) / 0.3, estimated with a few samples since the
+        // density is proportional to the integrand.
+        let (o, d, q) = (Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.3, 0.0));
+        let want = ((4.0f32 / 0.3).atan() + (1.0f32 / 0.3).atan()) / 0.3;
+        for u in [0.01f32, 0.3, 0.5, 0.9, 0.999] {
+            let (t, pdf) = sample_equiangular(o, d, q, 5.0, u).unwrap();
+            assert!((0.0..=5.0).contains(&t));
+            let f = 1.0 / (o + d * t - q).length_squared();
+            assert!((f / pdf - want).abs() < 1e-3 * want, "u {u}: {} vs {want}", f / pdf);
+        }
+        // An unbounded ray, and a point on the ray's line.
+        let (t, _) = sample_equiangular(o, d, q, f32::INFINITY, 0.999).unwrap();
+        assert!(t.is_finite() && t > 1.0);
+        assert!(sample_equiangular(o, d, Vec3::new(2.0, 0.0, 0.0), 5.0, 0.5).is_none());
+    }
     use crate::render::rng::Rng;
 
     fn fog(g: f32) -> Medium {

@@ -122,7 +122,14 @@ pub(crate) trait Handler {
 
     /// A path's ray in a medium, before its free flight is sampled (`t_end`: where the ray
     /// meets a surface, or infinity).
-    fn in_medium(&mut self, _depth: u32, _ray: &Ray, _t_end: f32, _path: &Path<Self::State>) {}
+    fn in_medium(
+        &mut self,
+        _v: &mut Vertex<'_, Self::State>,
+        _ray: &Ray,
+        _t_end: f32,
+        _path: &mut Path<Self::State>,
+    ) {
+    }
 
     /// The path scattered in `medium` at `t` along `ray`; its weight holds the flight's.
     fn scattered(
@@ -189,7 +196,7 @@ pub(crate) fn trace<H: Handler>(
         for ((ray, hit), mut path) in wave.rays.iter().zip(&hits).zip(wave.paths.drain(..)) {
             if let Some(medium) = scene.media.get(path.medium) {
                 let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
-                handler.in_medium(depth, ray, t_end, &path);
+                handler.in_medium(&mut v, ray, t_end, &mut path);
                 match medium.sample_flight(t_end, path.rng.next_f32()) {
                     Flight::Pass { weight } => path.weight *= weight,
                     Flight::Scatter { t, weight } => {
@@ -267,7 +274,7 @@ mod tests {
 
     impl Handler for Recorder {
         type State = ();
-        fn in_medium(&mut self, _: u32, _: &Ray, _: f32, _: &Probe) {
+        fn in_medium(&mut self, _: &mut Vertex<'_, ()>, _: &Ray, _: f32, _: &mut Probe) {
             self.media_rays += 1;
         }
         fn scattered(&mut self, _: &mut Vertex<'_, ()>, _: &Ray, _: f32, _: &Medium, _: Probe) {

@@ -8,7 +8,7 @@
 
 use crate::render::bsdf::{Bsdf, Transport};
 use crate::render::film::{accumulate, primary_ray, PixelGain};
-use crate::render::medium::Medium;
+use crate::render::medium::{sample_equiangular, Medium};
 use crate::render::params::RenderParams;
 use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
 use crate::render::rng::Rng;
@@ -113,29 +113,55 @@ impl CameraVertices<'_> {
 impl Handler for CameraVertices<'_> {
     type State = CameraWalk;
 
-    fn scattered(
+    /// Single scattering along a camera ray in a medium: one light point, and one distance
+    /// along the ray sampled equiangularly towards it (so that light near a small lamp is
+    /// not spiky), lit through the medium.
+    fn in_medium(
         &mut self,
         v: &mut Vertex<'_, CameraWalk>,
         ray: &Ray,
+        t_end: f32,
+        path: &mut CameraPath,
+    ) {
+        let Some(medium) = self.scene.media.get(path.medium).copied() else {
+            return;
+        };
+        if !medium.scatters() {
+            return;
+        }
+        let (u_pick, u_pos, u_t) = (path.rng.next_f32(), path.rng.next_2d(), path.rng.next_f32());
+        let t0 = Instant::now();
+        let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
+        let emitters = &self.scene.emitters;
+        let q = emitters.sample_point(u_pick, u_pos);
+        if let Some((t, pdf)) = sample_equiangular(o, d, q, t_end, u_t) {
+            let x = o + d * t;
+            if let Some(l) = emitters.sample_direct(x, u_pick, u_pos) {
+                let f = medium.phase(-d, l.wi);
+                let at_x = path.weight * medium.sigma_s * medium.transmittance(t) / pdf;
+                v.shadow(
+                    shadow_ray(x, l.wi, x + l.wi * l.distance),
+                    path.state.pixel,
+                    at_x * f * l.weight * medium.transmittance(l.distance),
+                );
+            }
+        }
+        v.times.luminance += t0.elapsed().as_secs_f64();
+    }
+
+    fn scattered(
+        &mut self,
+        _v: &mut Vertex<'_, CameraWalk>,
+        ray: &Ray,
         t: f32,
-        medium: &Medium,
+        _medium: &Medium,
         mut path: CameraPath,
     ) {
         let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
         let wo = -Vec3::from(ray.dir);
         path.state.length += t;
-        // Single scattering by next-event estimation, through the medium.
-        let (u_pick, u_pos) = (path.rng.next_f32(), path.rng.next_2d());
-        let t0 = Instant::now();
-        if let Some(l) = self.scene.emitters.sample_direct(x, u_pick, u_pos) {
-            let f = medium.phase(wo, l.wi);
-            v.shadow(
-                shadow_ray(x, l.wi, x + l.wi * l.distance),
-                path.state.pixel,
-                path.weight * f * l.weight * medium.transmittance(l.distance),
-            );
-        }
-        v.times.luminance += t0.elapsed().as_secs_f64();
+        // Single scattering was estimated along the whole ray (`in_medium`); the volume
+        // photon gathers the light that has scattered before.
         self.volume.push(VolumePhoton {
             position: x,
             wo,

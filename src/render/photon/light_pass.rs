@@ -182,7 +182,14 @@ impl LightVertices<'_> {
 impl Handler for LightVertices<'_> {
     type State = LightWalk;
 
-    fn in_medium(&mut self, depth: u32, ray: &Ray, t_end: f32, path: &LightPath) {
+    fn in_medium(
+        &mut self,
+        v: &mut Vertex<'_, LightWalk>,
+        ray: &Ray,
+        t_end: f32,
+        path: &mut LightPath,
+    ) {
+        let depth = v.depth;
         // After a first scattering (single scattering is the camera pass's light sampling),
         // the whole segment gathers from the volume photons it passes.
         let volume = self.maps.volume;
