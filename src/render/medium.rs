@@ -155,7 +155,11 @@ mod tests {
             let (t, pdf) = sample_equiangular(o, d, q, 5.0, u).unwrap();
             assert!((0.0..=5.0).contains(&t));
             let f = 1.0 / (o + d * t - q).length_squared();
-            assert!((f / pdf - want).abs() < 1e-3 * want, "u {u}: {} vs {want}", f / pdf);
+            assert!(
+                (f / pdf - want).abs() < 1e-3 * want,
+                "u {u}: {} vs {want}",
+                f / pdf
+            );
         }
         // An unbounded ray, and a point on the ray's line.
         let (t, _) = sample_equiangular(o, d, q, f32::INFINITY, 0.999).unwrap();

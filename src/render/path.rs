@@ -12,16 +12,15 @@
 //! the same heuristic.
 
 use super::bsdf::Transport;
-use super::film::{accumulate, primary_ray, Film};
+use super::film::{accumulate, Film};
 use super::medium::Medium;
 use super::params::RenderParams;
 use super::rays::{free_ray, offset_ray, shading_frame, shadow_ray};
-use super::rng::Rng;
 use super::sampling::power_heuristic;
 use super::scene::{InputError, Scene};
 use super::stats::StageTimes;
 use super::tracer::{Hit, Ray};
-use super::wavefront::{self, eta_factor, roulette, Handler, Path, Vertex, Wave};
+use super::wavefront::{self, camera_wave, eta_factor, roulette, Handler, Path, Vertex};
 use super::workers::{in_chunks, in_pool, worker_pool};
 use super::RenderError;
 use glam::Vec3;
@@ -82,23 +81,12 @@ impl PathTracer {
         let (scene, params) = (&self.scene, &self.params);
         let spp = params.samples_per_pixel.max(1) as usize;
         let chunks = in_chunks(self.film.pixels() * spp, |items| {
-            let mut wave = Wave::with_capacity(items.len());
-            for &item in items {
-                let mut rng = Rng::for_item(params.seed, pass, item as u64);
-                let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
-                let path = RadiancePath {
-                    rng,
-                    weight: Vec3::splat(1.0 / spp as f32),
-                    medium: scene.media.ambient,
-                    state: RadianceWalk {
-                        pixel,
-                        bsdf_pdf: None,
-                        prev: scene.camera.position,
-                        eta_scale: 1.0,
-                    },
-                };
-                wave.push(ray, path);
-            }
+            let wave = camera_wave(scene, params.seed, pass, items, spp, |pixel| RadianceWalk {
+                pixel,
+                bsdf_pdf: None,
+                prev: scene.camera.position,
+                eta_scale: 1.0,
+            });
             let mut vertices = PathVertices {
                 scene,
                 params,

@@ -7,7 +7,7 @@
 //! the shadow rays the handler asked for in one batch, and compacts the paths that go on into
 //! the next wave. Misses end their paths (there is no environment light).
 
-use super::film::PixelGain;
+use super::film::{primary_ray, PixelGain};
 use super::medium::{Flight, Medium};
 use super::rng::Rng;
 use super::scene::Scene;
@@ -51,6 +51,32 @@ impl<S> Wave<S> {
         self.rays.clear();
         self.paths.clear();
     }
+}
+
+/// The camera paths of the pixel samples `items` (`spp` per pixel) of phase or pass `index`:
+/// jittered primary rays, each path with its own random stream, an equal share of its pixel,
+/// the ambient medium, and the integrator's state for its pixel.
+pub(crate) fn camera_wave<S>(
+    scene: &Scene,
+    seed: u64,
+    index: u64,
+    items: &[usize],
+    spp: usize,
+    state: impl Fn(u32) -> S,
+) -> Wave<S> {
+    let mut wave = Wave::with_capacity(items.len());
+    for &item in items {
+        let mut rng = Rng::for_item(seed, index, item as u64);
+        let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
+        let path = Path {
+            rng,
+            weight: Vec3::splat(1.0 / spp as f32),
+            medium: scene.media.ambient,
+            state: state(pixel),
+        };
+        wave.push(ray, path);
+    }
+    wave
 }
 
 /// Shadow rays, each with the gain it adds to its pixel when nothing blocks it.

@@ -7,16 +7,15 @@
 //! phase to phase as `k^((alpha - 1) / 2)` (Knaus and Zwicker 2011).
 
 use crate::render::bsdf::{Bsdf, Transport};
-use crate::render::film::{accumulate, primary_ray, PixelGain};
+use crate::render::film::{accumulate, PixelGain};
 use crate::render::medium::{sample_equiangular, Medium};
 use crate::render::params::RenderParams;
 use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
-use crate::render::rng::Rng;
 use crate::render::sampling::Frame;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
-use crate::render::wavefront::{self, eta_factor, roulette, Handler, Path, Vertex, Wave};
+use crate::render::wavefront::{self, camera_wave, eta_factor, roulette, Handler, Path, Vertex};
 use crate::render::workers::in_chunks;
 use crate::render::RenderError;
 use glam::Vec3;
@@ -269,22 +268,11 @@ pub(crate) fn camera_pass(
     let shrink = (phase as f32).powf((params.alpha - 1.0) / 2.0);
     let chunks = in_chunks(pixels * spp, |items| -> Result<_, RenderError> {
         let start = Instant::now();
-        let mut wave = Wave::with_capacity(items.len());
-        for &item in items {
-            let mut rng = Rng::for_item(params.seed, phase, item as u64);
-            let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
-            let path = CameraPath {
-                rng,
-                weight: Vec3::splat(1.0 / spp as f32),
-                medium: scene.media.ambient,
-                state: CameraWalk {
-                    pixel,
-                    length: 0.0,
-                    eta_scale: 1.0,
-                },
-            };
-            wave.push(ray, path);
-        }
+        let wave = camera_wave(scene, params.seed, phase, items, spp, |pixel| CameraWalk {
+            pixel,
+            length: 0.0,
+            eta_scale: 1.0,
+        });
         let mut vertices = CameraVertices {
             scene,
             params,
