@@ -39,15 +39,21 @@ impl Aabb {
         p.cmpge(self.min).all() && p.cmple(self.max).all()
     }
 
-    /// Bounds of the ball (c, r), grown by `margin` plus a few ulps, so that every point that
+    /// Bounds of the ball (c, r), grown by `margin` and rounded outwards, so that every point that
     /// [`point_in_ball`] or [`segment_enters_ball`] accepts lies inside, whatever the rounding.
+    ///
+    /// The point predicate accepts only points within `r (1 + 4 eps)` of `c` (it rounds the
+    /// differences `p - c`, which are small, not the coordinates), so the growth is relative to
+    /// the radius and the margin, never to the magnitude of the coordinates: a set far from the
+    /// origin gets the same bounds as at the origin. Each bound is rounded once and then moved one
+    /// ulp outwards, which makes it conservative.
     pub fn inflated_sphere_bounds(c: Vec3, r: f32, margin: f32) -> Aabb {
-        let grow = r + margin;
+        let grow = r * (1.0 + 16.0 * f32::EPSILON) + margin;
         let lo = c - Vec3::splat(grow);
         let hi = c + Vec3::splat(grow);
         Aabb {
-            min: lo.to_array().map(down_ulps).into(),
-            max: hi.to_array().map(up_ulps).into(),
+            min: lo.to_array().map(f32::next_down).into(),
+            max: hi.to_array().map(f32::next_up).into(),
         }
     }
 
@@ -80,16 +86,6 @@ impl Aabb {
         }
         Some((t0, t1))
     }
-}
-
-fn down_ulps(x: f32) -> f32 {
-    let y = x - x.abs() * 4.0 * f32::EPSILON;
-    y.next_down()
-}
-
-fn up_ulps(x: f32) -> f32 {
-    let y = x + x.abs() * 4.0 * f32::EPSILON;
-    y.next_up()
 }
 
 /// A query segment `o + t d`, `t` in `[tmin, tmax]`, as given by the caller.
@@ -144,6 +140,17 @@ impl SegmentF64 {
     pub fn at(&self, t: f64) -> DVec3 {
         self.o + self.d * t
     }
+
+    /// How far, in length, the f64 rounding of [`segment_enters_ball`] (and of clipping and grid
+    /// walks) can move a decision away from exact geometry, for balls whose centres have
+    /// coordinates summing to at most `magnitude` in absolute value. The errors come from
+    /// `o - c`, `d tmin` and the closest approach, each a few ulps of `|o| + |c| + |d tmin|`.
+    /// Stores whose pruning margin exceeds this prune conservatively; others must test every
+    /// photon (only segments with coordinates near 1e30 and beyond).
+    pub fn rounding_reach(&self, magnitude: f64) -> f64 {
+        let l1 = |v: DVec3| v.abs().element_sum();
+        32.0 * f64::EPSILON * (l1(self.o) + magnitude + l1(self.d) * self.tmin.abs())
+    }
 }
 
 /// A photon found by a segment query: its id and the parameter where the segment enters its
@@ -196,19 +203,23 @@ pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
 /// It dwarfs the f32 rounding of the point predicate and the f64 rounding of segment walks.
 pub const PRUNE_MARGIN_REL: f32 = 1e-5;
 
-/// The segment in f32 in a frame whose origin is where it enters a store's bounds, with a unit
-/// direction and the parameter measured in length, for cheap conservative pruning (eight lanes
-/// at a time) before the exact f64 predicate.
+/// The segment in f32 in a frame near where it enters a store's bounds, with a unit direction
+/// and the parameter measured in length, for cheap conservative pruning (eight lanes at a time)
+/// before the exact f64 predicate.
 ///
-/// Within the bounds, local lengths stay below about twice the bounds' extent `S`. Coordinates are
-/// at most `M`, the bounds' largest absolute coordinate, so f32 rounding stays near
-/// `1e-7 (S + M)`. Every test widens by `eps = 4e-6 (2 S + M)`, which keeps pruning conservative
-/// with a wide safety factor. When photons sit far from the origin compared with their extent,
-/// the widening grows with `M` and pruning gets weaker, but it is never wrong.
+/// The frame's origin `origin` is the entry point rounded to f32, and the segment starts at
+/// `start` (the rounding residual, a few ulps of the coordinates) in that frame. Kernels form
+/// `(c - origin) - start`: the first difference is between two f32 values at most about the
+/// bounds' extent `S` apart, so it is exact or rounds by an ulp of `S`, whatever the magnitude of
+/// the coordinates. Every f32 error is thus a few ulps of `S`, and every test widens by
+/// `eps = 8e-6 S`: pruning is as tight for a set far from the origin as at the origin.
 #[derive(Clone, Copy, Debug)]
 pub struct LocalSegment {
     pub origin: Vec3,
-    /// Unit direction (zero for a zero direction).
+    /// Where the segment starts in the frame at `origin` (tiny: the rounding residual).
+    pub start: Vec3,
+    /// Unit direction (zero for a zero direction); components too small to move the segment
+    /// by a thousandth of `eps` over its length are zero.
     pub dir: Vec3,
     pub inv_dir: Vec3,
     /// 1 for a unit direction, 0 for a zero direction.
@@ -222,20 +233,30 @@ impl LocalSegment {
     /// `s` restricted to `[t0, t1]`, seen from `s.at(t0)`, for a store whose bounds are `b`.
     pub fn new(s: &SegmentF64, t0: f64, t1: f64, b: &Aabb) -> LocalSegment {
         let len = s.d.length();
-        let (dir, inv_len2) = if len > 0.0 {
+        let extent = b.extent().max_element().max(f32::MIN_POSITIVE);
+        let eps = 8e-6 * extent;
+        let t_end = ((t1 - t0) * len) as f32;
+        let entry = s.at(t0);
+        let origin = entry.as_vec3();
+        let start = (entry - origin.as_dvec3()).as_vec3();
+        let (mut dir, inv_len2) = if len > 0.0 {
             ((s.d / len).as_vec3(), 1.0)
         } else {
             (Vec3::ZERO, 0.0)
         };
-        let extent = b.extent().max_element().max(f32::MIN_POSITIVE);
-        let magnitude = b.min.abs().max(b.max.abs()).max_element();
+        for a in 0..3 {
+            if dir[a].abs() * (t_end + extent) <= eps * 1e-3 {
+                dir[a] = 0.0;
+            }
+        }
         LocalSegment {
-            origin: s.at(t0).as_vec3(),
+            origin,
+            start,
             dir,
             inv_dir: dir.recip(),
-            inv_len2,
-            t_end: ((t1 - t0) * len) as f32,
-            eps: 4e-6 * (2.0 * extent + magnitude),
+            inv_len2: if dir == Vec3::ZERO { 0.0 } else { inv_len2 },
+            t_end,
+            eps,
         }
     }
 
@@ -245,8 +266,8 @@ impl LocalSegment {
         let mut t0 = 0.0f32;
         let mut t1 = self.t_end;
         for a in 0..3 {
-            let lo = b.min[a] - self.eps - self.origin[a];
-            let hi = b.max[a] + self.eps - self.origin[a];
+            let lo = (b.min[a] - self.origin[a]) - self.start[a] - self.eps;
+            let hi = (b.max[a] - self.origin[a]) - self.start[a] + self.eps;
             if self.dir[a] == 0.0 {
                 if lo > 0.0 || hi < 0.0 {
                     return false;

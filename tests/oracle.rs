@@ -449,3 +449,147 @@ fn fuzz_sweep() {
         check(&ph, params, rng.next_u64(), 100);
     }
 }
+
+/// Every store kind (and the oracle) on one segment; panics with the difference.
+fn check_segments(ph: &Photons, params: StoreParams, segs: &[Segment], what: &str) -> usize {
+    let mut found = 0;
+    let oracle = build_store(
+        &ph.centers,
+        &ph.radii,
+        &StoreParams::new(StoreKind::BruteForce),
+    )
+    .unwrap();
+    for kind in KINDS {
+        let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..params }).unwrap();
+        for (q, s) in segs.iter().enumerate() {
+            let want = sorted_hits(oracle.as_ref(), s);
+            let got = sorted_hits(store.as_ref(), s);
+            assert_eq!(got, want, "{what} {}: segment {q} {s:?}", kind.name());
+            found += want.len();
+        }
+    }
+    found
+}
+
+#[test]
+fn segment_from_1e38_meets_a_unit_sphere() {
+    let ph = Photons {
+        name: "one unit sphere",
+        centers: vec![[0.0; 3]],
+        radii: vec![1.0],
+    };
+    let segs = [
+        Segment::new(
+            Vec3::new(1e38, 0.0, 0.0),
+            Vec3::new(-1.0, 0.0, 0.0),
+            0.0,
+            2e38,
+        ),
+        Segment::new(
+            Vec3::new(-1e38, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            0.0,
+            2e38,
+        ),
+        Segment::new(
+            Vec3::new(0.0, 1e38, 0.0),
+            Vec3::new(0.0, -1.0, 0.0),
+            0.0,
+            3e38,
+        ),
+        Segment::new(
+            Vec3::new(1e38, 1e38, 0.0),
+            Vec3::new(-1.0, -1.0, 0.0),
+            0.0,
+            2e38,
+        ),
+        Segment::new(Vec3::ZERO, Vec3::new(1.0, 0.0, 0.0), -1e38, 1e38),
+        Segment::new(
+            Vec3::new(3e38, 0.0, 0.0),
+            Vec3::new(-1e-30, 0.0, 0.0),
+            0.0,
+            3e38,
+        ),
+    ];
+    let brute = build_store(
+        &ph.centers,
+        &ph.radii,
+        &StoreParams::new(StoreKind::BruteForce),
+    )
+    .unwrap();
+    assert_eq!(sorted_hits(brute.as_ref(), &segs[0]).len(), 1);
+    check_segments(&ph, default_params(), &segs, "unit sphere");
+    // The same segments against a set of photons around the sphere.
+    let mut many = datasets::uniform(2000, 11);
+    many.centers.push([0.0; 3]);
+    many.radii.push(1.0);
+    check_segments(&many, default_params(), &segs, "cube with a unit sphere");
+}
+
+/// Random segments and points whose coordinates reach 1e38, against sets near and far from the
+/// origin, large and small.
+#[test]
+fn extreme_coordinates_sweep() {
+    let mut rng = Rng(0x5eed_e77e);
+    let mut found = 0;
+    for round in 0..12 {
+        let mut ph = match round % 4 {
+            0 => datasets::uniform(1500, rng.next_u64()),
+            1 => datasets::room(1500, rng.next_u64()),
+            2 => datasets::caustic(1500, rng.next_u64()),
+            _ => datasets::wide_radii(800, rng.next_u64()),
+        };
+        let scale = [1e-6f32, 1.0, 1e6, 1e12][rng.below(4)];
+        let shift = [0.0f32, 3e4, -1e9, 1e17][rng.below(4)] * scale.min(1.0);
+        for c in ph.centers.iter_mut() {
+            *c = c.map(|v| v * scale + shift);
+        }
+        for r in ph.radii.iter_mut() {
+            *r *= scale;
+        }
+        let n = ph.centers.len();
+        let mut segs = Vec::new();
+        for _ in 0..150 {
+            let target = Vec3::from(ph.centers[rng.below(n)]);
+            let mag = [1e3f32, 1e10, 1e20, 1e30, 1e38][rng.below(5)];
+            let far = Vec3::from(rng.unit_vec()) * mag;
+            let dir_scale = [1e-30f32, 1e-3, 1.0, 1e3][rng.below(4)];
+            let d = (target - far) * (dir_scale / mag.max(1.0));
+            let t_hit = mag / dir_scale;
+            let (tmin, tmax) = match rng.below(3) {
+                0 => (0.0, f32::MAX),
+                1 => (-t_hit, t_hit * 2.0),
+                _ => (t_hit * 0.5, t_hit * 1.5),
+            };
+            if d.is_finite() && tmin.is_finite() && tmax.is_finite() {
+                segs.push(Segment::new(far, d, tmin, tmax));
+            }
+            // A huge origin and direction straight through the data.
+            let d2 = Vec3::from(rng.unit_vec());
+            let o2 = target - d2 * mag;
+            segs.push(Segment::new(o2, d2, 0.0, 3.0 * mag));
+        }
+        found += check_segments(
+            &ph,
+            default_params(),
+            &segs,
+            &format!("round {round} scale {scale} shift {shift}"),
+        );
+    }
+    assert!(found > 1000, "the sweep found only {found} hits");
+}
+
+/// A set moved from the origin by 2e4 times its extent keeps its answers exact.
+#[test]
+fn far_from_the_origin() {
+    for (k, mut ph) in [datasets::room(3000, 5), datasets::caustic(3000, 6)]
+        .into_iter()
+        .enumerate()
+    {
+        let shift = [1e5f32, -3e4, 7e4].map(|v| v * (k as f32 + 1.0) * 0.4);
+        for c in ph.centers.iter_mut() {
+            *c = [c[0] + shift[0], c[1] + shift[1], c[2] + shift[2]];
+        }
+        check(&ph, default_params(), 77 + k as u64, 400);
+    }
+}

@@ -201,6 +201,9 @@ impl PhotonStore for HashedGrid {
             return;
         }
         let s = seg.to_f64();
+        if super::beyond_margin(&s, &self.bounds) {
+            return self.photons.collect_segment(0, self.photons.len(), &s, out);
+        }
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
             return;
         };

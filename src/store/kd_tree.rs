@@ -206,6 +206,9 @@ impl PhotonStore for KdTree {
         }
         let s = seg.to_f64();
         let root = self.nodes[0].bounds();
+        if super::beyond_margin(&s, &root) {
+            return self.photons.collect_segment_all(&s, out);
+        }
         let Some((t0, t1)) = root.clip_segment(&s, 0.0) else {
             return;
         };

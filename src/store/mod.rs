@@ -281,6 +281,22 @@ pub(crate) fn validate<'a>(
     })
 }
 
+/// True when the f64 rounding of the segment predicate on this segment may reach beyond the
+/// pruning margin of a store with these (inflated) bounds; such a segment (coordinates or
+/// `tmin` near 1e30 and beyond, compared with a small store) is answered by testing every photon.
+pub(crate) fn beyond_margin(s: &crate::geom::SegmentF64, bounds: &Aabb) -> bool {
+    let magnitude = bounds
+        .min
+        .abs()
+        .max(bounds.max.abs())
+        .as_dvec3()
+        .element_sum();
+    // The bounds hold the raw extent plus four margins: 0.9 of it is below the margin.
+    let margin = bounds.extent().max_element() as f64 * PRUNE_MARGIN_REL as f64 * 0.9;
+    let reach = s.rounding_reach(magnitude);
+    !reach.is_finite() || reach > margin * 0.25
+}
+
 /// Runs `f` on a pool of `threads` threads, or on the global pool for 0.
 pub(crate) fn with_threads<T: Send>(threads: u32, f: impl FnOnce() -> T + Send) -> T {
     if threads == 0 {

@@ -321,6 +321,11 @@ impl PhotonBlocks {
             f32x8::splat(local.origin.y),
             f32x8::splat(local.origin.z),
         );
+        let (sx, sy, sz) = (
+            f32x8::splat(local.start.x),
+            f32x8::splat(local.start.y),
+            f32x8::splat(local.start.z),
+        );
         let (dx, dy, dz) = (
             f32x8::splat(local.dir.x),
             f32x8::splat(local.dir.y),
@@ -331,9 +336,10 @@ impl PhotonBlocks {
         let eps = f32x8::splat(local.eps);
         Self::for_blocks(slot, len, |bi, lanes| {
             let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
-            let cx = f32x8::from(b.x) - ox;
-            let cy = f32x8::from(b.y) - oy;
-            let cz = f32x8::from(b.z) - oz;
+            // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
+            let cx = (f32x8::from(b.x) - ox) - sx;
+            let cy = (f32x8::from(b.y) - oy) - sy;
+            let cz = (f32x8::from(b.z) - oz) - sz;
             // Closest point of the segment to each centre.
             let t = ((cx * dx + cy * dy + cz * dz) * inv_len2)
                 .max(f32x8::ZERO)
@@ -357,5 +363,23 @@ impl PhotonBlocks {
                 }
             }
         });
+    }
+
+    /// Appends the hits on the segment among all photons, by the exact predicate alone (for
+    /// segments whose rounding reaches beyond a store's pruning margin).
+    #[allow(clippy::needless_range_loop)] // the lane indexes five arrays
+    pub fn collect_segment_all(&self, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {
+        for (b, ids) in self.blocks.iter().zip(&self.ids) {
+            for lane in 0..LANES {
+                let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
+                // Unused lanes have r2 = -1 and never match.
+                if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
+                    out.push(SegmentHit {
+                        id: ids[lane],
+                        t: t as f32,
+                    });
+                }
+            }
+        }
     }
 }

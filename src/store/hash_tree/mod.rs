@@ -292,6 +292,9 @@ impl PhotonStore for HashTree {
             return;
         }
         let s = seg.to_f64();
+        if super::beyond_margin(&s, &self.bounds) {
+            return self.photons.collect_segment_all(&s, out);
+        }
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
             return;
         };

@@ -134,7 +134,7 @@ impl RefBlock {
                 ok &= lo_q.cmp_lt(hi_q);
                 // World bounds of the quantised box (the far edge of the upper step), relative
                 // to the segment's origin.
-                let o = f32x8::splat(s.origin[a] - min[a]);
+                let o = f32x8::splat((s.origin[a] - min[a]) + s.start[a]);
                 let e = f32x8::splat(ext[a]);
                 let lo = frame.step_to_u(lo_q.round_float(), a) * e - eps - o;
                 let hi = frame.step_to_u(hi_q.round_float(), a) * e + eps - o;
