@@ -52,8 +52,14 @@ fn main() {
     } else {
         let mut sout = Vec::new();
         // Volume segments: random origin in the room's box, random direction.
+        let reps: usize = std::env::var("REPS")
+            .map(|v| v.parse().unwrap())
+            .unwrap_or(1);
         let mut rng = datasets::Rng(7);
-        for _ in 0..20000 {
+        for i in 0..20000 * reps {
+            if i % 20000 == 0 {
+                rng = datasets::Rng(7);
+            }
             let o = glam::Vec3::new(
                 rng.range(0.0, 4.0),
                 rng.range(0.0, 2.6),

@@ -56,7 +56,7 @@ fn main() {
     base.threads = threads as u32;
     let peer = !args.iter().any(|a| a == "--no-peer");
     let seg_kind = arg("--segment-kind", "volume");
-    println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall)");
+    println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall; short: from a photon, up to 4 mean radii long)");
     println!();
 
     println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd |");
@@ -130,8 +130,13 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
     let pad = ((hi - lo).max_element() * 0.25 - (hi - lo)).max(Vec3::ZERO) * 0.5;
     let (lo, hi) = (lo - pad, hi + pad);
     let diag = (hi - lo).length();
+    let mean_r = probe.radii.iter().sum::<f32>() / probe.radii.len().max(1) as f32;
     (0..count)
         .map(|_| match kind {
+            "short" => {
+                let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
+                Segment::new(a, Vec3::from(rng.unit_vec()), 0.0, rng.f32() * 4.0 * mean_r)
+            }
             "chord" => {
                 let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
                 let b = Vec3::from(probe.centers[rng.below(probe.centers.len())]);

@@ -72,11 +72,9 @@ impl Dda {
     }
 }
 
-/// One cell of the walk: its coordinates and the parameter range inside it.
+/// One cell of the walk.
 pub struct Step {
     pub cell: [i64; 3],
-    pub t_in: f64,
-    pub t_out: f64,
 }
 
 impl Iterator for Dda {
@@ -95,11 +93,7 @@ impl Iterator for Dda {
             2
         };
         let t_out = self.t_next[a].min(self.t_end).max(self.t);
-        let step = Step {
-            cell: self.cell,
-            t_in: self.t,
-            t_out,
-        };
+        let step = Step { cell: self.cell };
         if self.t_next[a] >= self.t_end {
             self.done = true;
         } else {

@@ -269,6 +269,31 @@ impl PhotonBlocks {
         }
     }
 
+    /// Hints the cache to fetch the blocks and ids of slots `slot .. slot + len` (a chunk of at
+    /// most eight photons touches at most two blocks).
+    #[inline(always)]
+    pub fn prefetch_run(&self, slot: usize, len: usize) {
+        self.prefetch(slot);
+        self.prefetch_ids(slot);
+        if (slot + len - 1) / LANES != slot / LANES {
+            self.prefetch(slot + len - 1);
+            self.prefetch_ids(slot + len - 1);
+        }
+    }
+
+    #[inline(always)]
+    fn prefetch_ids(&self, slot: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(ids) = self.ids.get(slot / LANES) {
+            // SAFETY: a prefetch has no architectural effect and never faults.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    ids.as_ptr() as *const i8
+                );
+            }
+        }
+    }
+
     /// Calls `f(block, lane mask)` for each block that slots `slot .. slot + len` touch.
     #[inline(always)]
     fn for_blocks(slot: usize, len: usize, mut f: impl FnMut(usize, u32)) {

@@ -27,6 +27,7 @@
 //!
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
 
+use super::bvh;
 use super::levels::{Levels, MAX_DEPTH};
 use super::refs::{self, Frame, RefBlock, MAX_LEAF, REFS};
 use super::table::{self, Bucket, SUBTABLE};
@@ -368,6 +369,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         buckets: Vec::new(),
         long_lists: Vec::new(),
         blocks: Vec::new(),
+        wide: Vec::new(),
         leaves: 0,
         photons: PhotonBlocks::default(),
         max_depth: 0,
@@ -413,6 +415,49 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             })
         })
         .collect();
+
+    // 3b. The segment index: kd node bounds (children come after their parent), collapsed.
+    let mut node_bounds = vec![Aabb::EMPTY; kd.nodes.len()];
+    let mut first_chunk = vec![0u32; kd.nodes.len()];
+    for i in (0..kd.nodes.len()).rev() {
+        let nd = &kd.nodes[i];
+        first_chunk[i] = if nd.leaf != NONE {
+            nd.leaf
+        } else {
+            let c = nd
+                .children
+                .iter()
+                .find(|&&c| c != NONE)
+                .expect("inner nodes have a child");
+            first_chunk[*c as usize]
+        };
+        node_bounds[i] = if nd.leaf != NONE {
+            leaves[nd.leaf as usize..(nd.leaf + nd.leaves) as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |a, b| a.union(b))
+        } else {
+            nd.children
+                .iter()
+                .filter(|&&c| c != NONE)
+                .fold(Aabb::EMPTY, |a, &c| a.union(&node_bounds[c as usize]))
+        };
+    }
+    let children = |i: u32| {
+        let nd = &kd.nodes[i as usize];
+        (nd.leaf == NONE).then(|| nd.children.map(|c| (c != NONE).then_some(c)))
+    };
+    let chunks = |i: u32| (first_chunk[i as usize], kd.nodes[i as usize].leaves);
+    let wide_nodes = bvh::build(
+        &bvh::KdView {
+            children: &children,
+            chunks: &chunks,
+            node_bounds: &node_bounds,
+            chunk_bounds: &leaves,
+            chunk_refs: &packed,
+        },
+        0,
+    );
+    drop(node_bounds);
 
     // 4. Which depths get tables.
     let leaf_u: Vec<(Vec3, Vec3)> = leaves
@@ -521,5 +566,6 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.buckets = buckets;
     tree.long_lists = long_lists;
     tree.blocks = blocks;
+    tree.wide = wide_nodes;
     tree
 }

@@ -23,21 +23,24 @@
 //! per photon); the benchmark prints bytes per photon beside the kd-tree's.
 //!
 //! # Segments
-//! A segment query clips the segment to the bounds, walks the root table's cells with 3D-DDA,
-//! walks a next-level table inside the parent cell's parameter range, and continues in the parent
-//! after it, until `tmax`. A per-thread mailbox makes each leaf tested once per query.
+//! The paper walks a segment through the tables with 3D-DDA. Measured here, that loses to a
+//! binary kd-tree (0.6-0.9x on volume and chord segments at 1M photons): every crossed cell's
+//! list is scanned, and long segments meet the same leaves from many cells. Segments therefore
+//! use a second index over the same leaf chunks, the kd-tree collapsed into eight-wide nodes
+//! ([`bvh`]), which tests eight child bounds per step and prunes whole subtrees; it wins even on
+//! segments shorter than a cell. A segment is clipped to the bounds and pruned in a local f32
+//! frame ([`LocalSegment`]) before the exact f64 predicate decides.
 
 mod build;
+mod bvh;
 mod levels;
 mod refs;
 mod table;
 
-use super::dda::{Dda, Grid};
-use super::scratch::{with_mailbox, Mailbox};
 use super::{
     digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
-use crate::geom::{Aabb, LocalSegment, Segment, SegmentF64, SegmentHit};
+use crate::geom::{Aabb, LocalSegment, Segment, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
 use refs::{unpack, Frame, RefBlock, NO_LEAF};
@@ -77,14 +80,10 @@ pub struct HashTree {
     /// Every cell list and overflow list, each a run of blocks.
     blocks: Vec<RefBlock>,
     photons: PhotonBlocks,
+    /// The segment index: the kd-tree collapsed into eight-wide nodes.
+    wide: Vec<bvh::WideNode>,
     leaves: usize,
     max_depth: u32,
-}
-
-/// A segment query: the exact segment and its local f32 frame for pruning.
-struct Walk {
-    exact: SegmentF64,
-    local: LocalSegment,
 }
 
 impl HashTree {
@@ -168,77 +167,6 @@ impl HashTree {
             self.photons.collect_point(slot, len, p, out);
         }
     }
-
-    /// Tests the photons of every listed leaf, not yet seen by this query, whose bounds the
-    /// segment meets.
-    #[inline(always)]
-    fn collect_blocks_segment(
-        &self,
-        first: usize,
-        end: usize,
-        frame: &Frame,
-        s: &Walk,
-        mail: &mut Mailbox,
-        out: &mut Vec<SegmentHit>,
-    ) {
-        let ext = self.levels.inv_ext.recip();
-        for block in &self.blocks[first..end] {
-            let mut mask = block.meeting(&s.local, frame, self.levels.min, ext);
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let (slot, len) = unpack(block.leaf[lane]);
-                if mail.first_visit(slot) {
-                    self.photons
-                        .collect_segment(slot, len, &s.exact, &s.local, out);
-                }
-            }
-        }
-    }
-
-    fn walk_segment(
-        &self,
-        t: usize,
-        s: &Walk,
-        ta: f64,
-        tb: f64,
-        mail: &mut Mailbox,
-        out: &mut Vec<SegmentHit>,
-    ) {
-        let tab = &self.tables[t];
-        self.collect_blocks_segment(
-            tab.overflow.0 as usize,
-            tab.overflow.1 as usize,
-            &Self::table_frame(tab),
-            s,
-            mail,
-            out,
-        );
-        let inv = self.levels.inv_ext.as_dvec3();
-        let grid = Grid {
-            origin: self.levels.min.as_dvec3().to_array(),
-            scale: [0, 1, 2].map(|a| inv[a] * tab.scale[a] as f64),
-            lo: tab.origin.map(|o| o as i64),
-            hi: [0, 1, 2].map(|a| (tab.origin[a] + tab.span[a]) as i64),
-        };
-        for step in Dda::new(&grid, &s.exact, ta, tb) {
-            let cell = step.cell.map(|c| c as u32);
-            match self.lookup(tab, self.local_key(tab, cell)) {
-                None => {}
-                Some(Value::Blocks(first, end)) => self.collect_blocks_segment(
-                    first,
-                    end,
-                    &Self::cell_frame(tab, cell),
-                    s,
-                    mail,
-                    out,
-                ),
-                Some(Value::Table(sub)) => {
-                    self.walk_segment(sub, s, step.t_in, step.t_out, mail, out)
-                }
-            }
-        }
-    }
 }
 
 impl PhotonStore for HashTree {
@@ -298,13 +226,8 @@ impl PhotonStore for HashTree {
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
             return;
         };
-        let walk = Walk {
-            exact: s,
-            local: LocalSegment::new(&s, t0, t1, &self.bounds),
-        };
-        with_mailbox(self.photons.slots(), |mail| {
-            self.walk_segment(0, &walk, t0, t1, mail, out)
-        });
+        let local = LocalSegment::new(&s, t0, t1, &self.bounds);
+        bvh::query(&self.wide, &self.photons, &s, &local, out);
     }
 
     fn stats(&self) -> StoreStats {
@@ -335,6 +258,7 @@ impl PhotonStore for HashTree {
                 + vec_bytes(&self.buckets)
                 + vec_bytes(&self.long_lists)
                 + vec_bytes(&self.blocks)
+                + vec_bytes(&self.wide)
                 + self.photons.bytes(),
             photons: n,
             leaves: self.leaves,

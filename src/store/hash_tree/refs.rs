@@ -8,9 +8,8 @@
 //! 8 bits per axis in the cell's frame, rounded outwards: 10 bytes a reference instead of 28
 //! for f32 bounds, and sixteen are tested with one 16-lane byte comparison per bound.
 
-use crate::geom::LocalSegment;
 use glam::Vec3;
-use wide::{f32x8, i16x8, i32x8, u8x16, CmpGe, CmpLe, CmpLt};
+use wide::u8x16;
 
 pub const NO_LEAF: u32 = u32::MAX;
 /// Longest leaf a reference can describe; longer kd leaves are cut into chunks.
@@ -59,13 +58,6 @@ impl Frame {
                 .clamp(0.0, STEPS - 1.0) as u8
         })
     }
-
-    /// Normalised coordinate of step boundary `q` on axis `a` (for the segment test, which
-    /// widens by eps).
-    #[inline(always)]
-    fn step_to_u(&self, q: f32x8, a: usize) -> f32x8 {
-        (q * (1.0 / STEPS) * (1.0 / self.inv_cells[a]) + self.origin[a]) * (1.0 / self.scale[a])
-    }
 }
 
 /// Sixteen references with their bounds quantised to 8 bits in the block's frame: 160 bytes,
@@ -107,49 +99,5 @@ impl RefBlock {
                 & q[a].min(u8x16::from(self.hi[a])).cmp_eq(q[a]);
         }
         m.move_mask() as u32
-    }
-
-    /// Bit `k` set unless the segment certainly misses lane `k`'s bounds grown by `eps` (the
-    /// slab test of [`LocalSegment::may_meet`], eight lanes at a time). Unused lanes never pass.
-    #[inline(always)]
-    pub fn meeting(&self, s: &LocalSegment, frame: &Frame, min: Vec3, ext: Vec3) -> u32 {
-        let mut mask = 0;
-        for half in 0..2 {
-            let lanes = |v: &[u8; REFS]| -> i32x8 {
-                let w = u8x16::from(*v);
-                i32x8::from(if half == 0 {
-                    i16x8::from_u8x16_low(w)
-                } else {
-                    i16x8::from_u8x16_high(w)
-                })
-            };
-            let eps = f32x8::splat(s.eps);
-            let mut t0 = f32x8::ZERO;
-            let mut t1 = f32x8::splat(s.t_end);
-            let mut ok = i32x8::splat(-1);
-            let mut inside = f32x8::ZERO.cmp_le(f32x8::ZERO);
-            for a in 0..3 {
-                let lo_q = lanes(&self.lo[a]);
-                let hi_q = lanes(&self.hi[a]) + i32x8::splat(1);
-                ok &= lo_q.cmp_lt(hi_q);
-                // World bounds of the quantised box (the far edge of the upper step), relative
-                // to the segment's origin.
-                let o = f32x8::splat((s.origin[a] - min[a]) + s.start[a]);
-                let e = f32x8::splat(ext[a]);
-                let lo = frame.step_to_u(lo_q.round_float(), a) * e - eps - o;
-                let hi = frame.step_to_u(hi_q.round_float(), a) * e + eps - o;
-                if s.dir[a] == 0.0 {
-                    inside = inside & lo.cmp_le(f32x8::ZERO) & hi.cmp_ge(f32x8::ZERO);
-                } else {
-                    let inv = f32x8::splat(s.inv_dir[a]);
-                    let (ta, tb) = (lo * inv, hi * inv);
-                    t0 = t0.max(ta.min(tb));
-                    t1 = t1.min(ta.max(tb));
-                }
-            }
-            mask |=
-                (ok.move_mask() as u32 & (inside & t0.cmp_le(t1)).move_mask() as u32) << (8 * half);
-        }
-        mask
     }
 }
