@@ -201,7 +201,7 @@ impl PhotonStore for HashedGrid {
             return;
         }
         let s = seg.to_f64();
-        if super::beyond_margin(&s, &self.bounds) {
+        if super::SegmentGuard::new(&self.bounds).exceeded(&s) {
             return self.photons.collect_segment(0, self.photons.len(), &s, out);
         }
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {

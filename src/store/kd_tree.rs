@@ -46,6 +46,7 @@ pub struct KdTree {
     photons: PhotonBlocks,
     max_depth: u32,
     leaves: usize,
+    guard: super::SegmentGuard,
 }
 
 /// Stack depth for traversal: a balanced tree over < 2^32 photons is at most 33 levels deep.
@@ -61,6 +62,7 @@ impl KdTree {
             photons: PhotonBlocks::default(),
             max_depth: 0,
             leaves: 0,
+            guard: super::SegmentGuard::new(&Aabb::EMPTY),
         };
         if n > 0 {
             tree.emit(input, &order, 0, n, 0, params.leaf_size as usize);
@@ -79,6 +81,9 @@ impl KdTree {
             tree.nodes[i].a = b;
         }
         tree.photons = photons;
+        if let Some(root) = tree.nodes.first() {
+            tree.guard = super::SegmentGuard::new(&root.bounds());
+        }
         tree
     }
 
@@ -206,7 +211,7 @@ impl PhotonStore for KdTree {
         }
         let s = seg.to_f64();
         let root = self.nodes[0].bounds();
-        if super::beyond_margin(&s, &root) {
+        if self.guard.exceeded(&s) {
             return self.photons.collect_segment_all(&s, out);
         }
         let Some((t0, t1)) = root.clip_segment(&s, 0.0) else {

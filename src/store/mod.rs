@@ -281,20 +281,42 @@ pub(crate) fn validate<'a>(
     })
 }
 
-/// True when the f64 rounding of the segment predicate on this segment may reach beyond the
-/// pruning margin of a store with these (inflated) bounds; such a segment (coordinates or
-/// `tmin` near 1e30 and beyond, compared with a small store) is answered by testing every photon.
-pub(crate) fn beyond_margin(s: &crate::geom::SegmentF64, bounds: &Aabb) -> bool {
-    let magnitude = bounds
-        .min
-        .abs()
-        .max(bounds.max.abs())
-        .as_dvec3()
-        .element_sum();
-    // The bounds hold the raw extent plus four margins: 0.9 of it is below the margin.
-    let margin = bounds.extent().max_element() as f64 * PRUNE_MARGIN_REL as f64 * 0.9;
-    let reach = s.rounding_reach(magnitude);
-    !reach.is_finite() || reach > margin * 0.25
+/// Tells segments whose f64 rounding may reach beyond the pruning margin of a store (coordinates
+/// or `tmin` near 1e30 and beyond, compared with a small store); those are answered by testing
+/// every photon. Computed once per store from its (inflated) bounds.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SegmentGuard {
+    magnitude: f64,
+    limit: f64,
+}
+
+impl SegmentGuard {
+    pub fn new(bounds: &Aabb) -> SegmentGuard {
+        if bounds.is_empty() {
+            return SegmentGuard {
+                magnitude: 0.0,
+                limit: 0.0,
+            };
+        }
+        let magnitude = bounds
+            .min
+            .abs()
+            .max(bounds.max.abs())
+            .as_dvec3()
+            .element_sum();
+        // The bounds hold the raw extent plus four margins: 0.9 of it is below the margin.
+        let margin = bounds.extent().max_element() as f64 * PRUNE_MARGIN_REL as f64 * 0.9;
+        SegmentGuard {
+            magnitude,
+            limit: margin * 0.25,
+        }
+    }
+
+    #[inline(always)]
+    pub fn exceeded(&self, s: &crate::geom::SegmentF64) -> bool {
+        let reach = s.rounding_reach(self.magnitude);
+        !reach.is_finite() || reach > self.limit
+    }
 }
 
 /// Runs `f` on a pool of `threads` threads, or on the global pool for 0.

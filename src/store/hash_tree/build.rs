@@ -370,6 +370,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         long_lists: Vec::new(),
         blocks: Vec::new(),
         wide: Vec::new(),
+        guard: crate::store::SegmentGuard::new(&input.bounds),
         leaves: 0,
         photons: PhotonBlocks::default(),
         max_depth: 0,

@@ -18,7 +18,7 @@ use super::refs::unpack;
 use crate::geom::{Aabb, LocalSegment, SegmentF64, SegmentHit};
 use crate::store::PhotonBlocks;
 use glam::Vec3;
-use wide::{f32x8, i32x8, CmpGe, CmpLe};
+use wide::{f32x8, i16x8, i32x8, u8x16, CmpGe, CmpLe};
 
 pub const WIDTH: usize = 8;
 /// Child slot value of an unused lane.
@@ -275,19 +275,15 @@ pub fn query(
     if nodes.is_empty() {
         return;
     }
-    // Per axis: the segment's start in world terms is origin + start; a zero direction
-    // component turns the slab test into an inside test, done by an infinite slab parameter.
-    let eps = f32x8::splat(s.eps);
+    // Per axis and node, the slab parameters come from the quantised steps by one multiply
+    // and one add: `t = q * (step / d) + (base - origin - start -+ eps) / d`. The node's base
+    // is taken relative to the frame first (ulps of the extent); the other roundings are a few
+    // ulps of `t`, far inside `eps`. The near plane is chosen by the sign of the direction, so
+    // no lane-wise min/max is needed; a zero component becomes an inside test.
+    let eps = s.eps;
     let t_end = f32x8::splat(s.t_end);
-    let axis = |a: usize| {
-        (
-            f32x8::splat(s.origin[a]),
-            f32x8::splat(s.start[a]),
-            f32x8::splat(s.inv_dir[a]),
-            s.dir[a] == 0.0,
-        )
-    };
-    let ax = [axis(0), axis(1), axis(2)];
+    let flat = s.dir.to_array().map(|d| d == 0.0);
+    let neg = s.inv_dir.to_array().map(|i| i < 0.0);
     let mut stack = [0u32; STACK];
     let mut sp = 1;
     let mut pending = [0u32; PENDING];
@@ -298,26 +294,23 @@ pub fn query(
         let mut t0 = f32x8::ZERO;
         let mut t1 = t_end;
         let mut ok = f32x8::ZERO.cmp_le(f32x8::ZERO);
-        for (a, &(o, st, inv, flat)) in ax.iter().enumerate() {
-            let base = f32x8::splat(node.base[a]);
-            let step = f32x8::splat(node.step[a]);
-            let lo_q = i32x8::from(wide::i16x8::from_u8x16_low(wide::u8x16::from(widen(
-                &node.lo[a],
-            ))))
-            .round_float();
-            let hi_q = i32x8::from(wide::i16x8::from_u8x16_low(wide::u8x16::from(widen(
-                &node.hi[a],
-            ))))
-            .round_float();
-            // Bounds relative to the frame origin first (ulps of the extent), then to the start.
-            let lo = ((base + lo_q * step) - o) - st - eps;
-            let hi = ((base + hi_q * step) - o) - st + eps;
-            if flat {
-                ok = ok & lo.cmp_le(f32x8::ZERO) & hi.cmp_ge(f32x8::ZERO);
+        for a in 0..3 {
+            let ql = steps(&node.lo[a]);
+            let qh = steps(&node.hi[a]);
+            let c = (node.base[a] - s.origin[a]) - s.start[a];
+            if flat[a] {
+                let step = f32x8::splat(node.step[a]);
+                ok = ok
+                    & (ql * step + f32x8::splat(c - eps)).cmp_le(f32x8::ZERO)
+                    & (qh * step + f32x8::splat(c + eps)).cmp_ge(f32x8::ZERO);
             } else {
-                let (ta, tb) = (lo * inv, hi * inv);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
+                let inv = s.inv_dir[a];
+                let k = f32x8::splat(node.step[a] * inv);
+                let tl = ql * k + f32x8::splat((c - eps) * inv);
+                let th = qh * k + f32x8::splat((c + eps) * inv);
+                let (near, far) = if neg[a] { (th, tl) } else { (tl, th) };
+                t0 = t0.fast_max(near);
+                t1 = t1.fast_min(far);
             }
         }
         let live = (1u32 << node.count) - 1;
@@ -382,11 +375,12 @@ fn open_chunks(
     }
 }
 
+/// Eight quantised steps as floats.
 #[inline(always)]
-fn widen(v: &[u8; WIDTH]) -> [u8; 16] {
+fn steps(v: &[u8; WIDTH]) -> f32x8 {
     let mut w = [0u8; 16];
     w[..WIDTH].copy_from_slice(v);
-    w
+    i32x8::from(i16x8::from_u8x16_low(u8x16::from(w))).round_float()
 }
 
 #[cfg(test)]

@@ -82,6 +82,7 @@ pub struct HashTree {
     photons: PhotonBlocks,
     /// The segment index: the kd-tree collapsed into eight-wide nodes.
     wide: Vec<bvh::WideNode>,
+    guard: super::SegmentGuard,
     leaves: usize,
     max_depth: u32,
 }
@@ -220,7 +221,7 @@ impl PhotonStore for HashTree {
             return;
         }
         let s = seg.to_f64();
-        if super::beyond_margin(&s, &self.bounds) {
+        if self.guard.exceeded(&s) {
             return self.photons.collect_segment_all(&s, out);
         }
         let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
