@@ -146,8 +146,10 @@ impl BpmStoreParams {
     /// The Rust parameters, or `BPM_ERROR_UNKNOWN_KIND`. The other fields are checked by the
     /// build.
     pub(crate) fn to_params(self) -> FfiResult<StoreParams> {
+        let kind = kind_from_u32(self.kind)?;
+        // Rust-only parameters keep their defaults.
         Ok(StoreParams {
-            kind: kind_from_u32(self.kind)?,
+            kind,
             leaf_size: self.leaf_size,
             max_table_levels: self.max_table_levels,
             max_table_depth: self.max_table_depth,
@@ -155,6 +157,7 @@ impl BpmStoreParams {
             overflow_cells: self.overflow_cells,
             grid_cell_scale: self.grid_cell_scale,
             threads: self.threads,
+            ..StoreParams::new(kind)
         })
     }
 }
