@@ -6,6 +6,8 @@
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 
+use bpm::store::hash_tree::HashTree;
+use bpm::store::LevelRule;
 use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
 use datasets::{Photons, Rng};
 use glam::Vec3;
@@ -53,25 +55,78 @@ fn main() {
     base.max_table_depth = arg("--table-depth", "24").parse().unwrap();
     base.max_table_levels = arg("--table-levels", "2").parse().unwrap();
     base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();
+    base.level_rule = LevelRule::from_name(&arg("--level-rule", "cost-model")).expect("level rule");
+    // Moves every set by this many times its extent (along (1, -0.3, 0.7)), and scales radii.
+    let shift_extents: f32 = arg("--shift-extents", "0").parse().unwrap();
+    let radius_scale: f32 = arg("--radius-scale", "1").parse().unwrap();
     base.threads = threads as u32;
     let peer = !args.iter().any(|a| a == "--no-peer");
     let seg_kind = arg("--segment-kind", "volume");
     println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall; short: from a photon, up to 4 mean radii long)");
     println!();
 
-    println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut levels: Vec<String> = Vec::new();
+    println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for d in &dists {
         for &n in &sizes {
-            let ph = make(d, n, 1);
-            let probe = make(d, points.max(segments), 2);
+            let ph = transform(make(d, n, 1), shift_extents, radius_scale);
+            let probe = transform(
+                make(d, points.max(segments), 2),
+                shift_extents,
+                radius_scale,
+            );
             let mut rng = Rng(3);
             let pts: Vec<Vec3> = (0..points)
                 .map(|i| Vec3::from(probe.centers[i % probe.centers.len()]))
                 .collect();
             let segs = make_segments(&seg_kind, &probe, segments, &mut rng);
+            // The hash tree once per level rule (the default rule's row is named plainly), the
+            // kd-tree at leaf size 8 besides the default, then the other kinds.
+            let mut configs = Vec::new();
+            for &kind in &kinds {
+                let p = StoreParams { kind, ..base };
+                match kind {
+                    StoreKind::HashTree => {
+                        for rule in [LevelRule::CostModel, LevelRule::Paper] {
+                            let label = if rule == base.level_rule {
+                                kind.name().to_string()
+                            } else {
+                                format!("hash-tree ({})", rule.name())
+                            };
+                            configs.push((
+                                label,
+                                StoreParams {
+                                    level_rule: rule,
+                                    ..p
+                                },
+                            ));
+                        }
+                    }
+                    StoreKind::KdTree => {
+                        configs.push((kind.name().to_string(), p));
+                        if p.leaf_size != 8 {
+                            configs.push((
+                                "kd-tree (leaf 8)".into(),
+                                StoreParams { leaf_size: 8, ..p },
+                            ));
+                        }
+                    }
+                    _ => configs.push((kind.name().to_string(), p)),
+                }
+            }
+            for (label, p) in &configs {
+                if p.kind == StoreKind::HashTree {
+                    let t = HashTree::new(&ph.centers, &ph.radii, p).expect("build");
+                    levels.push(format!(
+                        "{d} {n}: {label}: {} rule, tables at {}",
+                        p.level_rule.name(),
+                        t.level_summary()
+                    ));
+                }
+            }
             let mut rows = Vec::new();
-            rows.extend(measure_all(&ph, &kinds, base, &pts, &segs));
+            rows.extend(measure_all(&ph, &configs, &pts, &segs));
             if peer {
                 rows.push(measure_kiddo(&ph, &pts));
             }
@@ -80,6 +135,11 @@ fn main() {
                 .find(|r| r.kind == "kd-tree")
                 .map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps))
                 .unwrap_or((1.0, 1.0, 1.0, 1.0));
+            let kd8 = rows
+                .iter()
+                .find(|r| r.kind == "kd-tree (leaf 8)")
+                .map(|r| r.seg_qps)
+                .unwrap_or(f64::NAN);
             for r in &rows {
                 let ratio = |a: f64, b: f64| {
                     if a.is_finite() && b > 0.0 && a > 0.0 {
@@ -89,7 +149,7 @@ fn main() {
                     }
                 };
                 println!(
-                    "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} |",
+                    "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
                     r.kind,
                     r.build_ms,
                     r.bytes_per_photon,
@@ -101,6 +161,7 @@ fn main() {
                     ratio(r.bytes_per_photon, kd.1),
                     ratio(r.point_qps, kd.2),
                     ratio(r.seg_qps, kd.3),
+                    ratio(r.seg_qps, kd8),
                 );
             }
             // The answers must agree: same number of hits over the same queries.
@@ -118,6 +179,11 @@ fn main() {
                 }
             }
         }
+    }
+    println!();
+    println!("Table depths chosen by each level rule (the query rates are the rows above):");
+    for l in &levels {
+        println!("- {l}");
     }
 }
 
@@ -161,6 +227,24 @@ fn make(d: &str, n: usize, seed: u64) -> Photons {
     }
 }
 
+/// Moves the photons by `shift` times the extent of their centres (along (1, -0.3, 0.7), as a
+/// scene in real-world coordinates) and scales the radii.
+fn transform(mut ph: Photons, shift: f32, radius_scale: f32) -> Photons {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for c in &ph.centers {
+        lo = lo.min(Vec3::from(*c));
+        hi = hi.max(Vec3::from(*c));
+    }
+    let offset = Vec3::new(1.0, -0.3, 0.7) * (hi - lo).max_element() * shift;
+    for c in ph.centers.iter_mut() {
+        *c = (Vec3::from(*c) + offset).to_array();
+    }
+    for r in ph.radii.iter_mut() {
+        *r *= radius_scale;
+    }
+    ph
+}
+
 fn fmt_rate(r: f64) -> String {
     if !r.is_finite() {
         "-".into()
@@ -177,15 +261,14 @@ const ROUNDS: usize = 5;
 
 fn measure_all(
     ph: &Photons,
-    kinds: &[StoreKind],
-    base: StoreParams,
+    configs: &[(String, StoreParams)],
     pts: &[Vec3],
     segs: &[Segment],
 ) -> Vec<Row> {
     let mut stores = Vec::new();
     let mut rows = Vec::new();
-    for &kind in kinds {
-        let params = StoreParams { kind, ..base };
+    for (label, params) in configs {
+        let params = *params;
         let mut build_ms = f64::INFINITY;
         let mut store: Option<Box<dyn PhotonStore>> = None;
         for _ in 0..3 {
@@ -196,7 +279,7 @@ fn measure_all(
         }
         let store = store.unwrap();
         rows.push(Row {
-            kind: kind.name().into(),
+            kind: label.clone(),
             build_ms,
             bytes_per_photon: store.stats().bytes as f64 / ph.centers.len() as f64,
             point_qps: 0.0,

@@ -4,6 +4,7 @@ mod common;
 use common::datasets::{self, Photons, Rng};
 
 use bpm::store::hash_tree::HashTree;
+use bpm::store::LevelRule;
 use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
 use glam::Vec3;
 
@@ -291,14 +292,36 @@ fn hash_tree_knobs_keep_answers_exact() {
         (3, 8, 1, 64),
         (4, 30, 32, 1),
     ] {
-        let params = StoreParams {
-            max_table_levels: levels,
-            max_table_depth: depth,
-            leaf_size: leaf,
-            overflow_cells: overflow,
-            ..default_params()
-        };
-        check(&ph, params, 22, 200);
+        for level_rule in [LevelRule::CostModel, LevelRule::Paper] {
+            let params = StoreParams {
+                max_table_levels: levels,
+                max_table_depth: depth,
+                leaf_size: leaf,
+                overflow_cells: overflow,
+                level_rule,
+                ..default_params()
+            };
+            check(&ph, params, 22, 200);
+        }
+    }
+}
+
+#[test]
+fn both_level_rules_on_every_distribution() {
+    for ph in [
+        datasets::uniform(20_000, 31),
+        datasets::room(20_000, 32),
+        datasets::wide_radii(5_000, 33),
+    ] {
+        for level_rule in [LevelRule::CostModel, LevelRule::Paper] {
+            let params = StoreParams {
+                level_rule,
+                ..default_params()
+            };
+            let tree = HashTree::new(&ph.centers, &ph.radii, &params).unwrap();
+            assert!(!tree.table_depths().is_empty(), "{}", ph.name);
+            check(&ph, params, 34, 300);
+        }
     }
 }
 
@@ -440,6 +463,7 @@ fn fuzz_sweep() {
             max_table_depth: 1 + rng.below(30) as u32,
             table_entry_budget: [1.0, 2.0, 4.0, 16.0][rng.below(4)],
             overflow_cells: [1, 8, 512, 65536][rng.below(4)],
+            level_rule: [LevelRule::CostModel, LevelRule::Paper][rng.below(2)],
             ..default_params()
         };
         eprintln!(

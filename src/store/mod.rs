@@ -61,6 +61,34 @@ impl TryFrom<u32> for StoreKind {
     }
 }
 
+/// How the hash tree chooses the depths of its tables.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum LevelRule {
+    /// The least expected point-query cost (probes, list lengths) plus memory, from the
+    /// build's counters per depth.
+    #[default]
+    CostModel = 0,
+    /// The paper's rule: the depth with the most leaves no deeper than `max_table_depth`,
+    /// capped by `table_entry_budget`.
+    Paper = 1,
+}
+
+impl LevelRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            LevelRule::CostModel => "cost-model",
+            LevelRule::Paper => "paper",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<LevelRule> {
+        [LevelRule::CostModel, LevelRule::Paper]
+            .into_iter()
+            .find(|r| r.name() == s)
+    }
+}
+
 /// Build parameters. Each kind reads the fields that concern it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StoreParams {
@@ -74,8 +102,11 @@ pub struct StoreParams {
     /// Hash tree: the deepest level, relative to its node, that a table may be laid on (<= 30).
     pub max_table_depth: u32,
     /// Hash tree: a table level is admissible while its estimated cell entries stay within this
-    /// many per leaf of the subtree (guards against shallow leaves covering 2^k cells).
+    /// many per leaf of the subtree (guards against shallow leaves covering 2^k cells). Read
+    /// by the paper's level rule only.
     pub table_entry_budget: f32,
+    /// Hash tree: how the table depths are chosen.
+    pub level_rule: LevelRule,
     /// Hash tree: a leaf whose sphere bounds cover more cells of a table than this goes into the
     /// table's overflow list (tested by every query reaching that table) instead.
     pub overflow_cells: u32,
@@ -93,6 +124,7 @@ impl StoreParams {
             max_table_levels: 2,
             max_table_depth: 24,
             table_entry_budget: 4.0,
+            level_rule: LevelRule::CostModel,
             overflow_cells: 512,
             grid_cell_scale: 1.0,
             threads: 0,

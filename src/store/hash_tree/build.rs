@@ -8,16 +8,21 @@
 //!    split path, so each chunk is spatially tight. Empty halves are simply absent (the paper's
 //!    case 1). Leaf counters per depth come out of this pass.
 //! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
-//! 4. Levels: a table for node `N` is laid on the depth below `N` that holds the most leaves of
-//!    `N`'s subtree, no deeper than `max_table_depth` (the paper's rule). The maximum depth is
-//!    also capped by a cost bound the paper does not have: a depth is admissible only while the
-//!    cell references the subtree's chunks would need there (counted exactly from their sphere
-//!    bounds) stay within `table_entry_budget` per chunk. Without the cap, spheres much larger
-//!    than the cells, or a shallow leaf covering `2^k` cells, would multiply the references.
-//!    Ties go to the deeper level, so when no admissible depth holds leaves, the deepest
-//!    admissible one is chosen. Inner nodes at the table's depth with at least
-//!    `SUBTABLE_MIN_LEAVES` chunks get next-level tables while `max_table_levels` allows
-//!    (case 2); otherwise their chunks are listed in their cell.
+//! 4. Levels: a table for node `N` is laid on a depth below `N`, no deeper than
+//!    `max_table_depth`, chosen by `level_rule` from counters per depth of `N`'s subtree: kd
+//!    nodes, leaves, and the cell references (and overflow entries) that the chunks' sphere bounds
+//!    would need there, counted from their bounds (from a sample of the chunks in large subtrees).
+//!    - The cost model (default, [`levels::cost_model`]): the least expected point-query cost
+//!      (bucket probes, cell-list blocks, overflow blocks) plus memory, with a tolerance that
+//!      prefers less memory when the optimum is flat.
+//!    - The paper's rule ([`levels::paper_rule`]): the depth with the most leaves, capped by a
+//!      bound the paper does not have: the cell references must stay within
+//!      `table_entry_budget` per chunk (spheres much larger than the cells, or a shallow leaf
+//!      covering `2^k` cells, would multiply them otherwise).
+//!    Inner nodes at the table's depth with at least `SUBTABLE_MIN_LEAVES` chunks get
+//!    next-level tables while `max_table_levels` allows (case 2); otherwise their chunks are
+//!    listed in their cell. Segments do not read the tables (they use the wide tree), so the
+//!    levels are a matter of point queries and memory.
 //! 5. Fill: every chunk is inserted into each table cell that its sphere bounds overlap,
 //!    descending into next-level tables. This covers cases 3 and 4, plus the spill-over of
 //!    spheres into neighbouring cells. A chunk that would cover too many cells goes onto the
@@ -28,12 +33,12 @@
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
 
 use super::bvh;
-use super::levels::{Levels, MAX_DEPTH};
+use super::levels::{self, Levels, MAX_DEPTH};
 use super::refs::{self, Frame, RefBlock, MAX_LEAF, REFS};
 use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
-use crate::store::{Input, PhotonBlocks, StoreParams};
+use crate::store::{Input, LevelRule, PhotonBlocks, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -163,14 +168,18 @@ impl Planner<'_> {
     fn plan(&mut self, node: u32, level: u8) -> u32 {
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
-        // Leaves per relative depth in this subtree, and the leaves themselves.
+        // Counters per relative depth in this subtree, and its chunks.
         let mut leaves_at = vec![0u64; MAX_DEPTH + 1];
+        let mut leaf_nodes_at = vec![0u64; MAX_DEPTH + 1];
+        let mut nodes_at = vec![0u64; MAX_DEPTH + 1];
         let mut subtree_leaves = Vec::new();
         let mut stack = vec![node];
         while let Some(i) = stack.pop() {
             let nd = &self.kd.nodes[i as usize];
+            nodes_at[nd.depth as usize - dn] += 1;
             if nd.leaf != NONE {
                 leaves_at[nd.depth as usize - dn] += nd.leaves as u64;
+                leaf_nodes_at[nd.depth as usize - dn] += 1;
                 subtree_leaves.extend(nd.leaf..nd.leaf + nd.leaves);
             } else {
                 stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
@@ -180,46 +189,61 @@ impl Planner<'_> {
         let max_rel = (self.params.max_table_depth as usize)
             .min(deepest)
             .min(MAX_DEPTH - dn);
-        let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
         let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
-        // Cell references the subtree's leaves would need `rel` levels down.
-        let refs_at = |rel: usize| -> u64 {
+        // Cell references the subtree's leaves would need `rel` levels down, and how many of
+        // them would go to the overflow list instead.
+        let refs_at = |rel: usize, stride: usize| -> (u64, u64) {
             let delta = self.levels.delta(dn, dn + rel);
             let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
             subtree_leaves
                 .iter()
+                .step_by(stride)
                 .map(|&l| {
-                    covered_range(
+                    let c = covered_range(
                         self.levels,
                         self.leaf_u[l as usize],
                         dn + rel,
                         origin,
                         delta,
                     )
-                    .map_or(0, |r| r.1)
+                    .map_or(0, |r| r.1);
+                    if c > self.params.overflow_cells as u64 {
+                        (0, 1)
+                    } else {
+                        (c, 0)
+                    }
                 })
-                .sum()
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
         };
-        // References only grow with depth (a covered cell always covers one of its halves), so
-        // the deepest depth within the budget is found by bisection; one level is always allowed.
-        let (mut lo, mut hi) = (max_rel.min(1), max_rel);
-        while lo < hi {
-            let mid = (lo + hi).div_ceil(2);
-            if refs_at(mid) as f64 <= budget {
-                lo = mid;
-            } else {
-                hi = mid - 1;
+        let best = match self.params.level_rule {
+            LevelRule::Paper => {
+                let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
+                levels::paper_rule(&leaves_at, max_rel, |rel| {
+                    let (r, o) = refs_at(rel, 1);
+                    (r + o) as f64 <= budget
+                })
             }
-        }
-        // The most leaves within it (ties: the deeper one).
-        let mut best = 0;
-        let mut best_leaves = 0;
-        for rel in 1..=lo {
-            if leaves_at[rel] >= best_leaves {
-                best = rel;
-                best_leaves = leaves_at[rel];
+            LevelRule::CostModel => {
+                // A sample of the chunks is enough for the counters of a large subtree.
+                let stride = (subtree_leaves.len() / 16_384).max(1);
+                let counters: Vec<levels::DepthCounters> = (0..=max_rel)
+                    .map(|rel| {
+                        let (r, o) = if rel == 0 {
+                            (0, 0)
+                        } else {
+                            refs_at(rel, stride)
+                        };
+                        levels::DepthCounters {
+                            nodes: nodes_at[rel],
+                            leaf_nodes: leaf_nodes_at[rel],
+                            refs: (r * stride as u64) as f64,
+                            overflow: (o * stride as u64) as f64,
+                        }
+                    })
+                    .collect();
+                levels::cost_model(&counters, top_photons(self.kd, node), max_rel)
             }
-        }
+        };
         let depth = dn + best;
         let delta = self.levels.delta(dn, depth);
         let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
@@ -263,6 +287,24 @@ impl Planner<'_> {
         }
         id
     }
+}
+
+/// Photons under kd node `node`.
+fn top_photons(kd: &Kd, node: u32) -> u64 {
+    let mut n = 0u64;
+    let mut stack = vec![node];
+    while let Some(i) = stack.pop() {
+        let nd = &kd.nodes[i as usize];
+        if nd.leaf != NONE {
+            n += kd.leaves[nd.leaf as usize..(nd.leaf + nd.leaves) as usize]
+                .iter()
+                .map(|l| l.1 as u64)
+                .sum::<u64>();
+        } else {
+            stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
+        }
+    }
+    n
 }
 
 /// The cell range, per axis, of the table at `depth` (local region `origin`, `2^delta` cells per
@@ -560,6 +602,11 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         });
     }
 
+    // The lists grew by pushing: give back what doubling left unused.
+    blocks.shrink_to_fit();
+    buckets.shrink_to_fit();
+    long_lists.shrink_to_fit();
+    tables.shrink_to_fit();
     tree.max_depth = kd.max_depth as u32;
     tree.leaves = leaves.len();
     tree.photons = photons;

@@ -157,6 +157,98 @@ impl Levels {
     }
 }
 
+/// What the build counts at one depth below a table's node (relative depth `rel`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DepthCounters {
+    /// Kd nodes at this depth (non-empty cells of the grid there).
+    pub nodes: u64,
+    /// Of them, leaves.
+    pub leaf_nodes: u64,
+    /// Cell references the chunks' sphere bounds need at this depth.
+    pub refs: f64,
+    /// Chunks that would cover too many cells and go to the overflow list.
+    pub overflow: f64,
+}
+
+/// The paper's rule: the depth with the most leaves (ties: the deeper one) among the depths
+/// `1..=max_rel` that `admissible` accepts; admissibility only shrinks with depth, so the
+/// deepest admissible depth is found by bisection, and depth 1 is always allowed.
+pub fn paper_rule(leaves_at: &[u64], max_rel: usize, admissible: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (max_rel.min(1), max_rel);
+    while lo < hi {
+        let mid = (lo + hi).div_ceil(2);
+        if admissible(mid) {
+            lo = mid;
+        } else {
+            hi = mid - 1;
+        }
+    }
+    let mut best = 0;
+    let mut best_leaves = 0;
+    for (rel, &l) in leaves_at.iter().enumerate().take(lo + 1).skip(1) {
+        if l >= best_leaves {
+            best = rel;
+            best_leaves = l;
+        }
+    }
+    best
+}
+
+/// Cost of reading one cache line, in the model's unit.
+const LINE: f64 = 1.0;
+/// A block of 16 references: 96 bytes of quantised bounds compared in a few instructions. The
+/// blocks of a list are consecutive, so the hardware prefetcher streams them: much cheaper than
+/// a line read at random.
+const BLOCK: f64 = 0.4 * LINE;
+/// Bytes of one block of 16 references in a cell list: a list takes whole blocks.
+const BLOCK_BYTES: f64 = 160.0;
+/// Bytes of one table entry: 64-byte buckets of 8 slots at a load of at most 3/4.
+const ENTRY_BYTES: f64 = 64.0 / 6.0;
+/// What one byte per photon of memory is worth in query cost (lines per query).
+const BYTE_WEIGHT: f64 = 0.2;
+
+/// Expected cost of a point query that reaches this table, in cache lines, if it is laid
+/// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query probes one bucket (the load
+/// keeps probes at about one), scans the cell list of its cell, and scans the overflow list.
+/// Lists are estimated as the references over the non-empty cells, where a leaf above the depth
+/// covers all of its sub-cells. Photon tests (chunks whose bounds hold the point) hardly depend
+/// on the depth and segments use the wide tree whatever the tables, so neither moves the choice.
+pub fn point_cost(c: &[DepthCounters], rel: usize, photons: u64) -> (f64, f64) {
+    // Cells covered by leaves shallower than `rel`: each covers 2 sub-cells per level.
+    let shallow = c[1..rel]
+        .iter()
+        .fold(0.0, |acc, d| 2.0 * (acc + d.leaf_nodes as f64));
+    let cells = (c[rel].nodes as f64 + shallow).max(1.0);
+    let list = c[rel].refs / cells;
+    let query = LINE + BLOCK * (list / 16.0).max(1.0) + BLOCK * (c[rel].overflow / 16.0).ceil();
+    let bytes = cells * ((list / 16.0).ceil().max(1.0) * BLOCK_BYTES + ENTRY_BYTES)
+        + (c[rel].overflow / 16.0).ceil() * BLOCK_BYTES;
+    (query, bytes / photons.max(1) as f64)
+}
+
+/// Costs within this fraction of the least count as equal.
+const TOLERANCE: f64 = 0.03;
+
+/// The depth in `1..=max_rel` with the least expected query cost plus memory
+/// (`BYTE_WEIGHT` lines per byte per photon). The optimum is often flat over two or three
+/// depths, so among the depths within `TOLERANCE` of the least cost the one with the least
+/// memory wins: the choice stays put when the input changes a little.
+pub fn cost_model(c: &[DepthCounters], photons: u64, max_rel: usize) -> usize {
+    let costs: Vec<(f64, f64)> = (1..=max_rel)
+        .map(|rel| {
+            let (query, bytes) = point_cost(c, rel, photons);
+            (query + BYTE_WEIGHT * bytes, bytes)
+        })
+        .collect();
+    let least = costs.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+    costs
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.0 <= least * (1.0 + TOLERANCE))
+        .min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
+        .map_or(max_rel.min(1), |(k, _)| k + 1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -314,6 +314,22 @@ impl HashTree {
             .collect()
     }
 
+    /// The chosen table depths in short: the root's, and the range and mean of the subtables'.
+    pub fn level_summary(&self) -> String {
+        let d = self.table_depths();
+        let Some((&root, subs)) = d.split_first() else {
+            return "no tables".into();
+        };
+        if subs.is_empty() {
+            return format!("root {root}");
+        }
+        let (lo, hi) = subs
+            .iter()
+            .fold((u32::MAX, 0), |(l, h), &x| (l.min(x), h.max(x)));
+        let mean = subs.iter().map(|&x| x as f64).sum::<f64>() / subs.len() as f64;
+        format!("root {root}, {} sub {lo}-{hi} (mean {mean:.1})", subs.len())
+    }
+
     /// Coordinates along `axis` of the cell faces at `depth` (at most `limit` of them): the
     /// split planes of that level, for boundary tests.
     pub fn cell_faces(&self, axis: usize, depth: usize, limit: usize) -> Vec<f32> {
