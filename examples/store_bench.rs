@@ -66,6 +66,10 @@ fn main() {
     println!();
 
     let mut levels: Vec<String> = Vec::new();
+    let captures = arg("--captures", "");
+    if !captures.is_empty() {
+        return bench_captures(&captures, base, &kinds);
+    }
     println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for d in &dists {
@@ -130,40 +134,7 @@ fn main() {
             if peer {
                 rows.push(measure_kiddo(&ph, &pts));
             }
-            let kd = rows
-                .iter()
-                .find(|r| r.kind == "kd-tree")
-                .map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps))
-                .unwrap_or((1.0, 1.0, 1.0, 1.0));
-            let kd8 = rows
-                .iter()
-                .find(|r| r.kind == "kd-tree (leaf 8)")
-                .map(|r| r.seg_qps)
-                .unwrap_or(f64::NAN);
-            for r in &rows {
-                let ratio = |a: f64, b: f64| {
-                    if a.is_finite() && b > 0.0 && a > 0.0 {
-                        format!("{:.2}", a / b)
-                    } else {
-                        "-".into()
-                    }
-                };
-                println!(
-                    "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
-                    r.kind,
-                    r.build_ms,
-                    r.bytes_per_photon,
-                    fmt_rate(r.point_qps),
-                    fmt_rate(r.seg_qps),
-                    r.hits_point,
-                    r.hits_seg,
-                    ratio(r.build_ms, kd.0),
-                    ratio(r.bytes_per_photon, kd.1),
-                    ratio(r.point_qps, kd.2),
-                    ratio(r.seg_qps, kd.3),
-                    ratio(r.seg_qps, kd8),
-                );
-            }
+            print_rows(d, n, &rows);
             // The answers must agree: same number of hits over the same queries.
             let reference = rows
                 .iter()
@@ -184,6 +155,134 @@ fn main() {
     println!("Table depths chosen by each level rule (the query rates are the rows above):");
     for l in &levels {
         println!("- {l}");
+    }
+}
+
+/// The hash tree once per level rule (the default rule's row is named plainly), the kd-tree at
+/// leaf size 8 besides the default, then the other kinds.
+fn configs_for(kinds: &[StoreKind], base: StoreParams) -> Vec<(String, StoreParams)> {
+    let mut configs = Vec::new();
+    for &kind in kinds {
+        let p = StoreParams { kind, ..base };
+        match kind {
+            StoreKind::HashTree => {
+                for rule in [LevelRule::CostModel, LevelRule::Paper] {
+                    let label = if rule == base.level_rule {
+                        kind.name().to_string()
+                    } else {
+                        format!("hash-tree ({})", rule.name())
+                    };
+                    configs.push((
+                        label,
+                        StoreParams {
+                            level_rule: rule,
+                            ..p
+                        },
+                    ));
+                }
+            }
+            StoreKind::KdTree => {
+                configs.push((kind.name().to_string(), p));
+                if p.leaf_size != 8 {
+                    configs.push(("kd-tree (leaf 8)".into(), StoreParams { leaf_size: 8, ..p }));
+                }
+            }
+            _ => configs.push((kind.name().to_string(), p)),
+        }
+    }
+    configs
+}
+
+/// The table depths each hash-tree configuration chooses on `ph`.
+fn level_lines(what: &str, ph: &Photons, configs: &[(String, StoreParams)]) -> Vec<String> {
+    configs
+        .iter()
+        .filter(|(_, p)| p.kind == StoreKind::HashTree)
+        .map(|(label, p)| {
+            let t = HashTree::new(&ph.centers, &ph.radii, p).expect("build");
+            format!(
+                "{what}: {label}: {} rule, tables at {}",
+                p.level_rule.name(),
+                t.level_summary()
+            )
+        })
+        .collect()
+}
+
+/// The same table for captured phases (`bpm-bench` writes them): their photons, light hits and
+/// light path segments.
+fn bench_captures(list: &str, base: StoreParams, kinds: &[StoreKind]) {
+    use bpm::render::capture::PhaseCapture;
+    println!("| capture | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut levels = Vec::new();
+    for path in list.split(',') {
+        let file = std::fs::File::open(path).expect("capture file");
+        let cap = PhaseCapture::read_from(&mut std::io::BufReader::new(file)).expect("capture");
+        let name = std::path::Path::new(path)
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let ph = Photons {
+            name: "capture",
+            centers: cap.centers,
+            radii: cap.radii,
+        };
+        let pts: Vec<Vec3> = cap.points.iter().map(|p| Vec3::from(*p)).collect();
+        let configs = configs_for(
+            &kinds
+                .iter()
+                .copied()
+                .filter(|k| *k != StoreKind::BruteForce)
+                .collect::<Vec<_>>(),
+            base,
+        );
+        levels.extend(level_lines(&name, &ph, &configs));
+        let rows = measure_all(&ph, &configs, &pts, &cap.segments);
+        print_rows(&name, ph.centers.len(), &rows);
+    }
+    println!();
+    println!("Table depths chosen by each level rule (the query rates are the rows above):");
+    for l in &levels {
+        println!("- {l}");
+    }
+}
+
+/// One table row per store, with its ratios to the kd-tree rows of the same set.
+fn print_rows(d: &str, n: usize, rows: &[Row]) {
+    let kd = rows
+        .iter()
+        .find(|r| r.kind == "kd-tree")
+        .map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps))
+        .unwrap_or((1.0, 1.0, 1.0, 1.0));
+    let kd8 = rows
+        .iter()
+        .find(|r| r.kind == "kd-tree (leaf 8)")
+        .map(|r| r.seg_qps)
+        .unwrap_or(f64::NAN);
+    for r in rows {
+        let ratio = |a: f64, b: f64| {
+            if a.is_finite() && b > 0.0 && a > 0.0 {
+                format!("{:.2}", a / b)
+            } else {
+                "-".into()
+            }
+        };
+        println!(
+            "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
+            r.kind,
+            r.build_ms,
+            r.bytes_per_photon,
+            fmt_rate(r.point_qps),
+            fmt_rate(r.seg_qps),
+            r.hits_point,
+            r.hits_seg,
+            ratio(r.build_ms, kd.0),
+            ratio(r.bytes_per_photon, kd.1),
+            ratio(r.point_qps, kd.2),
+            ratio(r.seg_qps, kd.3),
+            ratio(r.seg_qps, kd8),
+        );
     }
 }
 

@@ -19,6 +19,7 @@
 //!      bound the paper does not have: the cell references must stay within
 //!      `table_entry_budget` per chunk (spheres much larger than the cells, or a shallow leaf
 //!      covering `2^k` cells, would multiply them otherwise).
+//!
 //!    Inner nodes at the table's depth with at least `SUBTABLE_MIN_LEAVES` chunks get
 //!    next-level tables while `max_table_levels` allows (case 2); otherwise their chunks are
 //!    listed in their cell. Segments do not read the tables (they use the wide tree), so the
@@ -225,23 +226,17 @@ impl Planner<'_> {
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
-                let stride = (subtree_leaves.len() / 16_384).max(1);
-                let counters: Vec<levels::DepthCounters> = (0..=max_rel)
-                    .map(|rel| {
-                        let (r, o) = if rel == 0 {
-                            (0, 0)
-                        } else {
-                            refs_at(rel, stride)
-                        };
-                        levels::DepthCounters {
-                            nodes: nodes_at[rel],
-                            leaf_nodes: leaf_nodes_at[rel],
-                            refs: (r * stride as u64) as f64,
-                            overflow: (o * stride as u64) as f64,
-                        }
-                    })
-                    .collect();
-                levels::cost_model(&counters, top_photons(self.kd, node), max_rel)
+                let stride = (subtree_leaves.len() / 4096).max(1);
+                let counters = |rel: usize| {
+                    let (r, o) = refs_at(rel, stride);
+                    levels::DepthCounters {
+                        nodes: nodes_at[rel],
+                        leaf_nodes: leaf_nodes_at[rel],
+                        refs: (r * stride as u64) as f64,
+                        overflow: (o * stride as u64) as f64,
+                    }
+                };
+                levels::cost_model(counters, top_photons(self.kd, node), max_rel)
             }
         };
         let depth = dn + best;

@@ -208,21 +208,18 @@ const ENTRY_BYTES: f64 = 64.0 / 6.0;
 const BYTE_WEIGHT: f64 = 0.2;
 
 /// Expected cost of a point query that reaches this table, in cache lines, if it is laid
-/// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query probes one bucket (the load
-/// keeps probes at about one), scans the cell list of its cell, and scans the overflow list.
-/// Lists are estimated as the references over the non-empty cells, where a leaf above the depth
-/// covers all of its sub-cells. Photon tests (chunks whose bounds hold the point) hardly depend
-/// on the depth and segments use the wide tree whatever the tables, so neither moves the choice.
-pub fn point_cost(c: &[DepthCounters], rel: usize, photons: u64) -> (f64, f64) {
-    // Cells covered by leaves shallower than `rel`: each covers 2 sub-cells per level.
-    let shallow = c[1..rel]
-        .iter()
-        .fold(0.0, |acc, d| 2.0 * (acc + d.leaf_nodes as f64));
-    let cells = (c[rel].nodes as f64 + shallow).max(1.0);
-    let list = c[rel].refs / cells;
-    let query = LINE + BLOCK * (list / 16.0).max(1.0) + BLOCK * (c[rel].overflow / 16.0).ceil();
+/// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query
+/// probes one bucket (the load keeps probes at about one), scans the cell list of its cell, and
+/// scans the overflow list. Lists are estimated as the references over the non-empty cells,
+/// where a leaf above the depth covers all of its sub-cells (`shallow`, carried from the depths
+/// above). Photon tests (chunks whose bounds hold the point) hardly depend on the depth, and
+/// segments use the wide tree whatever the tables, so neither moves the choice.
+pub fn point_cost(c: &DepthCounters, shallow: f64, photons: u64) -> (f64, f64) {
+    let cells = (c.nodes as f64 + shallow).max(1.0);
+    let list = c.refs / cells;
+    let query = LINE + BLOCK * (list / 16.0).max(1.0) + BLOCK * (c.overflow / 16.0).ceil();
     let bytes = cells * ((list / 16.0).ceil().max(1.0) * BLOCK_BYTES + ENTRY_BYTES)
-        + (c[rel].overflow / 16.0).ceil() * BLOCK_BYTES;
+        + (c.overflow / 16.0).ceil() * BLOCK_BYTES;
     (query, bytes / photons.max(1) as f64)
 }
 
@@ -230,17 +227,32 @@ pub fn point_cost(c: &[DepthCounters], rel: usize, photons: u64) -> (f64, f64) {
 const TOLERANCE: f64 = 0.03;
 
 /// The depth in `1..=max_rel` with the least expected query cost plus memory
-/// (`BYTE_WEIGHT` lines per byte per photon). The optimum is often flat over two or three
-/// depths, so among the depths within `TOLERANCE` of the least cost the one with the least
-/// memory wins: the choice stays put when the input changes a little.
-pub fn cost_model(c: &[DepthCounters], photons: u64, max_rel: usize) -> usize {
-    let costs: Vec<(f64, f64)> = (1..=max_rel)
-        .map(|rel| {
-            let (query, bytes) = point_cost(c, rel, photons);
-            (query + BYTE_WEIGHT * bytes, bytes)
-        })
-        .collect();
-    let least = costs.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
+/// (`BYTE_WEIGHT` lines per byte per photon), from the counters of each depth. The optimum is
+/// often flat over two or three depths, so among the depths within `TOLERANCE` of the least
+/// cost the one with the least memory wins: the choice stays put when the input changes a
+/// little. Depths are visited from the top; once the cost has stayed above twice the least
+/// for three depths in a row (memory only grows further down), the rest are not counted.
+pub fn cost_model(
+    counters: impl Fn(usize) -> DepthCounters,
+    photons: u64,
+    max_rel: usize,
+) -> usize {
+    let mut costs: Vec<(f64, f64)> = Vec::with_capacity(max_rel);
+    let mut shallow = 0.0;
+    let mut least = f64::INFINITY;
+    let mut above = 0;
+    for rel in 1..=max_rel {
+        let c = counters(rel);
+        let (query, bytes) = point_cost(&c, shallow, photons);
+        let cost = query + BYTE_WEIGHT * bytes;
+        costs.push((cost, bytes));
+        shallow = 2.0 * (shallow + c.leaf_nodes as f64);
+        least = least.min(cost);
+        above = if cost > 2.0 * least { above + 1 } else { 0 };
+        if above == 3 {
+            break;
+        }
+    }
     costs
         .iter()
         .enumerate()
