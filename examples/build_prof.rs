@@ -1,47 +1,79 @@
-//! Builds one store kind many times over a captured phase's photons, for profilers and for
-//! build-time ratios: `cargo run --release --example build_prof -- CAPTURE [KIND] [REPS] [THREADS]`.
+//! Builds store kinds many times over a captured phase's photons or a benchmark set, for
+//! profilers and for build-time ratios, with the thread counts interleaved round by round:
+//! `cargo run --release --example build_prof -- CAPTURE|room:1000000 [KINDS] [REPS] [THREADS]`
+//! (KINDS and THREADS are comma-separated lists, e.g. `hash-tree,kd-tree` and `1,2`).
+#[path = "../tests/common/datasets.rs"]
+mod datasets;
 use bpm::render::capture::PhaseCapture;
 use bpm::*;
 use std::time::Instant;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let path = a
-        .get(1)
-        .expect("usage: build_prof CAPTURE [KIND] [REPS] [THREADS]");
-    let cap = PhaseCapture::read_from(&mut std::io::BufReader::new(
-        std::fs::File::open(path).unwrap(),
-    ))
-    .unwrap();
-    let kinds: Vec<StoreKind> = match a.get(2) {
-        Some(k) => vec![StoreKind::from_name(k).expect("a store kind")],
-        None => vec![
-            StoreKind::HashTree,
-            StoreKind::KdTree,
-            StoreKind::HashedGrid,
-        ],
-    };
-    let reps: usize = a.get(3).map(|s| s.parse().unwrap()).unwrap_or(20);
-    let threads: u32 = a.get(4).map(|s| s.parse().unwrap()).unwrap_or(1);
-    println!(
-        "{}: {} photons, {} reps, {} build threads",
-        path,
-        cap.centers.len(),
-        reps,
-        threads
-    );
-    for kind in kinds {
-        let params = StoreParams {
-            threads,
-            ..StoreParams::new(kind)
-        };
-        let mut best = f64::INFINITY;
-        for _ in 0..reps {
-            let t = Instant::now();
-            let s = build_store(&cap.centers, &cap.radii, &params).unwrap();
-            best = best.min(t.elapsed().as_secs_f64());
-            std::hint::black_box(&s);
+    let usage = "usage: build_prof CAPTURE|SET:N [KINDS] [REPS] [THREADS]";
+    let src = a.get(1).expect(usage);
+    let (centers, radii) = match src.split_once(':') {
+        Some((set, n)) => {
+            let n: usize = n.parse().expect(usage);
+            let ph = match set {
+                "room" => datasets::room(n, 1),
+                "caustic" => datasets::caustic(n, 1),
+                "uniform" => datasets::uniform(n, 1),
+                _ => panic!("{usage}"),
+            };
+            (ph.centers, ph.radii)
         }
-        println!("{:<12} best build {:8.2} ms", kind.name(), best * 1e3);
+        None => {
+            let cap = PhaseCapture::read_from(&mut std::io::BufReader::new(
+                std::fs::File::open(src).unwrap(),
+            ))
+            .unwrap();
+            (cap.centers, cap.radii)
+        }
+    };
+    let kinds: Vec<StoreKind> = a
+        .get(2)
+        .map(|s| s.as_str())
+        .unwrap_or("hash-tree,kd-tree,hashed-grid")
+        .split(',')
+        .map(|k| StoreKind::from_name(k).expect("a store kind"))
+        .collect();
+    let reps: usize = a.get(3).map(|s| s.parse().unwrap()).unwrap_or(20);
+    let threads: Vec<u32> = a
+        .get(4)
+        .map(|s| s.as_str())
+        .unwrap_or("1")
+        .split(',')
+        .map(|t| t.parse().unwrap())
+        .collect();
+    println!("{src}: {} photons, best of {reps}", centers.len());
+    let mut best = vec![f64::INFINITY; kinds.len() * threads.len()];
+    for _ in 0..reps {
+        for (k, &kind) in kinds.iter().enumerate() {
+            for (j, &t) in threads.iter().enumerate() {
+                let params = StoreParams {
+                    threads: t,
+                    ..StoreParams::new(kind)
+                };
+                let start = Instant::now();
+                let s = build_store(&centers, &radii, &params).unwrap();
+                let e = start.elapsed().as_secs_f64();
+                std::hint::black_box(&s);
+                let b = &mut best[k * threads.len() + j];
+                *b = b.min(e);
+            }
+        }
+    }
+    for (k, kind) in kinds.iter().enumerate() {
+        let one = best[k * threads.len()];
+        for (j, &t) in threads.iter().enumerate() {
+            let b = best[k * threads.len() + j];
+            println!(
+                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count)",
+                kind.name(),
+                b * 1e3,
+                one / b
+            );
+        }
     }
 }

@@ -200,6 +200,20 @@ impl PhotonBlocks {
         order: &[u32],
         runs: &[(u32, u32)],
     ) -> (Self, Vec<u32>) {
+        let gathered: Vec<([f32; 3], f32)> = order
+            .iter()
+            .map(|&i| (centers[i as usize], radii[i as usize]))
+            .collect();
+        Self::from_gathered(&gathered, order, runs)
+    }
+
+    /// [`PhotonBlocks::from_runs`] for photons already gathered in order: `gathered[k]` is the
+    /// centre and radius of photon `order[k]`.
+    pub fn from_gathered(
+        gathered: &[([f32; 3], f32)],
+        order: &[u32],
+        runs: &[(u32, u32)],
+    ) -> (Self, Vec<u32>) {
         let mut firsts = Vec::with_capacity(runs.len());
         let mut next = 0usize;
         for &(_, len) in runs {
@@ -218,15 +232,14 @@ impl PhotonBlocks {
         };
         for (&(start, len), &first) in runs.iter().zip(&firsts) {
             for k in 0..len as usize {
-                let id = order[start as usize + k];
-                let (c, r) = (centers[id as usize], radii[id as usize]);
+                let (c, r) = gathered[start as usize + k];
                 let slot = first as usize + k;
                 let (b, lane) = (&mut pb.blocks[slot / LANES], slot % LANES);
                 b.x[lane] = c[0];
                 b.y[lane] = c[1];
                 b.z[lane] = c[2];
                 b.r2[lane] = r * r;
-                pb.ids[slot / LANES][lane] = id;
+                pb.ids[slot / LANES][lane] = order[start as usize + k];
             }
         }
         (pb, firsts)

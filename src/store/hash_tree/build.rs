@@ -434,8 +434,13 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         max_depth: 0,
     };
     kd.split(0, n, 0);
-    let (photons, first_slots) =
-        PhotonBlocks::from_runs(input.centers, input.radii, &order, &kd.leaves);
+    // The photons in split-path order, gathered once in parallel: every later pass over them
+    // reads consecutive memory instead of jumping through `order`.
+    let gathered: Vec<([f32; 3], f32)> = order
+        .par_iter()
+        .map(|&i| (input.centers[i as usize], input.radii[i as usize]))
+        .collect();
+    let (photons, first_slots) = PhotonBlocks::from_gathered(&gathered, &order, &kd.leaves);
     let packed: Vec<u32> = kd
         .leaves
         .iter()
@@ -448,11 +453,18 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .leaves
         .par_iter()
         .map(|&(start, len)| {
-            (start..start + len).fold(Aabb::EMPTY, |b, slot| {
-                b.union(&input.sphere_bounds(order[slot as usize] as usize))
-            })
+            gathered[start as usize..(start + len) as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |b, &(c, r)| {
+                    b.union(&Aabb::inflated_sphere_bounds(
+                        Vec3::from(c),
+                        r,
+                        input.margin,
+                    ))
+                })
         })
         .collect();
+    drop(gathered);
 
     // 3b. The segment index: kd node bounds (children come after their parent), collapsed.
     let mut node_bounds = vec![Aabb::EMPTY; kd.nodes.len()];
