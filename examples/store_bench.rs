@@ -315,7 +315,15 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
         .collect()
 }
 
+/// A distribution by name; `NAME@F` moves it by F times its extent, `NAME~S` scales its radii
+/// by S (e.g. `room@20000`, `room~0.3`).
 fn make(d: &str, n: usize, seed: u64) -> Photons {
+    if let Some((base, f)) = d.split_once('@') {
+        return transform(make(base, n, seed), f.parse().expect("shift"), 1.0);
+    }
+    if let Some((base, f)) = d.split_once('~') {
+        return transform(make(base, n, seed), 0.0, f.parse().expect("radius scale"));
+    }
     match d {
         "room" => datasets::room(n, seed),
         "caustic" => datasets::caustic(n, seed),

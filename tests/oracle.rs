@@ -616,4 +616,17 @@ fn far_from_the_origin() {
         }
         check(&ph, default_params(), 77 + k as u64, 400);
     }
+    // The room, moved by (1e5, -3e4, 7e4): centres on an f32 grid of about 8 mm with
+    // radii of a few mm.
+    let mut ph = datasets::room(30_000, 9);
+    for c in ph.centers.iter_mut() {
+        *c = [c[0] + 1e5, c[1] - 3e4, c[2] + 7e4];
+    }
+    for level_rule in [LevelRule::CostModel, LevelRule::Paper] {
+        let params = StoreParams {
+            level_rule,
+            ..default_params()
+        };
+        check(&ph, params, 79, 600);
+    }
 }

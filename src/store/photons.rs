@@ -7,6 +7,7 @@
 
 use crate::geom::{point_in_ball, segment_enters_ball, LocalSegment, SegmentF64, SegmentHit};
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 use wide::{f32x8, CmpLe};
 
 pub const LANES: usize = 8;
@@ -230,18 +231,40 @@ impl PhotonBlocks {
             ids: vec![[u32::MAX; LANES]; blocks],
             photons: order.len(),
         };
-        for (&(start, len), &first) in runs.iter().zip(&firsts) {
-            for k in 0..len as usize {
-                let (c, r) = gathered[start as usize + k];
-                let slot = first as usize + k;
-                let (b, lane) = (&mut pb.blocks[slot / LANES], slot % LANES);
-                b.x[lane] = c[0];
-                b.y[lane] = c[1];
-                b.z[lane] = c[2];
-                b.r2[lane] = r * r;
-                pb.ids[slot / LANES][lane] = order[start as usize + k];
-            }
-        }
+        // Blocks are filled in parallel: each takes the runs that overlap it (runs are sorted
+        // and disjoint, so the first one is found by bisection).
+        pb.blocks
+            .par_iter_mut()
+            .zip(pb.ids.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, (block, ids))| {
+                let (lo, hi) = (b * LANES, (b + 1) * LANES);
+                // First run ending after `lo` (ends are sorted like the starts).
+                let (mut r, mut top) = (0, runs.len());
+                while r < top {
+                    let mid = (r + top) / 2;
+                    if firsts[mid] as usize + runs[mid].1 as usize <= lo {
+                        r = mid + 1;
+                    } else {
+                        top = mid;
+                    }
+                }
+                while r < runs.len() && (firsts[r] as usize) < hi {
+                    let (start, len) = (runs[r].0 as usize, runs[r].1 as usize);
+                    let first = firsts[r] as usize;
+                    for slot in first.max(lo)..(first + len).min(hi) {
+                        let k = start + slot - first;
+                        let (c, rad) = gathered[k];
+                        let lane = slot - lo;
+                        block.x[lane] = c[0];
+                        block.y[lane] = c[1];
+                        block.z[lane] = c[2];
+                        block.r2[lane] = rad * rad;
+                        ids[lane] = order[k];
+                    }
+                    r += 1;
+                }
+            });
         (pb, firsts)
     }
 

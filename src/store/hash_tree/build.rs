@@ -448,7 +448,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .map(|(&(_, len), &b)| refs::pack(b, len))
         .collect();
 
-    // 3. Leaf sphere bounds.
+    // 3. Chunk sphere bounds, relative to the root cell's corner `levels.min`: differences of
+    // nearby f32 coordinates are exact or round by an ulp of the extent, so the bounds stay as
+    // tight far from the origin as at it (in world coordinates they would round to the ulps
+    // of the coordinates, which can exceed the radii). Grown by the margin, rounded outwards.
     let leaves: Vec<Aabb> = kd
         .leaves
         .par_iter()
@@ -457,7 +460,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
                 .iter()
                 .fold(Aabb::EMPTY, |b, &(c, r)| {
                     b.union(&Aabb::inflated_sphere_bounds(
-                        Vec3::from(c),
+                        Vec3::from(c) - levels.min,
                         r,
                         input.margin,
                     ))
@@ -512,7 +515,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // 4. Which depths get tables.
     let leaf_u: Vec<(Vec3, Vec3)> = leaves
         .par_iter()
-        .map(|l| (levels.normalise(l.min), levels.normalise(l.max)))
+        .map(|l| (levels.normalise_local(l.min), levels.normalise_local(l.max)))
         .collect();
     let mut planner = Planner {
         kd: &kd,

@@ -44,13 +44,16 @@ const STEPS: f32 = 255.0;
 impl WideNode {
     fn new(children: &[(Aabb, u32, bool)]) -> WideNode {
         let b = children.iter().fold(Aabb::EMPTY, |acc, c| acc.union(&c.0));
-        // One step is 1/255 of the box, grown until 255 steps (as the query evaluates them)
-        // reach its far side.
+        // One step is 1/255 of the box, grown until 255 steps reach its far side. The steps
+        // are chosen by exact arithmetic (f64 holds every sum of an f32 and a small multiple
+        // of an f32 step exactly enough); the query's f32 evaluation errs by ulps of the
+        // extent, far inside its `eps`.
         let mut step = ((b.max - b.min) * (1.0 / STEPS) * (1.0 + 4.0 * f32::EPSILON))
             .max(Vec3::splat(f32::MIN_POSITIVE));
+        let at = |base: f32, q: u8, step: f32| base as f64 + q as f64 * step as f64;
         if !children.is_empty() {
             for a in 0..3 {
-                while b.min[a] + STEPS * step[a] < b.max[a] {
+                while at(b.min[a], 255, step[a]) < b.max[a] as f64 {
                     step[a] *= 1.0 + 1.0 / 1024.0;
                 }
             }
@@ -66,14 +69,13 @@ impl WideNode {
         };
         for (k, &(cb, child, leaf)) in children.iter().enumerate() {
             for a in 0..3 {
-                // Outwards: the dequantised box (base + q * step, evaluated as the query does)
-                // must contain the child's box.
+                // Outwards: the dequantised box must contain the child's box.
                 let mut ql = ((cb.min[a] - b.min[a]) / step[a]).floor().clamp(0.0, STEPS) as u8;
-                while ql > 0 && node.base[a] + ql as f32 * step[a] > cb.min[a] {
+                while ql > 0 && at(b.min[a], ql, step[a]) > cb.min[a] as f64 {
                     ql -= 1;
                 }
                 let mut qh = ((cb.max[a] - b.min[a]) / step[a]).ceil().clamp(0.0, STEPS) as u8;
-                while qh < 255 && node.base[a] + qh as f32 * step[a] < cb.max[a] {
+                while qh < 255 && at(b.min[a], qh, step[a]) < cb.max[a] as f64 {
                     qh += 1;
                 }
                 node.lo[a][k] = ql;
@@ -87,22 +89,14 @@ impl WideNode {
         node
     }
 
-    /// The dequantised bounds of child `k` (for checks).
+    /// The dequantised bounds of child `k`, exactly (for checks).
     #[cfg(test)]
-    fn child_bounds(&self, k: usize) -> Aabb {
-        let f = |q: u8, a: usize| self.base[a] + q as f32 * self.step[a];
-        Aabb {
-            min: Vec3::new(
-                f(self.lo[0][k], 0),
-                f(self.lo[1][k], 1),
-                f(self.lo[2][k], 2),
-            ),
-            max: Vec3::new(
-                f(self.hi[0][k], 0),
-                f(self.hi[1][k], 1),
-                f(self.hi[2][k], 2),
-            ),
-        }
+    fn child_bounds(&self, k: usize) -> [[f64; 3]; 2] {
+        let f = |q: u8, a: usize| self.base[a] as f64 + q as f64 * self.step[a] as f64;
+        [
+            [0, 1, 2].map(|a| f(self.lo[a][k], a)),
+            [0, 1, 2].map(|a| f(self.hi[a][k], a)),
+        ]
     }
 }
 
@@ -264,9 +258,11 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
 /// 64 levels deep (60 kd levels plus the splitting of long leaves).
 const STACK: usize = 7 * 64 + 1;
 
-/// Appends the hits of every chunk under node 0 whose bounds the segment meets.
+/// Appends the hits of every chunk under node 0 whose bounds the segment meets. Bounds are
+/// relative to `min` (the root cell's corner).
 pub fn query(
     nodes: &[WideNode],
+    min: Vec3,
     photons: &PhotonBlocks,
     exact: &SegmentF64,
     s: &LocalSegment,
@@ -284,6 +280,9 @@ pub fn query(
     let t_end = f32x8::splat(s.t_end);
     let flat = s.dir.to_array().map(|d| d == 0.0);
     let neg = s.inv_dir.to_array().map(|i| i < 0.0);
+    // The frame's origin relative to `min`: a difference of nearby f32 values (ulps of the
+    // extent).
+    let o_local = s.origin - min;
     let mut stack = [0u32; STACK];
     let mut sp = 1;
     let mut pending = [0u32; PENDING];
@@ -297,7 +296,7 @@ pub fn query(
         for a in 0..3 {
             let ql = steps(&node.lo[a]);
             let qh = steps(&node.hi[a]);
-            let c = (node.base[a] - s.origin[a]) - s.start[a];
+            let c = (node.base[a] - o_local[a]) - s.start[a];
             if flat[a] {
                 let step = f32x8::splat(node.step[a]);
                 ok = ok
@@ -415,10 +414,12 @@ mod tests {
             let node = WideNode::new(&children);
             for (k, c) in children.iter().enumerate() {
                 let q = node.child_bounds(k);
-                assert!(
-                    q.min.cmple(c.0.min).all() && q.max.cmpge(c.0.max).all(),
-                    "{q:?} {c:?}"
-                );
+                for a in 0..3 {
+                    assert!(
+                        q[0][a] <= c.0.min[a] as f64 && q[1][a] >= c.0.max[a] as f64,
+                        "{q:?} {c:?}"
+                    );
+                }
             }
         }
     }

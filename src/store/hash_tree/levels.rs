@@ -87,6 +87,13 @@ impl Levels {
         (p - self.min) * self.inv_ext
     }
 
+    /// Normalised coordinates of a point given relative to `min` (the same mapping as
+    /// [`Levels::normalise`] after its subtraction).
+    #[inline(always)]
+    pub fn normalise_local(&self, d: Vec3) -> Vec3 {
+        d * self.inv_ext
+    }
+
     /// Cell of normalised `u` at `depth`, per axis.
     #[inline(always)]
     pub fn cell(&self, u: Vec3, depth: usize) -> [u32; 3] {

@@ -228,7 +228,7 @@ impl PhotonStore for HashTree {
             return;
         };
         let local = LocalSegment::new(&s, t0, t1, &self.bounds);
-        bvh::query(&self.wide, &self.photons, &s, &local, out);
+        bvh::query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
     }
 
     fn stats(&self) -> StoreStats {
