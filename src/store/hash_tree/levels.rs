@@ -212,7 +212,7 @@ const BLOCK_BYTES: f64 = 160.0;
 /// Bytes of one table entry: 64-byte buckets of 8 slots at a load of at most 3/4.
 const ENTRY_BYTES: f64 = 64.0 / 6.0;
 /// What one byte per photon of memory is worth in query cost (lines per query).
-const BYTE_WEIGHT: f64 = 0.12;
+const BYTE_WEIGHT: f64 = 0.2;
 
 /// Expected cost of a point query that reaches this table, in cache lines, if it is laid
 /// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query
@@ -231,7 +231,7 @@ pub fn point_cost(c: &DepthCounters, shallow: f64, photons: u64) -> (f64, f64) {
 }
 
 /// Costs within this fraction of the least count as equal.
-const TOLERANCE: f64 = 0.02;
+const TOLERANCE: f64 = 0.03;
 
 /// The depth in `1..=max_rel` with the least expected query cost plus memory
 /// (`BYTE_WEIGHT` lines per byte per photon), from the counters of each depth. The optimum is
