@@ -362,9 +362,16 @@ fn fmt_rate(r: f64) -> String {
     }
 }
 
-/// Best of `ROUNDS` runs over the same queries; the rounds of all kinds are interleaved so that
-/// load from elsewhere on this shared machine hits every kind alike.
-const ROUNDS: usize = 5;
+/// Best of `--rounds` runs (default 5) over the same queries; the rounds of all kinds are
+/// interleaved so that load from elsewhere on this shared machine hits every kind alike.
+fn rounds() -> usize {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == "--rounds")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(5)
+}
 
 fn measure_all(
     ph: &Photons,
@@ -378,7 +385,7 @@ fn measure_all(
         let params = *params;
         let mut build_ms = f64::INFINITY;
         let mut store: Option<Box<dyn PhotonStore>> = None;
-        for _ in 0..3 {
+        for _ in 0..rounds().min(5) {
             let t = Instant::now();
             let s = build_store(&ph.centers, &ph.radii, &params).expect("build");
             build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
@@ -399,7 +406,7 @@ fn measure_all(
     }
     let mut out: Vec<u32> = Vec::with_capacity(4096);
     let mut sout: Vec<SegmentHit> = Vec::with_capacity(4096);
-    for _ in 0..ROUNDS {
+    for _ in 0..rounds() {
         for (store, row) in stores.iter().zip(rows.iter_mut()) {
             // The oracle is O(n) per query: give it a slice of the queries.
             let brute = store.kind() == StoreKind::BruteForce;
@@ -457,7 +464,7 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
     let pts = &pts[..(pts.len() / 10).max(pts.len().min(1000))];
     let mut hits = 0usize;
     let mut point_qps = 0.0f64;
-    for _ in 0..ROUNDS {
+    for _ in 0..rounds() {
         hits = 0;
         let t = Instant::now();
         for p in pts {
