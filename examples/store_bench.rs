@@ -6,6 +6,8 @@
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 
+use bpm::store::hash_tree::HashTree;
+use bpm::store::LevelRule;
 use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
 use datasets::{Photons, Rng};
 use glam::Vec3;
@@ -53,56 +55,86 @@ fn main() {
     base.max_table_depth = arg("--table-depth", "24").parse().unwrap();
     base.max_table_levels = arg("--table-levels", "2").parse().unwrap();
     base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();
+    base.level_rule = LevelRule::from_name(&arg("--level-rule", "cost-model")).expect("level rule");
+    // Moves every set by this many times its extent (along (1, -0.3, 0.7)), and scales radii.
+    let shift_extents: f32 = arg("--shift-extents", "0").parse().unwrap();
+    let radius_scale: f32 = arg("--radius-scale", "1").parse().unwrap();
     base.threads = threads as u32;
     let peer = !args.iter().any(|a| a == "--no-peer");
     let seg_kind = arg("--segment-kind", "volume");
-    println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall)");
+    println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall; short: from a photon, up to 4 mean radii long)");
     println!();
 
-    println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut levels: Vec<String> = Vec::new();
+    let captures = arg("--captures", "");
+    if !captures.is_empty() {
+        return bench_captures(&captures, base, &kinds);
+    }
+    println!("| dist | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for d in &dists {
         for &n in &sizes {
-            let ph = make(d, n, 1);
-            let probe = make(d, points.max(segments), 2);
+            let ph = transform(make(d, n, 1), shift_extents, radius_scale);
+            let probe = transform(
+                make(d, points.max(segments), 2),
+                shift_extents,
+                radius_scale,
+            );
             let mut rng = Rng(3);
             let pts: Vec<Vec3> = (0..points)
                 .map(|i| Vec3::from(probe.centers[i % probe.centers.len()]))
                 .collect();
             let segs = make_segments(&seg_kind, &probe, segments, &mut rng);
+            // The hash tree once per level rule (the default rule's row is named plainly), the
+            // kd-tree at leaf size 8 besides the default, then the other kinds.
+            let mut configs = Vec::new();
+            for &kind in &kinds {
+                let p = StoreParams { kind, ..base };
+                match kind {
+                    StoreKind::HashTree => {
+                        for rule in [LevelRule::CostModel, LevelRule::Paper] {
+                            let label = if rule == base.level_rule {
+                                kind.name().to_string()
+                            } else {
+                                format!("hash-tree ({})", rule.name())
+                            };
+                            configs.push((
+                                label,
+                                StoreParams {
+                                    level_rule: rule,
+                                    ..p
+                                },
+                            ));
+                        }
+                    }
+                    StoreKind::KdTree => {
+                        configs.push((kind.name().to_string(), p));
+                        if p.leaf_size != 8 {
+                            configs.push((
+                                "kd-tree (leaf 8)".into(),
+                                StoreParams { leaf_size: 8, ..p },
+                            ));
+                        }
+                    }
+                    _ => configs.push((kind.name().to_string(), p)),
+                }
+            }
+            for (label, p) in &configs {
+                if p.kind == StoreKind::HashTree {
+                    let t = HashTree::new(&ph.centers, &ph.radii, p).expect("build");
+                    levels.push(format!(
+                        "{d} {n}: {label}: {} rule, tables at {}",
+                        p.level_rule.name(),
+                        t.level_summary()
+                    ));
+                }
+            }
             let mut rows = Vec::new();
-            rows.extend(measure_all(&ph, &kinds, base, &pts, &segs));
+            rows.extend(measure_all(&ph, &configs, &pts, &segs));
             if peer {
                 rows.push(measure_kiddo(&ph, &pts));
             }
-            let kd = rows
-                .iter()
-                .find(|r| r.kind == "kd-tree")
-                .map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps))
-                .unwrap_or((1.0, 1.0, 1.0, 1.0));
-            for r in &rows {
-                let ratio = |a: f64, b: f64| {
-                    if a.is_finite() && b > 0.0 && a > 0.0 {
-                        format!("{:.2}", a / b)
-                    } else {
-                        "-".into()
-                    }
-                };
-                println!(
-                    "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} |",
-                    r.kind,
-                    r.build_ms,
-                    r.bytes_per_photon,
-                    fmt_rate(r.point_qps),
-                    fmt_rate(r.seg_qps),
-                    r.hits_point,
-                    r.hits_seg,
-                    ratio(r.build_ms, kd.0),
-                    ratio(r.bytes_per_photon, kd.1),
-                    ratio(r.point_qps, kd.2),
-                    ratio(r.seg_qps, kd.3),
-                );
-            }
+            print_rows(d, n, &rows);
             // The answers must agree: same number of hits over the same queries.
             let reference = rows
                 .iter()
@@ -119,6 +151,139 @@ fn main() {
             }
         }
     }
+    println!();
+    println!("Table depths chosen by each level rule (the query rates are the rows above):");
+    for l in &levels {
+        println!("- {l}");
+    }
+}
+
+/// The hash tree once per level rule (the default rule's row is named plainly), the kd-tree at
+/// leaf size 8 besides the default, then the other kinds.
+fn configs_for(kinds: &[StoreKind], base: StoreParams) -> Vec<(String, StoreParams)> {
+    let mut configs = Vec::new();
+    for &kind in kinds {
+        let p = StoreParams { kind, ..base };
+        match kind {
+            StoreKind::HashTree => {
+                for rule in [LevelRule::CostModel, LevelRule::Paper] {
+                    let label = if rule == base.level_rule {
+                        kind.name().to_string()
+                    } else {
+                        format!("hash-tree ({})", rule.name())
+                    };
+                    configs.push((
+                        label,
+                        StoreParams {
+                            level_rule: rule,
+                            ..p
+                        },
+                    ));
+                }
+            }
+            StoreKind::KdTree => {
+                configs.push((kind.name().to_string(), p));
+                if p.leaf_size != 8 {
+                    configs.push(("kd-tree (leaf 8)".into(), StoreParams { leaf_size: 8, ..p }));
+                }
+            }
+            _ => configs.push((kind.name().to_string(), p)),
+        }
+    }
+    configs
+}
+
+/// The table depths each hash-tree configuration chooses on `ph`.
+fn level_lines(what: &str, ph: &Photons, configs: &[(String, StoreParams)]) -> Vec<String> {
+    configs
+        .iter()
+        .filter(|(_, p)| p.kind == StoreKind::HashTree)
+        .map(|(label, p)| {
+            let t = HashTree::new(&ph.centers, &ph.radii, p).expect("build");
+            format!(
+                "{what}: {label}: {} rule, tables at {}",
+                p.level_rule.name(),
+                t.level_summary()
+            )
+        })
+        .collect()
+}
+
+/// The same table for captured phases (`bpm-bench` writes them): their photons, light hits and
+/// light path segments.
+fn bench_captures(list: &str, base: StoreParams, kinds: &[StoreKind]) {
+    use bpm::render::capture::PhaseCapture;
+    println!("| capture | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut levels = Vec::new();
+    for path in list.split(',') {
+        let file = std::fs::File::open(path).expect("capture file");
+        let cap = PhaseCapture::read_from(&mut std::io::BufReader::new(file)).expect("capture");
+        let name = std::path::Path::new(path)
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let ph = Photons {
+            name: "capture",
+            centers: cap.centers,
+            radii: cap.radii,
+        };
+        let pts: Vec<Vec3> = cap.points.iter().map(|p| Vec3::from(*p)).collect();
+        let configs = configs_for(
+            &kinds
+                .iter()
+                .copied()
+                .filter(|k| *k != StoreKind::BruteForce)
+                .collect::<Vec<_>>(),
+            base,
+        );
+        levels.extend(level_lines(&name, &ph, &configs));
+        let rows = measure_all(&ph, &configs, &pts, &cap.segments);
+        print_rows(&name, ph.centers.len(), &rows);
+    }
+    println!();
+    println!("Table depths chosen by each level rule (the query rates are the rows above):");
+    for l in &levels {
+        println!("- {l}");
+    }
+}
+
+/// One table row per store, with its ratios to the kd-tree rows of the same set.
+fn print_rows(d: &str, n: usize, rows: &[Row]) {
+    let kd = rows
+        .iter()
+        .find(|r| r.kind == "kd-tree")
+        .map(|r| (r.build_ms, r.bytes_per_photon, r.point_qps, r.seg_qps))
+        .unwrap_or((1.0, 1.0, 1.0, 1.0));
+    let kd8 = rows
+        .iter()
+        .find(|r| r.kind == "kd-tree (leaf 8)")
+        .map(|r| r.seg_qps)
+        .unwrap_or(f64::NAN);
+    for r in rows {
+        let ratio = |a: f64, b: f64| {
+            if a.is_finite() && b > 0.0 && a > 0.0 {
+                format!("{:.2}", a / b)
+            } else {
+                "-".into()
+            }
+        };
+        println!(
+            "| {d} | {n} | {} | {:.1} | {:.1} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} |",
+            r.kind,
+            r.build_ms,
+            r.bytes_per_photon,
+            fmt_rate(r.point_qps),
+            fmt_rate(r.seg_qps),
+            r.hits_point,
+            r.hits_seg,
+            ratio(r.build_ms, kd.0),
+            ratio(r.bytes_per_photon, kd.1),
+            ratio(r.point_qps, kd.2),
+            ratio(r.seg_qps, kd.3),
+            ratio(r.seg_qps, kd8),
+        );
+    }
 }
 
 fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Vec<Segment> {
@@ -130,8 +295,13 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
     let pad = ((hi - lo).max_element() * 0.25 - (hi - lo)).max(Vec3::ZERO) * 0.5;
     let (lo, hi) = (lo - pad, hi + pad);
     let diag = (hi - lo).length();
+    let mean_r = probe.radii.iter().sum::<f32>() / probe.radii.len().max(1) as f32;
     (0..count)
         .map(|_| match kind {
+            "short" => {
+                let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
+                Segment::new(a, Vec3::from(rng.unit_vec()), 0.0, rng.f32() * 4.0 * mean_r)
+            }
             "chord" => {
                 let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
                 let b = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
@@ -145,7 +315,15 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
         .collect()
 }
 
+/// A distribution by name; `NAME@F` moves it by F times its extent, `NAME~S` scales its radii
+/// by S (e.g. `room@20000`, `room~0.3`).
 fn make(d: &str, n: usize, seed: u64) -> Photons {
+    if let Some((base, f)) = d.split_once('@') {
+        return transform(make(base, n, seed), f.parse().expect("shift"), 1.0);
+    }
+    if let Some((base, f)) = d.split_once('~') {
+        return transform(make(base, n, seed), 0.0, f.parse().expect("radius scale"));
+    }
     match d {
         "room" => datasets::room(n, seed),
         "caustic" => datasets::caustic(n, seed),
@@ -154,6 +332,24 @@ fn make(d: &str, n: usize, seed: u64) -> Photons {
         "wide-radii" => datasets::wide_radii(n, seed),
         other => panic!("unknown distribution {other}"),
     }
+}
+
+/// Moves the photons by `shift` times the extent of their centres (along (1, -0.3, 0.7), as a
+/// scene in real-world coordinates) and scales the radii.
+fn transform(mut ph: Photons, shift: f32, radius_scale: f32) -> Photons {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for c in &ph.centers {
+        lo = lo.min(Vec3::from(*c));
+        hi = hi.max(Vec3::from(*c));
+    }
+    let offset = Vec3::new(1.0, -0.3, 0.7) * (hi - lo).max_element() * shift;
+    for c in ph.centers.iter_mut() {
+        *c = (Vec3::from(*c) + offset).to_array();
+    }
+    for r in ph.radii.iter_mut() {
+        *r *= radius_scale;
+    }
+    ph
 }
 
 fn fmt_rate(r: f64) -> String {
@@ -166,24 +362,30 @@ fn fmt_rate(r: f64) -> String {
     }
 }
 
-/// Best of `ROUNDS` runs over the same queries; the rounds of all kinds are interleaved so that
-/// load from elsewhere on this shared machine hits every kind alike.
-const ROUNDS: usize = 5;
+/// Best of `--rounds` runs (default 5) over the same queries; the rounds of all kinds are
+/// interleaved so that load from elsewhere on this shared machine hits every kind alike.
+fn rounds() -> usize {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == "--rounds")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(5)
+}
 
 fn measure_all(
     ph: &Photons,
-    kinds: &[StoreKind],
-    base: StoreParams,
+    configs: &[(String, StoreParams)],
     pts: &[Vec3],
     segs: &[Segment],
 ) -> Vec<Row> {
     let mut stores = Vec::new();
     let mut rows = Vec::new();
-    for &kind in kinds {
-        let params = StoreParams { kind, ..base };
+    for (label, params) in configs {
+        let params = *params;
         let mut build_ms = f64::INFINITY;
         let mut store: Option<Box<dyn PhotonStore>> = None;
-        for _ in 0..3 {
+        for _ in 0..rounds().min(5) {
             let t = Instant::now();
             let s = build_store(&ph.centers, &ph.radii, &params).expect("build");
             build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
@@ -191,7 +393,7 @@ fn measure_all(
         }
         let store = store.unwrap();
         rows.push(Row {
-            kind: kind.name().into(),
+            kind: label.clone(),
             build_ms,
             bytes_per_photon: store.stats().bytes as f64 / ph.centers.len() as f64,
             point_qps: 0.0,
@@ -204,7 +406,7 @@ fn measure_all(
     }
     let mut out: Vec<u32> = Vec::with_capacity(4096);
     let mut sout: Vec<SegmentHit> = Vec::with_capacity(4096);
-    for _ in 0..ROUNDS {
+    for _ in 0..rounds() {
         for (store, row) in stores.iter().zip(rows.iter_mut()) {
             // The oracle is O(n) per query: give it a slice of the queries.
             let brute = store.kind() == StoreKind::BruteForce;
@@ -262,7 +464,7 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
     let pts = &pts[..(pts.len() / 10).max(pts.len().min(1000))];
     let mut hits = 0usize;
     let mut point_qps = 0.0f64;
-    for _ in 0..ROUNDS {
+    for _ in 0..rounds() {
         hits = 0;
         let t = Instant::now();
         for p in pts {

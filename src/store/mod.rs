@@ -61,6 +61,34 @@ impl TryFrom<u32> for StoreKind {
     }
 }
 
+/// How the hash tree chooses the depths of its tables.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum LevelRule {
+    /// The least expected point-query cost (probes, list lengths) plus memory, from the
+    /// build's counters per depth.
+    #[default]
+    CostModel = 0,
+    /// The paper's rule: the depth with the most leaves no deeper than `max_table_depth`,
+    /// capped by `table_entry_budget`.
+    Paper = 1,
+}
+
+impl LevelRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            LevelRule::CostModel => "cost-model",
+            LevelRule::Paper => "paper",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<LevelRule> {
+        [LevelRule::CostModel, LevelRule::Paper]
+            .into_iter()
+            .find(|r| r.name() == s)
+    }
+}
+
 /// Build parameters. Each kind reads the fields that concern it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StoreParams {
@@ -74,8 +102,11 @@ pub struct StoreParams {
     /// Hash tree: the deepest level, relative to its node, that a table may be laid on (<= 30).
     pub max_table_depth: u32,
     /// Hash tree: a table level is admissible while its estimated cell entries stay within this
-    /// many per leaf of the subtree (guards against shallow leaves covering 2^k cells).
+    /// many per leaf of the subtree (guards against shallow leaves covering 2^k cells). Read
+    /// by the paper's level rule only.
     pub table_entry_budget: f32,
+    /// Hash tree: how the table depths are chosen.
+    pub level_rule: LevelRule,
     /// Hash tree: a leaf whose sphere bounds cover more cells of a table than this goes into the
     /// table's overflow list (tested by every query reaching that table) instead.
     pub overflow_cells: u32,
@@ -93,6 +124,7 @@ impl StoreParams {
             max_table_levels: 2,
             max_table_depth: 24,
             table_entry_budget: 4.0,
+            level_rule: LevelRule::CostModel,
             overflow_cells: 512,
             grid_cell_scale: 1.0,
             threads: 0,
@@ -279,6 +311,44 @@ pub(crate) fn validate<'a>(
         bounds,
         margin,
     })
+}
+
+/// Tells segments whose f64 rounding may reach beyond the pruning margin of a store (coordinates
+/// or `tmin` near 1e30 and beyond, compared with a small store); those are answered by testing
+/// every photon. Computed once per store from its (inflated) bounds.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SegmentGuard {
+    magnitude: f64,
+    limit: f64,
+}
+
+impl SegmentGuard {
+    pub fn new(bounds: &Aabb) -> SegmentGuard {
+        if bounds.is_empty() {
+            return SegmentGuard {
+                magnitude: 0.0,
+                limit: 0.0,
+            };
+        }
+        let magnitude = bounds
+            .min
+            .abs()
+            .max(bounds.max.abs())
+            .as_dvec3()
+            .element_sum();
+        // The bounds hold the raw extent plus four margins: 0.9 of it is below the margin.
+        let margin = bounds.extent().max_element() as f64 * PRUNE_MARGIN_REL as f64 * 0.9;
+        SegmentGuard {
+            magnitude,
+            limit: margin * 0.25,
+        }
+    }
+
+    #[inline(always)]
+    pub fn exceeded(&self, s: &crate::geom::SegmentF64) -> bool {
+        let reach = s.rounding_reach(self.magnitude);
+        !reach.is_finite() || reach > self.limit
+    }
 }
 
 /// Runs `f` on a pool of `threads` threads, or on the global pool for 0.

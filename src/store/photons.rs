@@ -7,6 +7,7 @@
 
 use crate::geom::{point_in_ball, segment_enters_ball, LocalSegment, SegmentF64, SegmentHit};
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 use wide::{f32x8, CmpLe};
 
 pub const LANES: usize = 8;
@@ -200,6 +201,20 @@ impl PhotonBlocks {
         order: &[u32],
         runs: &[(u32, u32)],
     ) -> (Self, Vec<u32>) {
+        let gathered: Vec<([f32; 3], f32)> = order
+            .iter()
+            .map(|&i| (centers[i as usize], radii[i as usize]))
+            .collect();
+        Self::from_gathered(&gathered, order, runs)
+    }
+
+    /// [`PhotonBlocks::from_runs`] for photons already gathered in order: `gathered[k]` is the
+    /// centre and radius of photon `order[k]`.
+    pub fn from_gathered(
+        gathered: &[([f32; 3], f32)],
+        order: &[u32],
+        runs: &[(u32, u32)],
+    ) -> (Self, Vec<u32>) {
         let mut firsts = Vec::with_capacity(runs.len());
         let mut next = 0usize;
         for &(_, len) in runs {
@@ -216,19 +231,40 @@ impl PhotonBlocks {
             ids: vec![[u32::MAX; LANES]; blocks],
             photons: order.len(),
         };
-        for (&(start, len), &first) in runs.iter().zip(&firsts) {
-            for k in 0..len as usize {
-                let id = order[start as usize + k];
-                let (c, r) = (centers[id as usize], radii[id as usize]);
-                let slot = first as usize + k;
-                let (b, lane) = (&mut pb.blocks[slot / LANES], slot % LANES);
-                b.x[lane] = c[0];
-                b.y[lane] = c[1];
-                b.z[lane] = c[2];
-                b.r2[lane] = r * r;
-                pb.ids[slot / LANES][lane] = id;
-            }
-        }
+        // Blocks are filled in parallel: each takes the runs that overlap it (runs are sorted
+        // and disjoint, so the first one is found by bisection).
+        pb.blocks
+            .par_iter_mut()
+            .zip(pb.ids.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, (block, ids))| {
+                let (lo, hi) = (b * LANES, (b + 1) * LANES);
+                // First run ending after `lo` (ends are sorted like the starts).
+                let (mut r, mut top) = (0, runs.len());
+                while r < top {
+                    let mid = (r + top) / 2;
+                    if firsts[mid] as usize + runs[mid].1 as usize <= lo {
+                        r = mid + 1;
+                    } else {
+                        top = mid;
+                    }
+                }
+                while r < runs.len() && (firsts[r] as usize) < hi {
+                    let (start, len) = (runs[r].0 as usize, runs[r].1 as usize);
+                    let first = firsts[r] as usize;
+                    for slot in first.max(lo)..(first + len).min(hi) {
+                        let k = start + slot - first;
+                        let (c, rad) = gathered[k];
+                        let lane = slot - lo;
+                        block.x[lane] = c[0];
+                        block.y[lane] = c[1];
+                        block.z[lane] = c[2];
+                        block.r2[lane] = rad * rad;
+                        ids[lane] = order[k];
+                    }
+                    r += 1;
+                }
+            });
         (pb, firsts)
     }
 
@@ -265,6 +301,31 @@ impl PhotonBlocks {
             unsafe {
                 std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p);
                 std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(64));
+            }
+        }
+    }
+
+    /// Hints the cache to fetch the blocks and ids of slots `slot .. slot + len` (a chunk of at
+    /// most eight photons touches at most two blocks).
+    #[inline(always)]
+    pub fn prefetch_run(&self, slot: usize, len: usize) {
+        self.prefetch(slot);
+        self.prefetch_ids(slot);
+        if (slot + len - 1) / LANES != slot / LANES {
+            self.prefetch(slot + len - 1);
+            self.prefetch_ids(slot + len - 1);
+        }
+    }
+
+    #[inline(always)]
+    fn prefetch_ids(&self, slot: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(ids) = self.ids.get(slot / LANES) {
+            // SAFETY: a prefetch has no architectural effect and never faults.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    ids.as_ptr() as *const i8
+                );
             }
         }
     }
@@ -321,6 +382,11 @@ impl PhotonBlocks {
             f32x8::splat(local.origin.y),
             f32x8::splat(local.origin.z),
         );
+        let (sx, sy, sz) = (
+            f32x8::splat(local.start.x),
+            f32x8::splat(local.start.y),
+            f32x8::splat(local.start.z),
+        );
         let (dx, dy, dz) = (
             f32x8::splat(local.dir.x),
             f32x8::splat(local.dir.y),
@@ -331,9 +397,10 @@ impl PhotonBlocks {
         let eps = f32x8::splat(local.eps);
         Self::for_blocks(slot, len, |bi, lanes| {
             let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
-            let cx = f32x8::from(b.x) - ox;
-            let cy = f32x8::from(b.y) - oy;
-            let cz = f32x8::from(b.z) - oz;
+            // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
+            let cx = (f32x8::from(b.x) - ox) - sx;
+            let cy = (f32x8::from(b.y) - oy) - sy;
+            let cz = (f32x8::from(b.z) - oz) - sz;
             // Closest point of the segment to each centre.
             let t = ((cx * dx + cy * dy + cz * dz) * inv_len2)
                 .max(f32x8::ZERO)
@@ -357,5 +424,23 @@ impl PhotonBlocks {
                 }
             }
         });
+    }
+
+    /// Appends the hits on the segment among all photons, by the exact predicate alone (for
+    /// segments whose rounding reaches beyond a store's pruning margin).
+    #[allow(clippy::needless_range_loop)] // the lane indexes five arrays
+    pub fn collect_segment_all(&self, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {
+        for (b, ids) in self.blocks.iter().zip(&self.ids) {
+            for lane in 0..LANES {
+                let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
+                // Unused lanes have r2 = -1 and never match.
+                if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
+                    out.push(SegmentHit {
+                        id: ids[lane],
+                        t: t as f32,
+                    });
+                }
+            }
+        }
     }
 }
