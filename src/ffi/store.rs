@@ -143,11 +143,41 @@ impl BpmStoreParams {
         }
     }
 
-    /// The Rust parameters, or `BPM_ERROR_UNKNOWN_KIND`. The other fields are checked by the
-    /// build.
+    /// The Rust parameters, or `BPM_ERROR_UNKNOWN_KIND` for an unknown kind and
+    /// `BPM_ERROR_INVALID_ARGUMENT` for a field outside its documented range.
     pub(crate) fn to_params(self) -> FfiResult<StoreParams> {
+        let kind = kind_from_u32(self.kind)?;
+        // Every field in the range its comment documents: a tiny `grid_cell_scale` would make
+        // each photon cover billions of cells, a huge thread count start thousands of threads.
+        let range_u = |name: &str, v: u32, lo: u32, hi: u32| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(fail(
+                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                    format!("store parameter {name} {v} must be in {lo}..={hi}"),
+                ))
+            }
+        };
+        let range_f = |name: &str, v: f32, lo: f32, hi: f32| {
+            if v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(fail(
+                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                    format!("store parameter {name} {v} must be in {lo}..={hi:e}"),
+                ))
+            }
+        };
+        range_u("leaf_size", self.leaf_size, 1, 65_536)?;
+        range_u("max_table_levels", self.max_table_levels, 1, 4)?;
+        range_u("max_table_depth", self.max_table_depth, 1, 30)?;
+        range_f("table_entry_budget", self.table_entry_budget, 1.0, 1024.0)?;
+        range_u("overflow_cells", self.overflow_cells, 1, 65_536)?;
+        range_f("grid_cell_scale", self.grid_cell_scale, 0.5, 1e6)?;
+        range_u("threads", self.threads, 0, 1024)?;
         Ok(StoreParams {
-            kind: kind_from_u32(self.kind)?,
+            kind,
             leaf_size: self.leaf_size,
             max_table_levels: self.max_table_levels,
             max_table_depth: self.max_table_depth,
