@@ -5,6 +5,7 @@ use super::input::{check_colour, InputError};
 use super::sampling::{
     cosine_hemisphere, uniform_sphere, uniform_triangle, Frame, UNIFORM_SPHERE_PDF,
 };
+use crate::store::MAX_COORD;
 use glam::Vec3;
 use std::f32::consts::PI;
 
@@ -79,6 +80,11 @@ impl Emitter {
     }
 }
 
+/// The largest radiance or intensity component, and the largest total power, of a scene's
+/// emitters: a light path's flux times a BSDF, a kernel `1/(pi r^2)` and the sum over
+/// billions of paths must stay finite in f32 (whose range ends at 3.4e38).
+pub const MAX_POWER: f32 = 1e20;
+
 /// The scene's emitters with a power-proportional choice.
 #[derive(Clone, Debug)]
 pub struct EmitterSet {
@@ -98,7 +104,14 @@ impl EmitterSet {
         for (i, e) in emitters.iter().enumerate() {
             check_emitter(e, i)?;
         }
-        let total_power: f32 = emitters.iter().map(Emitter::power).sum();
+        // In f64, so that a sum past f32's range is refused rather than infinite.
+        let total = emitters.iter().map(|e| e.power() as f64).sum::<f64>();
+        if !(total <= MAX_POWER as f64) {
+            return Err(InputError::out_of_range(format!(
+                "the emitters' total power {total:e} exceeds {MAX_POWER:e}: light paths would overflow f32"
+            )));
+        }
+        let total_power = total as f32;
         let mut acc = 0.0;
         let cdf = emitters
             .iter()
@@ -260,7 +273,19 @@ fn check_emitter(e: &Emitter, i: usize) -> Result<(), InputError> {
             "{what} has a NaN or infinite vertex"
         )));
     }
+    if let Some(p) = points.iter().find(|p| p.abs().max_element() > MAX_COORD) {
+        return Err(InputError::out_of_range(format!(
+            "{what} has a vertex {:?} beyond +-{MAX_COORD:e}",
+            p.to_array()
+        )));
+    }
     check_colour(colour, &format!("{what}'s radiance"))?;
+    if colour.max_element() > MAX_POWER {
+        return Err(InputError::out_of_range(format!(
+            "{what}'s radiance {:?} exceeds {MAX_POWER:e}",
+            colour.to_array()
+        )));
+    }
     if !e.is_valid() {
         return Err(InputError::out_of_range(format!(
             "{what} emits nothing (zero area or zero radiance)"

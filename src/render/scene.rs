@@ -5,11 +5,12 @@
 
 use super::bsdf::Bsdf;
 use super::camera::Camera;
-use super::emitters::EmitterSet;
+use super::emitters::{EmitterSet, MAX_POWER};
 use super::input::check_colour;
 pub use super::input::{InputError, InputFault};
 use super::medium::{Interior, Media, Medium};
 use super::tracer::{Tracer, MISS};
+use crate::store::MAX_COORD;
 use glam::Vec3;
 use std::sync::Arc;
 
@@ -86,6 +87,12 @@ fn check_camera(c: &Camera) -> Result<(), InputError> {
             "the camera has a NaN or infinite value",
         ));
     }
+    if c.position.abs().max_element() > MAX_COORD {
+        return Err(InputError::out_of_range(format!(
+            "the camera position {:?} is beyond +-{MAX_COORD:e}",
+            c.position.to_array()
+        )));
+    }
     if c.width == 0 || c.height == 0 || c.tan_half_fov <= 0.0 {
         return Err(InputError::out_of_range(format!(
             "the camera is degenerate: a zero-size image or a field of view outside (0, 180) ({c:?})"
@@ -121,7 +128,13 @@ fn check_material(m: &Material, i: usize) -> Result<(), InputError> {
         Bsdf::Dielectric { transmittance, .. } => (transmittance, "color"),
     };
     let c = check_colour(colour, &format!("{what}'s {name}"))?;
-    check_colour(m.emission, &format!("{what}'s emission"))?;
+    let e = check_colour(m.emission, &format!("{what}'s emission"))?;
+    if e.max_element() > MAX_POWER {
+        return Err(InputError::out_of_range(format!(
+            "{what}'s emission {:?} exceeds {MAX_POWER:e}",
+            e.to_array()
+        )));
+    }
     if c.max_element() > 1.0 {
         return Err(InputError::out_of_range(format!(
             "{what}'s color {:?} exceeds 1",
@@ -141,13 +154,24 @@ fn check_material(m: &Material, i: usize) -> Result<(), InputError> {
     }
 }
 
+/// The largest absorption or scattering coefficient of a medium, per scene unit: their sum
+/// and their products with distances stay finite in f32.
+pub const MAX_SIGMA: f32 = 1e20;
+
 /// The largest number of media a scene may have.
 pub const MAX_MEDIA: usize = 1 << 16;
 
 fn check_medium(m: &Medium, i: usize) -> Result<(), InputError> {
     let what = format!("medium {i}");
-    check_colour(m.sigma_a, &format!("{what}'s sigma_a"))?;
-    check_colour(m.sigma_s, &format!("{what}'s sigma_s"))?;
+    for (sigma, name) in [(m.sigma_a, "sigma_a"), (m.sigma_s, "sigma_s")] {
+        let c = check_colour(sigma, &format!("{what}'s {name}"))?;
+        if c.max_element() > MAX_SIGMA {
+            return Err(InputError::out_of_range(format!(
+                "{what}'s {name} {:?} exceeds {MAX_SIGMA:e} per unit",
+                c.to_array()
+            )));
+        }
+    }
     if !m.g.is_finite() {
         return Err(InputError::non_finite(format!("{what}'s g is {}", m.g)));
     }
