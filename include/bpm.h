@@ -309,6 +309,14 @@ typedef struct BpmRenderParams {
      * parallel option); a light hit gathers from its material's store only.
      */
     uint32_t group_by_material;
+    /**
+     * The most bytes a phase may need, estimated at `bpm_renderer_create` from the image size,
+     * the samples per pixel, the radius scale and the worker threads (camera photons, photon
+     * store, the light pass's batches of gathers, film); past it create fails with
+     * `BPM_ERROR_OUT_OF_MEMORY`. 0 means no limit; the default is 8 GiB. The light pass
+     * keeps a fixed number of batches in flight, so memory does not grow with `light_paths`.
+     */
+    uint64_t memory_limit;
 } BpmRenderParams;
 
 /**
@@ -472,6 +480,19 @@ typedef struct BpmTracer {
     BpmIntersectFn intersect;
     BpmOccludedFn occluded;
 } BpmTracer;
+
+/**
+ * Called inside a phase (pass) of `bpm_renderer_run_phases` or `bpm_renderer_run_phase_index`
+ * after every chunk of work items (1024 camera samples or light paths), with the items done
+ * so far in this phase and the phase's total (photon mapping: `width * height *
+ * samples_per_pixel + light_paths`; path tracing: `width * height * samples_per_pixel`).
+ * Nonzero cancels the phase: the run returns `BPM_ERROR_CANCELLED` and the image keeps the
+ * phases before it.
+ *
+ * It is called from the renderer's worker threads (not necessarily the calling thread), one
+ * call at a time per renderer; it must not call into the same renderer, nor unwind out.
+ */
+typedef int (*BpmPhaseProgressFn)(void *user, uint64_t done, uint64_t total);
 
 /**
  * Called after each phase with the phases done and asked for; nonzero cancels the rest.
@@ -713,6 +734,22 @@ enum BpmStatus bpm_renderer_create(const struct BpmScene *scene,
  * `renderer` is NULL or a live handle.
  */
 enum BpmStatus bpm_renderer_run_phase_index(struct BpmRenderer *renderer, uint64_t index);
+
+/**
+ * Sets (or, with `progress` NULL, removes) the renderer's in-phase progress callback; see
+ * `BpmPhaseProgressFn`. It stays in effect for every later phase until it is replaced, and
+ * `user` must stay valid as long. The between-phases callback of `bpm_renderer_run_phases`
+ * is independent of it.
+ *
+ * Thread safety: one thread at a time per renderer, not during a run.
+ *
+ * # Safety
+ * `renderer` is NULL or a live handle; `progress`, if not NULL, may be called with `user`
+ * from the renderer's worker threads.
+ */
+enum BpmStatus bpm_renderer_set_phase_progress(struct BpmRenderer *renderer,
+                                               BpmPhaseProgressFn progress,
+                                               void *user);
 
 /**
  * Releases a renderer; NULL is allowed and does nothing.

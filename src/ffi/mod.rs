@@ -47,9 +47,10 @@ pub use capture::{
 pub use error::{bpm_clear_error, bpm_last_error_message, last_error};
 pub use renderer::{
     bpm_render_params_default, bpm_renderer_create, bpm_renderer_image, bpm_renderer_release,
-    bpm_renderer_run_phase_index, bpm_renderer_run_phases, bpm_renderer_stats, BpmProgressFn,
-    BpmRenderParams, BpmRenderStats, BpmRenderer, BPM_INTEGRATOR_PATH, BPM_INTEGRATOR_PHOTON,
-    BPM_RADIUS_DENSITY, BPM_RADIUS_FOOTPRINT,
+    bpm_renderer_run_phase_index, bpm_renderer_run_phases, bpm_renderer_set_phase_progress,
+    bpm_renderer_stats, BpmPhaseProgressFn, BpmProgressFn, BpmRenderParams, BpmRenderStats,
+    BpmRenderer, BPM_INTEGRATOR_PATH, BPM_INTEGRATOR_PHOTON, BPM_RADIUS_DENSITY,
+    BPM_RADIUS_FOOTPRINT,
 };
 pub use scene::{
     BpmCamera, BpmEmitter, BpmMaterial, BpmMedium, BpmScene, BPM_EMITTER_POINT,

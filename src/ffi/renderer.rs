@@ -11,10 +11,14 @@ use super::ptr::{read_at, require, require_for, write_at};
 use super::scene::{input_failure, scene_from, BpmScene};
 use super::status::BpmStatus;
 use super::store::{BpmStoreParams, BpmStoreStats};
-use super::tracer::{BpmTracer, HostTracer, INVALID_HIT};
+use super::tracer::{
+    BpmTracer, HostTracer, HIT_TOO_FAR, HIT_T_OUT_OF_RANGE, HIT_ZERO_NORMAL, INVALID_HIT,
+};
 use crate::render::tracer::TraceError;
-use crate::render::{PathTracer, RadiusPolicy, RenderError, RenderParams, Renderer};
+use crate::render::{PathTracer, ProgressFn, RadiusPolicy, RenderError, RenderParams, Renderer};
+use crate::store::{BuildError, MAX_COORD};
 use std::ffi::{c_int, c_void};
+use std::sync::Arc;
 
 /// Integrator: bidirectional photon mapping with the photon store (the default).
 pub const BPM_INTEGRATOR_PHOTON: u32 = 0;
@@ -55,6 +59,12 @@ pub struct BpmRenderParams {
     /// Nonzero: one photon store per material, built in parallel largest first (the paper's
     /// parallel option); a light hit gathers from its material's store only.
     pub group_by_material: u32,
+    /// The most bytes a phase may need, estimated at `bpm_renderer_create` from the image size,
+    /// the samples per pixel, the radius scale and the worker threads (camera photons, photon
+    /// store, the light pass's batches of gathers, film); past it create fails with
+    /// `BPM_ERROR_OUT_OF_MEMORY`. 0 means no limit; the default is 8 GiB. The light pass
+    /// keeps a fixed number of batches in flight, so memory does not grow with `light_paths`.
+    pub memory_limit: u64,
 }
 
 /// What a renderer did over its phases, with CPU seconds per stage in the paper's Table 1
@@ -81,6 +91,39 @@ pub struct BpmRenderStats {
 /// Called after each phase with the phases done and asked for; nonzero cancels the rest.
 pub type BpmProgressFn =
     Option<unsafe extern "C" fn(user: *mut c_void, done: u32, total: u32) -> c_int>;
+
+/// Called inside a phase (pass) of `bpm_renderer_run_phases` or `bpm_renderer_run_phase_index`
+/// after every chunk of work items (1024 camera samples or light paths), with the items done
+/// so far in this phase and the phase's total (photon mapping: `width * height *
+/// samples_per_pixel + light_paths`; path tracing: `width * height * samples_per_pixel`).
+/// Nonzero cancels the phase: the run returns `BPM_ERROR_CANCELLED` and the image keeps the
+/// phases before it.
+///
+/// It is called from the renderer's worker threads (not necessarily the calling thread), one
+/// call at a time per renderer; it must not call into the same renderer, nor unwind out.
+pub type BpmPhaseProgressFn =
+    Option<unsafe extern "C" fn(user: *mut c_void, done: u64, total: u64) -> c_int>;
+
+/// The in-phase progress callback and its `user` pointer.
+struct PhaseProgress {
+    f: unsafe extern "C" fn(user: *mut c_void, done: u64, total: u64) -> c_int,
+    user: *mut c_void,
+}
+
+impl PhaseProgress {
+    /// True when the callback asks to cancel.
+    fn call(&self, done: u64, total: u64) -> bool {
+        // SAFETY: the caller's callback with the caller's `user` (see the Send impl below).
+        unsafe { (self.f)(self.user, done, total) != 0 }
+    }
+}
+
+// SAFETY: the documented contract of `bpm_renderer_set_phase_progress` is that the callback
+// may be called from any worker thread with `user` (one call at a time, which the renderer
+// ensures).
+unsafe impl Send for PhaseProgress {}
+// SAFETY: as above.
+unsafe impl Sync for PhaseProgress {}
 
 /// The integrator a renderer runs.
 pub(crate) enum Integrator {
@@ -131,6 +174,7 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         threads: p.threads,
         radius_policy,
         group_by_material: p.group_by_material != 0,
+        memory_limit: p.memory_limit,
     };
     params.check().map_err(input_failure)?;
     Ok((params, path))
@@ -161,6 +205,7 @@ pub unsafe extern "C" fn bpm_render_params_default(out_params: *mut BpmRenderPar
                 radius_policy: BPM_RADIUS_FOOTPRINT,
                 threads: 0,
                 group_by_material: d.group_by_material as u32,
+                memory_limit: d.memory_limit,
             };
             // SAFETY: checked non-NULL; the caller provides a writable BpmRenderParams.
             unsafe { write_at(out_params, 0, p) };
@@ -233,13 +278,42 @@ fn phase_failure(e: RenderError) -> Failure {
             BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
             "the tracer returned a hit with a material index out of range or NaN data",
         ),
+        RenderError::Trace(TraceError(HIT_T_OUT_OF_RANGE)) => fail(
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+            "the tracer returned a hit whose t is outside the ray's [tmin, tmax]",
+        ),
+        RenderError::Trace(TraceError(HIT_ZERO_NORMAL)) => fail(
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+            "the tracer returned a hit with a zero-length normal",
+        ),
+        RenderError::Trace(TraceError(HIT_TOO_FAR)) => fail(
+            BpmStatus::BPM_ERROR_NON_FINITE,
+            format!(
+                "the tracer returned a hit beyond +-{MAX_COORD:e}, where photons cannot be stored"
+            ),
+        ),
         RenderError::Trace(TraceError(code)) => fail(
             BpmStatus::BPM_ERROR_CALLBACK_FAILED,
             format!("a tracer callback returned status {code}"),
         ),
-        RenderError::Store(e) => fail(
-            BpmStatus::BPM_ERROR_INTERNAL,
-            format!("the photon store refused the camera photons: {e}"),
+        // What the store refuses are the phase's photons, made from the scene's hits and the
+        // radius parameters: the caller's input, with the store's own status.
+        RenderError::Store(e) => {
+            let status = match e {
+                BuildError::NonFiniteCenter(_) => BpmStatus::BPM_ERROR_NON_FINITE,
+                BuildError::InvalidRadius(_) => BpmStatus::BPM_ERROR_INVALID_RADIUS,
+                BuildError::TooManyPhotons { .. } => BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
+                BuildError::InvalidParams(_) => BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                BuildError::LengthMismatch { .. } => BpmStatus::BPM_ERROR_INTERNAL,
+            };
+            fail(
+                status,
+                format!("the photon store refused the phase's camera photons: {e}"),
+            )
+        }
+        RenderError::Cancelled => fail(
+            BpmStatus::BPM_ERROR_CANCELLED,
+            "the phase was cancelled by the in-phase progress callback",
         ),
     }
 }
@@ -277,6 +351,40 @@ pub unsafe extern "C" fn bpm_renderer_run_phase_index(
                 Integrator::Path(p) => p.run_pass_index(index),
             }
             .map_err(phase_failure)
+        })
+    })
+}
+
+/// Sets (or, with `progress` NULL, removes) the renderer's in-phase progress callback; see
+/// `BpmPhaseProgressFn`. It stays in effect for every later phase until it is replaced, and
+/// `user` must stay valid as long. The between-phases callback of `bpm_renderer_run_phases`
+/// is independent of it.
+///
+/// Thread safety: one thread at a time per renderer, not during a run.
+///
+/// # Safety
+/// `renderer` is NULL or a live handle; `progress`, if not NULL, may be called with `user`
+/// from the renderer's worker threads.
+#[no_mangle]
+pub unsafe extern "C" fn bpm_renderer_set_phase_progress(
+    renderer: *mut BpmRenderer,
+    progress: BpmPhaseProgressFn,
+    user: *mut c_void,
+) -> BpmStatus {
+    ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
+        status_of("bpm_renderer_set_phase_progress", || {
+            require(renderer, "renderer")?;
+            // SAFETY: checked non-NULL; the handle is used by one thread at a time (contract).
+            let r = unsafe { &mut *renderer };
+            let report = progress.map(|f| {
+                let p = PhaseProgress { f, user };
+                Arc::new(move |done: u64, total: u64| p.call(done, total)) as Arc<ProgressFn>
+            });
+            match &mut r.integrator {
+                Integrator::Photon(p) => p.set_progress(report),
+                Integrator::Path(p) => p.set_progress(report),
+            }
+            Ok(())
         })
     })
 }

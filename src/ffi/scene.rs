@@ -122,6 +122,7 @@ pub(crate) fn input_failure(e: InputError) -> Failure {
         InputFault::NonFinite => BpmStatus::BPM_ERROR_NON_FINITE,
         InputFault::OutOfRange => BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
         InputFault::TooLarge => BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
+        InputFault::OutOfMemory => BpmStatus::BPM_ERROR_OUT_OF_MEMORY,
     };
     fail(status, e.message)
 }

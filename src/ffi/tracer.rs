@@ -4,6 +4,7 @@
 use super::error::{fail, FfiResult};
 use super::status::BpmStatus;
 use crate::render::tracer::{Hit, Ray, TraceError, Tracer};
+use crate::store::MAX_COORD;
 use std::cell::RefCell;
 use std::ffi::{c_int, c_void};
 use std::mem::{align_of, size_of};
@@ -116,15 +117,9 @@ impl Tracer for HostTracer {
         if status != 0 {
             return Err(TraceError(status));
         }
-        for h in hits.iter() {
-            let finite = h.t.is_finite()
-                && h.position
-                    .iter()
-                    .chain(&h.geometric_normal)
-                    .chain(&h.shading_normal)
-                    .all(|v| v.is_finite());
-            if h.material != BPM_MISS && (h.material >= self.materials || !finite) {
-                return Err(TraceError(INVALID_HIT));
+        for (h, r) in hits.iter_mut().zip(rays) {
+            if h.material != BPM_MISS {
+                check_hit(h, r, self.materials)?;
             }
         }
         Ok(())
@@ -156,5 +151,88 @@ impl Tracer for HostTracer {
     }
 }
 
-/// The trace status that stands for a hit the renderer cannot use.
+/// The trace status that stands for a hit the renderer cannot use: a material index out of
+/// range or a NaN or infinite value.
 pub(crate) const INVALID_HIT: c_int = c_int::MIN;
+/// A hit whose `t` is outside the ray's `[tmin, tmax]`.
+pub(crate) const HIT_T_OUT_OF_RANGE: c_int = c_int::MIN + 1;
+/// A hit with a zero-length (or denormal) normal.
+pub(crate) const HIT_ZERO_NORMAL: c_int = c_int::MIN + 2;
+/// A hit beyond the coordinates a photon may have ([`MAX_COORD`]).
+pub(crate) const HIT_TOO_FAR: c_int = c_int::MIN + 3;
+
+/// Checks a hit of `ray` from the host, and renormalises its normals: NaN or infinite values
+/// and materials past `materials` are refused ([`INVALID_HIT`]), `t` must lie in the ray's
+/// `[tmin, tmax]`, the position within [`MAX_COORD`], and each normal must have a length
+/// (normals of any other length are scaled to unit length).
+fn check_hit(h: &mut Hit, ray: &Ray, materials: u32) -> Result<(), TraceError> {
+    let finite = h.t.is_finite()
+        && h.position
+            .iter()
+            .chain(&h.geometric_normal)
+            .chain(&h.shading_normal)
+            .all(|v| v.is_finite());
+    if h.material >= materials || !finite {
+        return Err(TraceError(INVALID_HIT));
+    }
+    if !(h.t >= ray.tmin && h.t <= ray.tmax) {
+        return Err(TraceError(HIT_T_OUT_OF_RANGE));
+    }
+    if h.position.iter().any(|v| v.abs() > MAX_COORD) {
+        return Err(TraceError(HIT_TOO_FAR));
+    }
+    for n in [&mut h.geometric_normal, &mut h.shading_normal] {
+        // In f64, so that normals of any finite length (1e-30 or 1e30) keep their direction.
+        let len = n.iter().map(|&v| v as f64 * v as f64).sum::<f64>().sqrt();
+        if !(len > 1e-30) {
+            return Err(TraceError(HIT_ZERO_NORMAL));
+        }
+        if (len - 1.0).abs() > 1e-5 {
+            for v in n.iter_mut() {
+                *v = (*v as f64 / len) as f32;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hit(t: f32, n: [f32; 3]) -> Hit {
+        Hit {
+            t,
+            position: [0.0, 0.0, t],
+            geometric_normal: n,
+            shading_normal: n,
+            material: 0,
+        }
+    }
+
+    #[test]
+    fn hits_are_checked_and_their_normals_renormalised() {
+        let ray = Ray {
+            origin: [0.0; 3],
+            tmin: 0.5,
+            dir: [0.0, 0.0, 1.0],
+            tmax: 5.0,
+        };
+        let mut h = hit(2.0, [0.0, 0.0, -3.0]);
+        assert_eq!(check_hit(&mut h, &ray, 1), Ok(()));
+        assert_eq!(h.geometric_normal, [0.0, 0.0, -1.0]);
+        assert_eq!(h.shading_normal, [0.0, 0.0, -1.0]);
+        let mut tiny = hit(2.0, [1e-20, 0.0, 0.0]);
+        assert_eq!(check_hit(&mut tiny, &ray, 1), Ok(()));
+        assert_eq!(tiny.shading_normal, [1.0, 0.0, 0.0]);
+        let err = |mut h: Hit, materials| check_hit(&mut h, &ray, materials).unwrap_err().0;
+        assert_eq!(err(hit(5.5, [0.0, 0.0, 1.0]), 1), HIT_T_OUT_OF_RANGE);
+        assert_eq!(err(hit(0.25, [0.0, 0.0, 1.0]), 1), HIT_T_OUT_OF_RANGE);
+        assert_eq!(err(hit(2.0, [0.0; 3]), 1), HIT_ZERO_NORMAL);
+        assert_eq!(err(hit(2.0, [0.0, 0.0, 1.0]), 0), INVALID_HIT);
+        assert_eq!(err(hit(f32::NAN, [0.0, 0.0, 1.0]), 1), INVALID_HIT);
+        let mut far = hit(2.0, [0.0, 0.0, 1.0]);
+        far.position[1] = -2e18;
+        assert_eq!(err(far, 1), HIT_TOO_FAR);
+    }
+}

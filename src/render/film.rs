@@ -2,6 +2,7 @@
 //! primary rays that start their camera paths.
 
 use super::camera::Camera;
+use super::input::{InputError, InputFault};
 use super::rng::Rng;
 use super::tracer::Ray;
 use glam::Vec3;
@@ -16,11 +17,20 @@ pub struct Film {
 }
 
 impl Film {
-    pub fn new(camera: &Camera) -> Film {
-        Film {
-            sum: vec![Vec3::ZERO; camera.pixels()],
-            frames: 0,
-        }
+    /// The empty film of `camera`'s image; `OutOfMemory` when its pixels cannot be allocated.
+    pub fn new(camera: &Camera) -> Result<Film, InputError> {
+        let mut sum = Vec::new();
+        sum.try_reserve_exact(camera.pixels()).map_err(|_| {
+            InputError::new(
+                InputFault::OutOfMemory,
+                format!(
+                    "could not allocate the film of {} x {} pixels",
+                    camera.width, camera.height
+                ),
+            )
+        })?;
+        sum.resize(camera.pixels(), Vec3::ZERO);
+        Ok(Film { sum, frames: 0 })
     }
 
     pub fn pixels(&self) -> usize {

@@ -13,6 +13,8 @@ pub enum InputFault {
     OutOfRange,
     /// A count or size too large to represent or allocate.
     TooLarge,
+    /// More memory than the renderer's memory limit, or than an allocation could get.
+    OutOfMemory,
 }
 
 /// Why a scene or its render parameters were refused: the kind of fault and one clear line.

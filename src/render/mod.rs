@@ -12,6 +12,7 @@
 //! - [`emitters`]: emissive triangles and point lights, chosen by power;
 //! - [`medium`]: homogeneous media;
 //! - [`film`]: the accumulated image and primary rays;
+//! - [`memory`]: a phase's memory, estimated and bounded at create;
 //! - [`capture`]: one phase's store workload, for outside benchmarks;
 //! - [`tracer`]: the batched ray interface geometry arrives through, and a small exhaustive
 //!   triangle tracer for tests.
@@ -23,6 +24,7 @@ pub mod emitters;
 pub mod film;
 pub mod input;
 pub mod medium;
+pub mod memory;
 pub mod params;
 pub mod path;
 pub mod photon;
@@ -41,6 +43,7 @@ pub use path::PathTracer;
 pub use photon::Renderer;
 pub use scene::{Material, Scene};
 pub use stats::{RenderStats, StageTimes};
+pub use workers::ProgressFn;
 
 use crate::store::BuildError;
 use tracer::TraceError;
@@ -52,4 +55,12 @@ pub enum RenderError {
     Trace(TraceError),
     /// The photon store refused the phase's photons.
     Store(BuildError),
+    /// The progress callback cancelled the phase.
+    Cancelled,
+}
+
+impl From<workers::Cancelled> for RenderError {
+    fn from(_: workers::Cancelled) -> RenderError {
+        RenderError::Cancelled
+    }
 }

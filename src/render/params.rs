@@ -25,7 +25,18 @@ pub struct RenderParams {
     /// The paper's parallel option: one store per material, built in parallel largest first; a
     /// light hit gathers only from the store of the material it landed on.
     pub group_by_material: bool,
+    /// The most bytes a phase may need, as [`super::memory`] estimates it at create (photons,
+    /// store, light-pass batches, film); a renderer that would need more is refused. 0: no
+    /// limit. [`DEFAULT_MEMORY_LIMIT`] by default.
+    pub memory_limit: u64,
 }
+
+/// The default memory limit of a renderer: 8 GiB.
+pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
+
+/// The largest `radius_scale`: a radius of this many pixel footprints already covers a
+/// large part of any image.
+pub const MAX_RADIUS_SCALE: f32 = 1e4;
 
 /// The most worker threads a renderer may ask for.
 pub const MAX_THREADS: u32 = 1024;
@@ -44,6 +55,7 @@ impl Default for RenderParams {
             threads: 0,
             radius_policy: RadiusPolicy::Footprint,
             group_by_material: false,
+            memory_limit: DEFAULT_MEMORY_LIMIT,
         }
     }
 }
@@ -74,6 +86,12 @@ impl RenderParams {
             return Err(InputError::out_of_range(format!(
                 "threads {} must be <= {MAX_THREADS}",
                 self.threads
+            )));
+        }
+        if self.radius_scale > MAX_RADIUS_SCALE {
+            return Err(InputError::out_of_range(format!(
+                "radius_scale {} must be <= {MAX_RADIUS_SCALE:e} pixel footprints",
+                self.radius_scale
             )));
         }
         Ok(())

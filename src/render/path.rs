@@ -22,7 +22,7 @@ use super::scene::{InputError, Scene};
 use super::stats::StageTimes;
 use super::tracer::{Hit, Ray};
 use super::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
-use super::workers::{in_chunks, in_pool, worker_pool};
+use super::workers::{in_chunks, in_pool, worker_pool, Monitor, ProgressFn};
 use super::RenderError;
 use glam::Vec3;
 use std::sync::Arc;
@@ -32,17 +32,25 @@ pub struct PathTracer {
     params: RenderParams,
     film: Film,
     pool: Option<Arc<rayon::ThreadPool>>,
+    progress: Option<Arc<ProgressFn>>,
 }
 
 impl PathTracer {
     /// A path tracer of `scene`; refuses parameters no pass can run with.
     pub fn new(scene: Scene, params: RenderParams) -> Result<PathTracer, InputError> {
         params.check()?;
+        super::memory::check(
+            scene.pixels(),
+            &params,
+            false,
+            super::workers::threads(params.threads),
+        )?;
         Ok(PathTracer {
-            film: Film::new(&scene.camera),
+            film: Film::new(&scene.camera)?,
             pool: worker_pool(params.threads),
             scene,
             params,
+            progress: None,
         })
     }
 
@@ -59,6 +67,11 @@ impl PathTracer {
         self.film.image()
     }
 
+    /// The in-pass progress callback, as [`super::Renderer::set_progress`] has it.
+    pub fn set_progress(&mut self, progress: Option<Arc<ProgressFn>>) {
+        self.progress = progress;
+    }
+
     /// Adds one pass of `samples_per_pixel` paths per pixel.
     pub fn run_pass(&mut self) -> Result<(), RenderError> {
         self.run_pass_index(self.film.frames() as u64 + 1)
@@ -67,7 +80,11 @@ impl PathTracer {
     /// Adds the pass with index `pass` (from 1); its random streams come from the index alone.
     pub fn run_pass_index(&mut self, pass: u64) -> Result<(), RenderError> {
         let pass = pass.max(1);
-        in_pool(self.pool.clone(), || self.pass(pass))
+        let total = self.film.pixels() as u64 * self.params.samples_per_pixel.max(1) as u64;
+        let progress = self.progress.clone();
+        in_pool(self.pool.clone(), || {
+            Monitor::run(progress, total, || self.pass(pass))
+        })
     }
 
     fn pass(&mut self, pass: u64) -> Result<(), RenderError> {
@@ -101,7 +118,7 @@ impl PathTracer {
                 &mut out,
                 &mut StageTimes::default(),
             )?;
-            Ok(out)
+            Ok::<_, RenderError>(out)
         })?;
         let frame = accumulate(self.film.pixels(), chunks.iter().map(Vec::as_slice));
         self.film.add_frame(&frame);

@@ -15,7 +15,7 @@ use super::camera_pass::SurfacePhotons;
 use super::photon_map::{GatherKind, GatherPhoton, PhotonMap};
 use crate::geom::Segment;
 use crate::render::bsdf::Transport;
-use crate::render::film::{accumulate, PixelGain};
+use crate::render::film::PixelGain;
 use crate::render::medium::Medium;
 use crate::render::params::RenderParams;
 use crate::render::rays::{free_ray, offset_ray, shading_frame};
@@ -24,7 +24,7 @@ use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
 use crate::render::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
-use crate::render::workers::in_chunks;
+use crate::render::workers::{in_chunk_range, CHUNK};
 use crate::render::RenderError;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -280,6 +280,9 @@ impl Handler for LightVertices<'_> {
     }
 }
 
+/// Light-path chunks in flight per worker thread: their gains are the light pass's memory.
+pub(crate) const LIGHT_GROUP_CHUNKS_PER_THREAD: usize = 4;
+
 /// Runs the light pass of phase `phase` over the phase's maps.
 pub(crate) fn light_pass(
     scene: &Scene,
@@ -301,7 +304,7 @@ pub(crate) fn light_pass(
     let n = params.light_paths as usize;
     // Light paths use streams after the camera pass's (one per path).
     let base = u64::MAX / 2;
-    let chunks = in_chunks(n, |items| -> Result<_, RenderError> {
+    let run_chunk = |items: &[usize]| -> Result<_, RenderError> {
         let start = Instant::now();
         let mut wave = Wave::with_capacity(items.len());
         for &item in items {
@@ -348,16 +351,25 @@ pub(crate) fn light_pass(
         t.photon_tracing =
             start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
         Ok((out, t, vertices.queries))
-    })?;
-    let gathers = chunks.iter().map(|c| c.0.len() as u64).sum();
+    };
+    // Chunks run in groups of a few per worker; each group's gains are added to the frame in
+    // chunk order and dropped, so memory does not grow with the light paths, and the sums are
+    // those of one pass over all chunks in order.
+    let group = LIGHT_GROUP_CHUNKS_PER_THREAD * rayon::current_num_threads().max(1);
+    let (mut gathered, mut gathers) = (vec![Vec3::ZERO; scene.pixels()], 0u64);
     let mut queries = capture.then(LightQueries::default);
-    for c in &chunks {
-        *times += c.1;
-    }
-    let gathered = accumulate(scene.pixels(), chunks.iter().map(|c| c.0.as_slice()));
-    if let Some(all) = queries.as_mut() {
-        for c in chunks {
-            all.append(c.2.unwrap_or_default());
+    let chunk_count = n.div_ceil(CHUNK);
+    for first in (0..chunk_count).step_by(group) {
+        let chunks = in_chunk_range(n, first..(first + group).min(chunk_count), &run_chunk)?;
+        for (gains, t, q) in chunks {
+            gathers += gains.len() as u64;
+            *times += t;
+            for (pixel, l) in gains {
+                gathered[pixel as usize] += l;
+            }
+            if let Some(all) = queries.as_mut() {
+                all.append(q.unwrap_or_default());
+            }
         }
     }
     Ok(LightPass {

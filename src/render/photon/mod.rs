@@ -26,10 +26,11 @@ pub(crate) mod photon_map;
 
 use super::capture::PhaseCapture;
 use super::film::Film;
+use super::memory;
 use super::params::{RadiusPolicy, RenderParams};
 use super::scene::{InputError, Scene};
 use super::stats::{RenderStats, StageTimes};
-use super::workers::{in_pool, worker_pool};
+use super::workers::{in_pool, threads, worker_pool, Monitor, ProgressFn};
 use super::RenderError;
 use beams::Volume;
 use camera_pass::camera_pass;
@@ -51,6 +52,8 @@ pub struct Renderer {
     captured: Option<PhaseCapture>,
     /// The last captured phase's volume photons and beams.
     captured_volume: Option<PhaseCapture>,
+    /// Told of the work items done inside each phase; may cancel it.
+    progress: Option<Arc<ProgressFn>>,
 }
 
 impl Renderer {
@@ -58,8 +61,10 @@ impl Renderer {
     /// ([`RenderParams::check`]).
     pub fn new(scene: Scene, params: RenderParams) -> Result<Renderer, InputError> {
         params.check()?;
+        memory::check(scene.pixels(), &params, true, threads(params.threads))?;
         Ok(Renderer {
-            film: Film::new(&scene.camera),
+            film: Film::new(&scene.camera)?,
+            progress: None,
             pool: worker_pool(params.threads),
             scene,
             params,
@@ -115,6 +120,14 @@ impl Renderer {
         self.film.image()
     }
 
+    /// From now on, `progress(done, total)` hears inside each phase of the work items (camera
+    /// samples, then light paths) done so far, after every chunk of them, from the worker
+    /// threads, one call at a time; returning true cancels the phase
+    /// ([`RenderError::Cancelled`]), whose frame is then dropped. `None` removes it.
+    pub fn set_progress(&mut self, progress: Option<Arc<ProgressFn>>) {
+        self.progress = progress;
+    }
+
     /// Renders one more phase and adds it to the image: the phase whose index follows the
     /// phases so far.
     pub fn run_phase(&mut self) -> Result<(), RenderError> {
@@ -126,7 +139,12 @@ impl Renderer {
     /// in any order, sum to the image of running them in sequence.
     pub fn run_phase_index(&mut self, phase: u64) -> Result<(), RenderError> {
         let phase = phase.max(1);
-        in_pool(self.pool.clone(), || self.phase(phase))
+        let spp = self.params.samples_per_pixel.max(1) as u64;
+        let total = self.scene.pixels() as u64 * spp + self.params.light_paths as u64;
+        let progress = self.progress.clone();
+        in_pool(self.pool.clone(), || {
+            Monitor::run(progress, total, || self.phase(phase))
+        })
     }
 
     fn phase(&mut self, phase: u64) -> Result<(), RenderError> {

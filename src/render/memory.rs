@@ -1,0 +1,112 @@
+//! What a phase needs in memory, estimated at create from the image size and the parameters,
+//! so that a renderer too large for its memory limit is refused before any work
+//! ([`check`]) instead of failing an allocation halfway through a phase.
+//!
+//! The estimate is an upper bound of the usual case, not a measurement:
+//!
+//! - per pixel: the film's sum and a phase's frames (direct light, gathered light, the frame,
+//!   the image copy), 12 bytes each;
+//! - per camera sample (photon mapping): a camera photon with its centre and radius, twice
+//!   (the chunks' lists and the merged one), its gather record, [`STORE_BYTES_PER_PHOTON`]
+//!   of photon store, and its direct-light gains;
+//! - per camera sample (path tracing): [`PATH_GAINS_PER_SAMPLE`] pixel gains;
+//! - the light pass: the chunks in flight at once ([`LIGHT_GROUP_CHUNKS_PER_THREAD`] per
+//!   worker, at most all of them) each hold the gains of [`CHUNK`] light paths, [`GATHERS_PER_LIGHT_PATH`] light
+//!   hits each, and a hit finds about `pi radius_scale^2 samples_per_pixel` photons (four times
+//!   that, for the density policy's larger radii; never more than all of them).
+
+use super::film::PixelGain;
+use super::params::{RadiusPolicy, RenderParams};
+use super::photon::camera_pass::CameraPhoton;
+use super::photon::light_pass::LIGHT_GROUP_CHUNKS_PER_THREAD;
+use super::photon::photon_map::GatherPhoton;
+use super::scene::{InputError, InputFault};
+use super::workers::CHUNK;
+use crate::store::{self, StoreKind};
+use glam::Vec3;
+use std::mem::size_of;
+
+/// Store bytes per photon, build scratch included (the hash tree holds about 34 and the
+/// hashed grid about 68 once built).
+pub const STORE_BYTES_PER_PHOTON: u64 = 128;
+/// Light hits that gather, per light path.
+pub const GATHERS_PER_LIGHT_PATH: u64 = 4;
+/// Pixel gains per camera sample of the path tracer (one per vertex of a few bounces).
+pub const PATH_GAINS_PER_SAMPLE: u64 = 4;
+
+/// The bytes a phase (`photon`) or a path-tracing pass over `pixels` pixels needs at most, in
+/// the usual case, with `threads` worker threads; saturates instead of overflowing.
+pub fn phase_bytes(pixels: u64, params: &RenderParams, photon: bool, threads: u64) -> u64 {
+    let spp = params.samples_per_pixel.max(1) as u64;
+    let samples = pixels.saturating_mul(spp);
+    let pixel = 5 * size_of::<Vec3>() as u64;
+    let gain = size_of::<PixelGain>() as u64;
+    if !photon {
+        return pixels
+            .saturating_mul(3 * size_of::<Vec3>() as u64)
+            .saturating_add(samples.saturating_mul(PATH_GAINS_PER_SAMPLE * gain));
+    }
+    let per_sample = 2 * (size_of::<CameraPhoton>() as u64 + 16)
+        + size_of::<GatherPhoton>() as u64
+        + STORE_BYTES_PER_PHOTON
+        + 2 * gain;
+    let r = params.radius_scale as f64;
+    let density = if params.radius_policy == RadiusPolicy::Density {
+        4.0
+    } else {
+        1.0
+    };
+    let found = (std::f64::consts::PI * r * r * spp as f64 * density)
+        .ceil()
+        .min(samples as f64)
+        .max(1.0) as u64;
+    let in_flight = threads
+        .max(1)
+        .saturating_mul(LIGHT_GROUP_CHUNKS_PER_THREAD as u64 * CHUNK as u64)
+        .min(params.light_paths as u64);
+    let light = in_flight
+        .saturating_mul(GATHERS_PER_LIGHT_PATH)
+        .saturating_mul(found.saturating_mul(gain));
+    pixels
+        .saturating_mul(pixel)
+        .saturating_add(samples.saturating_mul(per_sample))
+        .saturating_add(light)
+}
+
+/// Refuses a renderer whose phases would hold more camera photons than its store can take
+/// (`TooLarge`), or need more than `params.memory_limit` bytes (`OutOfMemory`; 0 is no
+/// limit). `threads` is the renderer's worker count.
+pub fn check(
+    pixels: usize,
+    params: &RenderParams,
+    photon: bool,
+    threads: usize,
+) -> Result<(), InputError> {
+    let samples = (pixels as u64).saturating_mul(params.samples_per_pixel.max(1) as u64);
+    if photon {
+        let limit = match params.store.kind {
+            StoreKind::HashTree => store::hash_tree::MAX_PHOTONS,
+            _ => store::MAX_PHOTONS,
+        } as u64;
+        if samples > limit {
+            return Err(InputError::too_large(format!(
+                "{pixels} pixels x {} samples per pixel give up to {samples} camera photons a phase, more than the {:?} store holds ({limit})",
+                params.samples_per_pixel, params.store.kind
+            )));
+        }
+    }
+    let need = phase_bytes(pixels as u64, params, photon, threads as u64);
+    if params.memory_limit != 0 && need > params.memory_limit {
+        return Err(InputError::new(
+            InputFault::OutOfMemory,
+            format!(
+                "a phase of {pixels} pixels x {} samples per pixel (radius_scale {}) needs about {:.2} GiB, more than the memory limit of {:.2} GiB",
+                params.samples_per_pixel,
+                params.radius_scale,
+                need as f64 / (1u64 << 30) as f64,
+                params.memory_limit as f64 / (1u64 << 30) as f64
+            ),
+        ));
+    }
+    Ok(())
+}
