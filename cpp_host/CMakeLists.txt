@@ -13,6 +13,7 @@ add_library(bpm_host STATIC
     src/cli.cpp
     src/embree_tracer.cpp
     src/image_io.cpp
+    src/input_checks.cpp
     src/job.cpp
     src/progress.cpp
     src/renderer.cpp

@@ -1,6 +1,7 @@
 #include "image_io.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -20,28 +21,73 @@ uint8_t to_srgb8(float linear, float exposure_scale) {
     return static_cast<uint8_t>(std::lround(s * 255.0f));
 }
 
+namespace {
+
+// A file being written, whose every write, flush and close is checked.
+struct OutFile {
+    std::string path;
+    std::FILE* f = nullptr;
+    bool failed = false;
+    int error = 0;
+
+    OutFile(const std::string& p, const char* what) : path(p) {
+        f = std::fopen(p.c_str(), "wb");
+        if (!f) throw std::runtime_error(p + ": cannot write the " + what + " file: " + std::strerror(errno));
+    }
+    ~OutFile() {
+        if (f) std::fclose(f);
+    }
+    void write(const void* data, size_t bytes) {
+        if (failed || bytes == 0) return;
+        if (std::fwrite(data, 1, bytes, f) != bytes) {
+            failed = true;
+            error = errno;
+        }
+    }
+    // Flushes and closes; throws if any write, the flush or the close failed.
+    void finish(const char* what) {
+        if (!failed && std::fflush(f) != 0) failed = true, error = errno;
+        if (!failed && std::ferror(f)) failed = true, error = errno;
+        const int closed = std::fclose(f);
+        f = nullptr;
+        if (!failed && closed != 0) failed = true, error = errno;
+        if (failed) {
+            throw std::runtime_error(path + ": cannot write the " + what + " file: " +
+                                     (error ? std::strerror(error) : "write error"));
+        }
+    }
+};
+
+void write_to_file(void* context, void* data, int size) {
+    static_cast<OutFile*>(context)->write(data, static_cast<size_t>(size));
+}
+
+}  // namespace
+
 void write_png(const std::string& path, const Image& image, float exposure_stops) {
     const float scale = std::exp2(exposure_stops);
     std::vector<uint8_t> pixels(image.rgb.size());
     std::transform(image.rgb.begin(), image.rgb.end(), pixels.begin(),
                    [scale](float v) { return to_srgb8(v, scale); });
     const int stride = static_cast<int>(3 * image.width);
-    if (!stbi_write_png(path.c_str(), static_cast<int>(image.width), static_cast<int>(image.height), 3,
-                        pixels.data(), stride)) {
-        throw std::runtime_error(path + ": cannot write the PNG file");
+    OutFile out(path, "PNG");
+    if (!stbi_write_png_to_func(&write_to_file, &out, static_cast<int>(image.width),
+                                static_cast<int>(image.height), 3, pixels.data(), stride)) {
+        throw std::runtime_error(path + ": cannot encode the PNG file");
     }
+    out.finish("PNG");
 }
 
 void write_pfm(const std::string& path, const Image& image) {
-    std::ofstream out(path, std::ios::binary);
-    if (!out) throw std::runtime_error(path + ": cannot write the PFM file");
+    OutFile out(path, "PFM");
     // A negative scale says little-endian, the byte order of every machine we build for.
-    out << "PF\n" << image.width << " " << image.height << "\n-1.0\n";
+    const std::string header = "PF\n" + std::to_string(image.width) + " " + std::to_string(image.height) + "\n-1.0\n";
+    out.write(header.data(), header.size());
     const size_t row = 3 * static_cast<size_t>(image.width);
     for (uint32_t y = image.height; y-- > 0;) {
-        out.write(reinterpret_cast<const char*>(&image.rgb[y * row]), static_cast<std::streamsize>(row * sizeof(float)));
+        out.write(&image.rgb[y * row], row * sizeof(float));
     }
-    if (!out) throw std::runtime_error(path + ": cannot write the PFM file");
+    out.finish("PFM");
 }
 
 Image read_pfm(const std::string& path) {

@@ -1,6 +1,12 @@
 #include "job.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <climits>
 #include <cstdio>
+#include <cstdlib>
+#include <stdexcept>
 
 namespace bpm_host {
 namespace {
@@ -12,7 +18,42 @@ std::string with_extension(const std::string& path, const std::string& ext) {
     return path + ext;
 }
 
+std::string folder_of(const std::string& path) {
+    size_t slash = path.find_last_of('/');
+    if (slash == std::string::npos) return ".";
+    return slash == 0 ? "/" : path.substr(0, slash);
+}
+
+// The path with its folder resolved (symbolic links, "..", "."), for comparing two outputs.
+std::string resolved(const std::string& path) {
+    char buf[PATH_MAX];
+    const std::string folder = folder_of(path);
+    if (!realpath(folder.c_str(), buf)) return path;
+    size_t slash = path.find_last_of('/');
+    return std::string(buf) + "/" + (slash == std::string::npos ? path : path.substr(slash + 1));
+}
+
 }  // namespace
+
+void check_outputs(const Options& o) {
+    const std::string hdr = hdr_path_for(o);
+    if (o.output == hdr || resolved(o.output) == resolved(hdr)) {
+        throw std::runtime_error(o.output + ": the PNG and the PFM (--hdr) would be the same file");
+    }
+    for (const std::string& path : {o.output, hdr}) {
+        struct stat st {};
+        if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+            throw std::runtime_error(path + ": is a directory, cannot write the image there");
+        }
+        const std::string folder = folder_of(path);
+        if (stat(folder.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
+            throw std::runtime_error(path + ": cannot write the image: the folder " + folder + " does not exist");
+        }
+        if (access(folder.c_str(), W_OK) != 0) {
+            throw std::runtime_error(path + ": cannot write the image: the folder " + folder + " is not writable");
+        }
+    }
+}
 
 RenderJob prepare_job(const Options& o) {
     RenderJob job;

@@ -27,6 +27,11 @@ struct RenderJob {
 // one without emitters) and BpmError for what bpm refuses (such as a degenerate camera).
 RenderJob prepare_job(const Options& o);
 
+// Refuses, before any work, outputs that cannot be written: the PNG and the PFM on the same
+// path, a path that is a directory, or a folder that does not exist or is not writable.
+// Throws std::runtime_error with one line.
+void check_outputs(const Options& o);
+
 // The linear image's path: --hdr, or the PNG's path with its extension replaced by .pfm.
 std::string hdr_path_for(const Options& o);
 

@@ -1,8 +1,11 @@
 #include "scene.h"
 
+#include "input_checks.h"
+
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -123,17 +126,32 @@ Scene load_obj(const std::string& path) {
         std::ifstream probe(path);
         if (!probe) throw SceneError(path + ": cannot open the file");
     }
+    check_input_file(path, "an OBJ file", kMaxObjBytes);
+    const ObjPrescan prescan = prescan_obj(path);
     tinyobj::ObjReaderConfig config;
-    config.triangulate = true;
+    // Polygons are triangulated below: quads as tinyobjloader splits them (along the shorter
+    // diagonal) when they are convex, everything else by ear clipping.
+    config.triangulate = false;
     config.vertex_color = false;
     tinyobj::ObjReader reader;
     if (!reader.ParseFromFile(path, config)) {
         throw SceneError(path + ": not a readable OBJ file: " + trim(reader.Error()));
     }
     Scene scene;
+    for (const std::string& mtl : prescan.missing_mtls) {
+        scene.warnings.push_back(path + ": cannot open its MTL file " + mtl +
+                                 "; faces with its materials are white diffuse (0.8)");
+    }
     std::istringstream warn(reader.Warning());
     for (std::string line; std::getline(warn, line);) {
-        if (!trim(line).empty()) scene.warnings.push_back(path + ": " + trim(line));
+        line = trim(line);
+        if (line.empty() || line == ".") continue;
+        // A missing MTL file is reported once above, not once per material it would define.
+        const bool about_missing_mtl = line.find("Material file [") != std::string::npos ||
+                                       line.find("Failed to load material file") != std::string::npos ||
+                                       line.find("not found in .mtl") != std::string::npos;
+        if (about_missing_mtl && !prescan.missing_mtls.empty()) continue;
+        scene.warnings.push_back(path + ": " + line);
     }
 
     const auto& attrib = reader.GetAttrib();
@@ -153,70 +171,120 @@ Scene load_obj(const std::string& path) {
     for (float v : mesh.positions) {
         if (!std::isfinite(v)) throw SceneError(path + ": a vertex coordinate is not finite");
     }
-    size_t degenerate = 0;
+    size_t faces = 0, degenerate = 0, not_simple = 0;
+    std::vector<std::array<uint32_t, 3>> corners;  // one face's triangles, as corner numbers
+    std::vector<std::array<double, 3>> polygon;
     for (const auto& shape : reader.GetShapes()) {
         const auto& idx = shape.mesh.indices;
+        size_t offset = 0;
         for (size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f) {
-            if (shape.mesh.num_face_vertices[f] != 3) {
-                throw SceneError(path + ": shape '" + shape.name + "' has a face that is not a triangle");
-            }
-            const tinyobj::index_t* c = &idx[3 * f];
-            uint32_t vi[3];
-            for (int k = 0; k < 3; ++k) {
-                if (c[k].vertex_index < 0 || static_cast<size_t>(c[k].vertex_index) >= vertex_count) {
+            const size_t count = shape.mesh.num_face_vertices[f];
+            const tinyobj::index_t* face = &idx[offset];
+            offset += count;
+            ++faces;
+            std::vector<uint32_t> face_vi(count);
+            for (size_t k = 0; k < count; ++k) {
+                if (face[k].vertex_index < 0 || static_cast<size_t>(face[k].vertex_index) >= vertex_count) {
                     throw SceneError(path + ": shape '" + shape.name + "', face " + std::to_string(f + 1) +
                                      ": vertex index out of range");
                 }
-                vi[k] = static_cast<uint32_t>(c[k].vertex_index);
+                face_vi[k] = static_cast<uint32_t>(face[k].vertex_index);
             }
-            auto vertex = [&](int k) {
-                const float* p = &mesh.positions[3 * vi[k]];
-                return V3{p[0], p[1], p[2]};
+            auto point = [&](uint32_t vi) {
+                const float* q = &mesh.positions[3 * vi];
+                return std::array<double, 3>{q[0], q[1], q[2]};
             };
-            V3 n = cross(sub(vertex(1), vertex(0)), sub(vertex(2), vertex(0)));
-            float len = length(n);
-            if (!(len > 0.0f) || !std::isfinite(len)) {
-                ++degenerate;
-                continue;
-            }
-            n = {n.x / len, n.y / len, n.z / len};
-            for (int k = 0; k < 3; ++k) {
-                mesh.indices.push_back(vi[k]);
-                V3 cn = n;
-                int ni = c[k].normal_index;
-                if (ni >= 0 && static_cast<size_t>(ni) < normal_count) {
-                    const float* a = &attrib.normals[3 * ni];
-                    V3 v{a[0], a[1], a[2]};
-                    float l = length(v);
-                    if (l > 0.0f && std::isfinite(l)) {
-                        cn = {v.x / l, v.y / l, v.z / l};
-                        mesh.has_vertex_normals = true;
+            corners.clear();
+            if (count == 3) {
+                corners.push_back({0, 1, 2});
+            } else if (count > 3) {
+                polygon.clear();
+                for (uint32_t vi : face_vi) polygon.push_back(point(vi));
+                if (count == 4 && is_convex_polygon(polygon)) {
+                    // tinyobjloader's split: along the shorter diagonal, in float.
+                    auto sq = [&](uint32_t a, uint32_t b) {
+                        const float* p = &mesh.positions[3 * face_vi[a]];
+                        const float* q = &mesh.positions[3 * face_vi[b]];
+                        float dx = q[0] - p[0], dy = q[1] - p[1], dz = q[2] - p[2];
+                        return dx * dx + dy * dy + dz * dz;
+                    };
+                    if (sq(0, 2) < sq(1, 3)) {
+                        corners.push_back({0, 1, 2});
+                        corners.push_back({0, 2, 3});
+                    } else {
+                        corners.push_back({0, 1, 3});
+                        corners.push_back({1, 2, 3});
                     }
+                } else if (!triangulate_polygon(polygon, corners)) {
+                    ++not_simple;
+                    continue;
                 }
-                mesh.corner_normals.insert(mesh.corner_normals.end(), {cn.x, cn.y, cn.z});
             }
-            int mid = shape.mesh.material_ids.empty() ? -1 : shape.mesh.material_ids[f];
-            uint32_t material = fallback;
-            if (mid >= 0 && static_cast<size_t>(mid) < fallback) {
-                material = static_cast<uint32_t>(mid);
-            } else {
-                fallback_used = true;
-            }
-            mesh.materials.push_back(material);
-
-            const BpmMaterial& m = material < fallback ? scene.materials[material] : BpmMaterial{};
-            if (material < fallback && !is_black(m.emission)) {
-                BpmEmitter e{};
-                e.kind = BPM_EMITTER_TRIANGLE;
+            for (const auto& tri : corners) {
+                const tinyobj::index_t c[3] = {face[tri[0]], face[tri[1]], face[tri[2]]};
+                const uint32_t vi[3] = {face_vi[tri[0]], face_vi[tri[1]], face_vi[tri[2]]};
+                auto vertex = [&](int k) {
+                    const float* p = &mesh.positions[3 * vi[k]];
+                    return V3{p[0], p[1], p[2]};
+                };
+                // Degenerate in double precision: the float cross product of vertices at 1e10
+                // overflows.
+                auto p0 = point(vi[0]), p1 = point(vi[1]), p2 = point(vi[2]);
+                double e1[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
+                double e2[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+                double nd[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
+                                e1[0] * e2[1] - e1[1] * e2[0]};
+                double lend = std::sqrt(nd[0] * nd[0] + nd[1] * nd[1] + nd[2] * nd[2]);
+                if (!(lend > 0.0) || !std::isfinite(lend)) {
+                    ++degenerate;
+                    continue;
+                }
+                V3 n = cross(sub(vertex(1), vertex(0)), sub(vertex(2), vertex(0)));
+                float len = length(n);
+                if (len > 0.0f && std::isfinite(len)) {
+                    n = {n.x / len, n.y / len, n.z / len};
+                } else {
+                    n = {static_cast<float>(nd[0] / lend), static_cast<float>(nd[1] / lend),
+                         static_cast<float>(nd[2] / lend)};
+                }
                 for (int k = 0; k < 3; ++k) {
-                    V3 p = vertex(k);
-                    e.vertices[k][0] = p.x;
-                    e.vertices[k][1] = p.y;
-                    e.vertices[k][2] = p.z;
-                    e.radiance[k] = m.emission[k];
+                    mesh.indices.push_back(vi[k]);
+                    V3 cn = n;
+                    int ni = c[k].normal_index;
+                    if (ni >= 0 && static_cast<size_t>(ni) < normal_count) {
+                        const float* a = &attrib.normals[3 * ni];
+                        V3 v{a[0], a[1], a[2]};
+                        float l = length(v);
+                        if (l > 0.0f && std::isfinite(l)) {
+                            cn = {v.x / l, v.y / l, v.z / l};
+                            mesh.has_vertex_normals = true;
+                        }
+                    }
+                    mesh.corner_normals.insert(mesh.corner_normals.end(), {cn.x, cn.y, cn.z});
                 }
-                e.material = material;
-                scene.emitters.push_back(e);
+                int mid = shape.mesh.material_ids.empty() ? -1 : shape.mesh.material_ids[f];
+                uint32_t material = fallback;
+                if (mid >= 0 && static_cast<size_t>(mid) < fallback) {
+                    material = static_cast<uint32_t>(mid);
+                } else {
+                    fallback_used = true;
+                }
+                mesh.materials.push_back(material);
+
+                const BpmMaterial& m = material < fallback ? scene.materials[material] : BpmMaterial{};
+                if (material < fallback && !is_black(m.emission)) {
+                    BpmEmitter e{};
+                    e.kind = BPM_EMITTER_TRIANGLE;
+                    for (int k = 0; k < 3; ++k) {
+                        V3 p = vertex(k);
+                        e.vertices[k][0] = p.x;
+                        e.vertices[k][1] = p.y;
+                        e.vertices[k][2] = p.z;
+                        e.radiance[k] = m.emission[k];
+                    }
+                    e.material = material;
+                    scene.emitters.push_back(e);
+                }
             }
         }
     }
@@ -234,14 +302,31 @@ Scene load_obj(const std::string& path) {
     if (degenerate > 0) {
         scene.warnings.push_back(path + ": dropped " + std::to_string(degenerate) + " degenerate faces");
     }
-    if (mesh.triangle_count() == 0) throw SceneError(path + ": no triangles");
+    if (not_simple > 0) {
+        scene.warnings.push_back(path + ": dropped " + std::to_string(not_simple) +
+                                 " polygons that are not simple (self-intersecting or without area)");
+    }
+    if (mesh.triangle_count() == 0) {
+        std::string why = faces == 0 ? "the file has no faces ('f' lines)"
+                                     : "all " + std::to_string(faces) + " faces were dropped (" +
+                                           std::to_string(degenerate) + " degenerate triangles, " +
+                                           std::to_string(not_simple) + " polygons that are not simple)";
+        throw SceneError(path + ": no triangles: " + why);
+    }
+    if (scene.emitters.empty() && !prescan.missing_mtls.empty()) {
+        throw SceneError(path + ": no emissive faces: its MTL file " + prescan.missing_mtls.front() +
+                         " cannot be opened");
+    }
+    cap_warnings(scene.warnings);
     return scene;
 }
 
 CameraSpec load_camera(const std::string& path) {
     std::ifstream in(path);
     if (!in) throw SceneError(path + ": cannot open the camera file");
+    check_input_file(path, "a camera file", kMaxCameraBytes);
     CameraSpec cam;
+    std::vector<std::pair<std::string, int>> seen;  // each key but 'medium' once, with its line
     bool have_position = false, have_look_at = false;
     int line_no = 0;
     for (std::string line; std::getline(in, line);) {
@@ -254,6 +339,12 @@ CameraSpec load_camera(const std::string& path) {
         auto fail = [&](const std::string& why) {
             throw SceneError(path + ":" + std::to_string(line_no) + ": " + why);
         };
+        if (key != "medium") {
+            for (const auto& [k, at] : seen) {
+                if (k == key) fail("'" + key + "' is given twice (first on line " + std::to_string(at) + ")");
+            }
+            seen.emplace_back(key, line_no);
+        }
         auto read3 = [&](float* out) {
             for (int k = 0; k < 3; ++k) {
                 if (!(ss >> out[k]) || !std::isfinite(out[k])) fail("'" + key + "' needs three numbers");

@@ -117,6 +117,7 @@ int distributed(const Options& given) {
     PhaseCounter counter;
     auto t0 = Clock::now();
     try {
+        if (rank == 0) check_outputs(o);
         job = std::make_unique<RenderJob>(prepare_job(o));
         width = job->camera.width;
         height = job->camera.height;

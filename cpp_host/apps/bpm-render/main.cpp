@@ -17,6 +17,7 @@ namespace {
 // The single-process run: the phases (or phases until the time budget is spent) with the
 // progress bar, then the images and the summary.
 int run(const Options& o) {
+    check_outputs(o);
     RenderJob job = prepare_job(o);
     Renderer& renderer = *job.renderer;
 
