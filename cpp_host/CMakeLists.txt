@@ -71,7 +71,7 @@ if(BPM_BUILD_TESTS)
     foreach(name
             tracer_known_rays tracer_batch_equals_single tracer_occlusion_agrees
             tracer_threads tracer_callback_failure
-            scene_materials scene_errors camera_file image_files
+            scene_materials scene_errors scene_polygons camera_file image_files
             cornell_box_scene job_output_names job_writes_images job_prepares_renderer
             job_refuses_bad_input summary_single_process summary_stages_and_ranks capture_files
             cornell_render_matches_path_tracer)
@@ -124,7 +124,9 @@ if(BPM_BUILD_TESTS)
 
     # The command line: each error case exits non-zero with one line on stderr.
     foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases
-                 bad_store phases_and_time missing_value bad_camera render_small render_fog)
+                 bad_store phases_and_time missing_value bad_camera render_small render_fog
+                 item02_memory_bound item03_not_regular_files item06_mtl_numbers item08_faces
+                 item09_outputs item12_messages)
         add_test(NAME cli.${case}
                  COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/cli_test.sh" ${case}
                          $<TARGET_FILE:bpm-render> "${CMAKE_CURRENT_SOURCE_DIR}/scenes")

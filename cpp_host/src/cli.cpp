@@ -95,6 +95,7 @@ std::string usage() {
            "      --spp N             camera samples per pixel per phase (default 1)\n"
            "      --max-depth N       most bounces of a path (default 16)\n"
            "      --radius-scale F    initial photon radius in pixel footprints (default 2)\n"
+           "      --memory-limit GIB  refuse a render whose phase needs more (default 8; 0: none)\n"
            "      --group-by-material one photon store per material\n"
            "      --exposure EV       PNG exposure in stops (default 0)\n"
            "  -q, --quiet             no progress bar and no summary\n"
@@ -149,6 +150,8 @@ Options parse_args(const std::vector<std::string>& args) {
             o.max_depth = static_cast<uint32_t>(parse_uint(a, value(), 1, 1024));
         } else if (a == "--radius-scale") {
             o.radius_scale = static_cast<float>(parse_real(a, value(), 1e-3, 1e3));
+        } else if (a == "--memory-limit") {
+            o.memory_limit_gib = parse_real(a, value(), 0.0, 1e6);
         } else if (a == "--group-by-material") {
             o.group_by_material = true;
         } else if (a == "--exposure") {

@@ -26,6 +26,7 @@ struct Options {
     uint64_t seed = 1;
     std::optional<uint32_t> light_paths, samples_per_pixel, max_depth;
     std::optional<float> radius_scale;
+    std::optional<double> memory_limit_gib;  // --memory-limit: a phase's memory, GiB (0: none)
     float exposure = 0.0f;
     bool group_by_material = false;
     bool quiet = false;

@@ -63,7 +63,19 @@ EmbreeTracer::EmbreeTracer(const Mesh& mesh)
         }
         float n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
         float len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-        for (int a = 0; a < 3; ++a) face_normals_[3 * t + a] = len > 0.0f ? n[a] / len : 0.0f;
+        if (std::isfinite(len) && len > 0.0f) {
+            for (int a = 0; a < 3; ++a) face_normals_[3 * t + a] = n[a] / len;
+        } else {
+            // Large triangles (vertices at 1e10) overflow float's squared length: in double.
+            double d[3], l2 = 0.0;
+            for (int a = 0; a < 3; ++a) {
+                const int b = (a + 1) % 3, c = (a + 2) % 3;
+                d[a] = double(e1[b]) * e2[c] - double(e1[c]) * e2[b];
+                l2 += d[a] * d[a];
+            }
+            const double l = std::sqrt(l2);
+            for (int a = 0; a < 3; ++a) face_normals_[3 * t + a] = l > 0.0 ? static_cast<float>(d[a] / l) : 0.0f;
+        }
     }
 
     device_ = rtcNewDevice(nullptr);

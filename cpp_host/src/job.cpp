@@ -80,6 +80,7 @@ RenderJob prepare_job(const Options& o) {
     if (o.samples_per_pixel) params.samples_per_pixel = *o.samples_per_pixel;
     if (o.max_depth) params.max_depth = *o.max_depth;
     if (o.radius_scale) params.radius_scale = *o.radius_scale;
+    if (o.memory_limit_gib) params.memory_limit = static_cast<uint64_t>(*o.memory_limit_gib * double(uint64_t(1) << 30));
 
     job.tracer = std::make_unique<EmbreeTracer>(job.scene.mesh);
     job.renderer = std::make_unique<Renderer>(job.scene, job.camera, params, job.tracer->callbacks());

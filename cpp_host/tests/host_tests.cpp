@@ -365,6 +365,73 @@ void scene_errors() {
     CHECK(!error_of([&] { load_obj(inf); }).empty(), "a non-finite vertex is refused");
 }
 
+// The area of a mesh's triangles (in double).
+double mesh_area(const Mesh& m) {
+    double area = 0.0;
+    for (size_t t = 0; t < m.triangle_count(); ++t) {
+        const float* p[3];
+        for (int k = 0; k < 3; ++k) p[k] = &m.positions[3 * m.indices[3 * t + k]];
+        double e1[3], e2[3];
+        for (int a = 0; a < 3; ++a) e1[a] = double(p[1][a]) - p[0][a], e2[a] = double(p[2][a]) - p[0][a];
+        double c[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+        area += 0.5 * std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+    }
+    return area;
+}
+
+// Issue 13, item 8: non-convex polygons are triangulated to cover exactly their area (a
+// 10-point star, an L, a dart quad), convex quads split as tinyobjloader split them, and a
+// self-intersecting polygon is dropped with a warning.
+void scene_polygons() {
+    TempDir dir;
+    // A 10-point star in the plane y = 1 (outer radius 100, inner 40), in both windings.
+    std::string star;
+    const int n = 20;
+    std::vector<std::pair<double, double>> pts;
+    for (int k = 0; k < n; ++k) {
+        const double r = k % 2 ? 40.0 : 100.0, a = 2.0 * M_PI * k / n;
+        pts.push_back({r * std::cos(a), r * std::sin(a)});
+        star += "v " + std::to_string(pts.back().first) + " 1 " + std::to_string(pts.back().second) + "\n";
+    }
+    std::string fwd = "f", bwd = "f";
+    for (int k = 1; k <= n; ++k) fwd += " " + std::to_string(k), bwd += " " + std::to_string(n + 1 - k);
+    const Scene s1 = load_obj(dir.write("star.obj", star + fwd + "\n"));
+    const Scene s2 = load_obj(dir.write("star_rev.obj", star + bwd + "\n"));
+    // The star's exact area: 20 triangles centre-outer-inner, 0.5 * 100 * 40 * sin(18 deg) each.
+    const double want = n * 0.5 * 100.0 * 40.0 * std::sin(M_PI / 10.0);
+    CHECK(s1.mesh.triangle_count() == n - 2, "a 20-corner polygon gives 18 triangles, got %zu", s1.mesh.triangle_count());
+    CHECK(std::fabs(mesh_area(s1.mesh) - want) < 1e-3 * want, "star area %f, want %f", mesh_area(s1.mesh), want);
+    CHECK(std::fabs(mesh_area(s2.mesh) - want) < 1e-3 * want, "reversed star area %f, want %f", mesh_area(s2.mesh), want);
+    // Every triangle of the star winds like the polygon (its normal along +-y, one sign).
+    for (const Scene* s : {&s1, &s2}) {
+        const float sign = s == &s1 ? 1.0f : -1.0f;
+        bool same = true;
+        for (size_t t = 0; t < s->mesh.triangle_count(); ++t) same &= s->mesh.corner_normals[9 * t + 1] * sign < 0.0f;
+        CHECK(same, "triangles keep the polygon's winding");
+    }
+    // An L-shaped hexagon (area 3) and a dart quad (area 1): the dart's shorter diagonal is
+    // outside it, where tinyobjloader's split would put a triangle.
+    const Scene l = load_obj(dir.write("l.obj", "v 0 0 0\nv 2 0 0\nv 2 0 1\nv 1 0 1\nv 1 0 2\nv 0 0 2\nf 1 2 3 4 5 6\n"));
+    CHECK(std::fabs(mesh_area(l.mesh) - 3.0) < 1e-9, "L area %f", mesh_area(l.mesh));
+    const Scene dart = load_obj(dir.write("dart.obj", "v 0 0 0\nv 2 0 1\nv 0 0 0.5\nv -2 0 1\nf 1 2 3 4\n"));
+    CHECK(std::fabs(mesh_area(dart.mesh) - 1.0) < 1e-6, "dart area %f", mesh_area(dart.mesh));
+    // A convex quad splits along its shorter diagonal, as before.
+    const Scene quad = load_obj(dir.write("quad.obj", "v 0 0 0\nv 3 0 0\nv 3 0 1\nv 0 0 1\nf 1 2 3 4\n"));
+    CHECK(quad.mesh.indices == std::vector<uint32_t>({0, 1, 3, 1, 2, 3}) ||
+              quad.mesh.indices == std::vector<uint32_t>({0, 1, 2, 0, 2, 3}),
+          "convex quad split");
+    // A bow tie (self-intersecting) is dropped with a warning, beside a good triangle.
+    const Scene bow = load_obj(dir.write("bow.obj", "v 0 0 0\nv 1 0 1\nv 1 0 0\nv 0 0 1\nv 5 0 5\nf 1 2 3 4 5\nf 1 3 2\n"));
+    CHECK(bow.mesh.triangle_count() == 1, "bow tie dropped, got %zu triangles", bow.mesh.triangle_count());
+    bool warned = false;
+    for (const std::string& w : bow.warnings) warned |= w.find("not simple") != std::string::npos;
+    CHECK(warned, "a warning for the dropped polygon");
+    // A triangle at +-1e10 is kept, with a unit normal.
+    const Scene big = load_obj(dir.write("big.obj", "v -1e10 0 -1e10\nv 1e10 0 -1e10\nv 0 0 1e10\nf 1 3 2\n"));
+    CHECK(big.mesh.triangle_count() == 1 && std::fabs(big.mesh.corner_normals[1] - 1.0f) < 1e-6f,
+          "a large triangle is not degenerate");
+}
+
 void camera_file() {
     TempDir dir;
     std::string good = dir.write("c.camera",
@@ -797,6 +864,7 @@ const std::map<std::string, std::function<void()>>& all_tests() {
         {"tracer_callback_failure", tracer_callback_failure},
         {"scene_materials", scene_materials},
         {"scene_errors", scene_errors},
+        {"scene_polygons", scene_polygons},
         {"camera_file", camera_file},
         {"image_files", image_files},
         {"cornell_box_scene", cornell_box_scene},
