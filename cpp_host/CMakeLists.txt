@@ -122,6 +122,34 @@ if(BPM_BUILD_TESTS)
                          "${CMAKE_CURRENT_SOURCE_DIR}/scenes" "${CMAKE_CURRENT_SOURCE_DIR}/tests/golden" ${scene})
     endforeach()
 
+    # A seeded mutation fuzz of the shipped scene files through bpm-render (every run a finished
+    # image or one error line, never a signal), and the same fuzz of a bpm-render built with
+    # AddressSanitizer and UBSan (host sources instrumented; Embree and the Rust library not).
+    add_executable(bpm_host_fuzz tests/fuzz.cpp)
+    target_compile_options(bpm_host_fuzz PRIVATE ${BPM_HOST_WARNINGS})
+    target_compile_features(bpm_host_fuzz PRIVATE cxx_std_17)
+    add_test(NAME fuzz.scene_files
+             COMMAND bpm_host_fuzz $<TARGET_FILE:bpm-render> "${CMAKE_CURRENT_SOURCE_DIR}/scenes"
+                     "${CMAKE_BINARY_DIR}/fuzz_scene_files" --seed 13 --cases 400 --memory-cap-gib 6)
+    if(BPM_SANITIZER_TESTS)
+        set(BPM_HOST_SANITIZE -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+        get_target_property(bpm_host_sources bpm_host SOURCES)
+        add_executable(bpm-render-asan apps/bpm-render/main.cpp apps/bpm-render/no_mpi.cpp ${bpm_host_sources})
+        target_compile_features(bpm-render-asan PRIVATE cxx_std_17)
+        target_compile_options(bpm-render-asan PRIVATE ${BPM_HOST_WARNINGS} ${BPM_HOST_SANITIZE})
+        target_link_options(bpm-render-asan PRIVATE ${BPM_HOST_SANITIZE})
+        target_include_directories(bpm-render-asan PRIVATE src)
+        target_include_directories(bpm-render-asan SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
+        target_link_libraries(bpm-render-asan PRIVATE bpm::bpm embree tinyobjloader::tinyobjloader)
+        add_test(NAME fuzz.scene_files_asan
+                 COMMAND bpm_host_fuzz $<TARGET_FILE:bpm-render-asan> "${CMAKE_CURRENT_SOURCE_DIR}/scenes"
+                         "${CMAKE_BINARY_DIR}/fuzz_scene_files_asan" --seed 29 --cases 150)
+        # A sanitizer report aborts the run (a signal), which the fuzzer counts as a failure.
+        # Embree's and Rust's allocations are not instrumented, so leaks are not checked.
+        set_tests_properties(fuzz.scene_files_asan PROPERTIES
+            ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+    endif()
+
     # The command line: each error case exits non-zero with one line on stderr.
     foreach(case help missing_scene malformed_obj no_triangles unknown_flag negative_phases
                  bad_store phases_and_time missing_value bad_camera render_small render_fog
