@@ -23,6 +23,7 @@ endfunction()
 
 bpm_api_test(c_store_test c/store_test.c "${BPM_STRICT_C}")
 bpm_api_test(c_render_test c/render_test.c "${BPM_STRICT_C}")
+bpm_api_test(c_sweep_test c/sweep_test.c "${BPM_STRICT_C}")
 bpm_api_test(cpp_api_test cpp/api_test.cpp "${BPM_STRICT_CXX}")
 set_target_properties(cpp_api_test PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
 if(TARGET cpp_api_test_asan)
