@@ -15,12 +15,18 @@ struct Progress {
     uint32_t total = 0;        // 0: a time budget
     double budget = 0.0;
     int last_tenth = -1;
+    uint32_t finished = 0;       // phases finished so far, over all run() calls
+    double last_draw = -1.0;     // seconds since start of the last in-phase redraw
 
     Progress();
-    void draw(uint32_t done);
+    // Draws the bar at `done` phases (a fraction inside a phase).
+    void draw(double done);
     void finish();
     // A BpmProgressFn: `user` is the Progress.
     static int callback(void* user, uint32_t done, uint32_t total);
+    // A BpmPhaseProgressFn, called from bpm's worker threads (one at a time) inside a phase:
+    // redraws the bar with the phase's part done, at most ten times a second.
+    static int phase_callback(void* user, uint64_t done, uint64_t total);
 };
 
 }  // namespace bpm_host

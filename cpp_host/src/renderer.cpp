@@ -35,6 +35,11 @@ void Renderer::run(uint32_t phases, BpmProgressFn progress, void* user) {
     if (st != BPM_OK) throw BpmError("bpm_renderer_run_phases", st);
 }
 
+void Renderer::set_phase_progress(BpmPhaseProgressFn progress, void* user) {
+    BpmStatus st = bpm_renderer_set_phase_progress(handle_, progress, user);
+    if (st != BPM_OK) throw BpmError("bpm_renderer_set_phase_progress", st);
+}
+
 void Renderer::run_index(uint64_t index) {
     BpmStatus st = bpm_renderer_run_phase_index(handle_, index);
     if (st != BPM_OK) throw BpmError("bpm_renderer_run_phase_index", st);

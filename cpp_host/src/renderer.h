@@ -32,6 +32,8 @@ public:
 
     // Runs `phases` phases; `progress` (may be null) is called after each, as bpm documents.
     void run(uint32_t phases, BpmProgressFn progress = nullptr, void* user = nullptr);
+    // Reports inside each phase (bpm_renderer_set_phase_progress; nullptr removes it).
+    void set_phase_progress(BpmPhaseProgressFn progress, void* user);
     // Runs the phase with this index (from 1), as bpm_renderer_run_phase_index.
     void run_index(uint64_t index);
     // Keep each phase's photons and queries (bpm_renderer_set_capture), and write the last

@@ -25,6 +25,7 @@ int run(const Options& o) {
     progress.enabled = !o.quiet;
     progress.total = o.phases;
     progress.budget = o.time_seconds;
+    if (progress.enabled) renderer.set_phase_progress(&Progress::phase_callback, &progress);
     const auto t0 = Clock::now();
     if (o.phases > 0) {
         renderer.run(o.phases, &Progress::callback, &progress);
