@@ -286,6 +286,25 @@ fn item01_store_params_out_of_range_are_refused() {
     }
 }
 
+/// Item 1 through the Rust API: a renderer refuses store parameters out of range too.
+#[test]
+fn item01_render_params_check_the_store_ranges() {
+    let mut p = RenderParams::default();
+    assert!(p.check().is_ok());
+    p.store.grid_cell_scale = 0.001;
+    assert!(p
+        .check()
+        .unwrap_err()
+        .message
+        .contains("grid_cell_scale 0.001"));
+    p.store.grid_cell_scale = 1.0;
+    p.store.threads = 8000;
+    assert!(p.check().is_err());
+    p.store.threads = 0;
+    p.store.table_entry_budget = 1e30;
+    assert!(p.check().is_err());
+}
+
 /// Items 2 and 4: a phase's memory is estimated at create and refused past the limit with
 /// `BPM_ERROR_OUT_OF_MEMORY` (not an abort); the light pass's share does not grow with the
 /// light paths.

@@ -94,6 +94,18 @@ impl RenderParams {
                 self.radius_scale
             )));
         }
+        // The store's parameters in the ranges bpm.h documents (the C ABI checks them too).
+        let s = &self.store;
+        let store_ok = (0.5..=1e6).contains(&s.grid_cell_scale)
+            && (1.0..=1024.0).contains(&s.table_entry_budget)
+            && (1..=65_536).contains(&s.overflow_cells)
+            && s.threads <= MAX_THREADS;
+        if !store_ok {
+            return Err(InputError::out_of_range(format!(
+                "store parameters out of range: grid_cell_scale {} (0.5..=1e6), table_entry_budget {} (1..=1024), overflow_cells {} (1..=65536), threads {} (0..={MAX_THREADS})",
+                s.grid_cell_scale, s.table_entry_budget, s.overflow_cells, s.threads
+            )));
+        }
         Ok(())
     }
 }
