@@ -544,11 +544,13 @@ fn wild(rng: &mut common::datasets::Rng) -> f32 {
 }
 
 /// Item 7, the random form: 3000 segments with components up to FLT_MAX against photons
-/// around the origin, each store against brute force. The hash tree and the kd-tree miss some
-/// (their segment pruning in src/store is being fixed apart from this issue); run with
-/// `--ignored`. `BPM_SWEEP_SEED` picks another seed.
+/// around the origin, each store against brute force. With seed 13, all three pruning stores
+/// miss 5 of them that brute force (the f64 predicate) finds, such as origin z = -5.4e32 with
+/// direction z = FLT_MAX, which reaches the photons at t = 1.6e-6; their segment pruning in
+/// src/store is being fixed apart from this issue. Run with `--ignored`; `BPM_SWEEP_SEED`
+/// picks another seed. The first difference per store is printed.
 #[test]
-#[ignore = "hash tree and kd-tree differ from brute force on segments near FLT_MAX (store fix pending)"]
+#[ignore = "the pruning stores miss some segments with components near FLT_MAX (store fix pending)"]
 fn item07_segments_with_extreme_components_match_brute_force() {
     let seed = std::env::var("BPM_SWEEP_SEED")
         .ok()
@@ -591,7 +593,12 @@ fn item07_segments_with_extreme_components_match_brute_force() {
             let mut got = Vec::new();
             s.query_segment(&seg, &mut got);
             got.sort_by_key(|h| h.id);
-            differ[k] += (got != want) as usize;
+            if got != want {
+                if differ[k] == 0 {
+                    eprintln!("store {k}: {seg:?}: got {got:?}, brute force {want:?}");
+                }
+                differ[k] += 1;
+            }
         }
     }
     assert_eq!(
