@@ -99,6 +99,7 @@ std::string usage() {
            "      --radius-scale F    initial photon radius in pixel footprints (default 1)\n"
            "      --adaptive-hits N   light hits a photon's kernel needs in a phase to shrink\n"
            "                          to a half or a quarter radius; 0 = never (default 4)\n"
+           "      --memory-limit GIB  refuse a render whose phase needs more (default 8; 0: none)\n"
            "      --group-by-material one photon store per material\n"
            "      --exposure EV       PNG exposure in stops (default 0)\n"
            "  -q, --quiet             no progress bar and no summary\n"
@@ -155,6 +156,8 @@ Options parse_args(const std::vector<std::string>& args) {
             o.adaptive_hits = static_cast<uint32_t>(parse_uint(a, value(), 0, 1u << 30));
         } else if (a == "--radius-scale") {
             o.radius_scale = static_cast<float>(parse_real(a, value(), 1e-3, 1e3));
+        } else if (a == "--memory-limit") {
+            o.memory_limit_gib = parse_real(a, value(), 0.0, 1e6);
         } else if (a == "--group-by-material") {
             o.group_by_material = true;
         } else if (a == "--exposure") {

@@ -3,7 +3,13 @@
 #include "exr_io.h"
 #include "gltf_scene.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <climits>
 #include <cstdio>
+#include <cstdlib>
+#include <stdexcept>
 
 namespace bpm_host {
 namespace {
@@ -15,7 +21,44 @@ std::string with_extension(const std::string& path, const std::string& ext) {
     return path + ext;
 }
 
+std::string folder_of(const std::string& path) {
+    size_t slash = path.find_last_of('/');
+    if (slash == std::string::npos) return ".";
+    return slash == 0 ? "/" : path.substr(0, slash);
+}
+
+// The path with its folder resolved (symbolic links, "..", "."), for comparing two outputs.
+std::string resolved(const std::string& path) {
+    char buf[PATH_MAX];
+    const std::string folder = folder_of(path);
+    if (!realpath(folder.c_str(), buf)) return path;
+    size_t slash = path.find_last_of('/');
+    return std::string(buf) + "/" + (slash == std::string::npos ? path : path.substr(slash + 1));
+}
+
 }  // namespace
+
+void check_outputs(const Options& o) {
+    const std::string hdr = hdr_path_for(o);
+    // An EXR output is the linear image itself (hdr_path_for gives it back): one file.
+    const bool one_file = is_exr_path(o.output) && hdr == o.output;
+    if (!one_file && (o.output == hdr || resolved(o.output) == resolved(hdr))) {
+        throw std::runtime_error(o.output + ": the PNG and the PFM (--hdr) would be the same file");
+    }
+    for (const std::string& path : {o.output, hdr}) {
+        struct stat st {};
+        if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
+            throw std::runtime_error(path + ": is a directory, cannot write the image there");
+        }
+        const std::string folder = folder_of(path);
+        if (stat(folder.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
+            throw std::runtime_error(path + ": cannot write the image: the folder " + folder + " does not exist");
+        }
+        if (access(folder.c_str(), W_OK) != 0) {
+            throw std::runtime_error(path + ": cannot write the image: the folder " + folder + " is not writable");
+        }
+    }
+}
 
 RenderJob prepare_job(const Options& o) {
     RenderJob job;
@@ -47,6 +90,7 @@ RenderJob prepare_job(const Options& o) {
     if (o.max_depth) params.max_depth = *o.max_depth;
     if (o.radius_scale) params.radius_scale = *o.radius_scale;
     if (o.adaptive_hits) params.adaptive_hits = *o.adaptive_hits;
+    if (o.memory_limit_gib) params.memory_limit = static_cast<uint64_t>(*o.memory_limit_gib * double(uint64_t(1) << 30));
 
     job.tracer = std::make_unique<EmbreeTracer>(job.scene.mesh, &job.scene.textures);
     job.renderer = std::make_unique<Renderer>(job.scene, job.camera, params, job.tracer->callbacks());

@@ -31,7 +31,18 @@ pub struct RenderParams {
     /// plentiful the kernel shrinks below small features, which removes most of the
     /// kernel's bias there.
     pub adaptive_hits: u32,
+    /// The most bytes a phase may need, as [`super::memory`] estimates it at create (photons,
+    /// store, light-pass batches, film); a renderer that would need more is refused. 0: no
+    /// limit. [`DEFAULT_MEMORY_LIMIT`] by default.
+    pub memory_limit: u64,
 }
+
+/// The default memory limit of a renderer: 8 GiB.
+pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
+
+/// The largest `radius_scale`: a radius of this many pixel footprints already covers a
+/// large part of any image.
+pub const MAX_RADIUS_SCALE: f32 = 1e4;
 
 /// The most worker threads a renderer may ask for.
 pub const MAX_THREADS: u32 = 1024;
@@ -51,6 +62,7 @@ impl Default for RenderParams {
             radius_policy: RadiusPolicy::Footprint,
             group_by_material: false,
             adaptive_hits: 4,
+            memory_limit: DEFAULT_MEMORY_LIMIT,
         }
     }
 }
@@ -81,6 +93,24 @@ impl RenderParams {
             return Err(InputError::out_of_range(format!(
                 "threads {} must be <= {MAX_THREADS}",
                 self.threads
+            )));
+        }
+        if self.radius_scale > MAX_RADIUS_SCALE {
+            return Err(InputError::out_of_range(format!(
+                "radius_scale {} must be <= {MAX_RADIUS_SCALE:e} pixel footprints",
+                self.radius_scale
+            )));
+        }
+        // The store's parameters in the ranges bpm.h documents (the C ABI checks them too).
+        let s = &self.store;
+        let store_ok = (0.5..=1e6).contains(&s.grid_cell_scale)
+            && (1.0..=1024.0).contains(&s.table_entry_budget)
+            && (1..=65_536).contains(&s.overflow_cells)
+            && s.threads <= MAX_THREADS;
+        if !store_ok {
+            return Err(InputError::out_of_range(format!(
+                "store parameters out of range: grid_cell_scale {} (0.5..=1e6), table_entry_budget {} (1..=1024), overflow_cells {} (1..=65536), threads {} (0..={MAX_THREADS})",
+                s.grid_cell_scale, s.table_entry_budget, s.overflow_cells, s.threads
             )));
         }
         Ok(())

@@ -17,6 +17,7 @@ namespace {
 // The single-process run: the phases (or phases until the time budget is spent) with the
 // progress bar, then the images and the summary.
 int run(const Options& o) {
+    check_outputs(o);
     RenderJob job = prepare_job(o);
     Renderer& renderer = *job.renderer;
 
@@ -24,6 +25,7 @@ int run(const Options& o) {
     progress.enabled = !o.quiet;
     progress.total = o.phases;
     progress.budget = o.time_seconds;
+    if (progress.enabled) renderer.set_phase_progress(&Progress::phase_callback, &progress);
     const auto t0 = Clock::now();
     if (o.phases > 0) {
         renderer.run(o.phases, &Progress::callback, &progress);

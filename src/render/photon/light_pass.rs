@@ -15,7 +15,7 @@ use super::camera_pass::SurfacePhotons;
 use super::photon_map::{chosen_ring, GatherKind, GatherPhoton, PhotonMap, RINGS};
 use crate::geom::Segment;
 use crate::render::bsdf::Transport;
-use crate::render::film::{accumulate, PixelGain};
+use crate::render::film::PixelGain;
 use crate::render::medium::Medium;
 use crate::render::params::RenderParams;
 use crate::render::rays::{free_ray, offset_ray, shading_frame};
@@ -24,7 +24,7 @@ use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
 use crate::render::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
-use crate::render::workers::in_chunks;
+use crate::render::workers::{in_chunk_range, CHUNK};
 use crate::render::RenderError;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -302,35 +302,46 @@ impl Handler for LightVertices<'_> {
     }
 }
 
-/// Adds every surface photon's estimate to its pixel. Each half of the light paths gives
-/// one: its hits within the ring that [`chosen_ring`] picks from the *other* half's counts,
-/// over that ring's disc area. The choice is thereby independent of the hits it weighs, and
-/// adds no bias of its own. Chunks are summed in order, so the image does not depend on the
-/// thread count.
-fn add_surface_gathers<'h>(
-    gathered: &mut [Vec3],
-    compact: &[GatherPhoton],
-    chunks: impl Iterator<Item = &'h [PhotonGain]>,
-    wanted: u32,
-) {
-    let mut sums = vec![[Vec3::ZERO; 6]; compact.len()];
-    let mut counts = vec![[0u32; 6]; compact.len()];
-    for chunk in chunks {
-        for h in chunk {
-            sums[h.id as usize][h.slot as usize] += h.gain;
-            counts[h.id as usize][h.slot as usize] += 1;
+/// Light-path chunks in flight per worker thread: their gains are the light pass's memory.
+pub(crate) const LIGHT_GROUP_CHUNKS_PER_THREAD: usize = 4;
+
+/// Every surface photon's hits so far, per half of the light paths and per kernel ring.
+struct SurfaceSums {
+    sums: Vec<[Vec3; 6]>,
+    counts: Vec<[u32; 6]>,
+}
+
+impl SurfaceSums {
+    fn new(photons: usize) -> SurfaceSums {
+        SurfaceSums {
+            sums: vec![[Vec3::ZERO; 6]; photons],
+            counts: vec![[0; 6]; photons],
         }
     }
-    for ((c, s), n) in compact.iter().zip(&sums).zip(&counts) {
-        if n.iter().all(|&k| k == 0) {
-            continue;
+
+    fn add(&mut self, hits: &[PhotonGain]) {
+        for h in hits {
+            self.sums[h.id as usize][h.slot as usize] += h.gain;
+            self.counts[h.id as usize][h.slot as usize] += 1;
         }
-        for half in 0..2 {
-            let other = 3 * (1 - half);
-            let ring = chosen_ring([n[other], n[other + 1], n[other + 2]], wanted);
-            let sum: Vec3 = s[3 * half..=3 * half + ring].iter().copied().sum();
-            let area = PI * c.r2 * RINGS[ring] * RINGS[ring];
-            gathered[c.pixel as usize] += sum / area;
+    }
+
+    /// Adds every surface photon's estimate to its pixel. Each half of the light paths gives
+    /// one: its hits within the ring that [`chosen_ring`] picks from the *other* half's
+    /// counts, over that ring's disc area. The choice is thereby independent of the hits it
+    /// weighs, and adds no bias of its own.
+    fn finish(&self, compact: &[GatherPhoton], wanted: u32, gathered: &mut [Vec3]) {
+        for ((c, s), n) in compact.iter().zip(&self.sums).zip(&self.counts) {
+            if n.iter().all(|&k| k == 0) {
+                continue;
+            }
+            for half in 0..2 {
+                let other = 3 * (1 - half);
+                let ring = chosen_ring([n[other], n[other + 1], n[other + 2]], wanted);
+                let sum: Vec3 = s[3 * half..=3 * half + ring].iter().copied().sum();
+                let area = PI * c.r2 * RINGS[ring] * RINGS[ring];
+                gathered[c.pixel as usize] += sum / area;
+            }
         }
     }
 }
@@ -357,7 +368,7 @@ pub(crate) fn light_pass(
     let n = params.light_paths as usize;
     // Light paths use streams after the camera pass's (one per path).
     let base = u64::MAX / 2;
-    let chunks = in_chunks(n, |items| -> Result<_, RenderError> {
+    let run_chunk = |items: &[usize]| -> Result<_, RenderError> {
         let start = Instant::now();
         let mut wave = Wave::with_capacity(items.len());
         for &item in items {
@@ -400,27 +411,34 @@ pub(crate) fn light_pass(
         t.photon_tracing =
             start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
         Ok((out, t, vertices.queries, cut, vertices.hits))
-    })?;
-    let gathers = chunks.iter().map(|c| (c.0.len() + c.4.len()) as u64).sum();
-    let cut = chunks.iter().map(|c| c.3).sum();
+    };
+    // Chunks run in groups of a few per worker; each group's beam gains are added to the
+    // frame, and its surface hits to their photons' sums, in chunk order, and then dropped:
+    // memory does not grow with the light paths, and the sums are those of one pass over all
+    // chunks in order.
+    let group = LIGHT_GROUP_CHUNKS_PER_THREAD * rayon::current_num_threads().max(1);
+    let (mut gathered, mut gathers, mut cut) = (vec![Vec3::ZERO; scene.pixels()], 0u64, 0u64);
+    let mut surface = SurfaceSums::new(compact.len());
     let mut queries = capture.then(LightQueries::default);
-    for c in &chunks {
-        *times += c.1;
-    }
-    let mut gathered = accumulate(scene.pixels(), chunks.iter().map(|c| c.0.as_slice()));
-    let t = Instant::now();
-    add_surface_gathers(
-        &mut gathered,
-        &compact,
-        chunks.iter().map(|c| c.4.as_slice()),
-        params.adaptive_hits,
-    );
-    times.luminance += t.elapsed().as_secs_f64();
-    if let Some(all) = queries.as_mut() {
-        for c in chunks {
-            all.append(c.2.unwrap_or_default());
+    let chunk_count = n.div_ceil(CHUNK);
+    for first in (0..chunk_count).step_by(group) {
+        let chunks = in_chunk_range(n, first..(first + group).min(chunk_count), &run_chunk)?;
+        for (gains, t, q, chunk_cut, hits) in chunks {
+            gathers += (gains.len() + hits.len()) as u64;
+            cut += chunk_cut;
+            *times += t;
+            for (pixel, l) in gains {
+                gathered[pixel as usize] += l;
+            }
+            surface.add(&hits);
+            if let Some(all) = queries.as_mut() {
+                all.append(q.unwrap_or_default());
+            }
         }
     }
+    let t = Instant::now();
+    surface.finish(&compact, params.adaptive_hits, &mut gathered);
+    times.luminance += t.elapsed().as_secs_f64();
     Ok(LightPass {
         gathered,
         gathers,
@@ -583,7 +601,9 @@ mod tests {
         let density = 2000.0 / (PI * 0.2 * 0.2);
         let estimate = |wanted| {
             let mut g = vec![Vec3::ZERO];
-            add_surface_gathers(&mut g, &[photon], std::iter::once(hits.as_slice()), wanted);
+            let mut sums = SurfaceSums::new(1);
+            sums.add(&hits);
+            sums.finish(&[photon], wanted, &mut g);
             g[0].x
         };
         let full = estimate(0);
@@ -613,7 +633,9 @@ mod tests {
             let n = (rng.next_f32() * 17.0) as usize;
             let hits = hits_in_disc(&photon, n, 1.0, &mut rng);
             let mut g = vec![Vec3::ZERO];
-            add_surface_gathers(&mut g, &[photon], std::iter::once(hits.as_slice()), 4);
+            let mut sums = SurfaceSums::new(1);
+            sums.add(&hits);
+            sums.finish(&[photon], 4, &mut g);
             sum += g[0].x as f64;
         }
         let mean = sum / phases as f64;
