@@ -544,13 +544,10 @@ fn wild(rng: &mut common::datasets::Rng) -> f32 {
 }
 
 /// Item 7, the random form: 3000 segments with components up to FLT_MAX against photons
-/// around the origin, each store against brute force. With seed 13, all three pruning stores
-/// miss 5 of them that brute force (the f64 predicate) finds, such as origin z = -5.4e32 with
-/// direction z = FLT_MAX, which reaches the photons at t = 1.6e-6; their segment pruning in
-/// src/store is being fixed apart from this issue. Run with `--ignored`; `BPM_SWEEP_SEED`
-/// picks another seed. The first difference per store is printed.
+/// around the origin, each store against brute force (such as origin z = -5.4e32 with
+/// direction z = FLT_MAX, which reaches the photons at t = 1.6e-6). `BPM_SWEEP_SEED` picks
+/// another seed; the first difference per store is printed.
 #[test]
-#[ignore = "the pruning stores miss some segments with components near FLT_MAX (store fix pending)"]
 fn item07_segments_with_extreme_components_match_brute_force() {
     let seed = std::env::var("BPM_SWEEP_SEED")
         .ok()
