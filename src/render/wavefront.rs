@@ -453,6 +453,36 @@ mod tests {
     }
 
     #[test]
+    fn refraction_compression_is_undone_for_roulette() {
+        use crate::render::bsdf::Transport;
+        // A camera path entering glass carries (1 / ior)^2 of its throughput; with the eta
+        // factor its roulette sees the whole of it, and leaving again restores the scale.
+        let glass = Bsdf::Dielectric {
+            ior: 1.5,
+            transmittance: Vec3::ONE,
+        };
+        let wo = Vec3::new(0.0, 0.6, 0.8);
+        let mut rng = Rng::for_item(2, 1, 0);
+        let refracted = (0..64)
+            .filter_map(|_| glass.sample(wo, rng.next_2d(), rng.next_f32(), Transport::Radiance))
+            .find(|s| s.wi.z < 0.0)
+            .expect("some samples refract");
+        let eta = eta_factor(&glass, wo, refracted.wi);
+        assert!((eta - 2.25).abs() < 1e-6);
+        let relative = refracted.weight.max_element() * eta;
+        assert!(
+            (relative - 1.0).abs() < 1e-5,
+            "throughput x eta = {relative}"
+        );
+        // Leaving: the way back points into the glass, the way on out of it.
+        assert_eq!(eta_factor(&glass, refracted.wi, wo), 1.0 / 2.25);
+        let reflected = Vec3::new(0.0, -0.6, 0.8);
+        assert_eq!(eta_factor(&glass, wo, reflected), 1.0);
+        let diffuse = Bsdf::Diffuse { albedo: Vec3::ONE };
+        assert_eq!(eta_factor(&diffuse, wo, -wo), 1.0);
+    }
+
+    #[test]
     fn roulette_keeps_the_expected_weight() {
         let mut rng = Rng::for_item(3, 1, 0);
         let n = 200_000;
