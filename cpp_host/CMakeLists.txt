@@ -172,8 +172,9 @@ if(BPM_BUILD_TESTS)
         target_compile_options(bpm-render-asan PRIVATE ${BPM_HOST_WARNINGS} ${BPM_HOST_SANITIZE})
         target_link_options(bpm-render-asan PRIVATE ${BPM_HOST_SANITIZE})
         target_include_directories(bpm-render-asan PRIVATE src)
-        target_include_directories(bpm-render-asan SYSTEM PRIVATE "${STB_INCLUDE_DIR}")
-        target_link_libraries(bpm-render-asan PRIVATE bpm::bpm embree tinyobjloader::tinyobjloader)
+        target_include_directories(bpm-render-asan SYSTEM PRIVATE "${STB_INCLUDE_DIR}" "${TINYEXR_INCLUDE_DIR}")
+        target_link_libraries(bpm-render-asan PRIVATE bpm::bpm embree tinyobjloader::tinyobjloader
+                              assimp::assimp "${TINYEXR_LIBRARY}")
         add_test(NAME fuzz.scene_files_asan
                  COMMAND bpm_host_fuzz $<TARGET_FILE:bpm-render-asan> "${CMAKE_CURRENT_SOURCE_DIR}/scenes"
                          "${CMAKE_BINARY_DIR}/fuzz_scene_files_asan" --seed 29 --cases 150)

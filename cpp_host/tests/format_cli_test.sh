@@ -31,7 +31,7 @@ missing_texture)
     fails "material 'checker_floor': .*checker.png: cannot open the texture file" \
         "$tmp/textured_room.gltf" "${small[@]}" -o "$tmp/o.png" ;;
 bad_exr_path)
-    fails "x.exr: cannot write the EXR file" "$scenes/textured_room.gltf" "${small[@]}" -o "$tmp/o.png" \
+    fails "x.exr: cannot write the image: the folder .* does not exist" "$scenes/textured_room.gltf" "${small[@]}" -o "$tmp/o.png" \
         --hdr "$tmp/no/such/dir/x.exr" ;;
 render_gltf_demo)
     "$exe" "$scenes/textured_room.gltf" "${small[@]}" -o "$tmp/room.exr" || exit 1
