@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the Room and Light Guide scenes (OBJ + MTL + camera) next to this script.
+"""Writes the Room, Light Guide, fog and caustic scenes (OBJ + MTL + camera) next to this script.
 
     python3 cpp_host/scenes/make_scenes.py
 
@@ -8,7 +8,8 @@ Room: a furnished interior, 5 x 2.8 x 6 m, lit by an uplight inside a closed-bot
 (its light reaches the room off the ceiling) and a window patch; most visible light has
 bounced at least once. Light Guide: a clear acrylic plate (IOR 1.49), 20 x 15 x 0.6 cm, lit at
 one edge by an LED strip inside a housing, with diffuse extraction dots just inside its lower
-face, a white reflector under it, seen from above at an angle.
+face, a white reflector under it, seen from above at an angle. Caustic glass: a small light
+above a glass ball that focuses it onto a diffuse floor.
 """
 import math
 import os
@@ -373,8 +374,43 @@ bpm_interior vacuum
                 "ambient fog\n")
 
 
+def caustic_glass():
+    """The classic caustic: a small bright disk light above a glass ball (IOR 1.5) that focuses
+    it onto a diffuse floor, with a back wall and two side walls and no ceiling. A ball lens of
+    radius R has a focal length n R / (2 (n - 1)) = 12 cm from its centre; the light is 54 cm
+    above the centre, so the image of the light falls 15.4 cm below it, just above the floor."""
+    o = Obj()
+    o.face("floor", (-50, 0, -60), (-50, 0, 45), (50, 0, 45), (50, 0, -60))
+    o.face("wall", (-50, 0, 45), (-50, 60, 45), (50, 60, 45), (50, 0, 45))
+    o.face("wall", (-50, 0, -60), (-50, 60, -60), (-50, 60, 45), (-50, 0, 45))
+    o.face("wall", (50, 0, 45), (50, 60, 45), (50, 60, -60), (50, 0, -60))
+    # The light: a disk of radius 1.5 cm, 70 cm above the floor, facing down.
+    o.disk("light", (0, 70, 0), 1.5, 24, up=False)
+    # The ball: radius 8 cm, floating with its bottom 8 cm above the floor.
+    o.sphere("glass", (0, 16, 0), 8.0, 64, 32)
+    mtl = """# Caustic glass materials.
+newmtl floor
+Kd 0.7 0.7 0.7
+newmtl wall
+Kd 0.6 0.6 0.6
+newmtl light
+Kd 0 0 0
+Ke 1000 1000 950
+newmtl glass
+illum 7
+Ni 1.5
+Tf 1 1 1
+"""
+    header = "# Caustic glass: a small light, a glass ball and the caustic it focuses on the floor (written by make_scenes.py).\n"
+    o.write("caustic_glass", header, mtl)
+    with open(os.path.join(HERE, "caustic_glass.camera"), "w") as f:
+        f.write("# Caustic glass: from the open front, above, looking down at the ball and its caustic.\n"
+                "position 0 40 -75\nlook_at 0 6 5\nup 0 1 0\nvfov 38\nresolution 320 240\n")
+
+
 if __name__ == "__main__":
     room()
     light_guide()
     cornell_fog()
     fog_caustic()
+    caustic_glass()
