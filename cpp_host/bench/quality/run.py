@@ -12,11 +12,11 @@ For each scene this script
    seeds), cached on disk with its parameters in the file name; the reference is their mean,
    and half the RMSE between the halves is the reference's own RMSE (its noise floor);
 3. renders each bpm flag set and Mitsuba's path tracer at equal CPU seconds (user + sys of the
-   child process, from os.wait4), at each budget. bpm runs with --time and --threads; the wall
-   time it is given is the budget over the threads times the CPU share that the previous bpm
-   run got, so a busy machine does not shortchange it. Mitsuba's spp is chosen from a
-   calibration (a fixed cost plus a cost per spp, refitted after every run). Both report the
-   CPU seconds they really used;
+   child process, from os.wait4), at each budget, all with the same --threads. bpm's phases
+   and Mitsuba's spp are chosen from a calibration per flag set (a fixed cost plus a cost per
+   phase or per spp, from two short renders, refitted after every run), because on a shared
+   machine a wall-clock budget (--bpm-time: bpm-render --time) buys very different CPU
+   seconds from run to run. The table reports the CPU seconds each run really used;
 4. writes, per scene, into OUT/<scene>_<W>x<H>/: results.csv, results.md (RMSE, relative RMSE,
    error of the image mean, worst region of a 4 x 3 grid, brightest pixel), error_vs_cpu.png
    (log-log RMSE against CPU seconds) and the images of the largest budget (PFM).
@@ -143,6 +143,7 @@ class Runner:
         self.cpu_share = 0.9   # CPU seconds per (wall second x thread) of the last bpm run
         self.mi_fixed = None   # Mitsuba's calibration: cpu = fixed + per_spp * spp
         self.mi_per_spp = None
+        self.bpm_cost = {}     # per bpm flag set: [fixed CPU s, CPU s per phase]
 
     def bpm_run(self, scene, flags, out_pfm, budget=None, phases=None, seed=1, extra=()):
         a = self.args
@@ -161,6 +162,33 @@ class Runner:
         if budget is not None and wall_used > 0:
             self.cpu_share = min(1.0, max(0.2, cpu / (wall_used * self.threads)))
         return cpu, wall_used, n
+
+    def bpm_calibrate(self, scene, flags, tmp):
+        """Fits cpu = fixed + per_phase * phases for one flag set from two short renders."""
+        f = os.path.join(tmp, "calib.pfm")
+        lo, hi = 1, 4
+        c_lo, _, _ = self.bpm_run(scene, flags, f, phases=lo, seed=97)
+        while True:
+            c_hi, _, _ = self.bpm_run(scene, flags, f, phases=hi, seed=98)
+            if c_hi - c_lo > 3.0 or hi >= 4096:
+                break
+            hi *= 4
+        per = max(1e-4, (c_hi - c_lo) / (hi - lo))
+        self.bpm_cost[flags] = [max(0.0, c_lo - per * lo), per]
+        print(f"  bpm calibration '{flags}': {self.bpm_cost[flags][0]:.2f} CPU s fixed + "
+              f"{per:.3f} CPU s per phase", file=sys.stderr)
+
+    def bpm_budget_run(self, scene, flags, out_pfm, budget, seed):
+        """A bpm render of about `budget` CPU seconds: --phases from the calibration (default),
+        or --time (with --bpm-time)."""
+        if self.args.bpm_time:
+            return self.bpm_run(scene, flags, out_pfm, budget=budget, seed=seed)
+        fixed, per = self.bpm_cost[flags]
+        phases = max(1, int(round((budget - fixed) / per)))
+        cpu, wall, n = self.bpm_run(scene, flags, out_pfm, phases=phases, seed=seed)
+        if phases >= 4 and cpu > fixed:
+            self.bpm_cost[flags][1] = 0.5 * per + 0.5 * (cpu - fixed) / phases
+        return cpu, wall, n
 
     def mitsuba_run(self, scene, spp, seed, out_npy, max_depth):
         a = self.args
@@ -292,6 +320,10 @@ def bench_scene(runner, scene, args):
     if not args.no_mitsuba_pt:
         renderers.append(("Mitsuba 3 path", None))
         runner.mitsuba_calibrate(scene, tmp)
+    if not args.bpm_time:
+        for _, flags in renderers:
+            if flags is not None:
+                runner.bpm_calibrate(scene, flags, tmp)
     load0 = os.getloadavg()
     rows = []
     for bi, budget in enumerate(args.budgets):
@@ -309,7 +341,7 @@ def bench_scene(runner, scene, args):
                 work = f"{spp} spp"
             else:
                 path = os.path.join(tmp, f"{slug}_{budget:g}.pfm")
-                cpu, wall, n = runner.bpm_run(scene, flags, path, budget=budget, seed=args.seed + bi)
+                cpu, wall, n = runner.bpm_budget_run(scene, flags, path, budget, args.seed + bi)
                 img = ms.read_pfm(path)
                 work = f"{n} phases"
             m = metrics(img, ref)
@@ -487,6 +519,10 @@ def main():
                    help="a flag set measured in addition to the defaults; repeatable")
     p.add_argument("--no-mitsuba-pt", action="store_true",
                    help="do not measure Mitsuba's path tracer at the budgets (the reference is still made)")
+    p.add_argument("--bpm-time", action="store_true",
+                   help="give bpm its budget as --time (wall seconds = budget / threads / the CPU share "
+                        "of the last run) instead of --phases from a CPU-per-phase calibration; "
+                        "on a loaded machine --time misses the CPU budget widely")
     p.add_argument("--ref-spp", type=int, default=65536,
                    help="reference samples per pixel, rendered as two halves (default 65536)")
     p.add_argument("--ref-max-depth", type=int, default=-1,
