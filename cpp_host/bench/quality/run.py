@@ -355,15 +355,19 @@ def bench_scene(runner, scene, args):
             print(f"  {budget:>5g} s  {label:<28} {cpu:7.1f} CPU s  {work:>12}  RMSE {m['rmse']:.4f}"
                   f"  mean {m['mean_err'] * 100:+6.2f}%  worst region {m['worst_region'] * 100:+6.2f}%"
                   f"  (load {la:.2f})", file=sys.stderr)
+        # The tables so far, after every budget, so that a stopped run keeps what it measured.
+        write_outputs(outdir, rows, scene_meta(scene, args, ref, floor, load0))
+    return rows, scene_meta(scene, args, ref, floor, load0)
+
+
+def scene_meta(scene, args, ref, floor, load0):
     load1 = os.getloadavg()
-    meta = {"scene": scene.name, "size": [scene.width, scene.height], "variant": args.variant,
+    return {"scene": scene.name, "size": [scene.width, scene.height], "variant": args.variant,
             "threads": args.threads, "ref_spp": 2 * max(1, args.ref_spp // 2),
             "ref_max_depth": args.ref_max_depth, "ref_mean": float(ref.mean()),
             "ref_rmse_floor": floor, "load_avg_start": load0, "load_avg_end": load1,
             "budgets": args.budgets, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
             "cpu": cpu_name(), "cores": os.cpu_count()}
-    write_outputs(outdir, rows, meta)
-    return rows, meta
 
 
 def cpu_name():

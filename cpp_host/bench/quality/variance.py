@@ -50,18 +50,22 @@ def main():
     scene = run.Scene(args.scene, args.width, args.height)
     tag = f"{scene.name}_{scene.width}x{scene.height}_spp{args.spp}"
     sets = {}
-    bpm = []
+    bpm, cpu = [], {}
+    cpu[args.label] = 0.0
     for k in range(args.runs):
         path = os.path.join(args.out, f"{tag}_bpm_{k}.pfm")
-        r.bpm_run(scene, "--integrator path --spp 1 " + args.bpm_flags, path, phases=args.spp,
-                  seed=101 + k)
+        c, _, _ = r.bpm_run(scene, "--integrator path --spp 1 " + args.bpm_flags, path,
+                            phases=args.spp, seed=101 + k)
+        cpu[args.label] += c
         bpm.append(ms.read_pfm(path).astype(np.float64))
     sets[args.label] = np.stack(bpm)
     mit = []
+    cpu["Mitsuba 3 path"] = float("nan")
     for k in range(args.runs):
         path = os.path.join(args.out, f"{tag}_mitsuba_{k}.npy")
         if not (args.skip_mitsuba and os.path.exists(path)):
-            r.mitsuba_run(scene, args.spp, 201 + k, path, -1)
+            c, _, _ = r.mitsuba_run(scene, args.spp, 201 + k, path, -1)
+            cpu["Mitsuba 3 path"] = c if k == 0 else cpu["Mitsuba 3 path"] + c
         mit.append(np.load(path).astype(np.float64))
     sets["Mitsuba 3 path"] = np.stack(mit)
     var = {}
@@ -75,11 +79,13 @@ def main():
         share = top[: max(1, top.size // 100)].sum() / top.sum()
         print(f"  {name:<16} mean {imgs.mean():.4f}  per-sample variance, pixel mean {v.mean():.4f}  "
               f"median {np.median(v):.4f}  brightest pixel of one run {imgs.max(axis=(1, 2, 3)).mean():.2f}"
-              f"  top 1% of pixels hold {share * 100:.0f}% of the variance")
+              f"  top 1% of pixels hold {share * 100:.0f}% of the variance"
+              f"  CPU s of the runs {cpu[name]:.1f} (Mitsuba's include its start-up)")
     names = list(var)
     a, b = var[names[0]], var[names[1]]
+    lit = (a > 0) | (b > 0)
     print(f"  variance ratio {names[0]} / {names[1]}: {a.mean() / b.mean():.2f} (pixel mean), "
-          f"{np.median(a) / np.median(b):.2f} (median)")
+          f"{np.median(a[lit]) / max(np.median(b[lit]), 1e-30):.2f} (median over pixels with variance)")
 
 
 if __name__ == "__main__":
