@@ -25,6 +25,8 @@ The first run makes a virtual environment (default build/quality-venv) with mits
 matplotlib from PyPI, and re-runs itself inside it. Mitsuba's llvm_ad_rgb variant is used when
 an LLVM 16+ shared library is installed (Debian 12: apt-get install libllvm19), else scalar_rgb.
 
+`run.py --rewrite-tables OUT/<scene>_<W>x<H>` rewrites results.md and the plot from the CSV.
+
 This is a benchmark, not a test: it takes minutes to hours and is not part of ctest or .ci/run.
 """
 import argparse
@@ -410,6 +412,18 @@ def write_outputs(outdir, rows, meta):
             r = next((r for r in rows if r["renderer"] == l and r["budget_cpu_s"] == b), None)
             cells.append(f"{r['rmse']:.4f}" if r else "")
         md.append(f"| {l} | " + " | ".join(cells) + " |")
+    floor = meta["ref_rmse_floor"]
+    md += ["", "The same less the reference's own noise, sqrt(RMSE^2 - floor^2) (the reference's "
+           "noise is independent of each render's, so this estimates the render's own RMSE; it "
+           "is unreliable where the two are close):", "",
+           "| renderer | " + " | ".join(f"{b:g} s" for b in budgets) + " |",
+           "|---|" + "---|" * len(budgets)]
+    for l in labels:
+        cells = []
+        for b in budgets:
+            r = next((r for r in rows if r["renderer"] == l and r["budget_cpu_s"] == b), None)
+            cells.append(f"{max(float(r['rmse']) ** 2 - floor ** 2, 0.0) ** 0.5:.4f}" if r else "")
+        md.append(f"| {l} | " + " | ".join(cells) + " |")
     md += ["", "Every run: CPU seconds used, work done, RMSE, RMSE over the reference's mean, error of "
            "the image mean, worst of the 4 x 3 regions (those brighter than 5% of the mean), "
            "brightest pixel, 1-minute load average at its start:", "",
@@ -426,6 +440,19 @@ def write_outputs(outdir, rows, meta):
     with open(os.path.join(outdir, "results.md"), "w") as f:
         f.write("\n".join(md))
     plot(outdir, rows, meta, labels)
+
+
+def rewrite_tables(outdir):
+    """Rewrites results.md and the plot of `outdir` from its results.csv and meta.json."""
+    with open(os.path.join(outdir, "meta.json")) as f:
+        meta = json.load(f)
+    with open(os.path.join(outdir, "results.csv")) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k in ("budget_cpu_s", "cpu_s", "wall_s", "rmse", "rel_rmse", "mean", "mean_err",
+                  "worst_region", "max_pixel", "load_avg_1min"):
+            r[k] = float(r[k])
+    write_outputs(outdir, rows, meta)
 
 
 def plot(outdir, rows, meta, labels):
@@ -505,6 +532,10 @@ def verify(runner, scene, args):
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--_mitsuba-job":
         mitsuba_worker(sys.argv[2])
+        return
+    if len(sys.argv) == 3 and sys.argv[1] == "--rewrite-tables":
+        ensure_venv(os.path.join(REPO, "build", "quality-venv"))
+        rewrite_tables(sys.argv[2])
         return
     p = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0] + "\n\n" + "\n\n".join(__doc__.split("\n\n")[2:]),
