@@ -148,7 +148,7 @@ if(BPM_BUILD_TESTS)
     # Golden images: each shipped scene, small and with a fixed seed, by both integrators,
     # equals the recorded image up to summation order (cpp_host/tests/golden_test.sh record
     # re-records them when a change is meant to change images).
-    foreach(scene cornell_box room light_guide cornell_fog fog_caustic)
+    foreach(scene cornell_box room light_guide cornell_fog fog_caustic caustic_glass)
         add_test(NAME golden.${scene}
                  COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/tests/golden_test.sh" check
                          $<TARGET_FILE:bpm-render> $<TARGET_FILE:bpm_host_tests>

@@ -7,7 +7,7 @@ set -euo pipefail
 mode=$1 exe=$2 host_tests=$3 scenes=$4 golden=$5
 shift 5
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(cornell_box room light_guide cornell_fog fog_caustic)
+[ ${#names[@]} -gt 0 ] || names=(cornell_box room light_guide cornell_fog fog_caustic caustic_glass)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 common=(--width 40 --height 30 --seed 7 --threads 2 --light-paths 4000 -q)
