@@ -214,7 +214,8 @@ fn store_params(kind: u32) -> BpmStoreParams {
 fn item01_store_params_out_of_range_are_refused() {
     let centers = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0]];
     let radii = [0.5f32, 0.5];
-    let bad: [(&str, fn(&mut BpmStoreParams)); 12] = [
+    type Mutation = (&'static str, fn(&mut BpmStoreParams));
+    let bad: [Mutation; 12] = [
         ("grid_cell_scale", |p| p.grid_cell_scale = 0.001),
         ("grid_cell_scale", |p| p.grid_cell_scale = 0.005),
         ("grid_cell_scale", |p| p.grid_cell_scale = 2e6),

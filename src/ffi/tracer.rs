@@ -202,7 +202,7 @@ fn check_hit(h: &mut Hit, ray: &Ray, materials: u32) -> Result<(), TraceError> {
     for n in [&mut h.geometric_normal, &mut h.shading_normal] {
         // In f64, so that normals of any finite length (1e-30 or 1e30) keep their direction.
         let len = n.iter().map(|&v| v as f64 * v as f64).sum::<f64>().sqrt();
-        if !(len > 1e-30) {
+        if len.is_nan() || len <= 1e-30 {
             return Err(TraceError(HIT_ZERO_NORMAL));
         }
         if (len - 1.0).abs() > 1e-5 {

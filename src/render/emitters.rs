@@ -106,7 +106,7 @@ impl EmitterSet {
         }
         // In f64, so that a sum past f32's range is refused rather than infinite.
         let total = emitters.iter().map(|e| e.power() as f64).sum::<f64>();
-        if !(total <= MAX_POWER as f64) {
+        if total.is_nan() || total > MAX_POWER as f64 {
             return Err(InputError::out_of_range(format!(
                 "the emitters' total power {total:e} exceeds {MAX_POWER:e}: light paths would overflow f32"
             )));

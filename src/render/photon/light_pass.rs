@@ -422,7 +422,7 @@ pub(crate) fn light_pass(
     let mut queries = capture.then(LightQueries::default);
     let chunk_count = n.div_ceil(CHUNK);
     for first in (0..chunk_count).step_by(group) {
-        let chunks = in_chunk_range(n, first..(first + group).min(chunk_count), &run_chunk)?;
+        let chunks = in_chunk_range(n, first..(first + group).min(chunk_count), run_chunk)?;
         for (gains, t, q, chunk_cut, hits) in chunks {
             gathers += (gains.len() + hits.len()) as u64;
             cut += chunk_cut;
