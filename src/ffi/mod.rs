@@ -35,6 +35,7 @@ mod capture;
 mod error;
 mod panic;
 mod ptr;
+mod queries;
 mod renderer;
 mod scene;
 mod status;

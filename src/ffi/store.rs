@@ -9,19 +9,18 @@
 
 use super::error::{fail, status_of, Failure, FfiResult};
 use super::panic::ffi_guard;
-use super::ptr::{
-    check_extent, check_strided, read_at, read_strided, require, require_for, write_at,
+use super::ptr::{check_strided, read_at, read_strided, require, require_for, write_at};
+use super::queries::{
+    for_each_hit, query_batch, query_single, store_ref, HitBuffer, Points, Segments,
 };
 use super::status::BpmStatus;
-use crate::geom::{Segment, SegmentHit};
+use crate::geom::Segment;
 use crate::store::{
     build_store, BuildError, PhotonStore, StoreKind, StoreParams, StoreStats, MAX_PHOTONS,
 };
 use glam::Vec3;
-use std::cell::Cell;
 use std::ffi::{c_int, c_void};
 use std::mem::size_of;
-use std::thread::LocalKey;
 
 /// Store kind: the tree of hash tables of Zhdanov et al. (the default).
 pub const BPM_STORE_HASH_TREE: u32 = 0;
@@ -44,7 +43,7 @@ pub const BPM_MAX_COORD: f32 = 1e18;
 /// Created by `bpm_store_build`, destroyed by `bpm_store_release`. A store never changes after
 /// it is built, so any number of threads may query one store at the same time.
 pub struct BpmStore {
-    store: Box<dyn PhotonStore>,
+    pub(super) store: Box<dyn PhotonStore>,
 }
 
 /// Build parameters of a store. Get the defaults for a kind from `bpm_store_params_default`,
@@ -221,7 +220,7 @@ impl BpmSegment {
     }
 
     /// The Rust segment, or why this one is refused (`index` names it in the message).
-    fn to_segment(self, index: Option<usize>) -> FfiResult<Segment> {
+    pub(super) fn to_segment(self, index: Option<usize>) -> FfiResult<Segment> {
         let name = match index {
             Some(k) => format!("segment {k}"),
             None => "the segment".to_owned(),
@@ -264,21 +263,6 @@ fn kind_from_u32(kind: u32) -> FfiResult<StoreKind> {
     })
 }
 
-/// The query point, or `BPM_ERROR_NON_FINITE`.
-fn to_point(p: [f32; 3], index: Option<usize>) -> FfiResult<Vec3> {
-    if p.iter().all(|v| v.is_finite()) {
-        return Ok(Vec3::from_array(p));
-    }
-    let name = match index {
-        Some(k) => format!("query point {k}"),
-        None => "the query point".to_owned(),
-    };
-    Err(fail(
-        BpmStatus::BPM_ERROR_NON_FINITE,
-        format!("{name} {p:?} has a NaN or infinite coordinate"),
-    ))
-}
-
 fn build_failure(e: BuildError, centers: &[[f32; 3]], radii: &[f32]) -> Failure {
     match e {
         BuildError::NonFiniteCenter(i) => fail(
@@ -305,357 +289,6 @@ fn out_of_memory(count: usize, what: &str) -> Failure {
         BpmStatus::BPM_ERROR_OUT_OF_MEMORY,
         format!("could not allocate a copy of {count} {what}"),
     )
-}
-
-fn too_small(needed: usize, capacity: usize) -> Failure {
-    fail(
-        BpmStatus::BPM_ERROR_BUFFER_TOO_SMALL,
-        format!("{needed} hits need room for {needed} entries but the capacity is {capacity}; call again with capacity >= {needed}"),
-    )
-}
-
-fn too_many_hits() -> Failure {
-    fail(
-        BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
-        "the total number of hits does not fit in size_t",
-    )
-}
-
-thread_local! {
-    static POINT_HITS: Cell<Vec<u32>> = const { Cell::new(Vec::new()) };
-    static SEGMENT_HITS: Cell<Vec<SegmentHit>> = const { Cell::new(Vec::new()) };
-}
-
-/// Runs `f` with this thread's scratch vector, empty. The vector is taken out of its slot for
-/// the call, so a callback that queries again on the same thread gets a slot of its own; the
-/// larger of the two is kept afterwards, so the scratch only grows.
-fn with_scratch<T: 'static, R>(
-    key: &'static LocalKey<Cell<Vec<T>>>,
-    f: impl FnOnce(&mut Vec<T>) -> R,
-) -> R {
-    let mut v = key.try_with(Cell::take).unwrap_or_default();
-    v.clear();
-    let result = f(&mut v);
-    let _ = key.try_with(move |slot| {
-        let other = slot.take();
-        slot.set(if other.capacity() > v.capacity() {
-            other
-        } else {
-            v
-        });
-    });
-    result
-}
-
-/// The store behind a handle.
-///
-/// # Safety
-/// `store` is NULL or a live handle from `bpm_store_build`.
-unsafe fn store_ref<'a>(store: *const BpmStore) -> FfiResult<&'a dyn PhotonStore> {
-    // SAFETY: by the caller's guarantee a non-null `store` points to a live `BpmStore`, which
-    // is immutable while queries run.
-    match unsafe { store.as_ref() } {
-        Some(s) => Ok(s.store.as_ref()),
-        None => Err(fail(BpmStatus::BPM_ERROR_NULL_POINTER, "`store` is NULL")),
-    }
-}
-
-/// Checks an output array of `capacity` elements that may be NULL only when `capacity` is 0.
-fn check_output<T>(p: *mut T, capacity: usize, name: &str) -> FfiResult<()> {
-    require_for(p.cast_const(), capacity, name)?;
-    check_extent(capacity, size_of::<T>(), name)
-}
-
-/// Checks an `offsets` array of `n + 1` entries.
-fn check_offsets(offsets: *mut usize, n: usize) -> FfiResult<()> {
-    require(offsets.cast_const(), "offsets")?;
-    let entries = n.checked_add(1).ok_or_else(|| {
-        fail(
-            BpmStatus::BPM_ERROR_COUNT_OVERFLOW,
-            format!("{n} queries need {n} + 1 offsets, more than size_t holds"),
-        )
-    })?;
-    check_extent(entries, size_of::<usize>(), "offsets")
-}
-
-/// The caller's queries of one kind, points or segments: everything that differs between the
-/// two at the C boundary. The single, batch and callback calls of both kinds share one body
-/// each ([`query_single`], [`query_batch`], [`for_each_hit`]).
-trait Queries {
-    /// What the store returns per hit.
-    type Hit: Copy + 'static;
-    /// This thread's scratch vector for the hits.
-    fn scratch() -> &'static LocalKey<Cell<Vec<Self::Hit>>>;
-    /// The hit's photon id and, for segments, its entry parameter (NaN for points).
-    fn id_and_t(hit: &Self::Hit) -> (u32, f32);
-    fn len(&self) -> usize;
-    /// Checks the array and every query in it, before anything is run or written.
-    ///
-    /// # Safety
-    /// The array is NULL or readable for its queries.
-    unsafe fn check(&self) -> FfiResult<()>;
-    /// Answers query `k` (checked, `k < len`) into `hits`.
-    ///
-    /// # Safety
-    /// As for `check`, which has accepted the array.
-    unsafe fn answer(
-        &self,
-        store: &dyn PhotonStore,
-        k: usize,
-        hits: &mut Vec<Self::Hit>,
-    ) -> FfiResult<()>;
-}
-
-/// Point queries: `n` points at `stride` bytes (`single`: the one point of a single call,
-/// named without an index in messages).
-struct Points {
-    points: *const f32,
-    stride: usize,
-    n: usize,
-    single: bool,
-}
-
-impl Points {
-    /// Reads point `k`, refusing NaN and infinity.
-    ///
-    /// # Safety
-    /// The array is readable for more than `k` points at the stride.
-    unsafe fn point(&self, k: usize) -> FfiResult<Vec3> {
-        // SAFETY: forwarded to the caller.
-        let p = unsafe { read_strided(self.points.cast(), k, self.stride) };
-        to_point(p, (!self.single).then_some(k))
-    }
-}
-
-impl Queries for Points {
-    type Hit = u32;
-    fn scratch() -> &'static LocalKey<Cell<Vec<u32>>> {
-        &POINT_HITS
-    }
-    fn id_and_t(hit: &u32) -> (u32, f32) {
-        (*hit, f32::NAN)
-    }
-    fn len(&self) -> usize {
-        self.n
-    }
-    unsafe fn check(&self) -> FfiResult<()> {
-        check_strided(self.n, self.stride, 3 * size_of::<f32>(), false, "points")?;
-        require_for(self.points, self.n, "points")?;
-        for k in 0..self.n {
-            // SAFETY: non-null (n > 0) and readable for `n` points at the checked stride.
-            unsafe { self.point(k) }?;
-        }
-        Ok(())
-    }
-    unsafe fn answer(
-        &self,
-        store: &dyn PhotonStore,
-        k: usize,
-        hits: &mut Vec<u32>,
-    ) -> FfiResult<()> {
-        // SAFETY: `k < n` and the array was checked.
-        store.query_point(unsafe { self.point(k) }?, hits);
-        Ok(())
-    }
-}
-
-/// Segment queries: `n` segments (`single`: the one segment of a single call).
-struct Segments {
-    segments: *const BpmSegment,
-    n: usize,
-    single: bool,
-}
-
-impl Segments {
-    /// Reads segment `k`, refusing non-finite components and `tmin > tmax`.
-    ///
-    /// # Safety
-    /// The array is readable for more than `k` segments.
-    unsafe fn segment(&self, k: usize) -> FfiResult<Segment> {
-        // SAFETY: forwarded to the caller; the array was checked to fit the address space.
-        let s: BpmSegment = unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) };
-        s.to_segment((!self.single).then_some(k))
-    }
-}
-
-impl Queries for Segments {
-    type Hit = SegmentHit;
-    fn scratch() -> &'static LocalKey<Cell<Vec<SegmentHit>>> {
-        &SEGMENT_HITS
-    }
-    fn id_and_t(hit: &SegmentHit) -> (u32, f32) {
-        (hit.id, hit.t)
-    }
-    fn len(&self) -> usize {
-        self.n
-    }
-    unsafe fn check(&self) -> FfiResult<()> {
-        check_extent(self.n, size_of::<BpmSegment>(), "segments")?;
-        require_for(self.segments, self.n, "segments")?;
-        for k in 0..self.n {
-            // SAFETY: non-null (n > 0) and readable for `n` segments.
-            unsafe { self.segment(k) }?;
-        }
-        Ok(())
-    }
-    unsafe fn answer(
-        &self,
-        store: &dyn PhotonStore,
-        k: usize,
-        hits: &mut Vec<SegmentHit>,
-    ) -> FfiResult<()> {
-        // SAFETY: `k < n` and the array was checked.
-        store.query_segment(&unsafe { self.segment(k) }?, hits);
-        Ok(())
-    }
-}
-
-/// Where the hits of a single or batch call go: `capacity` ids, and their entry parameters
-/// unless `ts` is NULL (always NULL for points).
-struct HitBuffer {
-    ids: *mut u32,
-    ts: *mut f32,
-    capacity: usize,
-}
-
-impl HitBuffer {
-    fn check(&self) -> FfiResult<()> {
-        check_output(self.ids, self.capacity, "ids")?;
-        let ts_capacity = if self.ts.is_null() { 0 } else { self.capacity };
-        check_output(self.ts, ts_capacity, "ts")
-    }
-
-    /// Copies `hits` to positions `first..` as far as the capacity allows.
-    ///
-    /// # Safety
-    /// `ids`, and `ts` unless NULL, are writable for `capacity` elements (checked by `check`).
-    unsafe fn write<Q: Queries>(&self, first: usize, hits: &[Q::Hit]) {
-        let room = self.capacity.saturating_sub(first);
-        for (k, h) in hits.iter().enumerate().take(room) {
-            let (id, t) = Q::id_and_t(h);
-            // SAFETY: `first + k < capacity`, and both arrays are writable for `capacity`.
-            unsafe {
-                write_at(self.ids, first + k, id);
-                if !self.ts.is_null() {
-                    write_at(self.ts, first + k, t);
-                }
-            }
-        }
-    }
-}
-
-/// The body of the single query calls: the count to `*out_count`, the first hits to `out`.
-///
-/// # Safety
-/// `store` is NULL or live; the query array is NULL or readable for one query; `out` is
-/// writable for its capacity; `out_count` is NULL or writable.
-unsafe fn query_single<Q: Queries>(
-    store: *const BpmStore,
-    query: &Q,
-    query_ptr: *const u8,
-    query_name: &str,
-    out: HitBuffer,
-    out_count: *mut usize,
-) -> FfiResult<()> {
-    // SAFETY: `store` is NULL or live by the contract.
-    let store = unsafe { store_ref(store) }?;
-    require(query_ptr, query_name)?;
-    require(out_count.cast_const(), "out_count")?;
-    out.check()?;
-    // SAFETY: the query is readable by the contract.
-    unsafe { query.check() }?;
-    let count = with_scratch(Q::scratch(), |hits| -> FfiResult<usize> {
-        // SAFETY: the query was checked above.
-        unsafe { query.answer(store, 0, hits) }?;
-        // SAFETY: `out` was checked above.
-        unsafe { out.write::<Q>(0, hits) };
-        Ok(hits.len())
-    })?;
-    // SAFETY: `out_count` is non-null and writable by the contract.
-    unsafe { write_at(out_count, 0, count) };
-    if count > out.capacity {
-        return Err(too_small(count, out.capacity));
-    }
-    Ok(())
-}
-
-/// The body of the batch calls: query `k`'s hits at `offsets[k] .. offsets[k + 1]` of `out`,
-/// the total to `*out_total`, and the short-buffer rule.
-///
-/// # Safety
-/// `store` is NULL or live; the queries are NULL or readable; `offsets` is NULL or writable
-/// for `n + 1` entries; `out` is writable for its capacity; `out_total` is NULL or writable.
-unsafe fn query_batch<Q: Queries>(
-    store: *const BpmStore,
-    queries: &Q,
-    offsets: *mut usize,
-    out: HitBuffer,
-    out_total: *mut usize,
-) -> FfiResult<()> {
-    // SAFETY: `store` is NULL or live by the contract.
-    let store = unsafe { store_ref(store) }?;
-    let n = queries.len();
-    check_offsets(offsets, n)?;
-    require(out_total.cast_const(), "out_total")?;
-    out.check()?;
-    // SAFETY: the queries are NULL or readable by the contract.
-    unsafe { queries.check() }?;
-    let total = with_scratch(Q::scratch(), |hits| -> FfiResult<usize> {
-        let mut total = 0usize;
-        // SAFETY: `offsets` is writable for `n + 1` entries (checked above).
-        unsafe { write_at(offsets, 0, 0) };
-        for k in 0..n {
-            hits.clear();
-            // SAFETY: `k < n`; the queries were checked above.
-            unsafe { queries.answer(store, k, hits) }?;
-            // SAFETY: `out` was checked above.
-            unsafe { out.write::<Q>(total, hits) };
-            total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
-            // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-            unsafe { write_at(offsets, k + 1, total) };
-        }
-        Ok(total)
-    })?;
-    // SAFETY: `out_total` is non-null and writable by the contract.
-    unsafe { write_at(out_total, 0, total) };
-    if total > out.capacity {
-        return Err(too_small(total, out.capacity));
-    }
-    Ok(())
-}
-
-/// The body of the callback calls: `call(k, hit)` for every hit of query `k`, queries in
-/// order; a nonzero return stops the walk with `BPM_ERROR_CANCELLED`.
-///
-/// # Safety
-/// `store` is NULL or live; the queries are NULL or readable.
-unsafe fn for_each_hit<Q: Queries>(
-    store: *const BpmStore,
-    queries: &Q,
-    what: &str,
-    mut call: impl FnMut(usize, &Q::Hit) -> c_int,
-) -> FfiResult<()> {
-    // SAFETY: `store` is NULL or live by the contract.
-    let store = unsafe { store_ref(store) }?;
-    // SAFETY: the queries are NULL or readable by the contract.
-    unsafe { queries.check() }?;
-    with_scratch(Q::scratch(), |hits| {
-        for k in 0..queries.len() {
-            hits.clear();
-            // SAFETY: `k < n`; the queries were checked above.
-            unsafe { queries.answer(store, k, hits) }?;
-            for h in hits.iter() {
-                let r = call(k, h);
-                if r != 0 {
-                    return Err(fail(
-                        BpmStatus::BPM_ERROR_CANCELLED,
-                        format!("the callback returned {r} at {what} {k}; the walk stopped"),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    })
 }
 
 /// Fills `*out_params` with the default build parameters of `kind` (one of the `BPM_STORE_*`
@@ -1118,22 +751,5 @@ mod tests {
         assert_eq!(size_of::<BpmStoreParams>(), 32);
         assert_eq!(size_of::<BpmSegment>(), 32);
         assert_eq!(size_of::<BpmStoreStats>(), 72);
-    }
-
-    #[test]
-    fn scratch_is_reused_and_reentrant() {
-        let cap = with_scratch(&POINT_HITS, |v| {
-            v.extend(0..1000);
-            // A nested use gets a vector of its own.
-            with_scratch(&POINT_HITS, |inner| {
-                assert!(inner.is_empty());
-                inner.push(1);
-            });
-            v.capacity()
-        });
-        with_scratch(&POINT_HITS, |v| {
-            assert!(v.is_empty());
-            assert_eq!(v.capacity(), cap);
-        });
     }
 }
