@@ -9,6 +9,7 @@ use std::ffi::{c_int, c_void};
 use std::ptr::{null, null_mut};
 
 mod common;
+use common::ffi::{default_params, diffuse, emitters_of, occluded_flags};
 use common::scenes::closed_box;
 
 /// What the tracer callbacks do, through `ctx`.
@@ -51,12 +52,7 @@ unsafe extern "C" fn occluded(
     if host.fail_with != 0 {
         return host.fail_with;
     }
-    let rays = unsafe { std::slice::from_raw_parts(rays as *const Ray, n) };
-    let mut b = vec![false; n];
-    host.tracer.occluded(rays, &mut b).unwrap();
-    for (k, v) in b.into_iter().enumerate() {
-        unsafe { *flags.add(k) = v as u8 };
-    }
+    unsafe { occluded_flags(&host.tracer, rays, flags, n) };
     0
 }
 
@@ -64,16 +60,7 @@ unsafe extern "C" fn occluded(
 fn furnace_host() -> (Host, Vec<BpmEmitter>) {
     let mut tracer = TriangleTracer::default();
     closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
-    let emitters = tracer
-        .triangles
-        .iter()
-        .map(|t| BpmEmitter {
-            kind: BPM_EMITTER_TRIANGLE,
-            vertices: t.v.map(|v| v.to_array()),
-            radiance: [1.0; 3],
-            material: 0,
-        })
-        .collect();
+    let emitters = emitters_of(&tracer, 1.0);
     (
         Host {
             tracer,
@@ -85,48 +72,20 @@ fn furnace_host() -> (Host, Vec<BpmEmitter>) {
 }
 
 fn material() -> BpmMaterial {
-    BpmMaterial {
-        kind: BPM_MATERIAL_DIFFUSE,
-        color: [0.5; 3],
-        ior: 1.5,
-        roughness: 0.5,
-        emission: [1.0; 3],
-        medium_boundary: 0,
-        interior_medium: BPM_VACUUM,
-    }
+    diffuse(0.5, 1.0)
 }
 
 fn camera() -> BpmCamera {
-    BpmCamera {
-        position: [0.0; 3],
-        look_at: [0.0, 0.0, 1.0],
-        up: [0.0, 1.0, 0.0],
-        vfov_degrees: 60.0,
-        width: 16,
-        height: 16,
-    }
+    common::ffi::camera(16, 16)
 }
 
 /// The furnace box's scene; `mats` and `emitters` must outlive it.
 fn furnace_scene(mats: &[BpmMaterial], emitters: &[BpmEmitter]) -> BpmScene {
-    BpmScene {
-        camera: camera(),
-        materials: mats.as_ptr(),
-        material_count: mats.len(),
-        emitters: emitters.as_ptr(),
-        emitter_count: emitters.len(),
-        media: null(),
-        medium_count: 0,
-        ambient_medium: BPM_VACUUM,
-    }
+    common::ffi::scene(camera(), mats, emitters)
 }
 
 fn params(integrator: u32) -> BpmRenderParams {
-    let mut p = unsafe {
-        let mut p = std::mem::zeroed::<BpmRenderParams>();
-        assert_eq!(bpm_render_params_default(&mut p), BpmStatus::BPM_OK);
-        p
-    };
+    let mut p = default_params();
     p.integrator = integrator;
     p.light_paths = 40_000;
     p.max_depth = 40;

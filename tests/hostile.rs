@@ -10,10 +10,11 @@ use bpm::store::{build_store, StoreKind, StoreParams};
 use bpm::{Segment, SegmentHit};
 use glam::Vec3;
 use std::ffi::{c_int, c_void};
-use std::ptr::{null, null_mut};
+use std::ptr::null_mut;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 mod common;
+use common::ffi::{camera, default_params, diffuse, emitters_of, occluded_flags};
 use common::scenes::closed_box;
 
 /// How the test tracer spoils its hits.
@@ -71,12 +72,7 @@ unsafe extern "C" fn occluded(
     n: usize,
 ) -> c_int {
     let host = unsafe { &*(ctx as *const Host) };
-    let rays = unsafe { std::slice::from_raw_parts(rays as *const Ray, n) };
-    let mut b = vec![false; n];
-    host.tracer.occluded(rays, &mut b).unwrap();
-    for (k, v) in b.into_iter().enumerate() {
-        unsafe { *flags.add(k) = v as u8 };
-    }
+    unsafe { occluded_flags(&host.tracer, rays, flags, n) };
     0
 }
 
@@ -84,57 +80,20 @@ unsafe extern "C" fn occluded(
 fn furnace(spoil: Spoil, radiance: f32) -> (Host, Vec<BpmEmitter>) {
     let mut tracer = TriangleTracer::default();
     closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
-    let emitters = tracer
-        .triangles
-        .iter()
-        .map(|t| BpmEmitter {
-            kind: BPM_EMITTER_TRIANGLE,
-            vertices: t.v.map(|v| v.to_array()),
-            radiance: [radiance; 3],
-            material: 0,
-        })
-        .collect();
+    let emitters = emitters_of(&tracer, radiance);
     (Host { tracer, spoil }, emitters)
 }
 
 fn material(emission: f32) -> BpmMaterial {
-    BpmMaterial {
-        kind: BPM_MATERIAL_DIFFUSE,
-        color: [0.5; 3],
-        ior: 1.5,
-        roughness: 0.5,
-        emission: [emission; 3],
-        medium_boundary: 0,
-        interior_medium: BPM_VACUUM,
-    }
+    diffuse(0.5, emission)
 }
 
 fn scene(mats: &[BpmMaterial], emitters: &[BpmEmitter], width: u32, height: u32) -> BpmScene {
-    BpmScene {
-        camera: BpmCamera {
-            position: [0.0; 3],
-            look_at: [0.0, 0.0, 1.0],
-            up: [0.0, 1.0, 0.0],
-            vfov_degrees: 60.0,
-            width,
-            height,
-        },
-        materials: mats.as_ptr(),
-        material_count: mats.len(),
-        emitters: emitters.as_ptr(),
-        emitter_count: emitters.len(),
-        media: null(),
-        medium_count: 0,
-        ambient_medium: BPM_VACUUM,
-    }
+    common::ffi::scene(camera(width, height), mats, emitters)
 }
 
 fn params(integrator: u32) -> BpmRenderParams {
-    let mut p = unsafe {
-        let mut p = std::mem::zeroed::<BpmRenderParams>();
-        assert_eq!(bpm_render_params_default(&mut p), BpmStatus::BPM_OK);
-        p
-    };
+    let mut p = default_params();
     p.integrator = integrator;
     p.light_paths = 4000;
     p.max_depth = 8;

@@ -5,9 +5,10 @@ use bpm::ffi::*;
 use bpm::render::tracer::{Hit, Ray, Tracer, TriangleTracer};
 use glam::Vec3;
 use std::ffi::{c_int, c_void};
-use std::ptr::{null, null_mut};
+use std::ptr::null_mut;
 
 mod common;
+use common::ffi::{camera, default_params, diffuse, emitters_of, occluded_flags};
 use common::scenes::closed_box;
 
 /// The furnace box traced exhaustively; every hit reports `albedo` when it is set.
@@ -42,12 +43,7 @@ unsafe extern "C" fn occluded(
     n: usize,
 ) -> c_int {
     let host = unsafe { &*(ctx as *const Host) };
-    let rays = unsafe { std::slice::from_raw_parts(rays as *const Ray, n) };
-    let mut b = vec![false; n];
-    host.tracer.occluded(rays, &mut b).unwrap();
-    for (k, v) in b.into_iter().enumerate() {
-        unsafe { *flags.add(k) = v as u8 };
-    }
+    unsafe { occluded_flags(&host.tracer, rays, flags, n) };
     0
 }
 
@@ -56,48 +52,11 @@ unsafe extern "C" fn occluded(
 fn render(color: f32, albedo: Option<[f32; 3]>, integrator: u32) -> Result<Vec<f32>, BpmStatus> {
     let mut tracer = TriangleTracer::default();
     closed_box(&mut tracer, Vec3::splat(-1.0), Vec3::splat(1.0), 0);
-    let emitters: Vec<BpmEmitter> = tracer
-        .triangles
-        .iter()
-        .map(|t| BpmEmitter {
-            kind: BPM_EMITTER_TRIANGLE,
-            vertices: t.v.map(|v| v.to_array()),
-            radiance: [1.0; 3],
-            material: 0,
-        })
-        .collect();
+    let emitters = emitters_of(&tracer, 1.0);
     let host = Host { tracer, albedo };
-    let mats = [BpmMaterial {
-        kind: BPM_MATERIAL_DIFFUSE,
-        color: [color; 3],
-        ior: 1.5,
-        roughness: 0.5,
-        emission: [1.0; 3],
-        medium_boundary: 0,
-        interior_medium: BPM_VACUUM,
-    }];
-    let scene = BpmScene {
-        camera: BpmCamera {
-            position: [0.0; 3],
-            look_at: [0.0, 0.0, 1.0],
-            up: [0.0, 1.0, 0.0],
-            vfov_degrees: 60.0,
-            width: 8,
-            height: 8,
-        },
-        materials: mats.as_ptr(),
-        material_count: 1,
-        emitters: emitters.as_ptr(),
-        emitter_count: emitters.len(),
-        media: null(),
-        medium_count: 0,
-        ambient_medium: BPM_VACUUM,
-    };
-    let mut p = unsafe { std::mem::zeroed::<BpmRenderParams>() };
-    assert_eq!(
-        unsafe { bpm_render_params_default(&mut p) },
-        BpmStatus::BPM_OK
-    );
+    let mats = [diffuse(color, 1.0)];
+    let scene = common::ffi::scene(camera(8, 8), &mats, &emitters);
+    let mut p = default_params();
     p.integrator = integrator;
     p.light_paths = 5_000;
     p.max_depth = 20;

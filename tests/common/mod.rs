@@ -1,2 +1,3 @@
 pub mod datasets;
+pub mod ffi;
 pub mod scenes;
