@@ -11,20 +11,13 @@ use bpm::{StoreKind, StoreParams};
 use glam::Vec3;
 
 mod common;
-use common::scenes::{closed_box, emitters_of, furnace_box, small_room, sphere};
+use common::scenes::{closed_box, emitters_of, furnace_box, scene_in_vacuum, small_room, sphere};
 
 /// The small room, seen from its open side at 24 x 24, after `phases` photon-mapping phases.
 fn render_room(params: RenderParams, phases: u32) -> (Vec<Vec3>, bpm::render::RenderStats) {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = Scene::new(
-        room_camera(),
-        materials,
-        emitters,
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+    let scene = scene_in_vacuum(room_camera(), materials, emitters, &tracer);
     let mut r = Renderer::new(scene, params).unwrap();
     for _ in 0..phases {
         r.run_phase().unwrap();
@@ -51,14 +44,12 @@ fn mean(image: &[Vec3]) -> f32 {
 fn furnace(params: RenderParams, phases: u32) -> Vec<Vec3> {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = furnace_box(&mut tracer);
-    let scene = Scene::new(
+    let scene = scene_in_vacuum(
         Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 12, 12).unwrap(),
         materials,
         emitters,
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+        &tracer,
+    );
     let mut r = Renderer::new(scene, params).unwrap();
     for _ in 0..phases {
         r.run_phase().unwrap();
@@ -108,7 +99,7 @@ fn point_light_on_a_plane_gives_the_analytic_radiance() {
         16,
     )
     .unwrap();
-    let scene = Scene::new(
+    let scene = scene_in_vacuum(
         camera,
         vec![Material {
             bsdf: Bsdf::Diffuse {
@@ -121,10 +112,8 @@ fn point_light_on_a_plane_gives_the_analytic_radiance() {
             intensity: Vec3::splat(5.0),
         }])
         .unwrap(),
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+        &tracer,
+    );
     let mut r = Renderer::new(
         scene,
         RenderParams {
@@ -211,14 +200,12 @@ use bpm::render::PathTracer;
 fn path_tracer_furnace_converges_too() {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = furnace_box(&mut tracer);
-    let scene = Scene::new(
+    let scene = scene_in_vacuum(
         Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
         materials,
         emitters,
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+        &tracer,
+    );
     let mut pt = PathTracer::new(
         scene,
         RenderParams {
@@ -281,16 +268,8 @@ fn photon_mapping_converges_to_the_path_traced_room() {
         radius_scale: 1.0,
         ..RenderParams::default()
     };
-    let scene = |m: &Vec<Material>, e: &EmitterSet| {
-        Scene::new(
-            camera,
-            m.clone(),
-            e.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap()
-    };
+    let scene =
+        |m: &Vec<Material>, e: &EmitterSet| scene_in_vacuum(camera, m.clone(), e.clone(), &tracer);
     let mut pt = PathTracer::new(
         scene(&materials, &emitters),
         RenderParams {
@@ -364,7 +343,7 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
         );
         let emitters = emitters_of(&tracer.triangles[first..], Vec3::splat(le));
         let camera = Camera::look_at(o + Vec3::new(0.0, 0.8, 0.0), o, Vec3::Z, 2.0, 9, 9).unwrap();
-        let scene = Scene::new(
+        let scene = scene_in_vacuum(
             camera,
             vec![
                 Material {
@@ -379,10 +358,8 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
                 },
             ],
             emitters,
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap();
+            &tracer,
+        );
         let mut r = Renderer::new(
             scene,
             RenderParams {
@@ -410,14 +387,12 @@ fn area_light_is_not_shadowed_by_itself_far_from_the_origin() {
 fn stats_count_phases_photons_paths_and_stage_times() {
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = furnace_box(&mut tracer);
-    let scene = Scene::new(
+    let scene = scene_in_vacuum(
         Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 60.0, 8, 8).unwrap(),
         materials,
         emitters,
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+        &tracer,
+    );
     let mut r = Renderer::new(
         scene,
         RenderParams {
@@ -504,16 +479,7 @@ fn glass_sphere_caustic_converges_to_the_path_tracer() {
         16,
     )
     .unwrap();
-    let scene = || {
-        Scene::new(
-            camera,
-            materials.clone(),
-            emitters.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap()
-    };
+    let scene = || scene_in_vacuum(camera, materials.clone(), emitters.clone(), &tracer);
     let params = RenderParams {
         samples_per_pixel: 1,
         light_paths: 20_000,
@@ -702,16 +668,7 @@ fn capture_keeps_the_phase_workload_and_changes_no_pixel() {
     };
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = || {
-        Scene::new(
-            room_camera(),
-            materials.clone(),
-            emitters.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap()
-    };
+    let scene = || scene_in_vacuum(room_camera(), materials.clone(), emitters.clone(), &tracer);
     let mut plain = Renderer::new(scene(), params).unwrap();
     let mut captured = Renderer::new(scene(), params).unwrap();
     captured.set_capture(true);
@@ -763,14 +720,7 @@ fn plain_gathers_of_first_phase(
     emitters: &bpm::render::emitters::EmitterSet,
     tracer: &TriangleTracer,
 ) -> u64 {
-    let scene = Scene::new(
-        room_camera(),
-        materials.to_vec(),
-        emitters.clone(),
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+    let scene = scene_in_vacuum(room_camera(), materials.to_vec(), emitters.clone(), tracer);
     let mut r = Renderer::new(
         scene,
         RenderParams {
@@ -813,17 +763,15 @@ fn absorbing_medium_attenuates_by_beer_lambert_exactly() {
     tracer.add_quad(a, b, c, d, 0);
     let emission = Vec3::splat(2.0);
     let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 40.0, 8, 8).unwrap();
-    let scene = Scene::new(
+    let scene = scene_in_vacuum(
         camera,
         vec![Material {
             bsdf: Bsdf::Diffuse { albedo: Vec3::ZERO },
             emission,
         }],
         emitters_of(&tracer.triangles, emission),
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+        &tracer,
+    );
     let sigma_a = Vec3::new(0.1, 0.3, 0.6);
     let medium = bpm::render::medium::Medium {
         sigma_a,
@@ -868,7 +816,7 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
     let light = Vec3::new(0.0, 1.0, 2.0);
     let intensity = 10.0f32;
     let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 0.2, 1, 1).unwrap();
-    let scene = Scene::new(
+    let scene = scene_in_vacuum(
         camera,
         vec![Material {
             bsdf: Bsdf::Diffuse {
@@ -881,10 +829,8 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
             intensity: Vec3::splat(intensity),
         }])
         .unwrap(),
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+        &tracer,
+    );
     let medium = bpm::render::medium::Medium {
         sigma_a: Vec3::splat(0.02),
         sigma_s: Vec3::splat(0.08),
@@ -896,14 +842,12 @@ fn single_scattering_from_a_point_light_matches_the_integral() {
         rr_depth: 8,
         ..RenderParams::default()
     };
-    let scene_pm = Scene::new(
+    let scene_pm = scene_in_vacuum(
         scene.camera,
         scene.materials.clone(),
         scene.emitters.clone(),
-        Media::default(),
-        scene.tracer.clone(),
-    )
-    .unwrap();
+        &scene.tracer,
+    );
     let got = medium_render(scene, medium, params, 4)[0];
     // The photon pipeline: light sampling at its volume photons gives the same single scattering.
     let mut pm = Renderer::new(
@@ -977,16 +921,7 @@ fn photon_mapping_in_fog_converges_to_the_path_tracer() {
         radius_scale: 1.5,
         ..RenderParams::default()
     };
-    let scene = || {
-        Scene::new(
-            camera,
-            materials.clone(),
-            emitters.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap()
-    };
+    let scene = || scene_in_vacuum(camera, materials.clone(), emitters.clone(), &tracer);
     let foggy = || scene().with_media(Media::filling(fog())).unwrap();
     let mut pt = PathTracer::new(
         foggy(),
@@ -1064,14 +999,7 @@ fn fog_image_does_not_depend_on_the_store_kind() {
         StoreKind::HashedGrid,
         StoreKind::BruteForce,
     ] {
-        let scene = Scene::new(
-            room_camera(),
-            materials.clone(),
-            emitters.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap();
+        let scene = scene_in_vacuum(room_camera(), materials.clone(), emitters.clone(), &tracer);
         let mut r = Renderer::new(
             scene.with_media(Media::filling(fog())).unwrap(),
             RenderParams {
@@ -1140,16 +1068,7 @@ fn absorbing_slab_attenuates_both_integrators_by_beer_lambert() {
         ambient: None,
         interior: vec![Interior::NotABoundary, Interior::Medium(0)],
     };
-    let scene = || {
-        Scene::new(
-            camera,
-            materials.clone(),
-            emitters.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap()
-    };
+    let scene = || scene_in_vacuum(camera, materials.clone(), emitters.clone(), &tracer);
     let params = RenderParams {
         samples_per_pixel: 16,
         light_paths: 1000,
@@ -1190,16 +1109,7 @@ fn phases_by_index_in_any_order_sum_to_the_sequential_image() {
     // The building block of distributed rendering: phase k is the same frame wherever it runs.
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = || {
-        Scene::new(
-            room_camera(),
-            materials.clone(),
-            emitters.clone(),
-            Media::default(),
-            tracer.clone(),
-        )
-        .unwrap()
-    };
+    let scene = || scene_in_vacuum(room_camera(), materials.clone(), emitters.clone(), &tracer);
     let params = RenderParams {
         light_paths: 2_000,
         ..RenderParams::default()
@@ -1247,14 +1157,7 @@ fn dense_fog_with_stores_grouped_by_material_renders() {
     use bpm::render::medium::{Media, Medium};
     let mut tracer = TriangleTracer::default();
     let (materials, emitters) = small_room(&mut tracer);
-    let scene = Scene::new(
-        room_camera(),
-        materials,
-        emitters,
-        Media::default(),
-        tracer.clone(),
-    )
-    .unwrap();
+    let scene = scene_in_vacuum(room_camera(), materials, emitters, &tracer);
     let dense = Media::filling(Medium {
         sigma_a: Vec3::splat(1.0),
         sigma_s: Vec3::splat(1e4),

@@ -3,9 +3,11 @@
 #![allow(dead_code)]
 
 use bpm::render::bsdf::Bsdf;
+use bpm::render::camera::Camera;
 use bpm::render::emitters::{Emitter, EmitterSet};
-use bpm::render::tracer::{Triangle, TriangleTracer};
-use bpm::render::Material;
+use bpm::render::medium::Media;
+use bpm::render::tracer::{Tracer, Triangle, TriangleTracer};
+use bpm::render::{Material, Scene};
 use glam::Vec3;
 
 /// An axis-aligned box with its faces turned inwards, all of material `material`.
@@ -196,4 +198,22 @@ pub fn furnace_box(tracer: &mut TriangleTracer) -> (Vec<Material>, EmitterSet) {
         emission: Vec3::ONE,
     }];
     (materials, emitters_of(&tracer.triangles, Vec3::ONE))
+}
+
+/// The checked scene of `camera`, `materials` and `emitters` in vacuum, tracing through a copy
+/// of `tracer` (a triangle tracer, or a scene's shared one).
+pub fn scene_in_vacuum<T: Tracer + Clone + 'static>(
+    camera: Camera,
+    materials: Vec<Material>,
+    emitters: EmitterSet,
+    tracer: &T,
+) -> Scene {
+    Scene::new(
+        camera,
+        materials,
+        emitters,
+        Media::default(),
+        tracer.clone(),
+    )
+    .expect("scene")
 }
