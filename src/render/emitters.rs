@@ -1,7 +1,7 @@
 //! Light sources: emissive triangles (one-sided, radiance `radiance` on the side the winding
 //! faces) and point lights (intensity `intensity`), chosen in proportion to their power.
 
-use super::input::{check_colour, InputError};
+use super::input::{check_colour_at_most, InputError};
 use super::sampling::{
     cosine_hemisphere, uniform_sphere, uniform_triangle, Frame, UNIFORM_SPHERE_PDF,
 };
@@ -291,13 +291,8 @@ fn check_emitter(e: &Emitter, i: usize) -> Result<(), InputError> {
             p.to_array()
         )));
     }
-    check_colour(colour, &format!("{what}'s radiance"))?;
-    if colour.max_element() > MAX_POWER {
-        return Err(InputError::out_of_range(format!(
-            "{what}'s radiance {:?} exceeds {MAX_POWER:e}",
-            colour.to_array()
-        )));
-    }
+    let max_power = format!("{MAX_POWER:e}");
+    check_colour_at_most(colour, &format!("{what}'s radiance"), MAX_POWER, &max_power)?;
     if !e.is_valid() {
         return Err(InputError::out_of_range(format!(
             "{what} emits nothing (zero area or zero radiance)"

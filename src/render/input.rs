@@ -69,3 +69,21 @@ pub(crate) fn check_colour(v: Vec3, what: &str) -> Result<Vec3, InputError> {
     }
     Ok(v)
 }
+
+/// `what` if it is a finite, non-negative colour with no channel above `max` (`limit` names
+/// the bound in the message).
+pub(crate) fn check_colour_at_most(
+    v: Vec3,
+    what: &str,
+    max: f32,
+    limit: &str,
+) -> Result<Vec3, InputError> {
+    check_colour(v, what)?;
+    if v.max_element() > max {
+        return Err(InputError::out_of_range(format!(
+            "{what} {:?} exceeds {limit}",
+            v.to_array()
+        )));
+    }
+    Ok(v)
+}

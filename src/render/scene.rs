@@ -6,7 +6,7 @@
 use super::bsdf::Bsdf;
 use super::camera::Camera;
 use super::emitters::{EmitterSet, MAX_POWER};
-use super::input::check_colour;
+use super::input::{check_colour, check_colour_at_most};
 pub use super::input::{InputError, InputFault};
 use super::medium::{Interior, Media, Medium};
 use super::tracer::{Tracer, MISS};
@@ -122,25 +122,21 @@ fn check_camera(c: &Camera) -> Result<(), InputError> {
 
 fn check_material(m: &Material, i: usize) -> Result<(), InputError> {
     let what = format!("material {i}");
-    let (colour, name) = match m.bsdf {
-        Bsdf::Diffuse { albedo } => (albedo, "color"),
-        Bsdf::Mirror { reflectance } | Bsdf::Glossy { reflectance, .. } => (reflectance, "color"),
-        Bsdf::Dielectric { transmittance, .. } => (transmittance, "color"),
+    let colour = match m.bsdf {
+        Bsdf::Diffuse { albedo } => albedo,
+        Bsdf::Mirror { reflectance } | Bsdf::Glossy { reflectance, .. } => reflectance,
+        Bsdf::Dielectric { transmittance, .. } => transmittance,
     };
-    let c = check_colour(colour, &format!("{what}'s {name}"))?;
-    let e = check_colour(m.emission, &format!("{what}'s emission"))?;
-    if e.max_element() > MAX_POWER {
-        return Err(InputError::out_of_range(format!(
-            "{what}'s emission {:?} exceeds {MAX_POWER:e}",
-            e.to_array()
-        )));
-    }
-    if c.max_element() > 1.0 {
-        return Err(InputError::out_of_range(format!(
-            "{what}'s color {:?} exceeds 1",
-            c.to_array()
-        )));
-    }
+    let colour_name = format!("{what}'s color");
+    check_colour(colour, &colour_name)?;
+    let max_power = format!("{MAX_POWER:e}");
+    check_colour_at_most(
+        m.emission,
+        &format!("{what}'s emission"),
+        MAX_POWER,
+        &max_power,
+    )?;
+    check_colour_at_most(colour, &colour_name, 1.0, "1")?;
     match m.bsdf {
         Bsdf::Dielectric { ior, .. } if !(ior.is_finite() && ior > 0.0) => Err(
             InputError::out_of_range(format!("{what} has ior {ior}; it must be finite and > 0")),
@@ -164,13 +160,8 @@ pub const MAX_MEDIA: usize = 1 << 16;
 fn check_medium(m: &Medium, i: usize) -> Result<(), InputError> {
     let what = format!("medium {i}");
     for (sigma, name) in [(m.sigma_a, "sigma_a"), (m.sigma_s, "sigma_s")] {
-        let c = check_colour(sigma, &format!("{what}'s {name}"))?;
-        if c.max_element() > MAX_SIGMA {
-            return Err(InputError::out_of_range(format!(
-                "{what}'s {name} {:?} exceeds {MAX_SIGMA:e} per unit",
-                c.to_array()
-            )));
-        }
+        let limit = format!("{MAX_SIGMA:e} per unit");
+        check_colour_at_most(sigma, &format!("{what}'s {name}"), MAX_SIGMA, &limit)?;
     }
     if !m.g.is_finite() {
         return Err(InputError::non_finite(format!("{what}'s g is {}", m.g)));
