@@ -21,7 +21,7 @@ use super::scene::{InputError, Scene};
 use super::stats::StageTimes;
 use super::tracer::{Hit, Ray};
 use super::wavefront::{self, camera_wave, eta_factor, roulette, Handler, Path, Vertex};
-use super::workers::{in_chunks, in_pool, worker_pool, Monitor, ProgressFn};
+use super::workers::{in_chunks, run_phase, worker_pool, ProgressFn};
 use super::RenderError;
 use glam::Vec3;
 use std::sync::Arc;
@@ -88,10 +88,8 @@ impl PathTracer {
     pub fn run_pass_index(&mut self, pass: u64) -> Result<(), RenderError> {
         let pass = pass.max(1);
         let total = self.film.pixels() as u64 * self.params.samples_per_pixel.max(1) as u64;
-        let progress = self.progress.clone();
-        in_pool(self.pool.clone(), || {
-            Monitor::run(progress, total, || self.pass(pass))
-        })
+        let (pool, progress) = (self.pool.clone(), self.progress.clone());
+        run_phase(pool, progress, total, || self.pass(pass))
     }
 
     fn pass(&mut self, pass: u64) -> Result<(), RenderError> {

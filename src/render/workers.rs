@@ -31,14 +31,18 @@ pub(crate) fn threads(threads: u32) -> usize {
     }
 }
 
-/// Runs `f` in `pool`, or in rayon's global pool for none.
-pub(crate) fn in_pool<R: Send>(
+/// Runs one phase (or pass) `f` of `total` work items in `pool`, or in rayon's global pool
+/// for none, with `progress` (if any) hearing inside it of the items done ([`Monitor`]).
+pub(crate) fn run_phase<R: Send>(
     pool: Option<Arc<rayon::ThreadPool>>,
+    progress: Option<Arc<ProgressFn>>,
+    total: u64,
     f: impl FnOnce() -> R + Send,
 ) -> R {
+    let monitored = move || Monitor::run(progress, total, f);
     match pool {
-        Some(pool) => pool.install(f),
-        None => f(),
+        Some(pool) => pool.install(monitored),
+        None => monitored(),
     }
 }
 
@@ -101,7 +105,7 @@ thread_local! {
 impl Monitor {
     /// Runs `f` with a monitor of `total` items reporting to `report` (none: no monitor) set
     /// on this thread, so that the chunk loops `f` starts report to it.
-    pub(crate) fn run<R>(report: Option<Arc<ProgressFn>>, total: u64, f: impl FnOnce() -> R) -> R {
+    fn run<R>(report: Option<Arc<ProgressFn>>, total: u64, f: impl FnOnce() -> R) -> R {
         let monitor = report.map(|report| {
             Arc::new(Monitor {
                 total,

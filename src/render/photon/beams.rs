@@ -19,9 +19,12 @@ pub(crate) struct Beam {
     pub flux: Vec3,
 }
 
-/// The phase's volume photons and their store (absent when there are none).
+/// The phase's volume photons, their centres and radii (as the store and a capture take them),
+/// and their store (absent when there are none).
 pub(crate) struct Volume {
     pub photons: Vec<VolumePhoton>,
+    pub centers: Vec<[f32; 3]>,
+    pub radii: Vec<f32>,
     pub store: Option<Box<dyn PhotonStore>>,
     /// A sphere holding every volume photon's ball: beams end where they leave it.
     center: Vec3,
@@ -33,12 +36,15 @@ impl Volume {
         if photons.is_empty() {
             return Ok(Volume {
                 photons,
+                centers: Vec::new(),
+                radii: Vec::new(),
                 store: None,
                 center: Vec3::ZERO,
                 reach: 0.0,
             });
         }
-        let (centers, radii) = Self::spheres(&photons);
+        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
+        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
         let (lo, hi) = photons.iter().fold(
             (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
             |(lo, hi), p| (lo.min(p.position), hi.max(p.position)),
@@ -47,17 +53,11 @@ impl Volume {
         Ok(Volume {
             store: Some(build_store(&centers, &radii, params).map_err(RenderError::Store)?),
             photons,
+            centers,
+            radii,
             center: (lo + hi) * 0.5,
             reach: (hi - lo).length() * 0.5 + r_max,
         })
-    }
-
-    /// The photons' centres and radii, as the store and a capture take them.
-    pub fn spheres(photons: &[VolumePhoton]) -> (Vec<[f32; 3]>, Vec<f32>) {
-        (
-            photons.iter().map(|p| p.position.to_array()).collect(),
-            photons.iter().map(|p| p.radius).collect(),
-        )
     }
 
     /// How far a beam from `o` can go and still meet a volume photon.

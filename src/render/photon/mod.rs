@@ -30,7 +30,7 @@ use super::memory;
 use super::params::{RadiusPolicy, RenderParams};
 use super::scene::{InputError, Scene};
 use super::stats::{RenderStats, StageTimes};
-use super::workers::{in_pool, threads, worker_pool, Monitor, ProgressFn};
+use super::workers::{run_phase, threads, worker_pool, ProgressFn};
 use super::RenderError;
 use beams::Volume;
 use camera_pass::camera_pass;
@@ -141,10 +141,8 @@ impl Renderer {
         let phase = phase.max(1);
         let spp = self.params.samples_per_pixel.max(1) as u64;
         let total = self.scene.pixels() as u64 * spp + self.params.light_paths as u64;
-        let progress = self.progress.clone();
-        in_pool(self.pool.clone(), || {
-            Monitor::run(progress, total, || self.phase(phase))
-        })
+        let (pool, progress) = (self.pool.clone(), self.progress.clone());
+        run_phase(pool, progress, total, || self.phase(phase))
     }
 
     fn phase(&mut self, phase: u64) -> Result<(), RenderError> {
@@ -188,14 +186,11 @@ impl Renderer {
             .collect();
         self.film.add_frame(&frame);
         if let Some(q) = light.queries {
-            self.captured_volume = (!volume.photons.is_empty()).then(|| {
-                let (centers, radii) = Volume::spheres(&volume.photons);
-                PhaseCapture {
-                    centers,
-                    radii,
-                    points: Vec::new(),
-                    segments: q.beams,
-                }
+            self.captured_volume = (!volume.photons.is_empty()).then(|| PhaseCapture {
+                centers: volume.centers,
+                radii: volume.radii,
+                points: Vec::new(),
+                segments: q.beams,
             });
             self.captured = Some(PhaseCapture {
                 centers: surface.centers,
