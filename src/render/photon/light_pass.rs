@@ -302,6 +302,17 @@ impl Handler for LightVertices<'_> {
     }
 }
 
+/// What one chunk of light paths gives.
+struct LightChunk {
+    /// The beams' gains (the wavefront's output; surface gathers are in `hits`).
+    beam_gains: Vec<PixelGain>,
+    times: StageTimes,
+    queries: Option<LightQueries>,
+    /// Paths cut by the depth limit.
+    cut: u64,
+    hits: Vec<PhotonGain>,
+}
+
 /// Light-path chunks in flight per worker thread: their gains are the light pass's memory.
 pub(crate) const LIGHT_GROUP_CHUNKS_PER_THREAD: usize = 4;
 
@@ -410,7 +421,13 @@ pub(crate) fn light_pass(
         let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut out, &mut t)?;
         t.photon_tracing =
             start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
-        Ok((out, t, vertices.queries, cut, vertices.hits))
+        Ok(LightChunk {
+            beam_gains: out,
+            times: t,
+            queries: vertices.queries,
+            cut,
+            hits: vertices.hits,
+        })
     };
     // Chunks run in groups of a few per worker; each group's beam gains are added to the
     // frame, and its surface hits to their photons' sums, in chunk order, and then dropped:
@@ -423,16 +440,16 @@ pub(crate) fn light_pass(
     let chunk_count = n.div_ceil(CHUNK);
     for first in (0..chunk_count).step_by(group) {
         let chunks = in_chunk_range(n, first..(first + group).min(chunk_count), run_chunk)?;
-        for (gains, t, q, chunk_cut, hits) in chunks {
-            gathers += (gains.len() + hits.len()) as u64;
-            cut += chunk_cut;
-            *times += t;
-            for (pixel, l) in gains {
+        for c in chunks {
+            gathers += (c.beam_gains.len() + c.hits.len()) as u64;
+            cut += c.cut;
+            *times += c.times;
+            for (pixel, l) in c.beam_gains {
                 gathered[pixel as usize] += l;
             }
-            surface.add(&hits);
+            surface.add(&c.hits);
             if let Some(all) = queries.as_mut() {
-                all.append(q.unwrap_or_default());
+                all.append(c.queries.unwrap_or_default());
             }
         }
     }
