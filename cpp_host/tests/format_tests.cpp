@@ -10,6 +10,8 @@
 #include "scene.h"
 #include "texture.h"
 
+#include "test_support.h"
+
 #include <stb_image_write.h>
 
 #include <cmath>
@@ -26,31 +28,6 @@
 using namespace bpm_host;
 
 namespace {
-
-int g_checks = 0, g_failures = 0;
-
-#define CHECK(cond, ...)                                                                  \
-    do {                                                                                  \
-        ++g_checks;                                                                       \
-        if (!(cond)) {                                                                    \
-            ++g_failures;                                                                 \
-            std::fprintf(stderr, "%s:%d: CHECK(%s) failed: ", __FILE__, __LINE__, #cond); \
-            std::fprintf(stderr, __VA_ARGS__);                                            \
-            std::fputc('\n', stderr);                                                     \
-        }                                                                                 \
-    } while (0)
-
-bool near(float a, float b, float tol) { return std::fabs(a - b) <= tol; }
-
-struct TempDir {
-    std::string path;
-    TempDir() {
-        char tmpl[] = "/tmp/bpm_format_XXXXXX";
-        const char* p = mkdtemp(tmpl);
-        path = p ? p : "/tmp";
-    }
-    ~TempDir() { std::system(("rm -rf '" + path + "'").c_str()); }
-};
 
 void write_file(const std::string& path, const std::string& text) {
     std::ofstream out(path, std::ios::binary);

@@ -11,6 +11,8 @@
 #include "scene.h"
 #include "summary.h"
 
+#include "test_support.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -30,21 +32,6 @@
 using namespace bpm_host;
 
 namespace {
-
-int g_checks = 0, g_failures = 0;
-
-#define CHECK(cond, ...)                                                     \
-    do {                                                                     \
-        ++g_checks;                                                          \
-        if (!(cond)) {                                                       \
-            ++g_failures;                                                    \
-            std::fprintf(stderr, "%s:%d: CHECK(%s) failed: ", __FILE__, __LINE__, #cond); \
-            std::fprintf(stderr, __VA_ARGS__);                               \
-            std::fputc('\n', stderr);                                        \
-        }                                                                    \
-    } while (0)
-
-bool near(float a, float b, float tol) { return std::fabs(a - b) <= tol; }
 
 BpmRay make_ray(float ox, float oy, float oz, float dx, float dy, float dz, float tmin = 0.0f,
                 float tmax = INFINITY) {
@@ -269,20 +256,6 @@ void tracer_callback_failure() {
     CHECK(status == BPM_ERROR_CALLBACK_FAILED, "status %s", bpm_status_name(status));
     CHECK(renderer.stats().phases == 0, "the failed phase is not counted");
 }
-
-struct TempDir {
-    std::string path;
-    TempDir() {
-        char tmpl[] = "/tmp/bpm_host_test_XXXXXX";
-        path = mkdtemp(tmpl) ? tmpl : "/tmp";
-    }
-    ~TempDir() { std::system(("rm -rf '" + path + "'").c_str()); }
-    std::string write(const std::string& name, const std::string& text) const {
-        std::string p = path + "/" + name;
-        std::ofstream(p) << text;
-        return p;
-    }
-};
 
 void scene_materials() {
     TempDir dir;
