@@ -111,20 +111,7 @@ fn create(
     params: &BpmRenderParams,
     host: &Host,
 ) -> Result<*mut BpmRenderer, BpmStatus> {
-    let table = BpmTracer {
-        ctx: host as *const Host as *mut c_void,
-        intersect: Some(intersect),
-        occluded: Some(occluded),
-    };
-    let mut r = null_mut();
-    let st = unsafe { bpm_renderer_create(scene, params, &table, &mut r) };
-    if st == BpmStatus::BPM_OK {
-        Ok(r)
-    } else {
-        assert!(r.is_null(), "out-parameter written on failure");
-        assert!(!message().is_empty(), "no message for {st:?}");
-        Err(st)
-    }
+    common::ffi::create_renderer(scene, params, host, Some(intersect), Some(occluded))
 }
 
 /// Creation fails with `want`, and the message contains `needle`.

@@ -5,7 +5,8 @@
 
 use bpm::ffi::*;
 use bpm::render::tracer::{Ray, Tracer, TriangleTracer};
-use std::ptr::null;
+use std::ffi::c_void;
+use std::ptr::{null, null_mut};
 
 /// One triangle emitter of `radiance` per triangle of `tracer`, on material 0.
 pub fn emitters_of(tracer: &TriangleTracer, radiance: f32) -> Vec<BpmEmitter> {
@@ -86,5 +87,30 @@ pub unsafe fn occluded_flags(
     tracer.occluded(rays, &mut b).unwrap();
     for (k, v) in b.into_iter().enumerate() {
         unsafe { *flags.add(k) = v as u8 };
+    }
+}
+
+/// A renderer of `scene` tracing through `host` with its two callbacks; on failure, the status
+/// (after checking that the out-parameter stayed NULL and that there is a message).
+pub fn create_renderer<H>(
+    scene: &BpmScene,
+    params: &BpmRenderParams,
+    host: &H,
+    intersect: BpmIntersectFn,
+    occluded: BpmOccludedFn,
+) -> Result<*mut BpmRenderer, BpmStatus> {
+    let table = BpmTracer {
+        ctx: host as *const H as *mut c_void,
+        intersect,
+        occluded,
+    };
+    let mut r = null_mut();
+    let st = unsafe { bpm_renderer_create(scene, params, &table, &mut r) };
+    if st == BpmStatus::BPM_OK {
+        Ok(r)
+    } else {
+        assert!(r.is_null(), "out-parameter written on failure");
+        assert!(!last_error().is_empty(), "no message for {st:?}");
+        Err(st)
     }
 }
