@@ -85,40 +85,7 @@ fn main() {
                 .map(|i| Vec3::from(probe.centers[i % probe.centers.len()]))
                 .collect();
             let segs = make_segments(&seg_kind, &probe, segments, &mut rng);
-            // The hash tree once per level rule (the default rule's row is named plainly), the
-            // kd-tree at leaf size 8 besides the default, then the other kinds.
-            let mut configs = Vec::new();
-            for &kind in &kinds {
-                let p = StoreParams { kind, ..base };
-                match kind {
-                    StoreKind::HashTree => {
-                        for rule in [LevelRule::CostModel, LevelRule::Paper] {
-                            let label = if rule == base.level_rule {
-                                kind.name().to_string()
-                            } else {
-                                format!("hash-tree ({})", rule.name())
-                            };
-                            configs.push((
-                                label,
-                                StoreParams {
-                                    level_rule: rule,
-                                    ..p
-                                },
-                            ));
-                        }
-                    }
-                    StoreKind::KdTree => {
-                        configs.push((kind.name().to_string(), p));
-                        if p.leaf_size != 8 {
-                            configs.push((
-                                "kd-tree (leaf 8)".into(),
-                                StoreParams { leaf_size: 8, ..p },
-                            ));
-                        }
-                    }
-                    _ => configs.push((kind.name().to_string(), p)),
-                }
-            }
+            let configs = configs_for(&kinds, base);
             for (label, p) in &configs {
                 if p.kind == StoreKind::HashTree {
                     let t = HashTree::new(&ph.centers, &ph.radii, p).expect("build");
