@@ -24,6 +24,17 @@ import struct
 import numpy as np
 
 
+def _records(path):
+    """The (keyword, arguments) of each line of an OBJ, MTL or camera file, comments and blank
+    lines left out."""
+    with open(path) as f:
+        for raw in f:
+            line = raw.split("#", 1)[0].strip()
+            if line:
+                key, *rest = line.split()
+                yield key, rest
+
+
 def _clamp01(c):
     return [min(max(float(x) if math.isfinite(float(x)) else 0.0, 0.0), 1.0) for x in c]
 
@@ -31,28 +42,23 @@ def _clamp01(c):
 def parse_mtl(path):
     """Material name -> dict of the MTL keys bpm-render reads."""
     mats, cur = {}, None
-    with open(path) as f:
-        for raw in f:
-            line = raw.split("#", 1)[0].strip()
-            if not line:
-                continue
-            key, *rest = line.split()
-            if key == "newmtl":
-                cur = {"name": rest[0], "Kd": [0.0] * 3, "Ks": [0.0] * 3, "Ke": [0.0] * 3,
-                       "Tf": [0.0] * 3, "Ni": 1.0, "Ns": 0.0, "Pr": 0.0, "illum": -1,
-                       "bpm_interior": ""}
-                mats[rest[0]] = cur
-            elif cur is None:
-                continue
-            elif key in ("Kd", "Ks", "Ke", "Tf"):
-                vals = [float(x) for x in rest[:3]]
-                cur[key] = vals + [vals[-1]] * (3 - len(vals))
-            elif key in ("Ni", "Ns", "Pr"):
-                cur[key] = float(rest[0])
-            elif key == "illum":
-                cur["illum"] = int(rest[0])
-            elif key == "bpm_interior":
-                cur["bpm_interior"] = rest[0]
+    for key, rest in _records(path):
+        if key == "newmtl":
+            cur = {"name": rest[0], "Kd": [0.0] * 3, "Ks": [0.0] * 3, "Ke": [0.0] * 3,
+                   "Tf": [0.0] * 3, "Ni": 1.0, "Ns": 0.0, "Pr": 0.0, "illum": -1,
+                   "bpm_interior": ""}
+            mats[rest[0]] = cur
+        elif cur is None:
+            continue
+        elif key in ("Kd", "Ks", "Ke", "Tf"):
+            vals = [float(x) for x in rest[:3]]
+            cur[key] = vals + [vals[-1]] * (3 - len(vals))
+        elif key in ("Ni", "Ns", "Pr"):
+            cur[key] = float(rest[0])
+        elif key == "illum":
+            cur["illum"] = int(rest[0])
+        elif key == "bpm_interior":
+            cur["bpm_interior"] = rest[0]
     return mats
 
 
@@ -86,37 +92,32 @@ def parse_obj(path):
     mtl = {}
     cur = None
     base = os.path.dirname(os.path.abspath(path))
-    with open(path) as f:
-        for raw in f:
-            line = raw.split("#", 1)[0].strip()
-            if not line:
-                continue
-            key, *rest = line.split()
-            if key == "v":
-                verts.append([float(x) for x in rest[:3]])
-            elif key == "vn":
-                norms.append([float(x) for x in rest[:3]])
-            elif key == "mtllib":
-                for name in rest:
-                    p = os.path.join(base, name)
-                    if os.path.exists(p):
-                        mtl.update(parse_mtl(p))
-            elif key == "usemtl":
-                cur = rest[0] if rest else None
-            elif key == "f":
-                corners = []
-                for c in rest:
-                    parts = c.split("/")
-                    vi = int(parts[0])
-                    vi = vi - 1 if vi > 0 else len(verts) + vi
-                    ni = -1
-                    if len(parts) >= 3 and parts[2]:
-                        ni = int(parts[2])
-                        ni = ni - 1 if ni > 0 else len(norms) + ni
-                    corners.append((vi, ni))
-                g = groups.setdefault(cur if cur in mtl else None, [])
-                for k in range(1, len(corners) - 1):
-                    g.append((corners[0], corners[k], corners[k + 1]))
+    for key, rest in _records(path):
+        if key == "v":
+            verts.append([float(x) for x in rest[:3]])
+        elif key == "vn":
+            norms.append([float(x) for x in rest[:3]])
+        elif key == "mtllib":
+            for name in rest:
+                p = os.path.join(base, name)
+                if os.path.exists(p):
+                    mtl.update(parse_mtl(p))
+        elif key == "usemtl":
+            cur = rest[0] if rest else None
+        elif key == "f":
+            corners = []
+            for c in rest:
+                parts = c.split("/")
+                vi = int(parts[0])
+                vi = vi - 1 if vi > 0 else len(verts) + vi
+                ni = -1
+                if len(parts) >= 3 and parts[2]:
+                    ni = int(parts[2])
+                    ni = ni - 1 if ni > 0 else len(norms) + ni
+                corners.append((vi, ni))
+            g = groups.setdefault(cur if cur in mtl else None, [])
+            for k in range(1, len(corners) - 1):
+                g.append((corners[0], corners[k], corners[k + 1]))
     verts = np.asarray(verts, dtype=np.float64)
     norms = np.asarray(norms, dtype=np.float64).reshape(-1, 3)
     out = {}
@@ -146,26 +147,21 @@ def parse_obj(path):
 def parse_camera(path):
     cam = {"up": [0.0, 1.0, 0.0], "vfov": 60.0, "resolution": (512, 512), "media": {},
            "ambient": ""}
-    with open(path) as f:
-        for raw in f:
-            line = raw.split("#", 1)[0].strip()
-            if not line:
-                continue
-            key, *rest = line.split()
-            if key in ("position", "look_at", "up"):
-                cam[key] = [float(x) for x in rest[:3]]
-            elif key == "vfov":
-                cam["vfov"] = float(rest[0])
-            elif key == "resolution":
-                cam["resolution"] = (int(rest[0]), int(rest[1]))
-            elif key == "medium":
-                name = rest[0]
-                sa = [float(x) for x in rest[2:5]]
-                ss = [float(x) for x in rest[6:9]]
-                g = float(rest[10])
-                cam["media"][name] = {"sigma_a": sa, "sigma_s": ss, "g": g}
-            elif key == "ambient":
-                cam["ambient"] = rest[0]
+    for key, rest in _records(path):
+        if key in ("position", "look_at", "up"):
+            cam[key] = [float(x) for x in rest[:3]]
+        elif key == "vfov":
+            cam["vfov"] = float(rest[0])
+        elif key == "resolution":
+            cam["resolution"] = (int(rest[0]), int(rest[1]))
+        elif key == "medium":
+            name = rest[0]
+            sa = [float(x) for x in rest[2:5]]
+            ss = [float(x) for x in rest[6:9]]
+            g = float(rest[10])
+            cam["media"][name] = {"sigma_a": sa, "sigma_s": ss, "g": g}
+        elif key == "ambient":
+            cam["ambient"] = rest[0]
     return cam
 
 

@@ -403,27 +403,26 @@ def write_outputs(outdir, rows, meta):
           f"{meta['cores']} cores ({meta['cpu']}); load average "
           f"{meta['load_avg_start'][0]:.2f} at the start, {meta['load_avg_end'][0]:.2f} at the end; "
           f"{meta['date']}.", "",
-          "RMSE at equal CPU seconds (user + sys):", "",
-          "| renderer | " + " | ".join(f"{b:g} s" for b in budgets) + " |",
-          "|---|" + "---|" * len(budgets)]
-    for l in labels:
-        cells = []
-        for b in budgets:
-            r = next((r for r in rows if r["renderer"] == l and r["budget_cpu_s"] == b), None)
-            cells.append(f"{r['rmse']:.4f}" if r else "")
-        md.append(f"| {l} | " + " | ".join(cells) + " |")
+          "RMSE at equal CPU seconds (user + sys):", ""]
+
+    def budget_table(cell):
+        """A renderer-by-budget table of `cell(row)`, blank where a run is missing."""
+        out = ["| renderer | " + " | ".join(f"{b:g} s" for b in budgets) + " |",
+               "|---|" + "---|" * len(budgets)]
+        for l in labels:
+            cells = []
+            for b in budgets:
+                r = next((r for r in rows if r["renderer"] == l and r["budget_cpu_s"] == b), None)
+                cells.append(cell(r) if r else "")
+            out.append(f"| {l} | " + " | ".join(cells) + " |")
+        return out
+
     floor = meta["ref_rmse_floor"]
+    md += budget_table(lambda r: f"{r['rmse']:.4f}")
     md += ["", "The same less the reference's own noise, sqrt(RMSE^2 - floor^2) (the reference's "
            "noise is independent of each render's, so this estimates the render's own RMSE; it "
-           "is unreliable where the two are close):", "",
-           "| renderer | " + " | ".join(f"{b:g} s" for b in budgets) + " |",
-           "|---|" + "---|" * len(budgets)]
-    for l in labels:
-        cells = []
-        for b in budgets:
-            r = next((r for r in rows if r["renderer"] == l and r["budget_cpu_s"] == b), None)
-            cells.append(f"{max(float(r['rmse']) ** 2 - floor ** 2, 0.0) ** 0.5:.4f}" if r else "")
-        md.append(f"| {l} | " + " | ".join(cells) + " |")
+           "is unreliable where the two are close):", ""]
+    md += budget_table(lambda r: f"{max(float(r['rmse']) ** 2 - floor ** 2, 0.0) ** 0.5:.4f}")
     md += ["", "Every run: CPU seconds used, work done, RMSE, RMSE over the reference's mean, error of "
            "the image mean, worst of the 4 x 3 regions (those brighter than 5% of the mean), "
            "brightest pixel, 1-minute load average at its start:", "",
