@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 namespace bpm_host {
 namespace {
@@ -36,16 +38,22 @@ std::string resolved(const std::string& path) {
     return std::string(buf) + "/" + (slash == std::string::npos ? path : path.substr(slash + 1));
 }
 
+// The files a run writes: the output (a tone-mapped PNG, or an EXR) and the linear image,
+// or one file when the output is the EXR that is the linear image itself.
+std::vector<std::string> output_files(const Options& o) {
+    const std::string hdr = hdr_path_for(o);
+    if (is_exr_path(o.output) && hdr == o.output) return {hdr};
+    return {o.output, hdr};
+}
+
 }  // namespace
 
 void check_outputs(const Options& o) {
-    const std::string hdr = hdr_path_for(o);
-    // An EXR output is the linear image itself (hdr_path_for gives it back): one file.
-    const bool one_file = is_exr_path(o.output) && hdr == o.output;
-    if (!one_file && (o.output == hdr || resolved(o.output) == resolved(hdr))) {
+    const std::vector<std::string> files = output_files(o);
+    if (files.size() == 2 && (files[0] == files[1] || resolved(files[0]) == resolved(files[1]))) {
         throw std::runtime_error(o.output + ": the PNG and the PFM (--hdr) would be the same file");
     }
-    for (const std::string& path : {o.output, hdr}) {
+    for (const std::string& path : files) {
         struct stat st {};
         if (stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) {
             throw std::runtime_error(path + ": is a directory, cannot write the image there");
@@ -104,11 +112,13 @@ std::string hdr_path_for(const Options& o) {
 
 std::string write_images(const Options& o, const Image& image) {
     const std::string hdr_path = hdr_path_for(o);
-    // An EXR output is the linear image itself; any other is the tone-mapped PNG.
-    if (is_exr_path(o.output)) {
-        if (o.output != hdr_path) write_exr(o.output, image);
-    } else {
-        write_png(o.output, image, o.exposure);
+    // The output apart from the linear image: an EXR of it, or the tone-mapped PNG.
+    if (output_files(o).size() == 2) {
+        if (is_exr_path(o.output)) {
+            write_exr(o.output, image);
+        } else {
+            write_png(o.output, image, o.exposure);
+        }
     }
     write_linear(hdr_path, image);
     return hdr_path;
