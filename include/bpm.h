@@ -276,7 +276,8 @@ typedef struct BpmRenderParams {
      */
     uint32_t samples_per_pixel;
     /**
-     * Light paths per phase (photon mapping).
+     * Light paths per phase (photon mapping); 0 (the default): one per camera sample,
+     * `width * height * samples_per_pixel`.
      */
     uint32_t light_paths;
     /**

@@ -41,7 +41,8 @@ pub struct BpmRenderParams {
     pub integrator: u32,
     /// Camera samples per pixel per phase (>= 1).
     pub samples_per_pixel: u32,
-    /// Light paths per phase (photon mapping).
+    /// Light paths per phase (photon mapping); 0 (the default): one per camera sample,
+    /// `width * height * samples_per_pixel`.
     pub light_paths: u32,
     /// Most bounces of a path (>= 1): a safety net, since Russian roulette ends paths; paths it
     /// cuts are counted by `bpm_renderer_paths_cut`.

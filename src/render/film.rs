@@ -71,10 +71,12 @@ pub fn accumulate<'g>(
     frame
 }
 
-/// The jittered primary ray of camera sample `item` (`spp` samples per pixel), and its pixel.
-pub fn primary_ray(camera: &Camera, item: usize, spp: usize, rng: &mut Rng) -> (u32, Ray) {
+/// The primary ray of camera sample `item` (`spp` samples per pixel) of phase or pass
+/// `index` (from 1), and its pixel; [`pixel_offset`] places it in its pixel.
+pub fn primary_ray(camera: &Camera, seed: u64, index: u64, item: usize, spp: usize) -> (u32, Ray) {
     let pixel = (item / spp) as u32;
-    let [jx, jy] = rng.next_2d();
+    let sample = (index.max(1) - 1) * spp as u64 + (item % spp) as u64;
+    let [jx, jy] = pixel_offset(seed, pixel, sample);
     let dir = camera.direction(
         (pixel % camera.width) as f32 + jx,
         (pixel / camera.width) as f32 + jy,
@@ -88,4 +90,59 @@ pub fn primary_ray(camera: &Camera, item: usize, spp: usize, rng: &mut Rng) -> (
             tmax: f32::INFINITY,
         },
     )
+}
+
+/// Where in its pixel the `sample`-th sample of `pixel` (counted over all phases) lies: the
+/// R2 sequence (Roberts 2018, the additive recurrence of the plastic number, well spread in
+/// 2D for every length), shifted by a random offset per pixel. Each sample is uniform over the
+/// pixel, and the samples of successive phases stratify it: an edge through a pixel converges
+/// as about 1/n instead of 1/sqrt(n). A phase's offsets still come from its index alone.
+pub fn pixel_offset(seed: u64, pixel: u32, sample: u64) -> [f32; 2] {
+    // 1/g and 1/g^2, g the plastic number (the real root of x^3 = x + 1).
+    const A: [f64; 2] = [0.754_877_666_246_692_8, 0.569_840_290_998_053_3];
+    // Phase 0 is never rendered: its streams are free for the per-pixel offsets.
+    let shift = Rng::for_item(seed, 0, pixel as u64).next_2d();
+    let at = |i: usize| {
+        let x = (shift[i] as f64 + A[i] * sample as f64).fract();
+        // Rounding to f32 must not give 1.0.
+        (x as f32).min(1.0 - f32::EPSILON / 2.0)
+    };
+    [at(0), at(1)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Mean absolute error, over `pixels` pixels, of `n` samples' estimate of the area under
+    /// an edge through the pixel (the half below the diagonal x + y = 1).
+    fn edge_error(pixels: u32, n: u64, offset: impl Fn(u32, u64) -> [f32; 2]) -> f64 {
+        let mut sum = 0.0;
+        for pixel in 0..pixels {
+            let below = (0..n)
+                .filter(|&s| {
+                    let [x, y] = offset(pixel, s);
+                    assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y));
+                    x + y < 1.0
+                })
+                .count();
+            sum += (below as f64 / n as f64 - 0.5).abs();
+        }
+        sum / pixels as f64
+    }
+
+    #[test]
+    fn pixel_samples_over_phases_stratify_an_edge() {
+        let n = 64;
+        let spread = edge_error(500, n, |pixel, s| pixel_offset(3, pixel, s));
+        let random = edge_error(500, n, |pixel, s| {
+            Rng::for_item(3, s + 1, pixel as u64).next_2d()
+        });
+        // Independent samples: about 0.8 / (2 sqrt(n)) = 0.05.
+        assert!(random > 0.03, "random {random}");
+        assert!(spread < 0.5 * random, "R2 {spread} vs random {random}");
+        // The offsets of one sample over many pixels are uniform: their mean is a half.
+        let mean: f32 = (0..4000).map(|p| pixel_offset(3, p, 7)[0]).sum::<f32>() / 4000.0;
+        assert!((mean - 0.5).abs() < 0.02, "mean {mean}");
+    }
 }

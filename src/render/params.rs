@@ -7,6 +7,10 @@ use crate::store::StoreParams;
 pub struct RenderParams {
     pub store: StoreParams,
     pub samples_per_pixel: u32,
+    /// Light paths per phase; 0 (the default): one per camera sample, `pixels *
+    /// samples_per_pixel` (as pbrt's SPPM does). Fewer, shorter phases beat more light per
+    /// phase at equal time: on the Light Guide at 128 x 96 the photon RMSE at 60 CPU s is the
+    /// same from a half to twice that count, and 1.2x higher at 100,000 paths per phase.
     pub light_paths: u32,
     /// Most bounces of a camera or light path: a safety net, since Russian roulette decides
     /// path lengths; paths it cuts are counted ([`RenderStats::paths_cut`](super::RenderStats)).
@@ -52,7 +56,7 @@ impl Default for RenderParams {
         RenderParams {
             store: StoreParams::default(),
             samples_per_pixel: 1,
-            light_paths: 100_000,
+            light_paths: 0,
             max_depth: 1024,
             rr_depth: 3,
             radius_scale: 1.0,
@@ -68,6 +72,16 @@ impl Default for RenderParams {
 }
 
 impl RenderParams {
+    /// The light paths per phase for an image of `pixels` pixels: `light_paths`, or when it is
+    /// 0, one per camera sample.
+    pub fn light_paths_for(&self, pixels: usize) -> u32 {
+        if self.light_paths > 0 {
+            return self.light_paths;
+        }
+        let samples = pixels as u64 * self.samples_per_pixel.max(1) as u64;
+        samples.clamp(1, u32::MAX as u64) as u32
+    }
+
     /// Refuses values no phase can run with: zero samples or depth, a radius scale that is not
     /// finite and positive, `alpha` outside (0, 1], more than [`MAX_THREADS`] threads.
     pub fn check(&self) -> Result<(), InputError> {

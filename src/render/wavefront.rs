@@ -66,8 +66,8 @@ pub(crate) fn camera_wave<S>(
 ) -> Wave<S> {
     let mut wave = Wave::with_capacity(items.len());
     for &item in items {
-        let mut rng = Rng::for_item(seed, index, item as u64);
-        let (pixel, ray) = primary_ray(&scene.camera, item, spp, &mut rng);
+        let rng = Rng::for_item(seed, index, item as u64);
+        let (pixel, ray) = primary_ray(&scene.camera, seed, index, item, spp);
         let path = Path {
             rng,
             weight: Vec3::splat(1.0 / spp as f32),
@@ -176,6 +176,9 @@ pub(crate) trait Handler {
         path: Path<Self::State>,
     );
 
+    /// The path's ray left the scene (after passing through its medium, if any).
+    fn missed(&mut self, _v: &mut Vertex<'_, Self::State>, _ray: &Ray, _path: Path<Self::State>) {}
+
     /// Called once a bounce's vertices are handled and its shadow rays traced.
     fn bounce_done(
         &mut self,
@@ -234,6 +237,8 @@ pub(crate) fn trace<H: Handler>(
             }
             if hit.is_hit() {
                 handler.surface(&mut v, ray, hit, path);
+            } else {
+                handler.missed(&mut v, ray, path);
             }
         }
         shadows.trace(scene, out, times)?;

@@ -33,6 +33,7 @@ import argparse
 import csv
 import glob
 import json
+import math
 import os
 import re
 import shlex
@@ -122,6 +123,8 @@ def mitsuba_worker(job_path):
     import mitsuba_scene as ms
     integ = {"type": "path", "max_depth": int(job["max_depth"])}
     d = ms.scene_dict(job["obj"], job["camera"], job["width"], job["height"], job["cache"], integ)
+    sampler = job.get("sampler", "independent")
+    d["sensor"]["sampler"] = {"type": sampler}
     scene = mi.load_dict(d)
     spp, seed = int(job["spp"]), int(job["seed"])
     per_pass = max(1, min(spp, int(job["max_lanes"]) // (job["width"] * job["height"])))
@@ -129,6 +132,10 @@ def mitsuba_worker(job_path):
     done, k = 0, 0
     while done < spp:
         n = min(per_pass, spp - done)
+        if sampler != "independent":
+            # Stratified samplers take square counts (others they round up, rendering more
+            # samples than counted).
+            n = math.isqrt(n) ** 2
         img = np.array(mi.render(scene, spp=n, seed=(seed * 7919 + k * 104729) % (1 << 31)), dtype=np.float64)
         acc = img * n if acc is None else acc + img * n
         done += n
@@ -143,6 +150,7 @@ class Runner:
         self.bpm = args.bpm_render
         self.threads = args.threads
         self.cpu_share = 0.9   # CPU seconds per (wall second x thread) of the last bpm run
+        self.sampler = getattr(args, "mitsuba_sampler", "independent")
         self.mi_fixed = None   # Mitsuba's calibration: cpu = fixed + per_spp * spp
         self.mi_per_spp = None
         self.bpm_cost = {}     # per bpm flag set: [fixed CPU s, CPU s per phase]
@@ -192,9 +200,9 @@ class Runner:
             self.bpm_cost[flags][1] = 0.5 * per + 0.5 * (cpu - fixed) / phases
         return cpu, wall, n
 
-    def mitsuba_run(self, scene, spp, seed, out_npy, max_depth):
+    def mitsuba_run(self, scene, spp, seed, out_npy, max_depth, sampler="independent"):
         a = self.args
-        job = {"variant": a.variant, "threads": self.threads, "obj": scene.obj,
+        job = {"variant": a.variant, "threads": self.threads, "obj": scene.obj, "sampler": sampler,
                "camera": scene.camera, "width": scene.width, "height": scene.height,
                "cache": os.path.join(a.out, "mitsuba_meshes", scene.name), "spp": spp,
                "seed": seed, "out": out_npy, "max_depth": max_depth, "max_lanes": a.max_lanes}
@@ -212,11 +220,11 @@ class Runner:
         f = os.path.join(tmp, "calib.npy")
         self.mitsuba_run(scene, 1, 99, f, -1)
         lo, hi = 2, 2
-        c_lo, _, _ = self.mitsuba_run(scene, lo, 98, f, -1)
+        c_lo, _, _ = self.mitsuba_run(scene, lo, 98, f, -1, self.sampler)
         # Grow the second render until it costs a few seconds more than the first.
         while True:
             hi *= 4
-            c_hi, _, _ = self.mitsuba_run(scene, hi, 97, f, -1)
+            c_hi, _, _ = self.mitsuba_run(scene, hi, 97, f, -1, self.sampler)
             if c_hi - c_lo > 4.0 or hi >= 4096:
                 break
         self.mi_per_spp = max(1e-6, (c_hi - c_lo) / (hi - lo))
@@ -337,7 +345,8 @@ def bench_scene(runner, scene, args):
             if flags is None:
                 spp = runner.mitsuba_spp_for(budget)
                 path = os.path.join(tmp, f"{slug}_{budget:g}.npy")
-                cpu, wall, _ = runner.mitsuba_run(scene, spp, args.seed + bi, path, -1)
+                cpu, wall, _ = runner.mitsuba_run(scene, spp, args.seed + bi, path, -1,
+                                                  args.mitsuba_sampler)
                 runner.mitsuba_update(spp, cpu)
                 img = np.load(path)
                 work = f"{spp} spp"
@@ -551,6 +560,10 @@ def main():
                         "repeatable; replaces the defaults ('photon=' and 'bpm path=--integrator path')")
     p.add_argument("--bpm-extra", action="append", default=[], metavar="LABEL=FLAGS",
                    help="a flag set measured in addition to the defaults; repeatable")
+    p.add_argument("--mitsuba-sampler", default="multijitter",
+                   help="Mitsuba's sampler for the equal-time path tracer (default multijitter: "
+                        "stratified in every dimension, as bpm's pixel positions are over phases; "
+                        "the reference always uses independent)")
     p.add_argument("--no-mitsuba-pt", action="store_true",
                    help="do not measure Mitsuba's path tracer at the budgets (the reference is still made)")
     p.add_argument("--bpm-time", action="store_true",

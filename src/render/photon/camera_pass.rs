@@ -43,7 +43,7 @@ pub(crate) struct SurfacePhotons {
 }
 
 impl SurfacePhotons {
-    fn push(&mut self, photon: CameraPhoton, center: Vec3, radius: f32) {
+    pub(crate) fn push(&mut self, photon: CameraPhoton, center: Vec3, radius: f32) {
         self.photons.push(photon);
         self.centers.push(center.to_array());
         self.radii.push(radius);

@@ -1,7 +1,10 @@
-//! The light pass: paths from the emitters (power-proportional choice, cosine emission). At
-//! every non-specular vertex after the first scattering (the first hit is direct light,
-//! already counted by the camera pass), every camera photon whose sphere contains the hit
-//! receives `throughput * f(wo, wi) * flux / (pi r^2)`.
+//! The light pass: paths from the emitters (power-proportional choice, cosine emission). Every
+//! light ray after the path's first scattering (light before it is direct light, which the
+//! camera pass counts) gathers into the camera photons it reaches: a photon receives
+//! `throughput * f(wo, wi) * flux / (pi r^2)` when the ray lands on a non-specular surface
+//! inside the photon's disc, or, in vacuum, when it passes through the disc from the photon's
+//! side ([`GatherPhoton::crossing`]): light that would have landed on the photon's surface had
+//! the surface gone on past the edge of a small feature.
 //!
 //! A photon gathers only light that lands on its side of the surface: the light hit's normal,
 //! turned towards where the light came from, must face the same way as the photon's normal,
@@ -13,7 +16,7 @@
 use super::beams::{Beam, BeamScratch, Volume};
 use super::camera_pass::SurfacePhotons;
 use super::photon_map::{chosen_ring, GatherKind, GatherPhoton, PhotonMap, RINGS};
-use crate::geom::Segment;
+use crate::geom::{Segment, SegmentHit};
 use crate::render::bsdf::Transport;
 use crate::render::film::PixelGain;
 use crate::render::medium::Medium;
@@ -22,7 +25,7 @@ use crate::render::rays::{free_ray, offset_ray, shading_frame};
 use crate::render::rng::Rng;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
-use crate::render::tracer::{Hit, Ray};
+use crate::render::tracer::{self, Hit, Ray};
 use crate::render::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
 use crate::render::workers::{in_chunk_range, CHUNK};
 use crate::render::RenderError;
@@ -81,16 +84,45 @@ struct LightWalk {
 
 type LightPath = Path<LightWalk>;
 
-/// A light hit that gathers from the camera photons around it.
+/// A light ray after the path's first scattering, which gathers from the camera photons
+/// around where it lands and from those whose discs it passes through.
 struct Gather {
     /// The half of the light paths it comes from.
     half: u32,
+    /// The material it lands on (`MISS` when it leaves the scene).
     material: u32,
-    p: Vec3,
-    /// The light's side of the surface.
+    /// Whether it lands on a surface that gathers (one that is not specular).
+    lands_diffuse: bool,
+    origin: Vec3,
+    dir: Vec3,
+    tmin: f32,
+    /// How far it goes: to where it lands, or (infinity) out of the scene.
+    t_end: f32,
+    /// Where it lands; once answered, where a ray leaving the scene leaves the photons'
+    /// reach.
+    end: Vec3,
+    /// The light's side of the surface it lands on.
     lit_side: Vec3,
-    wi: Vec3,
     flux: Vec3,
+    /// Whether the ray is in vacuum, so that its flux is the same all along it and it may
+    /// gather where it passes through a disc; in a medium it gathers where it lands only.
+    passes: bool,
+}
+
+impl Gather {
+    fn lands(&self) -> bool {
+        self.material != crate::render::tracer::MISS
+    }
+}
+
+/// The ring of photon `c`'s disc where light ray `g` lands, if it lands on a gathering
+/// surface inside the disc, on the photon's side.
+fn landing(c: &GatherPhoton, g: &Gather) -> Option<usize> {
+    if g.lands_diffuse && c.n.dot(g.lit_side) > 0.0 {
+        c.ring(g.end)
+    } else {
+        None
+    }
 }
 
 /// The light pass's part of the bounce loop, for one chunk of light paths. Gathers are
@@ -103,7 +135,9 @@ struct LightVertices<'a> {
     pending: Vec<Gather>,
     beams: Vec<Beam>,
     found: Vec<u32>,
-    ends: Vec<usize>,
+    crossed: Vec<SegmentHit>,
+    /// Per pending ray, where its photons end in `found` and in `crossed`.
+    ends: Vec<(usize, usize)>,
     local: Vec<u32>,
     beam_scratch: BeamScratch,
     queries: Option<LightQueries>,
@@ -129,53 +163,113 @@ impl LightVertices<'_> {
         roulette(&mut path.weight, relative, &mut path.rng)
     }
 
-    /// Answers this bounce's light hits: every photon around each receives its share (before
-    /// the kernel, which is chosen once the phase's hits are known).
+    /// Answers this bounce's light rays: every photon around where a ray lands, or whose
+    /// disc it passes through, receives its share (before the kernel, which is chosen once
+    /// the phase's hits are known).
     fn gather_surfaces(&mut self, times: &mut StageTimes) {
         let t0 = Instant::now();
         self.found.clear();
+        self.crossed.clear();
         self.ends.clear();
-        for g in &self.pending {
-            self.maps
-                .map
-                .query(g.material, g.p, &mut self.found, &mut self.local);
-            self.ends.push(self.found.len());
+        let map = self.maps.map;
+        for g in &mut self.pending {
+            if g.lands_diffuse {
+                map.query(g.material, g.end, &mut self.found, &mut self.local);
+            }
+            if g.passes {
+                match map.query_edges(g.origin, g.dir, g.tmin, g.t_end, &mut self.crossed) {
+                    Some(t_end) if !g.lands() => g.end = g.origin + g.dir * t_end,
+                    Some(_) => {}
+                    None => g.passes = false,
+                }
+            }
+            self.ends.push((self.found.len(), self.crossed.len()));
         }
         let t1 = Instant::now();
-        let photons = self.maps.photons;
-        let mut start = 0;
+        let mut start = (0, 0);
+        let (compact, photons) = (self.compact, self.maps.photons);
         for (g, &end) in self.pending.iter().zip(&self.ends) {
-            for &id in &self.found[start..end] {
-                let c = &self.compact[id as usize];
-                // Only light on the photon's side of its surface, and on its surface.
-                if c.n.dot(g.lit_side) <= 0.0 {
-                    continue;
+            for &id in &self.found[start.0..end.0] {
+                if let Some(ring) = landing(&compact[id as usize], g) {
+                    Self::add_gain(compact, photons, g, id, ring, &mut self.hits);
                 }
-                let Some(ring) = c.ring(g.p) else {
-                    continue;
-                };
-                // Diffuse: the response is constant where `wo.z * wi.z > 0`.
-                let cos_i = c.n.dot(g.wi);
-                let gain = match c.kind {
-                    GatherKind::DiffuseAbove if cos_i > 0.0 => c.weight * g.flux,
-                    GatherKind::DiffuseBelow if cos_i < 0.0 => c.weight * g.flux,
-                    GatherKind::Other => {
-                        let p = &photons.photons[id as usize];
-                        p.throughput * p.bsdf.eval(p.wo, p.frame.to_local(g.wi)) * g.flux
+            }
+            for h in &self.crossed[start.1..end.1] {
+                let c = &compact[h.id as usize];
+                // A ray that landed in the disc was counted there (the point query).
+                if landing(c, g).is_none() {
+                    if let Some(ring) = c.crossing(g.origin, g.end) {
+                        Self::add_gain(compact, photons, g, h.id, ring, &mut self.hits);
                     }
-                    _ => continue,
-                };
-                self.hits.push(PhotonGain {
-                    id,
-                    slot: 3 * g.half + ring as u32,
-                    gain,
-                });
+                }
             }
             start = end;
         }
         times.photon_search += (t1 - t0).as_secs_f64();
         times.luminance += t1.elapsed().as_secs_f64();
         self.pending.clear();
+    }
+
+    /// Adds to `hits` what light ray `g` gives photon `id` in `ring`, if the photon responds
+    /// to light from the ray's direction.
+    fn add_gain(
+        compact: &[GatherPhoton],
+        photons: &SurfacePhotons,
+        g: &Gather,
+        id: u32,
+        ring: usize,
+        hits: &mut Vec<PhotonGain>,
+    ) {
+        let c = &compact[id as usize];
+        // Diffuse: the response is constant where `wo.z * wi.z > 0`.
+        let wi = -g.dir;
+        let cos_i = c.n.dot(wi);
+        let gain = match c.kind {
+            GatherKind::DiffuseAbove if cos_i > 0.0 => c.weight * g.flux,
+            GatherKind::DiffuseBelow if cos_i < 0.0 => c.weight * g.flux,
+            GatherKind::Other => {
+                let p = &photons.photons[id as usize];
+                p.throughput * p.bsdf.eval(p.wo, p.frame.to_local(wi)) * g.flux
+            }
+            _ => return,
+        };
+        hits.push(PhotonGain {
+            id,
+            slot: 3 * g.half + ring as u32,
+            gain,
+        });
+    }
+
+    /// Queues the light ray that just ended (at `hit`, or leaving the scene) for the
+    /// bounce's gathers, when it follows the path's first scattering: light before it is
+    /// direct light, which the camera pass counts.
+    fn queue(&mut self, depth: u32, ray: &Ray, hit: Option<(&Hit, bool)>, path: &LightPath) {
+        if depth == 0 {
+            return;
+        }
+        let dir = Vec3::from(ray.dir);
+        let (material, lands_diffuse, t_end, end, lit_side) = match hit {
+            Some((hit, diffuse)) => {
+                let ng = Vec3::from(hit.geometric_normal);
+                let lit_side = if ng.dot(dir) < 0.0 { ng } else { -ng };
+                let end = Vec3::from(hit.position);
+                (hit.material, diffuse, hit.t, end, lit_side)
+            }
+            None => (tracer::MISS, false, f32::INFINITY, Vec3::ZERO, Vec3::ZERO),
+        };
+        self.pending.push(Gather {
+            half: path.state.half,
+            material,
+            lands_diffuse,
+            origin: Vec3::from(ray.origin),
+            dir,
+            tmin: ray.tmin,
+            t_end,
+            end,
+            lit_side,
+            flux: path.weight,
+            passes: path.medium.is_none(),
+        });
     }
 }
 
@@ -231,6 +325,10 @@ impl Handler for LightVertices<'_> {
         v.go_on(free_ray(o + d * t, wi), path);
     }
 
+    fn missed(&mut self, v: &mut Vertex<'_, LightWalk>, ray: &Ray, path: LightPath) {
+        self.queue(v.depth, ray, None, &path);
+    }
+
     fn surface(
         &mut self,
         v: &mut Vertex<'_, LightWalk>,
@@ -243,25 +341,14 @@ impl Handler for LightVertices<'_> {
         let wi_world = -Vec3::from(ray.dir);
         let p = Vec3::from(hit.position);
         let ng = Vec3::from(hit.geometric_normal);
-        let gathers = !m.bsdf.is_specular() && v.depth > 0;
         if let Some(q) = self.queries.as_mut() {
             let (o, d) = (Vec3::from(ray.origin), Vec3::from(ray.dir));
             q.segments.push(Segment::new(o, d, ray.tmin, hit.t));
-            if gathers {
+            if v.depth > 0 && !m.bsdf.is_specular() {
                 q.points.push(p.to_array());
             }
         }
-        if gathers {
-            let lit_side = if ng.dot(wi_world) > 0.0 { ng } else { -ng };
-            self.pending.push(Gather {
-                half: path.state.half,
-                material: hit.material,
-                p,
-                lit_side,
-                wi: wi_world,
-                flux: path.weight,
-            });
-        }
+        self.queue(v.depth, ray, Some((hit, !m.bsdf.is_specular())), &path);
         let frame = shading_frame(&m.bsdf, hit, wi_world);
         let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
         let Some(s) = m
@@ -410,6 +497,7 @@ pub(crate) fn light_pass(
             pending: Vec::new(),
             beams: Vec::new(),
             found: Vec::new(),
+            crossed: Vec::new(),
             ends: Vec::new(),
             local: Vec::new(),
             beam_scratch: BeamScratch::default(),
@@ -547,7 +635,7 @@ mod tests {
             ..RenderParams::default()
         };
         let surface = photons();
-        let map = PhotonMap::build(&surface, &StoreParams::default(), 1, false).unwrap();
+        let map = PhotonMap::build(&surface, &StoreParams::default(), 1, false, (2, 1)).unwrap();
         let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
         let maps = PhaseMaps {
             photons: &surface,
@@ -573,6 +661,116 @@ mod tests {
         assert!(q.points.len() as u64 * 2 >= pass.gathers);
         assert!(q.segments.len() >= params.light_paths as usize);
         assert!(q.beams.is_empty());
+    }
+
+    /// A lit 1 x 1 square (a dot, a decal, the top of a small object) at z = 1 above a far
+    /// floor at z = 0, both diffuse and facing +z, under a ceiling at z = 3 that a point
+    /// light at z = 2 lights: the light reaching the square and the floor after one bounce
+    /// comes down from the ceiling.
+    fn feature_under_a_ceiling() -> Scene {
+        let mut t = TriangleTracer::default();
+        let square = |h: f32, z: f32| {
+            [
+                Vec3::new(-h, -h, z),
+                Vec3::new(h, -h, z),
+                Vec3::new(h, h, z),
+                Vec3::new(-h, h, z),
+            ]
+        };
+        let [a, b, c, d] = square(0.5, 1.0);
+        t.add_quad(a, b, c, d, 0);
+        let [a, b, c, d] = square(20.0, 0.0);
+        t.add_quad(a, b, c, d, 0);
+        let [a, b, c, d] = square(20.0, 3.0);
+        t.add_quad(d, c, b, a, 0);
+        let camera =
+            Camera::look_at(Vec3::new(0.0, 0.0, 2.5), Vec3::ZERO, Vec3::Y, 40.0, 3, 1).unwrap();
+        let wall = Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ZERO,
+        };
+        let light = Emitter::Point {
+            position: Vec3::new(0.0, 0.0, 2.0),
+            intensity: Vec3::ONE,
+        };
+        Scene::new(
+            camera,
+            vec![wall],
+            EmitterSet::new(vec![light]).unwrap(),
+            Media::default(),
+            t,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_disc_over_the_edge_of_a_small_feature_keeps_its_density() {
+        // Photon 0 at the square's centre, photon 1 on its edge: half of photon 1's disc is
+        // beyond the square, where the light passes on down to the floor. Counted where it
+        // passes through the disc, that light makes up the missing half; landings alone
+        // would give photon 1 about half of photon 0's estimate.
+        let scene = feature_under_a_ceiling();
+        let params = RenderParams {
+            light_paths: 200_000,
+            max_depth: 2,
+            adaptive_hits: 0,
+            ..RenderParams::default()
+        };
+        let mut surface = photons();
+        surface.photons[1].frame = Frame::new(Vec3::Z);
+        surface.centers = vec![[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]];
+        // The pixel beyond sees the floor, behind the square's plane: the square's photons
+        // are near its edge.
+        let mut floor = surface.photons[0];
+        floor.pixel = 2;
+        surface.push(floor, Vec3::new(1.5, 0.0, 0.0), 0.25);
+        let map = PhotonMap::build(&surface, &StoreParams::default(), 1, false, (3, 1)).unwrap();
+        let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
+        let maps = PhaseMaps {
+            photons: &surface,
+            map: &map,
+            volume: &volume,
+        };
+        let pass =
+            light_pass(&scene, &params, 1, &maps, false, &mut StageTimes::default()).unwrap();
+        let (centre, edge) = (pass.gathered[0].x, pass.gathered[1].x);
+        assert!(centre > 0.0);
+        // The one-bounce irradiance falls off by under 2% from the centre to the edge.
+        let ratio = edge / centre;
+        assert!((ratio - 1.0).abs() < 0.08, "edge / centre {ratio}");
+    }
+
+    #[test]
+    fn crossings_count_light_through_the_disc_from_the_normals_side_only() {
+        let c = GatherPhoton::new(
+            &CameraPhoton {
+                material: 0,
+                frame: Frame::new(Vec3::Z),
+                wo: Vec3::Z,
+                bsdf: Bsdf::Diffuse { albedo: Vec3::ONE },
+                pixel: 0,
+                throughput: Vec3::ONE,
+            },
+            Vec3::ZERO,
+            1.0,
+        );
+        let down =
+            |x: f32, from: f32, to: f32| c.crossing(Vec3::new(x, 0.0, from), Vec3::new(x, 0.0, to));
+        assert_eq!(down(0.1, 2.0, -1.0), Some(0));
+        assert_eq!(
+            down(0.9, 2.0, -0.01),
+            Some(2),
+            "it may end just below the plane"
+        );
+        assert_eq!(down(1.1, 2.0, -1.0), None, "outside the radius");
+        assert_eq!(down(0.1, -1.0, 2.0), None, "from the other side");
+        assert_eq!(down(0.1, 0.2, -1.0), None, "from inside the slab");
+        assert_eq!(down(0.1, 2.0, 0.01), None, "ends above the plane");
+        // A slanted ray from above x = 2: it crosses the plane at x = 0.75.
+        let slanted = c.crossing(Vec3::new(2.0, 0.0, 1.5), Vec3::new(-0.5, 0.0, -1.5));
+        assert_eq!(slanted, Some(2));
     }
 
     /// A photon of radius 1 at the origin, facing +z, with unit diffuse weight.

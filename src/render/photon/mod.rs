@@ -59,8 +59,9 @@ pub struct Renderer {
 impl Renderer {
     /// A renderer of `scene`; refuses parameters no phase can run with
     /// ([`RenderParams::check`]).
-    pub fn new(scene: Scene, params: RenderParams) -> Result<Renderer, InputError> {
+    pub fn new(scene: Scene, mut params: RenderParams) -> Result<Renderer, InputError> {
         params.check()?;
+        params.light_paths = params.light_paths_for(scene.pixels());
         memory::check(scene.pixels(), &params, true, threads(params.threads))?;
         Ok(Renderer {
             film: Film::new(&scene.camera)?,
@@ -159,6 +160,7 @@ impl Renderer {
             &params.store,
             scene.materials.len(),
             params.group_by_material,
+            (scene.camera.width, scene.camera.height),
         )?;
         let volume = Volume::new(pass.volume, &params.store)?;
         times.store_build += t.elapsed().as_secs_f64();

@@ -2,6 +2,7 @@
 //! the compact records that gathers read, and the density radius policy.
 
 use super::camera_pass::{CameraPhoton, SurfacePhotons};
+use crate::geom::{Segment, SegmentHit};
 use crate::render::bsdf::Bsdf;
 use crate::render::params::RenderParams;
 use crate::render::RenderError;
@@ -17,31 +18,51 @@ pub(crate) struct PhotonMap {
     members: Vec<Vec<u32>>,
     /// Per material, its store (grouped maps only; `u32::MAX` for none).
     by_material: Vec<u32>,
+    /// A box holding every photon's sphere (empty: min above max), to end light rays that
+    /// leave the scene.
+    bounds: (Vec3, Vec3),
+    /// The photons whose discs may reach past the edge of their surface
+    /// ([`near_an_edge`]), and a store over them alone for the light rays that pass
+    /// (ungrouped maps only).
+    edges: Option<(Box<dyn PhotonStore>, Vec<u32>)>,
 }
 
 impl PhotonMap {
-    /// Builds the map over `photons`. Ungrouped, the store is built from the photons' own
-    /// centre and radius arrays; grouped, from each material's share of them.
+    /// Builds the map over `photons`, those of an image `image` = (width, height) pixels.
+    /// Ungrouped, the store is built from the photons' own centre and radius arrays, and a
+    /// second one over the photons [`near_an_edge`]; grouped, one from each material's share.
     pub fn build(
         photons: &SurfacePhotons,
         params: &StoreParams,
         materials: usize,
         grouped: bool,
+        image: (u32, u32),
     ) -> Result<PhotonMap, RenderError> {
-        if !grouped {
-            let store = build_store(&photons.centers, &photons.radii, params)
-                .map_err(RenderError::Store)?;
-            return Ok(PhotonMap {
-                stores: vec![store],
-                members: Vec::new(),
-                by_material: Vec::new(),
-            });
-        }
+        let bounds = sphere_bounds(&photons.centers, &photons.radii);
         let store_of = |idx: &[u32]| {
             let centers: Vec<[f32; 3]> = idx.iter().map(|&i| photons.centers[i as usize]).collect();
             let radii: Vec<f32> = idx.iter().map(|&i| photons.radii[i as usize]).collect();
             build_store(&centers, &radii, params).map_err(RenderError::Store)
         };
+        if !grouped {
+            let (store, edges) = rayon::join(
+                || {
+                    build_store(&photons.centers, &photons.radii, params)
+                        .map_err(RenderError::Store)
+                },
+                || {
+                    let edges = near_an_edge(photons, image);
+                    Ok::<_, RenderError>((store_of(&edges)?, edges))
+                },
+            );
+            return Ok(PhotonMap {
+                stores: vec![store?],
+                members: Vec::new(),
+                by_material: Vec::new(),
+                bounds,
+                edges: Some(edges?),
+            });
+        }
         let mut groups: Vec<(u32, Vec<u32>)> =
             (0..materials as u32).map(|m| (m, Vec::new())).collect();
         for (i, p) in photons.photons.iter().enumerate() {
@@ -62,7 +83,39 @@ impl PhotonMap {
             stores,
             members: groups.into_iter().map(|g| g.1).collect(),
             by_material,
+            bounds,
+            edges: None,
         })
+    }
+
+    /// Appends the photons [`near_an_edge`] whose spheres the light ray from `origin` along
+    /// `dir` meets between `tmin` and `t_end` (infinity: until it leaves every sphere's
+    /// reach), with their global ids, and gives the parameter where the ray ends. `None` for
+    /// a grouped map: a light hit gathers only from its own material's store there, and rays
+    /// do not gather where they pass.
+    pub fn query_edges(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        t_end: f32,
+        found: &mut Vec<SegmentHit>,
+    ) -> Option<f32> {
+        let (store, members) = self.edges.as_ref()?;
+        let t_end = if t_end.is_finite() {
+            t_end
+        } else {
+            ray_exit(self.bounds, origin, dir)?
+        };
+        let segment = Segment::new(origin, dir, tmin, t_end);
+        if segment.is_valid() && !store.is_empty() {
+            let first = found.len();
+            store.query_segment(&segment, found);
+            for h in &mut found[first..] {
+                h.id = members[h.id as usize];
+            }
+        }
+        Some(t_end)
     }
 
     /// Global indices of the photons whose spheres contain `p`, from the store that a hit on
@@ -93,6 +146,103 @@ impl PhotonMap {
     pub fn stats(&self) -> StoreStats {
         self.stores.first().map(|s| s.stats()).unwrap_or_default()
     }
+}
+
+/// The photons whose discs may reach past the edge of their surface, where light passing
+/// through the disc must be counted ([`GatherPhoton::crossing`]); elsewhere a ray through the
+/// disc lands on the surface. A photon is inside its surface when every photon of the pixels
+/// within two of its own (and of its own pixel) that is not in front of its plane lies on
+/// its surface: off the plane by at most [`KERNEL_FLATNESS`] times its distance (or the
+/// radius, if more) and facing within 60 degrees of it (up to four photons of each pixel are
+/// looked at). Photons in front of the plane are
+/// occluders or the other wall of a concave corner, where no light passes the plane; a pixel
+/// without photons, or a photon behind the plane (the floor beyond a table's edge, the
+/// reflector under a light guide's dot), marks the photon as near an edge. The test errs on
+/// the side of an edge: that costs only the passing rays' search.
+pub(crate) fn near_an_edge(photons: &SurfacePhotons, image: (u32, u32)) -> Vec<u32> {
+    const REACH: i64 = 2;
+    const SAMPLES_PER_PIXEL_CHECKED: usize = 4;
+    let (width, height) = (image.0 as i64, image.1 as i64);
+    let pixels = (width * height) as usize;
+    // The photons of each pixel: `order[first[p]..first[p + 1]]`.
+    let mut first = vec![0u32; pixels + 1];
+    for p in &photons.photons {
+        if (p.pixel as usize) < pixels {
+            first[p.pixel as usize + 1] += 1;
+        }
+    }
+    for i in 0..pixels {
+        first[i + 1] += first[i];
+    }
+    let mut order = vec![0u32; first[pixels] as usize];
+    let mut next = first.clone();
+    for (i, p) in photons.photons.iter().enumerate() {
+        if (p.pixel as usize) < pixels {
+            order[next[p.pixel as usize] as usize] = i as u32;
+            next[p.pixel as usize] += 1;
+        }
+    }
+    let inside = |i: usize| -> bool {
+        let p = &photons.photons[i];
+        let (n, c, r) = (p.frame.n, Vec3::from(photons.centers[i]), photons.radii[i]);
+        if p.pixel as usize >= pixels {
+            return false;
+        }
+        let (x, y) = ((p.pixel as i64) % width, (p.pixel as i64) / width);
+        for ny in y - REACH..=y + REACH {
+            for nx in x - REACH..=x + REACH {
+                if nx < 0 || ny < 0 || nx >= width || ny >= height {
+                    continue;
+                }
+                let q = (ny * width + nx) as usize;
+                let members = &order[first[q] as usize..first[q + 1] as usize];
+                if members.is_empty() {
+                    return false;
+                }
+                // A few samples tell a pixel's surfaces apart (they spread over the pixel);
+                // all of them would cost samples_per_pixel^2 per photon.
+                for &j in members.iter().take(SAMPLES_PER_PIXEL_CHECKED) {
+                    let to = Vec3::from(photons.centers[j as usize]) - c;
+                    let off = n.dot(to);
+                    if off > 0.0 {
+                        // In front of the plane: an occluder, or the other wall of a corner,
+                        // where no light passes the plane.
+                        continue;
+                    }
+                    let reach2 = to.length_squared().max(r * r);
+                    let on_plane = off * off <= KERNEL_FLATNESS * KERNEL_FLATNESS * reach2;
+                    if !on_plane || n.dot(photons.photons[j as usize].frame.n) < 0.5 {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    };
+    (0..photons.len())
+        .into_par_iter()
+        .filter(|&i| !inside(i))
+        .map(|i| i as u32)
+        .collect()
+}
+
+/// The box around every sphere; empty (min above max) for no photons.
+fn sphere_bounds(centers: &[[f32; 3]], radii: &[f32]) -> (Vec3, Vec3) {
+    let mut b = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for (c, &r) in centers.iter().zip(radii) {
+        let c = Vec3::from(*c);
+        b = (b.0.min(c - r), b.1.max(c + r));
+    }
+    b
+}
+
+/// Where a ray leaves `bounds`, or `None` when it never is inside them.
+fn ray_exit(bounds: (Vec3, Vec3), origin: Vec3, dir: Vec3) -> Option<f32> {
+    let inv = dir.recip();
+    let (t0, t1) = ((bounds.0 - origin) * inv, (bounds.1 - origin) * inv);
+    let enter = t0.min(t1).max_element().max(0.0);
+    let exit = t0.max(t1).min_element();
+    (exit.is_finite() && exit >= enter).then_some(exit)
 }
 
 /// What a gather reads of a camera photon, in 48 bytes, so that the light pass reads the big
@@ -127,22 +277,48 @@ pub(crate) const KERNEL_FLATNESS: f32 = 0.25;
 pub(crate) const RINGS: [f32; 3] = [0.25, 0.5, 1.0];
 
 impl GatherPhoton {
-    /// The innermost ring (index into [`RINGS`]) holding a hit at squared distance `d2`, or
-    /// `None` when the hit is off the photon's surface.
+    /// The innermost ring (index into [`RINGS`]) holding a hit at `p`, or `None` when the hit
+    /// is off the photon's surface (outside the slab of half thickness
+    /// [`KERNEL_FLATNESS`] radii).
     pub fn ring(&self, p: Vec3) -> Option<usize> {
         let to = p - self.center;
         let off = self.n.dot(to);
         if off * off > KERNEL_FLATNESS * KERNEL_FLATNESS * self.r2 {
             return None;
         }
-        let d2 = to.length_squared();
-        Some(if d2 <= RINGS[0] * RINGS[0] * self.r2 {
-            0
+        self.ring_at(to.length_squared())
+    }
+
+    /// Where the light ray from `origin` to `end` passes through the photon's
+    /// disc from its normal's side, as the ring it crosses: `None` unless the ray starts
+    /// beyond the slab on the normal's side, ends on the other side of the photon's plane,
+    /// and crosses the plane within the radius. For a ray that did not land on a gathering
+    /// surface in the disc, this is light that would have landed on the photon's surface had
+    /// the surface gone on there: it fills the part of the disc beyond the edge of a small
+    /// feature (an extraction dot, a decal, the top of a small object), so that the disc
+    /// stays normalised by its whole area.
+    pub fn crossing(&self, origin: Vec3, end: Vec3) -> Option<usize> {
+        let slab2 = KERNEL_FLATNESS * KERNEL_FLATNESS * self.r2;
+        let above = self.n.dot(origin - self.center);
+        let below = self.n.dot(end - self.center);
+        if above <= 0.0 || below >= 0.0 || above * above <= slab2 {
+            return None;
+        }
+        let through = origin + (end - origin) * (above / (above - below));
+        self.ring_at((through - self.center).length_squared())
+    }
+
+    /// The innermost ring holding squared distance `d2` from the centre, if any.
+    fn ring_at(&self, d2: f32) -> Option<usize> {
+        if d2 > self.r2 {
+            None
+        } else if d2 <= RINGS[0] * RINGS[0] * self.r2 {
+            Some(0)
         } else if d2 <= RINGS[1] * RINGS[1] * self.r2 {
-            1
+            Some(1)
         } else {
-            2
-        })
+            Some(2)
+        }
     }
 }
 
@@ -300,11 +476,47 @@ mod tests {
     }
 
     #[test]
+    fn photons_near_an_edge_are_told_from_those_inside_their_surface() {
+        // An 8 x 8 image, a photon per pixel on the plane z = 0, but those of column 7 on a
+        // step 1 lower. A photon is near an edge when a photon of the 5 x 5 pixels around it
+        // lies behind its plane: columns 5 and 6 see the step. Column 7 sees only photons in
+        // front of its plane (the step's wall, as in a corner), and pixels beyond the image
+        // say nothing.
+        let mut photons = grid(0, |_| 0);
+        let diffuse = Bsdf::Diffuse { albedo: Vec3::ONE };
+        for pixel in 0..64u32 {
+            let (x, y) = (pixel % 8, pixel / 8);
+            let mut p = photon(diffuse, Vec3::Z, 0);
+            p.pixel = pixel;
+            photons.photons.push(p);
+            let z = if x == 7 { -1.0 } else { 0.0 };
+            photons.centers.push([x as f32, y as f32, z]);
+            photons.radii.push(0.5);
+        }
+        let edges = near_an_edge(&photons, (8, 8));
+        let want: Vec<u32> = (0..64).filter(|p| (5..=6).contains(&(p % 8))).collect();
+        assert_eq!(edges, want);
+        // A gentle curve (z = -x^2 / 200, a radius of 100) keeps photons inside; a pixel
+        // without a photon does not.
+        for (i, c) in photons.centers.iter_mut().enumerate() {
+            let x = (i % 8) as f32;
+            *c = [x, (i / 8) as f32, -x * x / 200.0];
+        }
+        photons.photons[0].pixel = 63;
+        let edges = near_an_edge(&photons, (8, 8));
+        assert!(!edges.contains(&(8 * 3 + 5)), "curved but inside");
+        assert!(
+            edges.contains(&(8 * 2 + 2)),
+            "next to the pixel without a photon"
+        );
+    }
+
+    #[test]
     fn grouped_maps_answer_with_global_ids_from_the_hit_material_only() {
         let photons = grid(10, |i| (i % 2) as u32);
         let params = StoreParams::default();
-        let one = PhotonMap::build(&photons, &params, 3, false).unwrap();
-        let grouped = PhotonMap::build(&photons, &params, 3, true).unwrap();
+        let one = PhotonMap::build(&photons, &params, 3, false, (10, 1)).unwrap();
+        let grouped = PhotonMap::build(&photons, &params, 3, true, (10, 1)).unwrap();
         let (mut found, mut local) = (Vec::new(), Vec::new());
         one.query(0, Vec3::new(4.5, 0.0, 0.0), &mut found, &mut local);
         found.sort_unstable();
