@@ -15,7 +15,7 @@
 
 use super::beams::{Beam, BeamScratch, Volume};
 use super::camera_pass::SurfacePhotons;
-use super::photon_map::{chosen_ring, GatherKind, GatherPhoton, PhotonMap, RINGS};
+use super::photon_map::{chosen_ring, GatherKind, GatherPhoton, PhotonMap};
 use crate::geom::{Segment, SegmentHit};
 use crate::render::bsdf::Transport;
 use crate::render::film::PixelGain;
@@ -31,7 +31,7 @@ use crate::render::workers::{in_chunk_range, CHUNK};
 use crate::render::RenderError;
 use glam::Vec3;
 use rayon::prelude::*;
-use std::f32::consts::PI;
+
 use std::time::Instant;
 
 /// The store queries a light pass made, for a phase capture.
@@ -437,8 +437,7 @@ impl SurfaceSums {
                 let other = 3 * (1 - half);
                 let ring = chosen_ring([n[other], n[other + 1], n[other + 2]], wanted);
                 let sum: Vec3 = s[3 * half..=3 * half + ring].iter().copied().sum();
-                let area = PI * c.r2 * RINGS[ring] * RINGS[ring];
-                gathered[c.pixel as usize] += sum / area;
+                gathered[c.pixel as usize] += sum / c.ring_area(ring);
             }
         }
     }
@@ -460,7 +459,10 @@ pub(crate) fn light_pass(
         .par_iter()
         .zip(maps.photons.radii.par_iter())
         .zip(maps.photons.centers.par_iter())
-        .map(|((c, &r), &center)| GatherPhoton::new(c, Vec3::from(center), r))
+        .zip(maps.map.walls().par_iter())
+        .map(|(((c, &r), &center), &walls)| {
+            GatherPhoton::new(c, Vec3::from(center), r).with_walls(walls)
+        })
         .collect();
     times.luminance += t.elapsed().as_secs_f64();
     let n = params.light_paths as usize;
@@ -564,6 +566,7 @@ mod tests {
     use crate::render::scene::Material;
     use crate::render::tracer::TriangleTracer;
     use crate::store::StoreParams;
+    use std::f32::consts::PI;
 
     /// Two facing diffuse walls, z = 0 (facing +z) and z = 1 (facing -z), and a point light
     /// between them: light reaches the floor wall after one bounce off the ceiling wall.

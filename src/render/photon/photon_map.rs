@@ -22,15 +22,17 @@ pub(crate) struct PhotonMap {
     /// leave the scene.
     bounds: (Vec3, Vec3),
     /// The photons whose discs may reach past the edge of their surface
-    /// ([`near_an_edge`]), and a store over them alone for the light rays that pass
+    /// ([`SurfaceLimits`]), and a store over them alone for the light rays that pass
     /// (ungrouped maps only).
     edges: Option<(Box<dyn PhotonStore>, Vec<u32>)>,
+    /// Per photon, the distances to the walls its disc meets ([`SurfaceLimits`]).
+    walls: Vec<Walls>,
 }
 
 impl PhotonMap {
     /// Builds the map over `photons`, those of an image `image` = (width, height) pixels.
     /// Ungrouped, the store is built from the photons' own centre and radius arrays, and a
-    /// second one over the photons [`near_an_edge`]; grouped, one from each material's share.
+    /// second one over the photons near an edge ([`SurfaceLimits`]); grouped, one from each material's share.
     pub fn build(
         photons: &SurfacePhotons,
         params: &StoreParams,
@@ -39,28 +41,27 @@ impl PhotonMap {
         image: (u32, u32),
     ) -> Result<PhotonMap, RenderError> {
         let bounds = sphere_bounds(&photons.centers, &photons.radii);
+        let limits = SurfaceLimits::of(photons, image);
         let store_of = |idx: &[u32]| {
             let centers: Vec<[f32; 3]> = idx.iter().map(|&i| photons.centers[i as usize]).collect();
             let radii: Vec<f32> = idx.iter().map(|&i| photons.radii[i as usize]).collect();
             build_store(&centers, &radii, params).map_err(RenderError::Store)
         };
         if !grouped {
-            let (store, edges) = rayon::join(
+            let (store, edge_store) = rayon::join(
                 || {
                     build_store(&photons.centers, &photons.radii, params)
                         .map_err(RenderError::Store)
                 },
-                || {
-                    let edges = near_an_edge(photons, image);
-                    Ok::<_, RenderError>((store_of(&edges)?, edges))
-                },
+                || store_of(&limits.edges),
             );
             return Ok(PhotonMap {
                 stores: vec![store?],
                 members: Vec::new(),
                 by_material: Vec::new(),
                 bounds,
-                edges: Some(edges?),
+                edges: Some((edge_store?, limits.edges)),
+                walls: limits.walls,
             });
         }
         let mut groups: Vec<(u32, Vec<u32>)> =
@@ -85,10 +86,16 @@ impl PhotonMap {
             by_material,
             bounds,
             edges: None,
+            walls: limits.walls,
         })
     }
 
-    /// Appends the photons [`near_an_edge`] whose spheres the light ray from `origin` along
+    /// Per photon, the distances to the walls of a concave corner that its disc meets.
+    pub fn walls(&self) -> &[Walls] {
+        &self.walls
+    }
+
+    /// Appends the photons near an edge ([`SurfaceLimits`]) whose spheres the light ray from `origin` along
     /// `dir` meets between `tmin` and `t_end` (infinity: until it leaves every sphere's
     /// reach), with their global ids, and gives the parameter where the ray ends. `None` for
     /// a grouped map: a light hit gathers only from its own material's store there, and rays
@@ -148,82 +155,134 @@ impl PhotonMap {
     }
 }
 
-/// The photons whose discs may reach past the edge of their surface, where light passing
-/// through the disc must be counted ([`GatherPhoton::crossing`]); elsewhere a ray through the
-/// disc lands on the surface. A photon is inside its surface when every photon of the pixels
-/// within two of its own (and of its own pixel) that is not in front of its plane lies on
-/// its surface: off the plane by at most [`KERNEL_FLATNESS`] times its distance (or the
-/// radius, if more) and facing within 60 degrees of it (up to four photons of each pixel are
-/// looked at). Photons in front of the plane are
-/// occluders or the other wall of a concave corner, where no light passes the plane; a pixel
-/// without photons, or a photon behind the plane (the floor beyond a table's edge, the
-/// reflector under a light guide's dot), marks the photon as near an edge. The test errs on
-/// the side of an edge: that costs only the passing rays' search.
-pub(crate) fn near_an_edge(photons: &SurfacePhotons, image: (u32, u32)) -> Vec<u32> {
-    const REACH: i64 = 2;
-    const SAMPLES_PER_PIXEL_CHECKED: usize = 4;
-    let (width, height) = (image.0 as i64, image.1 as i64);
-    let pixels = (width * height) as usize;
-    // The photons of each pixel: `order[first[p]..first[p + 1]]`.
-    let mut first = vec![0u32; pixels + 1];
-    for p in &photons.photons {
-        if (p.pixel as usize) < pixels {
-            first[p.pixel as usize + 1] += 1;
+/// Distances, in the photon's plane, from its centre to the walls of a concave corner that
+/// meet its surface there (`f32::INFINITY`: none).
+pub(crate) type Walls = [f32; 2];
+
+/// What a phase's camera photons tell of where each photon's surface ends within its disc,
+/// from the photons of the pixels within two of its own (and of its own pixel; up to four
+/// photons of each pixel are looked at):
+///
+/// - A photon behind the plane and off the surface (the floor beyond a table's edge, the
+///   reflector under a light guide's dot), or a pixel without photons, puts the photon near
+///   an edge ([`SurfaceLimits::edges`]), where its disc reaches past its surface and light
+///   passing through the disc must be counted ([`GatherPhoton::crossing`]). On the surface
+///   means off its plane by at most [`KERNEL_FLATNESS`] times the distance (or the radius, if
+///   more) and facing within 60 degrees of it. The test errs on the side of an edge, which
+///   costs only the passing rays' search.
+/// - A photon in front of the plane is an occluder or the other wall of a concave corner,
+///   where no light passes the plane. A steep one (at least 30 degrees from the plane) gives a
+///   wall ([`SurfaceLimits::walls`]): the line where its plane meets the photon's. The part of
+///   the disc behind a wall holds no surface, so the kernel's area leaves it out
+///   ([`disc_share`]); otherwise the corners of a room come out too dark.
+pub(crate) struct SurfaceLimits {
+    pub edges: Vec<u32>,
+    pub walls: Vec<Walls>,
+}
+
+impl SurfaceLimits {
+    pub fn of(photons: &SurfacePhotons, image: (u32, u32)) -> SurfaceLimits {
+        const REACH: i64 = 2;
+        const SAMPLES_PER_PIXEL_CHECKED: usize = 4;
+        let (width, height) = (image.0 as i64, image.1 as i64);
+        let pixels = (width * height) as usize;
+        // The photons of each pixel: `order[first[p]..first[p + 1]]`.
+        let mut first = vec![0u32; pixels + 1];
+        for p in &photons.photons {
+            if (p.pixel as usize) < pixels {
+                first[p.pixel as usize + 1] += 1;
+            }
         }
-    }
-    for i in 0..pixels {
-        first[i + 1] += first[i];
-    }
-    let mut order = vec![0u32; first[pixels] as usize];
-    let mut next = first.clone();
-    for (i, p) in photons.photons.iter().enumerate() {
-        if (p.pixel as usize) < pixels {
-            order[next[p.pixel as usize] as usize] = i as u32;
-            next[p.pixel as usize] += 1;
+        for i in 0..pixels {
+            first[i + 1] += first[i];
         }
-    }
-    let inside = |i: usize| -> bool {
-        let p = &photons.photons[i];
-        let (n, c, r) = (p.frame.n, Vec3::from(photons.centers[i]), photons.radii[i]);
-        if p.pixel as usize >= pixels {
-            return false;
+        let mut order = vec![0u32; first[pixels] as usize];
+        let mut next = first.clone();
+        for (i, p) in photons.photons.iter().enumerate() {
+            if (p.pixel as usize) < pixels {
+                order[next[p.pixel as usize] as usize] = i as u32;
+                next[p.pixel as usize] += 1;
+            }
         }
-        let (x, y) = ((p.pixel as i64) % width, (p.pixel as i64) / width);
-        for ny in y - REACH..=y + REACH {
-            for nx in x - REACH..=x + REACH {
-                if nx < 0 || ny < 0 || nx >= width || ny >= height {
-                    continue;
-                }
-                let q = (ny * width + nx) as usize;
-                let members = &order[first[q] as usize..first[q + 1] as usize];
-                if members.is_empty() {
-                    return false;
-                }
-                // A few samples tell a pixel's surfaces apart (they spread over the pixel);
-                // all of them would cost samples_per_pixel^2 per photon.
-                for &j in members.iter().take(SAMPLES_PER_PIXEL_CHECKED) {
-                    let to = Vec3::from(photons.centers[j as usize]) - c;
-                    let off = n.dot(to);
-                    if off > 0.0 {
-                        // In front of the plane: an occluder, or the other wall of a corner,
-                        // where no light passes the plane.
-                        continue;
-                    }
-                    let reach2 = to.length_squared().max(r * r);
-                    let on_plane = off * off <= KERNEL_FLATNESS * KERNEL_FLATNESS * reach2;
-                    if !on_plane || n.dot(photons.photons[j as usize].frame.n) < 0.5 {
-                        return false;
+        // (near an edge, walls) of photon i.
+        let limits = |i: usize| -> (bool, Walls) {
+            let p = &photons.photons[i];
+            let (n, c, r) = (p.frame.n, Vec3::from(photons.centers[i]), photons.radii[i]);
+            let mut walls = [f32::INFINITY; 2];
+            if p.pixel as usize >= pixels {
+                return (true, walls);
+            }
+            // The in-plane direction towards the nearest wall, to tell a second one from it.
+            let mut nearest_towards = Vec3::ZERO;
+            let mut edge = false;
+            let (x, y) = ((p.pixel as i64) % width, (p.pixel as i64) / width);
+            for ny in (y - REACH).max(0)..=(y + REACH).min(height - 1) {
+                for nx in (x - REACH).max(0)..=(x + REACH).min(width - 1) {
+                    let q = (ny * width + nx) as usize;
+                    let members = &order[first[q] as usize..first[q + 1] as usize];
+                    edge |= members.is_empty();
+                    for &j in members.iter().take(SAMPLES_PER_PIXEL_CHECKED) {
+                        let to = Vec3::from(photons.centers[j as usize]) - c;
+                        let nq = photons.photons[j as usize].frame.n;
+                        let off = n.dot(to);
+                        let reach2 = to.length_squared().max(r * r);
+                        let on_plane = off * off <= KERNEL_FLATNESS * KERNEL_FLATNESS * reach2
+                            && n.dot(nq) >= 0.5;
+                        if on_plane {
+                            continue;
+                        }
+                        if off <= 0.0 {
+                            edge = true;
+                            continue;
+                        }
+                        // In front: a wall when steep, its line at in-plane distance `d`
+                        // (the wall faces the photon, so the centre is on its open side).
+                        let m = nq - n * n.dot(nq);
+                        let sin = m.length();
+                        let d = nq.dot(-to) / sin.max(f32::MIN_POSITIVE);
+                        if sin < 0.5 || d.is_nan() || d < 0.0 {
+                            continue;
+                        }
+                        let towards = -m / sin;
+                        let apart = towards.dot(nearest_towards) < 0.7;
+                        if d < walls[0] {
+                            if apart {
+                                walls[1] = walls[0];
+                            }
+                            walls[0] = d;
+                            nearest_towards = towards;
+                        } else if d < walls[1] && apart {
+                            walls[1] = d;
+                        }
                     }
                 }
             }
+            (edge, walls)
+        };
+        let all: Vec<(bool, Walls)> = (0..photons.len()).into_par_iter().map(limits).collect();
+        SurfaceLimits {
+            edges: (0..all.len() as u32)
+                .filter(|&i| all[i as usize].0)
+                .collect(),
+            walls: all.into_iter().map(|l| l.1).collect(),
         }
-        true
+    }
+}
+
+/// The share of a disc of radius `radius` on the open side of walls at distances `walls`
+/// from its centre: the circular segment beyond each wall is cut off (for two walls each
+/// share is taken alone and the two multiplied, which is exact for perpendicular walls unless
+/// both cut the same part of the disc).
+pub(crate) fn disc_share(walls: Walls, radius: f32) -> f32 {
+    let share = |d: f32| {
+        if d >= radius {
+            return 1.0;
+        }
+        // The circular segment beyond a chord at t radii from the centre, over the disc.
+        let t = (d / radius).max(0.0);
+        1.0 - (t.acos() - t * (1.0 - t * t).sqrt()) / PI
     };
-    (0..photons.len())
-        .into_par_iter()
-        .filter(|&i| !inside(i))
-        .map(|i| i as u32)
-        .collect()
+    share(walls[0]) * share(walls[1])
 }
 
 /// The box around every sphere; empty (min above max) for no photons.
@@ -245,7 +304,7 @@ fn ray_exit(bounds: (Vec3, Vec3), origin: Vec3, dir: Vec3) -> Option<f32> {
     (exit.is_finite() && exit >= enter).then_some(exit)
 }
 
-/// What a gather reads of a camera photon, in 48 bytes, so that the light pass reads the big
+/// What a gather reads of a camera photon, in 56 bytes, so that the light pass reads the big
 /// [`CameraPhoton`] only for non-diffuse photons.
 #[derive(Clone, Copy)]
 pub(crate) struct GatherPhoton {
@@ -259,6 +318,9 @@ pub(crate) struct GatherPhoton {
     pub center: Vec3,
     /// The squared radius.
     pub r2: f32,
+    /// Where walls cut the disc ([`SurfaceLimits`]); the kernel's area leaves out the part
+    /// behind them.
+    pub walls: Walls,
 }
 
 /// The kernel's half thickness across the photon's surface, in radii. The store finds the
@@ -370,7 +432,19 @@ impl GatherPhoton {
             kind,
             center,
             r2: radius * radius,
+            walls: [f32::INFINITY; 2],
         }
+    }
+
+    /// The same record with the disc cut by `walls`.
+    pub fn with_walls(self, walls: Walls) -> GatherPhoton {
+        GatherPhoton { walls, ..self }
+    }
+
+    /// The area of ring `ring`'s disc that lies on the photon's surface.
+    pub fn ring_area(&self, ring: usize) -> f32 {
+        let radius = RINGS[ring] * self.r2.sqrt();
+        PI * radius * radius * disc_share(self.walls, radius)
     }
 }
 
@@ -493,7 +567,7 @@ mod tests {
             photons.centers.push([x as f32, y as f32, z]);
             photons.radii.push(0.5);
         }
-        let edges = near_an_edge(&photons, (8, 8));
+        let edges = SurfaceLimits::of(&photons, (8, 8)).edges;
         let want: Vec<u32> = (0..64).filter(|p| (5..=6).contains(&(p % 8))).collect();
         assert_eq!(edges, want);
         // A gentle curve (z = -x^2 / 200, a radius of 100) keeps photons inside; a pixel
@@ -503,12 +577,58 @@ mod tests {
             *c = [x, (i / 8) as f32, -x * x / 200.0];
         }
         photons.photons[0].pixel = 63;
-        let edges = near_an_edge(&photons, (8, 8));
+        let edges = SurfaceLimits::of(&photons, (8, 8)).edges;
         assert!(!edges.contains(&(8 * 3 + 5)), "curved but inside");
         assert!(
             edges.contains(&(8 * 2 + 2)),
             "next to the pixel without a photon"
         );
+    }
+
+    #[test]
+    fn walls_of_a_corner_cut_the_disc_area() {
+        assert_eq!(disc_share([f32::INFINITY; 2], 1.0), 1.0);
+        assert_eq!(disc_share([2.0, f32::INFINITY], 1.0), 1.0);
+        assert!((disc_share([0.0, f32::INFINITY], 1.0) - 0.5).abs() < 1e-6);
+        assert!((disc_share([0.0, 0.0], 1.0) - 0.25).abs() < 1e-6);
+        // A chord half a radius from the centre leaves 1 - (pi/3 - sqrt(3)/4) / pi.
+        let want = 1.0 - (PI / 3.0 - 3f32.sqrt() / 4.0) / PI;
+        assert!((disc_share([0.5, f32::INFINITY], 1.0) - want).abs() < 1e-6);
+        // A floor (z = 0, facing +z) seen in columns 0 to 6 of an 8 x 8 image, and in column 7
+        // a wall at x = 6.5 facing -x, in front of the floor's plane: the floor photons of
+        // columns 5 and 6 have the wall 1.5 and 0.5 away; the others see no wall.
+        let mut photons = grid(0, |_| 0);
+        let diffuse = Bsdf::Diffuse { albedo: Vec3::ONE };
+        for pixel in 0..64u32 {
+            let (x, y) = ((pixel % 8) as f32, (pixel / 8) as f32);
+            let (n, c) = if x < 7.0 {
+                (Vec3::Z, [x, y, 0.0])
+            } else {
+                (Vec3::NEG_X, [6.5, y, 1.0])
+            };
+            let mut p = photon(diffuse, Vec3::Z, 0);
+            p.frame = Frame::new(n);
+            p.pixel = pixel;
+            photons.photons.push(p);
+            photons.centers.push(c);
+            photons.radii.push(0.5);
+        }
+        let limits = SurfaceLimits::of(&photons, (8, 8));
+        for y in 0..8 {
+            let wall = |x: u32| limits.walls[(8 * y + x) as usize][0];
+            assert!((wall(5) - 1.5).abs() < 1e-5 && (wall(6) - 0.5).abs() < 1e-5);
+            assert_eq!(wall(4), f32::INFINITY);
+            assert_eq!(limits.walls[(8 * y + 6) as usize][1], f32::INFINITY);
+        }
+        assert!(
+            limits.edges.is_empty(),
+            "a corner is no edge: {:?}",
+            limits.edges
+        );
+        let g = GatherPhoton::new(&photons.photons[6], Vec3::new(6.0, 0.0, 0.0), 1.0)
+            .with_walls(limits.walls[6]);
+        let want = PI * 0.25 * disc_share([0.5, f32::INFINITY], 0.5);
+        assert!((g.ring_area(1) - want).abs() < 1e-6);
     }
 
     #[test]

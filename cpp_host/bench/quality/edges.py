@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+"""The bias of bpm's photon image at geometric edges, against run.py's Mitsuba reference.
+
+    python3 cpp_host/bench/quality/edges.py --scene cornell_box --width 128 --height 128 \\
+        --ref-spp 16384 --phases 1024
+
+Edge pixels are those whose Mitsuba shading normals (an `aov` render, 256 samples per pixel)
+do not all agree: the mean normal of a pixel that sees two surfaces is shorter than 1. The
+table gives, for the pixels within 0, 1 and 2 of an edge pixel and for the others, the error of
+their mean (image / reference - 1), averaged over two seeds, with a standard error from the
+two. The reference is the one run.py caches (made here if missing).
+"""
+import argparse
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import run  # noqa: E402
+
+
+def edge_mask(mi, ms, scene, args, np):
+    """Pixels whose shading normals disagree (an aov render through the benchmark's scene)."""
+    cache = os.path.join(args.out, "mitsuba_meshes", scene.name)
+    d = ms.scene_dict(scene.obj, scene.camera, scene.width, scene.height, cache,
+                      {"type": "aov", "aovs": "nn:sh_normal"})
+    img = np.array(mi.render(mi.load_dict(d), spp=256), dtype=np.float64)
+    length = np.linalg.norm(img[..., :3], axis=2)
+    return length < 0.98
+
+
+def dilate(mask, np):
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scene", required=True)
+    p.add_argument("--width", type=int, default=0)
+    p.add_argument("--height", type=int, default=0)
+    p.add_argument("--phases", type=int, default=1024)
+    p.add_argument("--flags", default="", help="bpm-render flags (default: none, the defaults)")
+    p.add_argument("--ref-spp", type=int, default=65536)
+    p.add_argument("--ref-max-depth", type=int, default=-1)
+    p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--variant", default="auto")
+    p.add_argument("--bpm-render", default=os.path.join(run.REPO, "build", "cpp_host", "bpm-render"))
+    p.add_argument("--out", default=os.path.join(run.REPO, "build", "quality"))
+    p.add_argument("--venv", default=os.path.join(run.REPO, "build", "quality-venv"))
+    args = p.parse_args()
+    run.ensure_venv(os.path.abspath(args.venv))
+    mi, args.variant = run.setup_mitsuba(args.variant, args.threads)
+    import numpy as np
+    import mitsuba_scene as ms
+    args.max_lanes = 1 << 22
+    args.out = os.path.abspath(args.out)
+    r = run.Runner(args)
+    scene = run.Scene(args.scene, args.width, args.height)
+    ref, _, _ = run.reference(r, scene, args)
+    outdir = os.path.join(args.out, f"{scene.name}_{scene.width}x{scene.height}", "edges")
+    os.makedirs(outdir, exist_ok=True)
+    rings = [edge_mask(mi, ms, scene, args, np)]
+    for _ in range(2):
+        rings.append(dilate(rings[-1], np))
+    imgs, cpu = [], 0.0
+    for seed in (41, 42):
+        path = os.path.join(outdir, f"seed{seed}.pfm")
+        c, _, _ = r.bpm_run(scene, args.flags, path, phases=args.phases, seed=seed)
+        cpu += c
+        imgs.append(ms.read_pfm(path).astype(np.float64))
+    sets = [(f"within {k} of an edge", m) for k, m in enumerate(rings)] + [("the rest", ~rings[-1])]
+    lines = [f"### Bias at edges after {args.phases} phases: {scene.name}, {scene.width} x {scene.height}", "",
+             f"bpm-render `{args.flags or '(defaults)'}`, two seeds, {cpu:.0f} CPU s in all. Reference: "
+             f"Mitsuba 3, {2 * (args.ref_spp // 2)} spp, mean {ref.mean():.4f}. Edge pixels: those "
+             "whose mean shading normal over 256 samples is shorter than 0.98.", "",
+             "| pixels | count | error of their mean |", "|---|---|---|"]
+    for label, m in sets:
+        e = [im[m].mean() / ref[m].mean() - 1 for im in imgs]
+        lines.append(f"| {label} | {int(m.sum())} | {50 * (e[0] + e[1]):+.2f}% +- {50 * abs(e[0] - e[1]):.2f} |")
+    lines.append("")
+    with open(os.path.join(outdir, "edges.md"), "w") as f:
+        f.write("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
