@@ -8,7 +8,8 @@
 //!   the image copy), 12 bytes each;
 //! - per camera sample (photon mapping): a camera photon with its centre and radius, twice
 //!   (the chunks' lists and the merged one), its gather record, [`STORE_BYTES_PER_PHOTON`]
-//!   of photon store, and its direct-light gains;
+//!   of photon store twice (the store, and the store of photons near an edge, which may hold
+//!   them all), [`EDGE_BYTES_PER_PHOTON`] to find those, and its direct-light gains;
 //! - per camera sample (path tracing): [`PATH_GAINS_PER_SAMPLE`] pixel gains;
 //! - the light pass: the chunks in flight at once ([`LIGHT_GROUP_CHUNKS_PER_THREAD`] per
 //!   worker, at most all of them) each hold the gains of [`CHUNK`] light paths, [`GATHERS_PER_LIGHT_PATH`] light
@@ -32,6 +33,9 @@ pub const STORE_BYTES_PER_PHOTON: u64 = 128;
 /// The light pass's running sums of one surface photon: per half of the light paths and per
 /// kernel ring, a gain and a count.
 pub const SURFACE_SUM_BYTES: u64 = 6 * (12 + 4);
+/// What finding the photons near an edge costs per photon: its index in the pixel lists, its
+/// walls, its flag, and its global index and copied centre and radius for the edge store.
+pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16;
 /// Light hits that gather, per light path.
 pub const GATHERS_PER_LIGHT_PATH: u64 = 4;
 /// Pixel gains per camera sample of the path tracer (one per vertex of a few bounces).
@@ -50,10 +54,13 @@ pub fn phase_bytes(pixels: u64, params: &RenderParams, photon: bool, threads: u6
             .saturating_add(samples.saturating_mul(PATH_GAINS_PER_SAMPLE * gain));
     }
     // Per photon: the record, its centre and radius (twice, while the chunks are merged), its
-    // gather record, its store share, the light pass's sums per half and ring, two gains.
+    // gather record, its share of the store and of the store of photons near an edge (every
+    // photon may be one), its surface limits, the light pass's sums per half and ring, two
+    // gains.
     let per_sample = 2 * (size_of::<CameraPhoton>() as u64 + 16)
         + size_of::<GatherPhoton>() as u64
-        + STORE_BYTES_PER_PHOTON
+        + 2 * STORE_BYTES_PER_PHOTON
+        + EDGE_BYTES_PER_PHOTON
         + SURFACE_SUM_BYTES
         + 2 * gain;
     let r = params.radius_scale as f64;
