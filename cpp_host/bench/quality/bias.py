@@ -20,30 +20,12 @@ import run  # noqa: E402
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scene", required=True)
-    p.add_argument("--width", type=int, default=0)
-    p.add_argument("--height", type=int, default=0)
-    p.add_argument("--phases", type=int, default=100)
+    run.tool_arguments(p, phases=100)
     p.add_argument("--set", action="append", required=True, metavar="LABEL=FLAGS")
-    p.add_argument("--ref-spp", type=int, default=65536)
-    p.add_argument("--ref-max-depth", type=int, default=-1)
-    p.add_argument("--threads", type=int, default=os.cpu_count())
-    p.add_argument("--variant", default="auto")
-    p.add_argument("--bpm-render", default=os.path.join(run.REPO, "build", "cpp_host", "bpm-render"))
-    p.add_argument("--out", default=os.path.join(run.REPO, "build", "quality"))
-    p.add_argument("--venv", default=os.path.join(run.REPO, "build", "quality-venv"))
     args = p.parse_args()
-    run.ensure_venv(os.path.abspath(args.venv))
-    _, args.variant = run.setup_mitsuba(args.variant, args.threads)
+    _, r, scene, ref, outdir = run.tool_setup(args, "bias")
     import numpy as np
     import mitsuba_scene as ms
-    args.max_lanes = 1 << 22
-    args.out = os.path.abspath(args.out)
-    r = run.Runner(args)
-    scene = run.Scene(args.scene, args.width, args.height)
-    ref, floor, _ = run.reference(r, scene, args)
-    outdir = os.path.join(args.out, f"{scene.name}_{scene.width}x{scene.height}", "bias")
-    os.makedirs(outdir, exist_ok=True)
     h, w = ref.shape[:2]
     regions = [(slice(j * h // 3, (j + 1) * h // 3), slice(i * w // 4, (i + 1) * w // 4))
                for j in range(3) for i in range(4)]

@@ -40,30 +40,12 @@ def dilate(mask, np):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scene", required=True)
-    p.add_argument("--width", type=int, default=0)
-    p.add_argument("--height", type=int, default=0)
-    p.add_argument("--phases", type=int, default=1024)
+    run.tool_arguments(p, phases=1024)
     p.add_argument("--flags", default="", help="bpm-render flags (default: none, the defaults)")
-    p.add_argument("--ref-spp", type=int, default=65536)
-    p.add_argument("--ref-max-depth", type=int, default=-1)
-    p.add_argument("--threads", type=int, default=os.cpu_count())
-    p.add_argument("--variant", default="auto")
-    p.add_argument("--bpm-render", default=os.path.join(run.REPO, "build", "cpp_host", "bpm-render"))
-    p.add_argument("--out", default=os.path.join(run.REPO, "build", "quality"))
-    p.add_argument("--venv", default=os.path.join(run.REPO, "build", "quality-venv"))
     args = p.parse_args()
-    run.ensure_venv(os.path.abspath(args.venv))
-    mi, args.variant = run.setup_mitsuba(args.variant, args.threads)
+    mi, r, scene, ref, outdir = run.tool_setup(args, "edges")
     import numpy as np
     import mitsuba_scene as ms
-    args.max_lanes = 1 << 22
-    args.out = os.path.abspath(args.out)
-    r = run.Runner(args)
-    scene = run.Scene(args.scene, args.width, args.height)
-    ref, _, _ = run.reference(r, scene, args)
-    outdir = os.path.join(args.out, f"{scene.name}_{scene.width}x{scene.height}", "edges")
-    os.makedirs(outdir, exist_ok=True)
     rings = [edge_mask(mi, ms, scene, args, np)]
     for _ in range(2):
         rings.append(dilate(rings[-1], np))

@@ -113,6 +113,37 @@ def run_measured(cmd, env=None, cwd=None):
     return out.decode(), err.decode(), ru.ru_utime + ru.ru_stime, wall
 
 
+def tool_arguments(p, phases):
+    """The options bias.py and edges.py share: the scene and size, the phases, the reference,
+    the renderers and the folders."""
+    p.add_argument("--scene", required=True)
+    p.add_argument("--width", type=int, default=0)
+    p.add_argument("--height", type=int, default=0)
+    p.add_argument("--phases", type=int, default=phases)
+    p.add_argument("--ref-spp", type=int, default=65536)
+    p.add_argument("--ref-max-depth", type=int, default=-1)
+    p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--variant", default="auto")
+    p.add_argument("--bpm-render", default=os.path.join(REPO, "build", "cpp_host", "bpm-render"))
+    p.add_argument("--out", default=os.path.join(REPO, "build", "quality"))
+    p.add_argument("--venv", default=os.path.join(REPO, "build", "quality-venv"))
+
+
+def tool_setup(args, folder):
+    """For bias.py and edges.py: the environment, Mitsuba, a Runner, the scene, its reference
+    (made if missing) and the tool's output folder `folder` under the scene's."""
+    ensure_venv(os.path.abspath(args.venv))
+    mi, args.variant = setup_mitsuba(args.variant, args.threads)
+    args.max_lanes = 1 << 22
+    args.out = os.path.abspath(args.out)
+    runner = Runner(args)
+    scene = Scene(args.scene, args.width, args.height)
+    ref, _, _ = reference(runner, scene, args)
+    outdir = os.path.join(args.out, f"{scene.name}_{scene.width}x{scene.height}", folder)
+    os.makedirs(outdir, exist_ok=True)
+    return mi, runner, scene, ref, outdir
+
+
 def mitsuba_worker(job_path):
     """Child mode: renders the job (a JSON file) and writes the image as .npy."""
     with open(job_path) as f:

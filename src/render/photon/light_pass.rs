@@ -568,24 +568,27 @@ mod tests {
     use crate::store::StoreParams;
     use std::f32::consts::PI;
 
-    /// Two facing diffuse walls, z = 0 (facing +z) and z = 1 (facing -z), and a point light
-    /// between them: light reaches the floor wall after one bounce off the ceiling wall.
-    fn corridor() -> Scene {
+    /// Diffuse squares (albedo 0.5) `(half width, z, facing +z)` centred on the z axis, lit by
+    /// a point light at `(0, 0, light_z)`, seen by a camera at `(0, 0, eye_z)` looking down, of
+    /// `width` x 1 pixels.
+    fn squares_under_a_point_light(
+        squares: &[(f32, f32, bool)],
+        light_z: f32,
+        eye_z: f32,
+        width: u32,
+    ) -> Scene {
         let mut t = TriangleTracer::default();
-        let q = |z: f32| {
-            [
-                Vec3::new(-20.0, -20.0, z),
-                Vec3::new(20.0, -20.0, z),
-                Vec3::new(20.0, 20.0, z),
-                Vec3::new(-20.0, 20.0, z),
-            ]
-        };
-        let [a, b, c, d] = q(0.0);
-        t.add_quad(a, b, c, d, 0);
-        let [a, b, c, d] = q(1.0);
-        t.add_quad(d, c, b, a, 0);
-        let camera =
-            Camera::look_at(Vec3::new(0.0, 0.0, 0.9), Vec3::ZERO, Vec3::Y, 40.0, 2, 1).unwrap();
+        for &(h, z, up) in squares {
+            let [a, b, c, d] =
+                [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| Vec3::new(x, y, z));
+            if up {
+                t.add_quad(a, b, c, d, 0);
+            } else {
+                t.add_quad(d, c, b, a, 0);
+            }
+        }
+        let eye = Vec3::new(0.0, 0.0, eye_z);
+        let camera = Camera::look_at(eye, Vec3::ZERO, Vec3::Y, 40.0, width, 1).unwrap();
         let wall = Material {
             bsdf: Bsdf::Diffuse {
                 albedo: Vec3::splat(0.5),
@@ -593,7 +596,7 @@ mod tests {
             emission: Vec3::ZERO,
         };
         let light = Emitter::Point {
-            position: Vec3::new(0.0, 0.0, 0.5),
+            position: Vec3::new(0.0, 0.0, light_z),
             intensity: Vec3::ONE,
         };
         Scene::new(
@@ -604,6 +607,12 @@ mod tests {
             t,
         )
         .unwrap()
+    }
+
+    /// Two facing diffuse walls, z = 0 (facing +z) and z = 1 (facing -z), and a point light
+    /// between them: light reaches the floor wall after one bounce off the ceiling wall.
+    fn corridor() -> Scene {
+        squares_under_a_point_light(&[(20.0, 0.0, true), (20.0, 1.0, false)], 0.5, 0.9, 2)
     }
 
     /// Photon 0 on the floor's lit side (pixel 0), photon 1 at the same place but on the
@@ -671,41 +680,8 @@ mod tests {
     /// light at z = 2 lights: the light reaching the square and the floor after one bounce
     /// comes down from the ceiling.
     fn feature_under_a_ceiling() -> Scene {
-        let mut t = TriangleTracer::default();
-        let square = |h: f32, z: f32| {
-            [
-                Vec3::new(-h, -h, z),
-                Vec3::new(h, -h, z),
-                Vec3::new(h, h, z),
-                Vec3::new(-h, h, z),
-            ]
-        };
-        let [a, b, c, d] = square(0.5, 1.0);
-        t.add_quad(a, b, c, d, 0);
-        let [a, b, c, d] = square(20.0, 0.0);
-        t.add_quad(a, b, c, d, 0);
-        let [a, b, c, d] = square(20.0, 3.0);
-        t.add_quad(d, c, b, a, 0);
-        let camera =
-            Camera::look_at(Vec3::new(0.0, 0.0, 2.5), Vec3::ZERO, Vec3::Y, 40.0, 3, 1).unwrap();
-        let wall = Material {
-            bsdf: Bsdf::Diffuse {
-                albedo: Vec3::splat(0.5),
-            },
-            emission: Vec3::ZERO,
-        };
-        let light = Emitter::Point {
-            position: Vec3::new(0.0, 0.0, 2.0),
-            intensity: Vec3::ONE,
-        };
-        Scene::new(
-            camera,
-            vec![wall],
-            EmitterSet::new(vec![light]).unwrap(),
-            Media::default(),
-            t,
-        )
-        .unwrap()
+        let squares = [(0.5, 1.0, true), (20.0, 0.0, true), (20.0, 3.0, false)];
+        squares_under_a_point_light(&squares, 2.0, 2.5, 3)
     }
 
     #[test]
