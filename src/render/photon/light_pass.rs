@@ -31,7 +31,6 @@ use crate::render::workers::{in_chunk_range, CHUNK};
 use crate::render::RenderError;
 use glam::Vec3;
 use rayon::prelude::*;
-
 use std::time::Instant;
 
 /// The store queries a light pass made, for a phase capture.
@@ -111,7 +110,7 @@ struct Gather {
 
 impl Gather {
     fn lands(&self) -> bool {
-        self.material != crate::render::tracer::MISS
+        self.material != tracer::MISS
     }
 }
 
@@ -244,18 +243,19 @@ impl LightVertices<'_> {
     /// bounce's gathers, when it follows the path's first scattering: light before it is
     /// direct light, which the camera pass counts.
     fn queue(&mut self, depth: u32, ray: &Ray, hit: Option<(&Hit, bool)>, path: &LightPath) {
-        if depth == 0 {
+        let lands_diffuse = hit.is_some_and(|h| h.1);
+        // In a medium a ray gathers only where it lands on a gathering surface.
+        if depth == 0 || (!lands_diffuse && path.medium.is_some()) {
             return;
         }
         let dir = Vec3::from(ray.dir);
-        let (material, lands_diffuse, t_end, end, lit_side) = match hit {
-            Some((hit, diffuse)) => {
+        let (material, t_end, end, lit_side) = match hit {
+            Some((hit, _)) => {
                 let ng = Vec3::from(hit.geometric_normal);
                 let lit_side = if ng.dot(dir) < 0.0 { ng } else { -ng };
-                let end = Vec3::from(hit.position);
-                (hit.material, diffuse, hit.t, end, lit_side)
+                (hit.material, hit.t, Vec3::from(hit.position), lit_side)
             }
-            None => (tracer::MISS, false, f32::INFINITY, Vec3::ZERO, Vec3::ZERO),
+            None => (tracer::MISS, f32::INFINITY, Vec3::ZERO, Vec3::ZERO),
         };
         self.pending.push(Gather {
             half: path.state.half,

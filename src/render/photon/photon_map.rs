@@ -32,7 +32,8 @@ pub(crate) struct PhotonMap {
 impl PhotonMap {
     /// Builds the map over `photons`, those of an image `image` = (width, height) pixels.
     /// Ungrouped, the store is built from the photons' own centre and radius arrays, and a
-    /// second one over the photons near an edge ([`SurfaceLimits`]); grouped, one from each material's share.
+    /// second one over the photons near an edge ([`SurfaceLimits`]); grouped, one from each
+    /// material's share.
     pub fn build(
         photons: &SurfacePhotons,
         params: &StoreParams,
@@ -95,9 +96,9 @@ impl PhotonMap {
         &self.walls
     }
 
-    /// Appends the photons near an edge ([`SurfaceLimits`]) whose spheres the light ray from `origin` along
-    /// `dir` meets between `tmin` and `t_end` (infinity: until it leaves every sphere's
-    /// reach), with their global ids, and gives the parameter where the ray ends. `None` for
+    /// Appends the photons near an edge ([`SurfaceLimits`]) whose spheres the light ray from
+    /// `origin` along `dir` meets between `tmin` and `t_end` (infinity: until it leaves every
+    /// sphere's reach), with their global ids, and gives the parameter where the ray ends. `None` for
     /// a grouped map: a light hit gathers only from its own material's store there, and rays
     /// do not gather where they pass.
     pub fn query_edges(
@@ -222,37 +223,22 @@ impl SurfaceLimits {
                     let members = &order[first[q] as usize..first[q + 1] as usize];
                     edge |= members.is_empty();
                     for &j in members.iter().take(SAMPLES_PER_PIXEL_CHECKED) {
-                        let to = Vec3::from(photons.centers[j as usize]) - c;
-                        let nq = photons.photons[j as usize].frame.n;
-                        let off = n.dot(to);
-                        let reach2 = to.length_squared().max(r * r);
-                        let on_plane = off * off <= KERNEL_FLATNESS * KERNEL_FLATNESS * reach2
-                            && n.dot(nq) >= 0.5;
-                        if on_plane {
-                            continue;
-                        }
-                        if off <= 0.0 {
-                            edge = true;
-                            continue;
-                        }
-                        // In front: a wall when steep, its line at in-plane distance `d`
-                        // (the wall faces the photon, so the centre is on its open side).
-                        let m = nq - n * n.dot(nq);
-                        let sin = m.length();
-                        let d = nq.dot(-to) / sin.max(f32::MIN_POSITIVE);
-                        if sin < 0.5 || d.is_nan() || d < 0.0 {
-                            continue;
-                        }
-                        let towards = -m / sin;
-                        let apart = towards.dot(nearest_towards) < 0.7;
-                        if d < walls[0] {
-                            if apart {
-                                walls[1] = walls[0];
+                        let q = Vec3::from(photons.centers[j as usize]);
+                        match neighbour(n, c, r, q, photons.photons[j as usize].frame.n) {
+                            Neighbour::OnSurface | Neighbour::InFront => {}
+                            Neighbour::Behind => edge = true,
+                            Neighbour::Wall { distance, towards } => {
+                                let apart = towards.dot(nearest_towards) < 0.7;
+                                if distance < walls[0] {
+                                    if apart {
+                                        walls[1] = walls[0];
+                                    }
+                                    walls[0] = distance;
+                                    nearest_towards = towards;
+                                } else if distance < walls[1] && apart {
+                                    walls[1] = distance;
+                                }
                             }
-                            walls[0] = d;
-                            nearest_towards = towards;
-                        } else if d < walls[1] && apart {
-                            walls[1] = d;
                         }
                     }
                 }
@@ -266,6 +252,46 @@ impl SurfaceLimits {
                 .collect(),
             walls: all.into_iter().map(|l| l.1).collect(),
         }
+    }
+}
+
+/// What a camera photon at `q` (normal `nq`) says of the surface of the photon at `c`
+/// (normal `n`, radius `r`): see [`SurfaceLimits`].
+enum Neighbour {
+    OnSurface,
+    /// Behind the plane and off the surface: the photon's surface ends near it.
+    Behind,
+    /// In front of the plane but not steep: an occluder.
+    InFront,
+    /// In front and steep: a wall whose plane meets the photon's plane at `distance` from
+    /// `c`, in the in-plane direction `towards`.
+    Wall {
+        distance: f32,
+        towards: Vec3,
+    },
+}
+
+fn neighbour(n: Vec3, c: Vec3, r: f32, q: Vec3, nq: Vec3) -> Neighbour {
+    let to = q - c;
+    let off = n.dot(to);
+    let reach2 = to.length_squared().max(r * r);
+    if off * off <= KERNEL_FLATNESS * KERNEL_FLATNESS * reach2 && n.dot(nq) >= 0.5 {
+        return Neighbour::OnSurface;
+    }
+    if off <= 0.0 {
+        return Neighbour::Behind;
+    }
+    // The wall's line at in-plane distance `d` (the wall faces the photon, so the centre is
+    // on its open side).
+    let m = nq - n * n.dot(nq);
+    let sin = m.length();
+    let d = nq.dot(-to) / sin.max(f32::MIN_POSITIVE);
+    if sin < 0.5 || d.is_nan() || d < 0.0 {
+        return Neighbour::InFront;
+    }
+    Neighbour::Wall {
+        distance: d,
+        towards: -m / sin,
     }
 }
 
