@@ -57,6 +57,28 @@ impl Aabb {
         }
     }
 
+    /// The union of [`Aabb::inflated_sphere_bounds`] over several balls, rounded once: the
+    /// outward rounding is monotone, so it commutes with the union's min and max, and the
+    /// result is the same box as the union of the rounded ones.
+    pub fn inflated_sphere_bounds_union(
+        balls: impl Iterator<Item = (Vec3, f32)>,
+        margin: f32,
+    ) -> Aabb {
+        let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+        for (c, r) in balls {
+            let grow = Vec3::splat(r * (1.0 + 16.0 * f32::EPSILON) + margin);
+            lo = lo.min(c - grow);
+            hi = hi.max(c + grow);
+        }
+        if lo.x > hi.x {
+            return Aabb::EMPTY;
+        }
+        Aabb {
+            min: lo.to_array().map(f32::next_down).into(),
+            max: hi.to_array().map(f32::next_up).into(),
+        }
+    }
+
     /// Parameter range `[t0, t1]` where `o + t d` lies in the box, clipped to `[tmin, tmax]`;
     /// `None` if the segment misses. The box is grown by `margin` to stay conservative.
     pub fn clip_segment(&self, seg: &SegmentF64, margin: f64) -> Option<(f64, f64)> {

@@ -288,9 +288,13 @@ pub(crate) fn validate<'a>(
         return Err(BuildError::InvalidRadius(i));
     }
     // Bounds without margin first, then the margin relative to their extent.
-    let raw = (0..centers.len())
-        .into_par_iter()
-        .map(|i| Aabb::inflated_sphere_bounds(Vec3::from_array(centers[i]), radii[i], 0.0))
+    let raw = centers
+        .par_chunks(4096)
+        .zip(radii.par_chunks(4096))
+        .map(|(c, r)| {
+            let balls = c.iter().zip(r).map(|(&c, &r)| (Vec3::from_array(c), r));
+            Aabb::inflated_sphere_bounds_union(balls, 0.0)
+        })
         .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
     let margin = if raw.is_empty() {
         0.0

@@ -1,8 +1,9 @@
 //! Building the tree of hash tables (paper, section 3).
 //!
 //! 1. Bounds: the union of all sphere bounds is the root cell, so every ball lies inside it.
-//! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); sorted by it (in
-//!    parallel), every kd node is a run of photons sharing a key prefix, and a node splits where
+//! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); ordered by it
+//!    with a parallel radix sort ([`super::sort`]) until at most a chunk shares a prefix, every
+//!    kd node is a run of photons sharing a key prefix, and a node splits where
 //!    the next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
 //!    is a leaf, cut into chunks of up to 8 consecutive photons. Consecutive photons follow the
 //!    split path, so each chunk is spatially tight. Empty halves are simply absent (the paper's
@@ -28,7 +29,7 @@
 //!    descending into next-level tables. This covers cases 3 and 4, plus the spill-over of
 //!    spheres into neighbouring cells. A chunk that would cover too many cells goes onto the
 //!    table's overflow list instead.
-//! 6. Tables: entries sorted by (table, key) become cell lists of quantised reference blocks
+//! 6. Tables: entries sorted by (table, key), radix again, become cell lists of quantised reference blocks
 //!    and bucketed hash tables.
 //!
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
@@ -36,6 +37,7 @@
 use super::bvh;
 use super::levels::{self, Levels, MAX_DEPTH};
 use super::refs::{self, Frame, RefBlock, MAX_LEAF, REFS};
+use super::sort;
 use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::Aabb;
@@ -226,7 +228,7 @@ impl Planner<'_> {
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
-                let stride = (subtree_leaves.len() / 4096).max(1);
+                let stride = (subtree_leaves.len() / 1024).max(1);
                 let counters = |rel: usize| {
                     let (r, o) = refs_at(rel, stride);
                     levels::DepthCounters {
@@ -347,10 +349,11 @@ fn push_blocks(
     }
 }
 
-/// Where one leaf goes: cell entries `(table, key, leaf)` and overflow entries `(table, leaf)`.
+/// Where one leaf goes: cell entries `(table << 32 | key, leaf)` and overflow entries
+/// `(table, leaf)`.
 #[derive(Default)]
 struct Placement {
-    cells: Vec<(u32, u32, u32)>,
+    cells: Vec<(u64, u32)>,
     overflow: Vec<(u32, u32)>,
 }
 
@@ -381,7 +384,7 @@ impl Filler<'_> {
                     let key = plan.key([x, y, z]);
                     match plan.subs.binary_search_by_key(&key, |s| s.0) {
                         Ok(i) => self.place(plan.subs[i].1, b, leaf, out),
-                        Err(_) => out.cells.push((t, key, leaf)),
+                        Err(_) => out.cells.push(((t as u64) << 32 | key as u64, leaf)),
                     }
                 }
             }
@@ -422,7 +425,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .into_par_iter()
         .map(|i| (levels.path_key(input.center(i as usize)), i))
         .collect();
-    keyed.par_sort_unstable();
+    // Ordered until runs of at most a chunk share their split path's prefix: only the prefix
+    // shapes the tree, and a chunk's bounds do not depend on its photons' order.
+    let run = params.leaf_size.min(MAX_LEAF) as usize;
+    sort::order_pairs(&mut keyed, run, |k| k);
     let keys: Vec<u64> = keyed.iter().map(|k| k.0).collect();
     let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
     drop(keyed);
@@ -456,15 +462,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .leaves
         .par_iter()
         .map(|&(start, len)| {
-            gathered[start as usize..(start + len) as usize]
+            let balls = gathered[start as usize..(start + len) as usize]
                 .iter()
-                .fold(Aabb::EMPTY, |b, &(c, r)| {
-                    b.union(&Aabb::inflated_sphere_bounds(
-                        Vec3::from(c) - levels.min,
-                        r,
-                        input.margin,
-                    ))
-                })
+                .map(|&(c, r)| (Vec3::from(c) - levels.min, r));
+            Aabb::inflated_sphere_bounds_union(balls, input.margin)
         })
         .collect();
     drop(gathered);
@@ -544,14 +545,25 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             out
         })
         .collect();
-    let mut cells: Vec<(u32, u32, u32)> =
+    let mut cells: Vec<(u64, u32)> =
         Vec::with_capacity(placements.iter().map(|p| p.cells.len()).sum());
     let mut overflow: Vec<(u32, u32)> = Vec::new();
     for p in placements {
         cells.extend(p.cells);
         overflow.extend(p.overflow);
     }
-    cells.par_sort_unstable();
+    // By (table, key), stably: a cell's leaves stay in leaf order. Ranked by the position of
+    // the cell among all tables' cells, so that the leading digit spreads over the root
+    // table's cells too.
+    let mut first_cell = Vec::with_capacity(plans.len());
+    let mut cells_before = 0u64;
+    for p in &plans {
+        first_cell.push(cells_before);
+        cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
+    }
+    sort::order_pairs(&mut cells, 1, |k| {
+        first_cell[(k >> 32) as usize] + (k & 0xffff_ffff)
+    });
     overflow.sort_unstable();
 
     // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
@@ -559,26 +571,64 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .iter()
         .map(|p| p.subs.iter().map(|&(k, s)| (k, s | SUBTABLE)).collect())
         .collect();
-    let mut blocks: Vec<RefBlock> = Vec::new();
+    // Runs of one cell, and the first block of each: then every run fills its own blocks, in
+    // parallel, in disjoint slices of the block list.
+    let run_starts: Vec<usize> = (0..cells.len())
+        .into_par_iter()
+        .filter(|&k| k == 0 || cells[k].0 != cells[k - 1].0)
+        .collect();
+    let run_end = |r: usize| run_starts.get(r + 1).copied().unwrap_or(cells.len());
+    let mut first_block = Vec::with_capacity(run_starts.len() + 1);
+    let mut total = 0usize;
+    for (r, &start) in run_starts.iter().enumerate() {
+        first_block.push(total as u32);
+        total += (run_end(r) - start).div_ceil(REFS);
+    }
+    first_block.push(total as u32);
+    let mut blocks: Vec<RefBlock> = (0..total)
+        .into_par_iter()
+        .map(|_| RefBlock::EMPTY)
+        .collect();
+    let fill_run = |r: usize, out: &mut [RefBlock]| {
+        let cell = cells[run_starts[r]].0;
+        let frame = plans[(cell >> 32) as usize].cell_frame(levels, cell as u32);
+        let leaves = &cells[run_starts[r]..run_end(r)];
+        for (k, &(_, id)) in leaves.iter().enumerate() {
+            let (lo, hi) = leaf_u[id as usize];
+            out[k / REFS].set(k % REFS, packed[id as usize], &frame, lo, hi);
+        }
+    };
+    // Groups of runs of about `GROUP` blocks each.
+    const GROUP: u32 = 4096;
+    let mut groups: Vec<(usize, usize, &mut [RefBlock])> = Vec::new();
+    let mut rest: &mut [RefBlock] = &mut blocks;
+    let mut r = 0;
+    while r < run_starts.len() {
+        let first = r;
+        while r < run_starts.len() && first_block[r + 1] - first_block[first] <= GROUP {
+            r += 1;
+        }
+        r = r.max(first + 1);
+        let len = (first_block[r] - first_block[first]) as usize;
+        let (group, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        groups.push((first, r, group));
+        rest = tail;
+    }
+    groups.into_par_iter().for_each(|(first, end, group)| {
+        let base = first_block[first];
+        for r in first..end {
+            let (a, b) = (first_block[r] - base, first_block[r + 1] - base);
+            fill_run(r, &mut group[a as usize..b as usize]);
+        }
+    });
     let mut long_lists = Vec::new();
-    let mut k = 0;
-    while k < cells.len() {
-        let (t, key, _) = cells[k];
-        let end = k + cells[k..].partition_point(|c| (c.0, c.1) == (t, key));
-        let first = blocks.len() as u32;
-        let frame = plans[t as usize].cell_frame(levels, key);
-        push_blocks(
-            &mut blocks,
-            &frame,
-            &leaf_u,
-            &packed,
-            cells[k..end].iter().map(|c| c.2),
-        );
-        entries[t as usize].push((
-            key,
-            table::cell_value(first, blocks.len() as u32 - first, &mut long_lists),
+    for (r, &k) in run_starts.iter().enumerate() {
+        let cell = cells[k].0;
+        let (first, end) = (first_block[r], first_block[r + 1]);
+        entries[(cell >> 32) as usize].push((
+            cell as u32,
+            table::cell_value(first, end - first, &mut long_lists),
         ));
-        k = end;
     }
     let mut tables = Vec::with_capacity(plans.len());
     let mut buckets = Vec::new();

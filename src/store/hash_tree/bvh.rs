@@ -18,9 +18,12 @@ use super::refs::unpack;
 use crate::geom::{Aabb, LocalSegment, SegmentF64, SegmentHit};
 use crate::store::PhotonBlocks;
 use glam::Vec3;
+use rayon::prelude::*;
 use wide::{f32x8, i16x8, i32x8, u8x16, CmpGe, CmpLe};
 
 pub const WIDTH: usize = 8;
+/// Subtrees of at least this many chunks are built as parallel tasks.
+const PARALLEL_CHUNKS: u32 = 2048;
 /// Child slot value of an unused lane.
 const NO_CHILD: u32 = u32::MAX;
 
@@ -89,6 +92,30 @@ impl WideNode {
         node
     }
 
+    /// The node with its node children's indices moved by `offset`.
+    fn moved_by(mut self, offset: u32) -> WideNode {
+        for k in 0..self.count as usize {
+            if self.leaf_mask & (1 << k) == 0 {
+                self.child[k] += offset;
+            }
+        }
+        self
+    }
+
+    /// Words that identify the node: its children and their quantised bounds (for digests).
+    pub fn words(&self) -> impl Iterator<Item = u64> + '_ {
+        let bounds = self
+            .lo
+            .iter()
+            .chain(&self.hi)
+            .map(|q| u64::from_le_bytes(*q));
+        self.child
+            .iter()
+            .map(|&c| c as u64)
+            .chain(bounds)
+            .chain([self.leaf_mask as u64])
+    }
+
     /// The dequantised bounds of child `k`, exactly (for checks).
     #[cfg(test)]
     fn child_bounds(&self, k: usize) -> [[f64; 3]; 2] {
@@ -111,8 +138,8 @@ enum Item {
 pub struct KdView<'a> {
     /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of any
     /// node's subtree: a subtree's chunks are consecutive.
-    pub children: &'a dyn Fn(u32) -> Option<[Option<u32>; 2]>,
-    pub chunks: &'a dyn Fn(u32) -> (u32, u32),
+    pub children: &'a (dyn Fn(u32) -> Option<[Option<u32>; 2]> + Sync),
+    pub chunks: &'a (dyn Fn(u32) -> (u32, u32) + Sync),
     /// Sphere bounds of every kd node and every chunk.
     pub node_bounds: &'a [Aabb],
     pub chunk_bounds: &'a [Aabb],
@@ -212,15 +239,36 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
     // by decreasing length: fewer, fuller nodes.
     let mut children = Vec::with_capacity(WIDTH);
     let mut runs: Vec<(u32, u32)> = Vec::new();
+    let mut large = Vec::new();
     for (it, b) in items {
         match it {
             Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], true)),
             Item::Chunks(f, n) if n as usize <= WIDTH => runs.push((f, n)),
+            Item::Node(i) if (view.chunks)(i).1 >= PARALLEL_CHUNKS => {
+                large.push((children.len(), it));
+                children.push((b, NO_CHILD, false));
+            }
             _ => {
                 let child = emit(view, it, nodes);
                 children.push((b, child, false));
             }
         }
+    }
+    // Large subtrees are built in parallel, each into its own list, then appended. Which
+    // subtrees those are depends on their size only, so the tree is the same for any thread
+    // count.
+    let built: Vec<Vec<WideNode>> = large
+        .par_iter()
+        .map(|&(_, it)| {
+            let mut sub = Vec::new();
+            emit(view, it, &mut sub);
+            sub
+        })
+        .collect();
+    for (&(slot, _), sub) in large.iter().zip(built) {
+        let offset = nodes.len() as u32;
+        children[slot].1 = offset;
+        nodes.extend(sub.into_iter().map(|n| n.moved_by(offset)));
     }
     runs.sort_by_key(|r| std::cmp::Reverse(r.1));
     let mut bins: Vec<Vec<u32>> = Vec::new();

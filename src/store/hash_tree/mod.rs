@@ -35,6 +35,7 @@ mod build;
 mod bvh;
 mod levels;
 mod refs;
+mod sort;
 mod table;
 
 use super::{
@@ -283,7 +284,8 @@ impl PhotonStore for HashTree {
                     .flat_map(|b| b.keys.map(|k| k as u32 as u64))
                     .chain(self.buckets.iter().flat_map(|b| b.vals.map(u64::from)))
                     .chain(self.blocks.iter().flat_map(|b| b.leaf.map(|l| l as u64)))
-                    .chain(self.photons.ids().map(u64::from)),
+                    .chain(self.photons.ids().map(u64::from))
+                    .chain(self.wide.iter().flat_map(|n| n.words())),
             ),
         }
     }

@@ -1,0 +1,252 @@
+//! Ordering the build's (key, payload) pairs by a most-significant-digit radix sort.
+//!
+//! The build orders two lists of about a million pairs: photons by split path, and cell
+//! entries by (table, cell). A comparison sort moves every pair about log2(n) times. Here the
+//! leading digit is counted and scattered in parallel, then every bucket is split further by
+//! its next digits until its pairs share their key or it is at most `run` pairs long; each
+//! pass moves a pair twice, and a million uniform keys need two or three passes. Digits come
+//! from the bits below the keys' common prefix, so clustered keys spread too.
+//!
+//! The order is stable: pairs that end in one bucket keep their input order. So with `run` 1
+//! the result is the pairs stably sorted by key. With a larger `run` (the photons, where only
+//! the keys' shared prefix shapes the tree, and a chunk of up to eight is one box) a bucket of
+//! at most `run` pairs is left in input order. Either way the result depends on the
+//! input only, not on the thread count.
+
+use rayon::prelude::*;
+
+type Pair = (u64, u32);
+
+/// Widest digit: more write streams than 2^11 thrash the caches while scattering.
+const MAX_BITS: u32 = 11;
+/// Pairs per group of buckets that one task refines.
+const GROUP: usize = 1 << 14;
+/// Below this many pairs an insertion sort beats counting.
+const INSERTION: usize = 24;
+
+/// Orders `v` by the key's `rank` (strictly increasing in the key), most significant digits
+/// first, until runs of at most `run` pairs or of one key remain; stable.
+pub fn order_pairs(v: &mut [Pair], run: usize, rank: impl Fn(u64) -> u64 + Sync) {
+    let run = run.max(1);
+    if v.len() <= run {
+        return;
+    }
+    let (lo, hi) = v
+        .par_iter()
+        .map(|p| rank(p.0))
+        .fold(|| (u64::MAX, 0), |(a, b), r| (a.min(r), b.max(r)))
+        .reduce(|| (u64::MAX, 0), |(a, b), (c, d)| (a.min(c), b.max(d)));
+    // Digits are bits of the rank itself below the common prefix, so that every bucket is a
+    // class of ranks sharing a prefix (with `rank` the identity: a kd node's photons).
+    let top = 64 - (lo ^ hi).leading_zeros();
+    let digit = |p: &Pair, shift: u32, mask: u64| ((rank(p.0) >> shift) & mask) as usize;
+    if top == 0 {
+        return;
+    }
+    let bits = top.min(MAX_BITS).min(v.len().ilog2().max(1));
+    let shift = top - bits;
+    let buckets = 1usize << bits;
+    let mask = buckets as u64 - 1;
+
+    // Each chunk (one per thread: more would cut every bucket into shorter runs to copy)
+    // scatters itself by leading digit into a local buffer.
+    let chunk = v.len().div_ceil(rayon::current_num_threads());
+    let local: Vec<(Vec<Pair>, Vec<u32>)> = v
+        .par_chunks(chunk)
+        .map(|c| {
+            let mut out = vec![(0, 0); c.len()];
+            let starts = scatter(c, &mut out, buckets, |p| digit(p, shift, mask));
+            (out, starts)
+        })
+        .collect();
+
+    // Bucket b of the result is bucket b of every chunk in turn. Buckets go out in groups of
+    // about GROUP pairs, each a disjoint slice of `v`, and each is refined there.
+    let size = |b: usize| -> usize { local.iter().map(|(_, s)| (s[b + 1] - s[b]) as usize).sum() };
+    let mut groups: Vec<(usize, usize, &mut [Pair])> = Vec::new();
+    let mut rest: &mut [Pair] = v;
+    let mut b = 0;
+    while b < buckets {
+        let (first, mut len) = (b, 0);
+        while b < buckets {
+            let s = size(b);
+            if len > 0 && len + s > GROUP {
+                break;
+            }
+            len += s;
+            b += 1;
+        }
+        let (group, tail) = std::mem::take(&mut rest).split_at_mut(len);
+        groups.push((first, b, group));
+        rest = tail;
+    }
+    groups.into_par_iter().for_each(|(first, end, group)| {
+        let mut tmp = Vec::new();
+        let mut at = 0;
+        for b in first..end {
+            let start = at;
+            for (pairs, s) in &local {
+                let piece = &pairs[s[b] as usize..s[b + 1] as usize];
+                group[at..at + piece.len()].copy_from_slice(piece);
+                at += piece.len();
+            }
+            refine(&mut group[start..at], &mut tmp, shift, run, &|p, sh, m| {
+                digit(p, sh, m)
+            });
+        }
+    });
+}
+
+/// Counting sort of `from` into `to` by `digit` (stable); returns the bucket starts.
+fn scatter(
+    from: &[Pair],
+    to: &mut [Pair],
+    buckets: usize,
+    digit: impl Fn(&Pair) -> usize,
+) -> Vec<u32> {
+    let mut count = vec![0u32; buckets + 1];
+    for p in from {
+        count[digit(p) + 1] += 1;
+    }
+    for b in 0..buckets {
+        count[b + 1] += count[b];
+    }
+    let starts = count.clone();
+    for p in from {
+        let d = digit(p);
+        to[count[d] as usize] = *p;
+        count[d] += 1;
+    }
+    starts
+}
+
+/// Orders a bucket whose pairs share the rank bits above `shift`, one thread.
+fn refine(
+    a: &mut [Pair],
+    tmp: &mut Vec<Pair>,
+    shift: u32,
+    run: usize,
+    digit: &impl Fn(&Pair, u32, u64) -> usize,
+) {
+    if a.len() <= run || shift == 0 {
+        return;
+    }
+    if a.len() <= INSERTION {
+        // Stable insertion sort on the remaining bits (it orders past `run`, which is fine).
+        let m = (1u64 << shift) - 1;
+        for i in 1..a.len() {
+            let mut j = i;
+            while j > 0 && digit(&a[j - 1], 0, m) > digit(&a[j], 0, m) {
+                a.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        return;
+    }
+    let bits = shift
+        .min(MAX_BITS)
+        .min(a.len().ilog2().saturating_sub(1).max(1));
+    let sh = shift - bits;
+    let buckets = 1usize << bits;
+    let mask = buckets as u64 - 1;
+    tmp.resize(a.len(), (0, 0));
+    let starts = scatter(a, &mut tmp[..a.len()], buckets, |p| digit(p, sh, mask));
+    a.copy_from_slice(&tmp[..a.len()]);
+    for b in 0..buckets {
+        let (s, e) = (starts[b] as usize, starts[b + 1] as usize);
+        if e - s > 1 {
+            refine(&mut a[s..e], tmp, sh, run, digit);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn keys(seed: u64) -> impl FnMut() -> u64 {
+        let mut state = seed;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        }
+    }
+
+    /// With `run` 1 the result is a stable sort by key.
+    fn check_sorted(v: Vec<Pair>, rank: impl Fn(u64) -> u64 + Sync) {
+        let mut want = v.clone();
+        want.sort_by_key(|p| p.0);
+        let mut got = v;
+        order_pairs(&mut got, 1, rank);
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn with_runs_of_one_it_is_a_stable_sort_for_any_spread_of_keys() {
+        let mut next = keys(0x9e37_79b9_7f4a_7c15);
+        for n in [0, 1, 2, 100, 5_000, 200_000] {
+            check_sorted((0..n).map(|i| (next(), i as u32)).collect(), |k| k);
+            // Few distinct keys: stability decides the payload order.
+            check_sorted(
+                (0..n).map(|i| (next() % 3, (n - i) as u32)).collect(),
+                |k| k,
+            );
+            check_sorted((0..n).map(|i| (42, (i * 7 % 13) as u32)).collect(), |k| k);
+            // A dense cluster with outliers at both ends of the range.
+            check_sorted(
+                (0..n)
+                    .map(|i| match i % 100 {
+                        0 => (0, i as u32),
+                        1 => (u64::MAX, i as u32),
+                        _ => ((1 << 40) + next() % 1000, i as u32),
+                    })
+                    .collect(),
+                |k| k,
+            );
+            // Keys in the low bits only.
+            check_sorted((0..n).map(|i| (next() >> 50, i as u32)).collect(), |k| k);
+        }
+    }
+
+    #[test]
+    fn longer_runs_share_a_prefix_and_keep_their_input_order() {
+        let mut next = keys(0x1234_5678_9abc_def1);
+        for run in [2, 8, 32] {
+            for n in [10, 1_000, 100_000] {
+                let v: Vec<Pair> = (0..n).map(|i| (next() >> (i % 3 * 20), i as u32)).collect();
+                let mut got = v.clone();
+                order_pairs(&mut got, run, |k| k);
+                let mut sorted: Vec<Pair> = v.clone();
+                sorted.sort_by_key(|p| p.0);
+                // The same pairs.
+                let mut a = got.clone();
+                a.sort_unstable();
+                let mut b = sorted.clone();
+                b.sort_unstable();
+                assert_eq!(a, b);
+                // Out of key order only within a run of at most `run` pairs sharing the bits
+                // that split them from their neighbours, and those keep input order.
+                for i in 1..got.len() {
+                    let (x, y) = (got[i - 1], got[i]);
+                    if x.0 > y.0 {
+                        // The pairs sharing the bits above the highest one they differ in are
+                        // consecutive; count them.
+                        let below = 64 - (x.0 ^ y.0).leading_zeros();
+                        let prefix = |p: &Pair| p.0.checked_shr(below).unwrap_or(0);
+                        let p = prefix(&x);
+                        let first = (0..i).rev().take_while(|&j| prefix(&got[j]) == p).count();
+                        let after = got[i..].iter().take_while(|q| prefix(q) == p).count();
+                        assert!(
+                            first + after <= run,
+                            "{} share a prefix, run {run}",
+                            first + after
+                        );
+                        assert!(x.1 < y.1);
+                    }
+                }
+            }
+        }
+    }
+}
