@@ -172,6 +172,18 @@ impl KdView<'_> {
         }
     }
 
+    /// How many items [`KdView::open`] would give, without building them.
+    fn opens_into(&self, it: Item) -> Option<usize> {
+        match it {
+            Item::Node(i) => Some(match (self.children)(i) {
+                Some(c) => c.iter().flatten().count(),
+                None => 1,
+            }),
+            Item::Chunks(_, 1) => None,
+            Item::Chunks(_, n) => Some(if n as usize <= WIDTH { n as usize } else { 2 }),
+        }
+    }
+
     /// The items an item opens into; `None` for a single chunk.
     fn open(&self, it: Item) -> Option<Vec<Item>> {
         match it {
@@ -220,19 +232,21 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
         None => vec![(top, view.bounds(top))],
     };
     loop {
-        let mut best: Option<(usize, f32, Vec<Item>)> = None;
+        let mut best: Option<(usize, f32)> = None;
         for (k, (it, b)) in items.iter().enumerate() {
-            if best.as_ref().is_some_and(|x| x.1 >= area(b)) {
+            if best.is_some_and(|x| x.1 >= area(b)) {
                 continue;
             }
-            if let Some(o) = view.open(*it) {
-                if items.len() - 1 + o.len() <= WIDTH {
-                    best = Some((k, area(b), o));
-                }
+            if view
+                .opens_into(*it)
+                .is_some_and(|n| items.len() - 1 + n <= WIDTH)
+            {
+                best = Some((k, area(b)));
             }
         }
-        let Some((k, _, opened)) = best else { break };
-        items.swap_remove(k);
+        let Some((k, _)) = best else { break };
+        let (it, _) = items.swap_remove(k);
+        let opened = view.open(it).expect("it opens");
         items.extend(opened.into_iter().map(|i| (i, view.bounds(i))));
     }
     // Runs of at most eight chunks that did not open share leaf-only nodes, packed first fit
