@@ -1,10 +1,9 @@
 //! Building the tree of hash tables (paper, section 3).
 //!
 //! 1. Bounds: the union of all sphere bounds is the root cell, so every ball lies inside it.
-//! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); ordered by it
-//!    with a parallel radix sort ([`super::sort`]) until at most a chunk shares a prefix, every
-//!    kd node is a run of photons sharing a key prefix, and a node splits where
-//!    the next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
+//! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); sorted by it
+//!    with a parallel radix sort ([`super::sort`]), every kd node is a run of photons sharing
+//!    a key prefix, and a node splits where the next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
 //!    is a leaf, cut into chunks of up to 8 consecutive photons. Consecutive photons follow the
 //!    split path, so each chunk is spatially tight. Empty halves are simply absent (the paper's
 //!    case 1). Leaf counters per depth come out of this pass.
@@ -425,10 +424,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .into_par_iter()
         .map(|i| (levels.path_key(input.center(i as usize)), i))
         .collect();
-    // Ordered until runs of at most a chunk share their split path's prefix: only the prefix
-    // shapes the tree, and a chunk's bounds do not depend on its photons' order.
-    let run = params.leaf_size.min(MAX_LEAF) as usize;
-    sort::order_pairs(&mut keyed, run, |k| k);
+    sort::sort_pairs(&mut keyed, |k| k);
     let keys: Vec<u64> = keyed.iter().map(|k| k.0).collect();
     let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
     drop(keyed);
@@ -561,7 +557,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         first_cell.push(cells_before);
         cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
     }
-    sort::order_pairs(&mut cells, 1, |k| {
+    sort::sort_pairs(&mut cells, |k| {
         first_cell[(k >> 32) as usize] + (k & 0xffff_ffff)
     });
     overflow.sort_unstable();

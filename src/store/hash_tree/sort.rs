@@ -1,17 +1,14 @@
-//! Ordering the build's (key, payload) pairs by a most-significant-digit radix sort.
+//! Sorting the build's (key, payload) pairs by a most-significant-digit radix sort.
 //!
-//! The build orders two lists of about a million pairs: photons by split path, and cell
+//! The build sorts two lists of about a million pairs: photons by split path, and cell
 //! entries by (table, cell). A comparison sort moves every pair about log2(n) times. Here the
 //! leading digit is counted and scattered in parallel, then every bucket is split further by
-//! its next digits until its pairs share their key or it is at most `run` pairs long; each
-//! pass moves a pair twice, and a million uniform keys need two or three passes. Digits come
-//! from the bits below the keys' common prefix, so clustered keys spread too.
+//! its next digits until its pairs share their key; each pass moves a pair twice, and a
+//! million uniform keys need two or three passes. Digits come from the bits below the keys'
+//! common prefix, so clustered keys spread too.
 //!
-//! The order is stable: pairs that end in one bucket keep their input order. So with `run` 1
-//! the result is the pairs stably sorted by key. With a larger `run` (the photons, where only
-//! the keys' shared prefix shapes the tree, and a chunk of up to eight is one box) a bucket of
-//! at most `run` pairs is left in input order. Either way the result depends on the
-//! input only, not on the thread count.
+//! The sort is stable, so pairs made in payload order (photon index, leaf index) come out as a
+//! comparison sort of the whole pairs would give them, for any thread count.
 
 use rayon::prelude::*;
 
@@ -24,11 +21,10 @@ const GROUP: usize = 1 << 14;
 /// Below this many pairs an insertion sort beats counting.
 const INSERTION: usize = 24;
 
-/// Orders `v` by the key's `rank` (strictly increasing in the key), most significant digits
-/// first, until runs of at most `run` pairs or of one key remain; stable.
-pub fn order_pairs(v: &mut [Pair], run: usize, rank: impl Fn(u64) -> u64 + Sync) {
-    let run = run.max(1);
-    if v.len() <= run {
+/// Sorts `v` stably by the key's `rank` (a number strictly increasing in the key), most
+/// significant digits first.
+pub fn sort_pairs(v: &mut [Pair], rank: impl Fn(u64) -> u64 + Sync) {
+    if v.len() <= 1 {
         return;
     }
     let (lo, hi) = v
@@ -90,7 +86,7 @@ pub fn order_pairs(v: &mut [Pair], run: usize, rank: impl Fn(u64) -> u64 + Sync)
                 group[at..at + piece.len()].copy_from_slice(piece);
                 at += piece.len();
             }
-            refine(&mut group[start..at], &mut tmp, shift, run, &|p, sh, m| {
+            refine(&mut group[start..at], &mut tmp, shift, &|p, sh, m| {
                 digit(p, sh, m)
             });
         }
@@ -125,14 +121,13 @@ fn refine(
     a: &mut [Pair],
     tmp: &mut Vec<Pair>,
     shift: u32,
-    run: usize,
     digit: &impl Fn(&Pair, u32, u64) -> usize,
 ) {
-    if a.len() <= run || shift == 0 {
+    if a.len() <= 1 || shift == 0 {
         return;
     }
     if a.len() <= INSERTION {
-        // Stable insertion sort on the remaining bits (it orders past `run`, which is fine).
+        // Stable insertion sort on the remaining bits.
         let m = (1u64 << shift) - 1;
         for i in 1..a.len() {
             let mut j = i;
@@ -155,7 +150,7 @@ fn refine(
     for b in 0..buckets {
         let (s, e) = (starts[b] as usize, starts[b + 1] as usize);
         if e - s > 1 {
-            refine(&mut a[s..e], tmp, sh, run, digit);
+            refine(&mut a[s..e], tmp, sh, digit);
         }
     }
 }
@@ -174,17 +169,17 @@ mod tests {
         }
     }
 
-    /// With `run` 1 the result is a stable sort by key.
+    /// The result is a stable sort by key.
     fn check_sorted(v: Vec<Pair>, rank: impl Fn(u64) -> u64 + Sync) {
         let mut want = v.clone();
         want.sort_by_key(|p| p.0);
         let mut got = v;
-        order_pairs(&mut got, 1, rank);
+        sort_pairs(&mut got, rank);
         assert_eq!(got, want);
     }
 
     #[test]
-    fn with_runs_of_one_it_is_a_stable_sort_for_any_spread_of_keys() {
+    fn sorts_stably_for_any_spread_of_keys() {
         let mut next = keys(0x9e37_79b9_7f4a_7c15);
         for n in [0, 1, 2, 100, 5_000, 200_000] {
             check_sorted((0..n).map(|i| (next(), i as u32)).collect(), |k| k);
@@ -207,46 +202,6 @@ mod tests {
             );
             // Keys in the low bits only.
             check_sorted((0..n).map(|i| (next() >> 50, i as u32)).collect(), |k| k);
-        }
-    }
-
-    #[test]
-    fn longer_runs_share_a_prefix_and_keep_their_input_order() {
-        let mut next = keys(0x1234_5678_9abc_def1);
-        for run in [2, 8, 32] {
-            for n in [10, 1_000, 100_000] {
-                let v: Vec<Pair> = (0..n).map(|i| (next() >> (i % 3 * 20), i as u32)).collect();
-                let mut got = v.clone();
-                order_pairs(&mut got, run, |k| k);
-                let mut sorted: Vec<Pair> = v.clone();
-                sorted.sort_by_key(|p| p.0);
-                // The same pairs.
-                let mut a = got.clone();
-                a.sort_unstable();
-                let mut b = sorted.clone();
-                b.sort_unstable();
-                assert_eq!(a, b);
-                // Out of key order only within a run of at most `run` pairs sharing the bits
-                // that split them from their neighbours, and those keep input order.
-                for i in 1..got.len() {
-                    let (x, y) = (got[i - 1], got[i]);
-                    if x.0 > y.0 {
-                        // The pairs sharing the bits above the highest one they differ in are
-                        // consecutive; count them.
-                        let below = 64 - (x.0 ^ y.0).leading_zeros();
-                        let prefix = |p: &Pair| p.0.checked_shr(below).unwrap_or(0);
-                        let p = prefix(&x);
-                        let first = (0..i).rev().take_while(|&j| prefix(&got[j]) == p).count();
-                        let after = got[i..].iter().take_while(|q| prefix(q) == p).count();
-                        assert!(
-                            first + after <= run,
-                            "{} share a prefix, run {run}",
-                            first + after
-                        );
-                        assert!(x.1 < y.1);
-                    }
-                }
-            }
         }
     }
 }
