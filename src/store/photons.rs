@@ -177,14 +177,51 @@ impl PhotonBlock {
 }
 
 /// Photons as blocks of eight, addressed by slot (`block * 8 + lane`): the layout of the kd
-/// kinds. Runs (leaves) are packed into blocks in order; a run of up to eight photons never
-/// straddles two blocks, so it costs two cache lines, and a longer run starts a block.
+/// kinds. Runs (leaves) are packed into blocks nearly in order ([`place_runs`]); a run of up to
+/// eight photons never straddles two blocks, so it costs two cache lines, and a longer run
+/// starts a block.
 #[derive(Clone, Debug, Default)]
 pub struct PhotonBlocks {
     blocks: Vec<PhotonBlock>,
     /// Original id per slot (`ids[block][lane]`); `u32::MAX` in unused slots.
     ids: Vec<[u32; LANES]>,
     photons: usize,
+}
+
+/// Blocks that a run of at most one block's length may still go into.
+const OPEN_BLOCKS: usize = 4;
+
+/// First slots of the runs, and the blocks they take. A run of at most eight photons goes into
+/// one block: the first of the few most recently opened blocks with room for it (so that runs
+/// that follow one another stay close), else a new one. A longer run starts a block and fills
+/// consecutive ones; the room left in its last block stays open for short runs.
+fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, usize) {
+    let mut firsts = Vec::with_capacity(runs.len());
+    let mut blocks = 0usize;
+    // (block, lanes used) of the blocks still open, oldest first.
+    let mut open: Vec<(usize, usize)> = Vec::with_capacity(OPEN_BLOCKS + 1);
+    for &(_, len) in runs {
+        let len = len as usize;
+        if len > LANES {
+            firsts.push((blocks * LANES) as u32);
+            blocks += len.div_ceil(LANES);
+            if len % LANES != 0 {
+                open.push((blocks - 1, len % LANES));
+            }
+        } else if let Some(o) = open.iter_mut().find(|o| o.1 + len <= LANES) {
+            firsts.push((o.0 * LANES + o.1) as u32);
+            o.1 += len;
+        } else {
+            firsts.push((blocks * LANES) as u32);
+            open.push((blocks, len));
+            blocks += 1;
+        }
+        open.retain(|o| o.1 < LANES);
+        if open.len() > OPEN_BLOCKS {
+            open.remove(0);
+        }
+    }
+    (firsts, blocks)
 }
 
 /// Lane mask of slots `lo .. hi` within one block (`0 <= lo < hi <= 8`).
@@ -215,43 +252,44 @@ impl PhotonBlocks {
         order: &[u32],
         runs: &[(u32, u32)],
     ) -> (Self, Vec<u32>) {
-        let mut firsts = Vec::with_capacity(runs.len());
-        let mut next = 0usize;
-        for &(_, len) in runs {
-            let lane = next % LANES;
-            if lane != 0 && lane + len as usize > LANES {
-                next += LANES - lane;
+        let (firsts, blocks) = place_runs(runs);
+        // The runs that touch each block (compressed rows): a short run touches one, a long
+        // one its own blocks.
+        let touched = |r: usize| {
+            let f = firsts[r] as usize;
+            f / LANES..=(f + runs[r].1 as usize - 1) / LANES
+        };
+        let mut row = vec![0u32; blocks + 1];
+        for r in 0..runs.len() {
+            for b in touched(r) {
+                row[b + 1] += 1;
             }
-            firsts.push(next as u32);
-            next += len as usize;
         }
-        let blocks = next.div_ceil(LANES);
+        for b in 0..blocks {
+            row[b + 1] += row[b];
+        }
+        let mut next = row.clone();
+        let mut touching = vec![0u32; row[blocks] as usize];
+        for r in 0..runs.len() {
+            for b in touched(r) {
+                touching[next[b] as usize] = r as u32;
+                next[b] += 1;
+            }
+        }
         let mut pb = PhotonBlocks {
             blocks: vec![PhotonBlock::EMPTY; blocks],
             ids: vec![[u32::MAX; LANES]; blocks],
             photons: order.len(),
         };
-        // Blocks are filled in parallel: each takes the runs that overlap it (runs are sorted
-        // and disjoint, so the first one is found by bisection).
         pb.blocks
             .par_iter_mut()
             .zip(pb.ids.par_iter_mut())
             .enumerate()
             .for_each(|(b, (block, ids))| {
                 let (lo, hi) = (b * LANES, (b + 1) * LANES);
-                // First run ending after `lo` (ends are sorted like the starts).
-                let (mut r, mut top) = (0, runs.len());
-                while r < top {
-                    let mid = (r + top) / 2;
-                    if firsts[mid] as usize + runs[mid].1 as usize <= lo {
-                        r = mid + 1;
-                    } else {
-                        top = mid;
-                    }
-                }
-                while r < runs.len() && (firsts[r] as usize) < hi {
-                    let (start, len) = (runs[r].0 as usize, runs[r].1 as usize);
-                    let first = firsts[r] as usize;
+                for &r in &touching[row[b] as usize..row[b + 1] as usize] {
+                    let (start, len) = (runs[r as usize].0 as usize, runs[r as usize].1 as usize);
+                    let first = firsts[r as usize] as usize;
                     for slot in first.max(lo)..(first + len).min(hi) {
                         let k = start + slot - first;
                         let (c, rad) = gathered[k];
@@ -262,7 +300,6 @@ impl PhotonBlocks {
                         block.r2[lane] = rad * rad;
                         ids[lane] = order[k];
                     }
-                    r += 1;
                 }
             });
         (pb, firsts)
@@ -440,6 +477,80 @@ impl PhotonBlocks {
                         t: t as f32,
                     });
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_are_placed_whole_without_overlap_and_with_little_room_left() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move |n: u32| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n as u64) as u32 + 1
+        };
+        // Mostly short runs of any length, some longer than a block.
+        let mut runs = Vec::new();
+        let mut start = 0;
+        for k in 0..5000 {
+            let len = if k % 17 == 0 { next(40) } else { next(8) };
+            runs.push((start, len));
+            start += len;
+        }
+        let (firsts, blocks) = place_runs(&runs);
+        let mut used = vec![false; blocks * LANES];
+        for (&(_, len), &f) in runs.iter().zip(&firsts) {
+            let (f, len) = (f as usize, len as usize);
+            if len <= LANES {
+                assert_eq!(f / LANES, (f + len - 1) / LANES, "a short run straddles");
+            } else {
+                assert_eq!(f % LANES, 0, "a long run starts a block");
+            }
+            for s in &mut used[f..f + len] {
+                assert!(!*s, "slots overlap");
+                *s = true;
+            }
+        }
+        // Against packing in order, where a run that does not fit the current block starts a
+        // new one.
+        let mut in_order = 0usize;
+        for &(_, len) in &runs {
+            let lane = in_order % LANES;
+            if lane != 0 && lane + len as usize > LANES {
+                in_order += LANES - lane;
+            }
+            in_order += len as usize;
+        }
+        let per_photon = |slots: usize| slots as f64 / start as f64;
+        let (now, before) = (
+            per_photon(blocks * LANES),
+            per_photon(in_order.div_ceil(LANES) * LANES),
+        );
+        assert!(
+            now < 1.1 && now < before - 0.1,
+            "{now} slots per photon, {before} in order"
+        );
+
+        // The blocks hold each run's photons at its slots.
+        let centers: Vec<[f32; 3]> = (0..start).map(|i| [i as f32, 0.0, 0.0]).collect();
+        let radii = vec![1.0; start as usize];
+        let order: Vec<u32> = (0..start).collect();
+        let (pb, firsts2) = PhotonBlocks::from_runs(&centers, &radii, &order, &runs);
+        assert_eq!(firsts, firsts2);
+        for (&(s, len), &f) in runs.iter().zip(&firsts) {
+            for k in 0..len as usize {
+                let slot = f as usize + k;
+                assert_eq!(pb.ids[slot / LANES][slot % LANES], s + k as u32);
+                assert_eq!(
+                    pb.blocks[slot / LANES].x[slot % LANES],
+                    (s as usize + k) as f32
+                );
             }
         }
     }
