@@ -182,6 +182,8 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         group_by_material: p.group_by_material != 0,
         adaptive_hits: p.adaptive_hits,
         memory_limit: p.memory_limit,
+        // Not in the C struct, whose layout stays: the default.
+        interior_radius_scale: RenderParams::default().interior_radius_scale,
     };
     params.check().map_err(input_failure)?;
     Ok((params, path))

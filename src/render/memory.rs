@@ -13,8 +13,9 @@
 //! - per camera sample (path tracing): [`PATH_GAINS_PER_SAMPLE`] pixel gains;
 //! - the light pass: the chunks in flight at once ([`LIGHT_GROUP_CHUNKS_PER_THREAD`] per
 //!   worker, at most all of them) each hold the gains of [`CHUNK`] light paths, [`GATHERS_PER_LIGHT_PATH`] light
-//!   hits each, and a hit finds about `pi radius_scale^2 samples_per_pixel` photons (four times
-//!   that, for the density policy's larger radii; never more than all of them).
+//!   hits each, and a hit finds about `pi (radius_scale interior_radius_scale)^2
+//!   samples_per_pixel` photons (four times that, for the density policy's larger radii; never
+//!   more than all of them).
 
 use super::film::PixelGain;
 use super::params::{RadiusPolicy, RenderParams};
@@ -34,8 +35,8 @@ pub const STORE_BYTES_PER_PHOTON: u64 = 128;
 /// kernel ring, a gain and a count.
 pub const SURFACE_SUM_BYTES: u64 = 6 * (12 + 4);
 /// What finding the photons near an edge costs per photon: its index in the pixel lists, its
-/// walls, its flag, and its global index and copied centre and radius for the edge store.
-pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16;
+/// walls, its flags, and its global index and copied centre and radius for the edge store.
+pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16 + 4;
 /// Light hits that gather, per light path.
 pub const GATHERS_PER_LIGHT_PATH: u64 = 4;
 /// Pixel gains per camera sample of the path tracer (one per vertex of a few bounces).
@@ -63,7 +64,8 @@ pub fn phase_bytes(pixels: u64, params: &RenderParams, photon: bool, threads: u6
         + EDGE_BYTES_PER_PHOTON
         + SURFACE_SUM_BYTES
         + 2 * gain;
-    let r = params.radius_scale as f64;
+    // Photons inside a surface may have the larger radius.
+    let r = (params.radius_scale * params.interior_radius_scale) as f64;
     let density = if params.radius_policy == RadiusPolicy::Density {
         4.0
     } else {

@@ -19,6 +19,10 @@ pub struct RenderParams {
     pub rr_depth: u32,
     /// Initial radius in pixel footprints.
     pub radius_scale: f32,
+    /// Radius of the photons inside a surface, in multiples of `radius_scale`: those whose
+    /// camera photons within two pixels all lie on their surface, away from edges, corners
+    /// and occluders. A larger disc there lowers the variance where it adds no edge bias.
+    pub interior_radius_scale: f32,
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
@@ -60,6 +64,7 @@ impl Default for RenderParams {
             max_depth: 1024,
             rr_depth: 3,
             radius_scale: 1.0,
+            interior_radius_scale: 1.0,
             alpha: 2.0 / 3.0,
             seed: 1,
             threads: 0,
@@ -95,6 +100,12 @@ impl RenderParams {
             return Err(InputError::out_of_range(format!(
                 "radius_scale {} must be finite and > 0",
                 self.radius_scale
+            )));
+        }
+        if !(1.0..=4.0).contains(&self.interior_radius_scale) {
+            return Err(InputError::out_of_range(format!(
+                "interior_radius_scale {} must be in [1, 4]",
+                self.interior_radius_scale
             )));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {

@@ -562,6 +562,7 @@ mod tests {
     use crate::render::emitters::{Emitter, EmitterSet};
     use crate::render::medium::Media;
     use crate::render::photon::camera_pass::CameraPhoton;
+    use crate::render::photon::photon_map::SurfaceLimits;
     use crate::render::sampling::Frame;
     use crate::render::scene::Material;
     use crate::render::tracer::TriangleTracer;
@@ -647,7 +648,14 @@ mod tests {
             ..RenderParams::default()
         };
         let surface = photons();
-        let map = PhotonMap::build(&surface, &StoreParams::default(), 1, false, (2, 1)).unwrap();
+        let map = PhotonMap::build(
+            &surface,
+            SurfaceLimits::of(&surface, (2, 1)),
+            &StoreParams::default(),
+            1,
+            false,
+        )
+        .unwrap();
         let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
         let maps = PhaseMaps {
             photons: &surface,
@@ -705,7 +713,14 @@ mod tests {
         let mut floor = surface.photons[0];
         floor.pixel = 2;
         surface.push(floor, Vec3::new(1.5, 0.0, 0.0), 0.25);
-        let map = PhotonMap::build(&surface, &StoreParams::default(), 1, false, (3, 1)).unwrap();
+        let map = PhotonMap::build(
+            &surface,
+            SurfaceLimits::of(&surface, (3, 1)),
+            &StoreParams::default(),
+            1,
+            false,
+        )
+        .unwrap();
         let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
         let maps = PhaseMaps {
             photons: &surface,

@@ -36,7 +36,7 @@ use beams::Volume;
 use camera_pass::camera_pass;
 use glam::Vec3;
 use light_pass::{light_pass, PhaseMaps};
-use photon_map::{adapt_radii, PhotonMap};
+use photon_map::{adapt_radii, widen_interior, PhotonMap, SurfaceLimits};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -155,12 +155,14 @@ impl Renderer {
         if params.radius_policy == RadiusPolicy::Density {
             adapt_radii(&mut surface, params)?;
         }
+        let limits = SurfaceLimits::of(&surface, (scene.camera.width, scene.camera.height));
+        widen_interior(&mut surface, &limits, params.interior_radius_scale);
         let map = PhotonMap::build(
             &surface,
+            limits,
             &params.store,
             scene.materials.len(),
             params.group_by_material,
-            (scene.camera.width, scene.camera.height),
         )?;
         let volume = Volume::new(pass.volume, &params.store)?;
         times.store_build += t.elapsed().as_secs_f64();

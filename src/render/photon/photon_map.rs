@@ -36,13 +36,12 @@ impl PhotonMap {
     /// material's share.
     pub fn build(
         photons: &SurfacePhotons,
+        limits: SurfaceLimits,
         params: &StoreParams,
         materials: usize,
         grouped: bool,
-        image: (u32, u32),
     ) -> Result<PhotonMap, RenderError> {
         let bounds = sphere_bounds(&photons.centers, &photons.radii);
-        let limits = SurfaceLimits::of(photons, image);
         let store_of = |idx: &[u32]| {
             let centers: Vec<[f32; 3]> = idx.iter().map(|&i| photons.centers[i as usize]).collect();
             let radii: Vec<f32> = idx.iter().map(|&i| photons.radii[i as usize]).collect();
@@ -179,6 +178,9 @@ pub(crate) type Walls = [f32; 2];
 pub(crate) struct SurfaceLimits {
     pub edges: Vec<u32>,
     pub walls: Vec<Walls>,
+    /// Per photon: every neighbour checked lies on its surface (no edge, wall or occluder
+    /// within two pixels).
+    pub interior: Vec<bool>,
 }
 
 impl SurfaceLimits {
@@ -205,17 +207,18 @@ impl SurfaceLimits {
                 next[p.pixel as usize] += 1;
             }
         }
-        // (near an edge, walls) of photon i.
-        let limits = |i: usize| -> (bool, Walls) {
+        // (near an edge, walls, interior) of photon i.
+        let limits = |i: usize| -> (bool, Walls, bool) {
             let p = &photons.photons[i];
             let (n, c, r) = (p.frame.n, Vec3::from(photons.centers[i]), photons.radii[i]);
             let mut walls = [f32::INFINITY; 2];
             if p.pixel as usize >= pixels {
-                return (true, walls);
+                return (true, walls, false);
             }
             // The in-plane direction towards the nearest wall, to tell a second one from it.
             let mut nearest_towards = Vec3::ZERO;
             let mut edge = false;
+            let mut all_on_surface = true;
             let (x, y) = ((p.pixel as i64) % width, (p.pixel as i64) / width);
             for ny in (y - REACH).max(0)..=(y + REACH).min(height - 1) {
                 for nx in (x - REACH).max(0)..=(x + REACH).min(width - 1) {
@@ -224,7 +227,9 @@ impl SurfaceLimits {
                     edge |= members.is_empty();
                     for &j in members.iter().take(SAMPLES_PER_PIXEL_CHECKED) {
                         let q = Vec3::from(photons.centers[j as usize]);
-                        match neighbour(n, c, r, q, photons.photons[j as usize].frame.n) {
+                        let word = neighbour(n, c, r, q, photons.photons[j as usize].frame.n);
+                        all_on_surface &= matches!(word, Neighbour::OnSurface);
+                        match word {
                             Neighbour::OnSurface | Neighbour::InFront => {}
                             Neighbour::Behind => edge = true,
                             Neighbour::Wall { distance, towards } => {
@@ -243,14 +248,16 @@ impl SurfaceLimits {
                     }
                 }
             }
-            (edge, walls)
+            (edge, walls, all_on_surface && !edge)
         };
-        let all: Vec<(bool, Walls)> = (0..photons.len()).into_par_iter().map(limits).collect();
+        let all: Vec<(bool, Walls, bool)> =
+            (0..photons.len()).into_par_iter().map(limits).collect();
         SurfaceLimits {
             edges: (0..all.len() as u32)
                 .filter(|&i| all[i as usize].0)
                 .collect(),
-            walls: all.into_iter().map(|l| l.1).collect(),
+            walls: all.iter().map(|l| l.1).collect(),
+            interior: all.iter().map(|l| l.2).collect(),
         }
     }
 }
@@ -498,6 +505,19 @@ pub(crate) fn adapt_radii(
     Ok(())
 }
 
+/// Scales the radius of every photon inside its surface ([`SurfaceLimits::interior`]) by
+/// `scale` ([`RenderParams::interior_radius_scale`]).
+pub(crate) fn widen_interior(photons: &mut SurfacePhotons, limits: &SurfaceLimits, scale: f32) {
+    if scale == 1.0 {
+        return;
+    }
+    for (r, &inside) in photons.radii.iter_mut().zip(&limits.interior) {
+        if inside {
+            *r *= scale;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -593,9 +613,23 @@ mod tests {
             photons.centers.push([x as f32, y as f32, z]);
             photons.radii.push(0.5);
         }
-        let edges = SurfaceLimits::of(&photons, (8, 8)).edges;
+        let limits = SurfaceLimits::of(&photons, (8, 8));
         let want: Vec<u32> = (0..64).filter(|p| (5..=6).contains(&(p % 8))).collect();
-        assert_eq!(edges, want);
+        assert_eq!(limits.edges, want);
+        // Inside: columns 0 to 4, whose 5 x 5 pixels all hold photons of their plane; not the
+        // step (a wall in front) nor the columns that see it.
+        for (i, &inside) in limits.interior.iter().enumerate() {
+            assert_eq!(inside, i % 8 <= 4, "photon {i}");
+        }
+        let mut widened = SurfacePhotons {
+            photons: photons.photons.clone(),
+            centers: photons.centers.clone(),
+            radii: photons.radii.clone(),
+        };
+        widen_interior(&mut widened, &limits, 2.0);
+        for (i, &r) in widened.radii.iter().enumerate() {
+            assert_eq!(r, if i % 8 <= 4 { 1.0 } else { 0.5 }, "photon {i}");
+        }
         // A gentle curve (z = -x^2 / 200, a radius of 100) keeps photons inside; a pixel
         // without a photon does not.
         for (i, c) in photons.centers.iter_mut().enumerate() {
@@ -661,8 +695,22 @@ mod tests {
     fn grouped_maps_answer_with_global_ids_from_the_hit_material_only() {
         let photons = grid(10, |i| (i % 2) as u32);
         let params = StoreParams::default();
-        let one = PhotonMap::build(&photons, &params, 3, false, (10, 1)).unwrap();
-        let grouped = PhotonMap::build(&photons, &params, 3, true, (10, 1)).unwrap();
+        let one = PhotonMap::build(
+            &photons,
+            SurfaceLimits::of(&photons, (10, 1)),
+            &params,
+            3,
+            false,
+        )
+        .unwrap();
+        let grouped = PhotonMap::build(
+            &photons,
+            SurfaceLimits::of(&photons, (10, 1)),
+            &params,
+            3,
+            true,
+        )
+        .unwrap();
         let (mut found, mut local) = (Vec::new(), Vec::new());
         one.query(0, Vec3::new(4.5, 0.0, 0.0), &mut found, &mut local);
         found.sort_unstable();
