@@ -290,7 +290,9 @@ typedef struct BpmRenderParams {
      */
     uint32_t rr_depth;
     /**
-     * Initial photon radius in pixel footprints (> 0).
+     * Initial photon radius in pixel footprints (> 0). Photons inside a surface, whose
+     * neighbours within two pixels all lie on it (away from edges, corners and occluders),
+     * get twice that.
      */
     float radius_scale;
     /**

@@ -49,7 +49,9 @@ pub struct BpmRenderParams {
     pub max_depth: u32,
     /// Russian roulette starts after this many bounces.
     pub rr_depth: u32,
-    /// Initial photon radius in pixel footprints (> 0).
+    /// Initial photon radius in pixel footprints (> 0). Photons inside a surface, whose
+    /// neighbours within two pixels all lie on it (away from edges, corners and occluders),
+    /// get twice that.
     pub radius_scale: f32,
     /// Progressive radius exponent in (0, 1]; 2/3 by default.
     pub alpha: f32,

@@ -22,6 +22,9 @@ pub struct RenderParams {
     /// Radius of the photons inside a surface, in multiples of `radius_scale`: those whose
     /// camera photons within two pixels all lie on their surface, away from edges, corners
     /// and occluders. A larger disc there lowers the variance where it adds no edge bias.
+    /// 2 by default: on the Cornell Box at 128 x 128 the photon RMSE after 400 phases (four
+    /// seeds) is 0.0057 at 1, 0.0048 at 2 and 0.0046 at 3; the Light Guide's and
+    /// caustic_glass's are unchanged, as is the bias at the Cornell Box's edges.
     pub interior_radius_scale: f32,
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
@@ -64,7 +67,7 @@ impl Default for RenderParams {
             max_depth: 1024,
             rr_depth: 3,
             radius_scale: 1.0,
-            interior_radius_scale: 1.0,
+            interior_radius_scale: 2.0,
             alpha: 2.0 / 3.0,
             seed: 1,
             threads: 0,
