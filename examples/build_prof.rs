@@ -48,6 +48,9 @@ fn main() {
         .collect();
     println!("{src}: {} photons, best of {reps}", centers.len());
     let mut best = vec![f64::INFINITY; kinds.len() * threads.len()];
+    // CPU seconds (user + sys) of the process: on a shared machine they count the work, not
+    // the time other tenants took.
+    let mut best_cpu = vec![f64::INFINITY; kinds.len() * threads.len()];
     for _ in 0..reps {
         for (k, &kind) in kinds.iter().enumerate() {
             for (j, &t) in threads.iter().enumerate() {
@@ -55,12 +58,14 @@ fn main() {
                     threads: t,
                     ..StoreParams::new(kind)
                 };
-                let start = Instant::now();
+                let (start, cpu0) = (Instant::now(), cpu_seconds());
                 let s = build_store(&centers, &radii, &params).unwrap();
-                let e = start.elapsed().as_secs_f64();
+                let (e, c) = (start.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
                 std::hint::black_box(&s);
                 let b = &mut best[k * threads.len() + j];
                 *b = b.min(e);
+                let b = &mut best_cpu[k * threads.len() + j];
+                *b = b.min(c);
             }
         }
     }
@@ -69,11 +74,23 @@ fn main() {
         for (j, &t) in threads.iter().enumerate() {
             let b = best[k * threads.len() + j];
             println!(
-                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count)",
+                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count), CPU {:8.2} ms",
                 kind.name(),
                 b * 1e3,
-                one / b
+                one / b,
+                best_cpu[k * threads.len() + j] * 1e3
             );
         }
     }
+}
+
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes the struct it is given; RUSAGE_SELF is valid.
+    let u = unsafe {
+        let mut u: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_SELF, &mut u);
+        u
+    };
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
 }
