@@ -177,7 +177,7 @@ impl PhotonBlock {
 }
 
 /// Photons as blocks of eight, addressed by slot (`block * 8 + lane`): the layout of the kd
-/// kinds. Runs (leaves) are packed into blocks nearly in order ([`place_runs`]); a run of up to
+/// kinds. Runs (leaves) are packed into blocks nearly in order (`place_runs`); a run of up to
 /// eight photons never straddles two blocks, so it costs two cache lines, and a longer run
 /// starts a block.
 #[derive(Clone, Debug, Default)]
