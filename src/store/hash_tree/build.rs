@@ -157,8 +157,8 @@ impl Plan {
 
 struct Planner<'a> {
     kd: &'a Kd<'a>,
-    /// Normalised sphere bounds of every leaf.
-    leaf_u: &'a [(Vec3, Vec3)],
+    /// Sphere bounds of every leaf as cells of the deepest level.
+    leaf_cells: &'a [DeepBox],
     levels: &'a Levels,
     params: &'a StoreParams,
     plans: Vec<Plan>,
@@ -203,7 +203,7 @@ impl Planner<'_> {
                 .map(|&l| {
                     let c = covered_range(
                         self.levels,
-                        self.leaf_u[l as usize],
+                        self.leaf_cells[l as usize],
                         dn + rel,
                         origin,
                         delta,
@@ -303,17 +303,21 @@ fn top_photons(kd: &Kd, node: u32) -> u64 {
     n
 }
 
+/// A box as the cells of its corners at the deepest level ([`Levels::deep_cell`]): the cells
+/// at every depth the planning and the fill ask for are shifts of them.
+type DeepBox = ([u64; 3], [u64; 3]);
+
 /// The cell range, per axis, of the table at `depth` (local region `origin`, `2^delta` cells per
-/// axis) that the normalised box `b` overlaps, and the number of cells in it; `None` if none.
+/// axis) that the box `b` overlaps, and the number of cells in it; `None` if none.
 fn covered_range(
     levels: &Levels,
-    b: (Vec3, Vec3),
+    b: DeepBox,
     depth: usize,
     origin: [u32; 3],
     delta: [u8; 3],
 ) -> Option<([(u32, u32); 3], u64)> {
-    let lo = levels.cell(b.0, depth);
-    let hi = levels.cell(b.1, depth);
+    let lo = levels.cell_of_deep(b.0, depth);
+    let hi = levels.cell_of_deep(b.1, depth);
     let mut range = [(0u32, 0u32); 3];
     let mut count = 1u64;
     for a in 0..3 {
@@ -364,9 +368,9 @@ struct Filler<'a> {
 }
 
 impl Filler<'_> {
-    /// Inserts chunk `leaf` (normalised sphere bounds `b`) into table `t`, descending into its
-    /// next-level tables.
-    fn place(&self, t: u32, b: (Vec3, Vec3), leaf: u32, out: &mut Placement) {
+    /// Inserts chunk `leaf` (sphere bounds `b`) into table `t`, descending into its next-level
+    /// tables.
+    fn place(&self, t: u32, b: DeepBox, leaf: u32, out: &mut Placement) {
         let plan = &self.plans[t as usize];
         let Some((range, count)) =
             covered_range(self.levels, b, plan.depth, plan.origin, plan.delta)
@@ -514,9 +518,13 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .par_iter()
         .map(|l| (levels.normalise_local(l.min), levels.normalise_local(l.max)))
         .collect();
+    let leaf_cells: Vec<DeepBox> = leaf_u
+        .par_iter()
+        .map(|&(lo, hi)| (levels.deep_cell(lo), levels.deep_cell(hi)))
+        .collect();
     let mut planner = Planner {
         kd: &kd,
-        leaf_u: &leaf_u,
+        leaf_cells: &leaf_cells,
         levels,
         params,
         plans: Vec::new(),
@@ -530,7 +538,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         levels,
         overflow_cells: params.overflow_cells as u64,
     };
-    let placements: Vec<Placement> = leaf_u
+    let placements: Vec<Placement> = leaf_cells
         .par_chunks(1024)
         .enumerate()
         .map(|(chunk, bounds)| {

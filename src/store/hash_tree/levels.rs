@@ -94,14 +94,31 @@ impl Levels {
         d * self.inv_ext
     }
 
-    /// Cell of normalised `u` at `depth`, per axis.
-    #[inline(always)]
+    /// Cell of normalised `u` at `depth`, per axis (the definition; the build uses
+    /// [`Levels::deep_cell`]).
+    #[cfg(test)]
     pub fn cell(&self, u: Vec3, depth: usize) -> [u32; 3] {
         let b = self.bits[depth];
         [0, 1, 2].map(|a| {
             let g = u[a] * (1u32 << b[a]) as f32;
             (g.max(0.0) as u32).min((1u32 << b[a]) - 1)
         })
+    }
+
+    /// Cell of normalised `u` at the deepest level, per axis: the cell at any depth is a shift
+    /// of it ([`Levels::cell_of_deep`]). Scaling by a power of two is exact, and
+    /// `floor(x / 2^k) = floor(floor(x) / 2^k)`, so the shifted cells equal [`Levels::cell`].
+    #[inline(always)]
+    pub fn deep_cell(&self, u: Vec3) -> [u64; 3] {
+        let b = self.bits[MAX_DEPTH];
+        [0, 1, 2].map(|a| (u[a] * (1u64 << b[a]) as f32).max(0.0) as u64)
+    }
+
+    /// [`Levels::cell`] at `depth` of a [`Levels::deep_cell`].
+    #[inline(always)]
+    pub fn cell_of_deep(&self, deep: [u64; 3], depth: usize) -> [u32; 3] {
+        let (full, b) = (self.bits[MAX_DEPTH], self.bits[depth]);
+        [0, 1, 2].map(|a| (deep[a] >> (full[a] - b[a])).min((1u64 << b[a]) - 1) as u32)
     }
 
     /// The photon's split path: bit `63 - d` says on which side of the split at depth `d` the
@@ -271,6 +288,39 @@ pub fn cost_model(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cells_from_the_deepest_level_equal_the_cells_of_each_depth() {
+        let levels = Levels::new(&Aabb {
+            min: Vec3::new(-5.0, 0.0, 1.0),
+            max: Vec3::new(300.0, 0.01, 2.0),
+        });
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            // Inside [0, 1], with the ends and a little beyond them now and then.
+            match state % 50 {
+                0 => 0.0,
+                1 => 1.0,
+                2 => -1e-3,
+                3 => 1.0 + 1e-3,
+                _ => (state >> 40) as f32 / (1u64 << 24) as f32,
+            }
+        };
+        for _ in 0..20_000 {
+            let u = Vec3::new(next(), next(), next());
+            let deep = levels.deep_cell(u);
+            for depth in 0..=30 {
+                assert_eq!(
+                    levels.cell_of_deep(deep, depth),
+                    levels.cell(u, depth),
+                    "{u} at {depth}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn table_keys_equal_the_split_path() {
