@@ -3,8 +3,9 @@
 //! 1. Bounds: the union of all sphere bounds is the root cell, so every ball lies inside it.
 //! 2. Split: each photon's split path is a 60-bit key ([`Levels::path_key`]); sorted by it
 //!    with a parallel radix sort ([`super::sort`]), every kd node is a run of photons sharing
-//!    a key prefix, and a node splits where the next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
-//!    is a leaf, cut into chunks of up to 8 consecutive photons. Consecutive photons follow the
+//!    a key prefix, and a node splits where the next bit turns to 1. A node with at most
+//!    `leaf_size` photons (or at the deepest level) is a leaf, cut into chunks of up to 8
+//!    consecutive photons. Consecutive photons follow the
 //!    split path, so each chunk is spatially tight. Empty halves are simply absent (the paper's
 //!    case 1). Leaf counters per depth come out of this pass.
 //! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
@@ -28,8 +29,8 @@
 //!    descending into next-level tables. This covers cases 3 and 4, plus the spill-over of
 //!    spheres into neighbouring cells. A chunk that would cover too many cells goes onto the
 //!    table's overflow list instead.
-//! 6. Tables: entries sorted by (table, key), radix again, become cell lists of quantised reference blocks
-//!    and bucketed hash tables.
+//! 6. Tables: entries sorted by (table, key), radix again, become cell lists of quantised
+//!    reference blocks and bucketed hash tables.
 //!
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
 
@@ -332,23 +333,18 @@ fn covered_range(
     Some((range, count))
 }
 
-/// Appends the leaves as blocks of `REFS`, the last one padded with empty lanes.
-fn push_blocks(
-    blocks: &mut Vec<RefBlock>,
+/// Writes the leaves into `out`, `REFS` to a block (the last one padded with empty lanes):
+/// `out` holds `ceil(leaves / REFS)` empty blocks.
+fn fill_blocks(
+    out: &mut [RefBlock],
     frame: &Frame,
     leaf_u: &[(Vec3, Vec3)],
     refs: &[u32],
     ids: impl Iterator<Item = u32>,
 ) {
     for (k, id) in ids.enumerate() {
-        if k % REFS == 0 {
-            blocks.push(RefBlock::EMPTY);
-        }
         let (lo, hi) = leaf_u[id as usize];
-        blocks
-            .last_mut()
-            .expect("pushed above")
-            .set(k % REFS, refs[id as usize], frame, lo, hi);
+        out[k / REFS].set(k % REFS, refs[id as usize], frame, lo, hi);
     }
 }
 
@@ -596,28 +592,12 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let fill_run = |r: usize, out: &mut [RefBlock]| {
         let cell = cells[run_starts[r]].0;
         let frame = plans[(cell >> 32) as usize].cell_frame(levels, cell as u32);
-        let leaves = &cells[run_starts[r]..run_end(r)];
-        for (k, &(_, id)) in leaves.iter().enumerate() {
-            let (lo, hi) = leaf_u[id as usize];
-            out[k / REFS].set(k % REFS, packed[id as usize], &frame, lo, hi);
-        }
+        let leaves = cells[run_starts[r]..run_end(r)].iter().map(|c| c.1);
+        fill_blocks(out, &frame, &leaf_u, &packed, leaves);
     };
-    // Groups of runs of about `GROUP` blocks each.
-    const GROUP: u32 = 4096;
-    let mut groups: Vec<(usize, usize, &mut [RefBlock])> = Vec::new();
-    let mut rest: &mut [RefBlock] = &mut blocks;
-    let mut r = 0;
-    while r < run_starts.len() {
-        let first = r;
-        while r < run_starts.len() && first_block[r + 1] - first_block[first] <= GROUP {
-            r += 1;
-        }
-        r = r.max(first + 1);
-        let len = (first_block[r] - first_block[first]) as usize;
-        let (group, tail) = std::mem::take(&mut rest).split_at_mut(len);
-        groups.push((first, r, group));
-        rest = tail;
-    }
+    // Groups of runs of about 4096 blocks each.
+    let run_blocks = |r: usize| (first_block[r + 1] - first_block[r]) as usize;
+    let groups = sort::split_groups(&mut blocks, run_starts.len(), run_blocks, 4096);
     groups.into_par_iter().for_each(|(first, end, group)| {
         let base = first_block[first];
         for r in first..end {
@@ -638,12 +618,17 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let mut buckets = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
         let of_start = blocks.len() as u32;
-        push_blocks(
-            &mut blocks,
+        let listed = || overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1);
+        blocks.resize(
+            blocks.len() + listed().count().div_ceil(REFS),
+            RefBlock::EMPTY,
+        );
+        fill_blocks(
+            &mut blocks[of_start as usize..],
             &plan.table_frame(levels),
             &leaf_u,
             &packed,
-            overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1),
+            listed(),
         );
         let e = &mut entries[t];
         e.sort_unstable();

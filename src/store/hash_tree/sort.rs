@@ -59,38 +59,52 @@ pub fn sort_pairs(v: &mut [Pair], rank: impl Fn(u64) -> u64 + Sync) {
     // Bucket b of the result is bucket b of every chunk in turn. Buckets go out in groups of
     // about GROUP pairs, each a disjoint slice of `v`, and each is refined there.
     let size = |b: usize| -> usize { local.iter().map(|(_, s)| (s[b + 1] - s[b]) as usize).sum() };
-    let mut groups: Vec<(usize, usize, &mut [Pair])> = Vec::new();
-    let mut rest: &mut [Pair] = v;
-    let mut b = 0;
-    while b < buckets {
-        let (first, mut len) = (b, 0);
-        while b < buckets {
-            let s = size(b);
-            if len > 0 && len + s > GROUP {
+    split_groups(v, buckets, size, GROUP)
+        .into_par_iter()
+        .for_each(|(first, end, group)| {
+            let mut tmp = Vec::new();
+            let mut at = 0;
+            for b in first..end {
+                let start = at;
+                for (pairs, s) in &local {
+                    let piece = &pairs[s[b] as usize..s[b + 1] as usize];
+                    group[at..at + piece.len()].copy_from_slice(piece);
+                    at += piece.len();
+                }
+                refine(&mut group[start..at], &mut tmp, shift, &|p, sh, m| {
+                    digit(p, sh, m)
+                });
+            }
+        });
+}
+
+/// Cuts `v`, the consecutive parts `0..parts` of `size(part)` items each, into groups of whole
+/// parts of about `target` items (at least one part each): (first part, end part, the group's
+/// items). The groups are disjoint slices, for parallel tasks.
+pub fn split_groups<T>(
+    v: &mut [T],
+    parts: usize,
+    size: impl Fn(usize) -> usize,
+    target: usize,
+) -> Vec<(usize, usize, &mut [T])> {
+    let mut groups = Vec::new();
+    let mut rest = v;
+    let mut p = 0;
+    while p < parts {
+        let (first, mut len) = (p, 0);
+        while p < parts {
+            let s = size(p);
+            if p > first && len + s > target {
                 break;
             }
             len += s;
-            b += 1;
+            p += 1;
         }
         let (group, tail) = std::mem::take(&mut rest).split_at_mut(len);
-        groups.push((first, b, group));
+        groups.push((first, p, group));
         rest = tail;
     }
-    groups.into_par_iter().for_each(|(first, end, group)| {
-        let mut tmp = Vec::new();
-        let mut at = 0;
-        for b in first..end {
-            let start = at;
-            for (pairs, s) in &local {
-                let piece = &pairs[s[b] as usize..s[b + 1] as usize];
-                group[at..at + piece.len()].copy_from_slice(piece);
-                at += piece.len();
-            }
-            refine(&mut group[start..at], &mut tmp, shift, &|p, sh, m| {
-                digit(p, sh, m)
-            });
-        }
-    });
+    groups
 }
 
 /// Counting sort of `from` into `to` by `digit` (stable); returns the bucket starts.
