@@ -618,17 +618,16 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let mut buckets = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
         let of_start = blocks.len() as u32;
-        let listed = || overflow.iter().filter(|o| o.0 == t as u32).map(|o| o.1);
-        blocks.resize(
-            blocks.len() + listed().count().div_ceil(REFS),
-            RefBlock::EMPTY,
-        );
+        // `overflow` is sorted by table: this table's entries are one run of it.
+        let listed = &overflow[overflow.partition_point(|o| o.0 < t as u32)
+            ..overflow.partition_point(|o| o.0 <= t as u32)];
+        blocks.resize(blocks.len() + listed.len().div_ceil(REFS), RefBlock::EMPTY);
         fill_blocks(
             &mut blocks[of_start as usize..],
             &plan.table_frame(levels),
             &leaf_u,
             &packed,
-            listed(),
+            listed.iter().map(|o| o.1),
         );
         let e = &mut entries[t];
         e.sort_unstable();
