@@ -320,7 +320,15 @@ fn item02_04_phase_memory_is_bounded_at_create() {
     let r = create(&s512, &many, &host).unwrap();
     unsafe { bpm_renderer_release(r) };
     let rp = RenderParams::default();
-    let bytes = |light_paths| phase_bytes(512 * 512, &RenderParams { light_paths, ..rp }, true, 2);
+    let bytes = |light_paths| {
+        phase_bytes(
+            512 * 512,
+            &RenderParams { light_paths, ..rp },
+            true,
+            false,
+            2,
+        )
+    };
     assert_eq!(
         bytes(1 << 20),
         bytes(1 << 28),

@@ -186,6 +186,7 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         memory_limit: p.memory_limit,
         // Not in the C struct, whose layout stays: the default.
         interior_radius_scale: RenderParams::default().interior_radius_scale,
+        volume_radius_scale: RenderParams::default().volume_radius_scale,
     };
     params.check().map_err(input_failure)?;
     Ok((params, path))

@@ -71,6 +71,27 @@ impl Medium {
         }
     }
 
+    /// Samples a scattering distance inside a segment of length `t_max` (which may be
+    /// infinite), with `u` in [0, 1): the free-flight density conditioned on an event before
+    /// `t_max`. Returns `t` and `sigma_s T(t) / pdf(t)`, an estimate of the in-scattering
+    /// integral over the whole segment that never leaves it; `None` when the medium does not
+    /// scatter.
+    pub fn sample_in_segment(&self, t_max: f32, u: f32) -> Option<(f32, Vec3)> {
+        if !self.scatters() {
+            return None;
+        }
+        let st = self.sigma_t();
+        let sigma = (st.x + st.y + st.z) / 3.0;
+        // The chance of an event before t_max, 1 - exp(-sigma t_max), kept accurate when small.
+        let inside = -(-sigma * t_max).exp_m1();
+        if inside.is_nan() || inside <= 0.0 {
+            return None;
+        }
+        let t = (-(-u * inside).ln_1p() / sigma).min(t_max);
+        let pdf = sigma * (-sigma * t).exp() / inside;
+        Some((t, self.sigma_s * self.transmittance(t) / pdf))
+    }
+
     /// The phase function, with `wo` and `wi` both pointing away from the scattering point: light
     /// arriving along `-wi` and leaving along `wo` turns by the angle whose cosine is `-wo . wi`.
     pub fn phase(&self, wo: Vec3, wi: Vec3) -> f32 {
@@ -143,6 +164,40 @@ pub fn henyey_greenstein(cos: f32, g: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segment_samples_integrate_the_in_scattering_over_the_segment() {
+        // The mean of sigma_s T(t) / pdf(t) is the integral of sigma_s T over the segment,
+        // sigma_s / sigma_t (1 - exp(-sigma_t t_max)), per channel; every t lies inside.
+        let m = Medium {
+            sigma_a: Vec3::new(0.1, 0.2, 0.0),
+            sigma_s: Vec3::new(0.3, 0.2, 0.4),
+            g: 0.0,
+        };
+        for t_max in [0.01f32, 2.0, f32::INFINITY] {
+            let n = 20_000;
+            let mut sum = Vec3::ZERO;
+            for k in 0..n {
+                let (t, w) = m
+                    .sample_in_segment(t_max, (k as f32 + 0.5) / n as f32)
+                    .unwrap();
+                assert!((0.0..=t_max).contains(&t), "{t} outside [0, {t_max}]");
+                sum += w;
+            }
+            let st = m.sigma_t();
+            let want = m.sigma_s / st * (Vec3::ONE - m.transmittance(t_max));
+            let got = sum / n as f32;
+            assert!(
+                (got - want).abs().max_element() < 2e-3 * want.max_element(),
+                "{got} vs {want}"
+            );
+        }
+        let clear = Medium {
+            sigma_s: Vec3::ZERO,
+            ..m
+        };
+        assert!(clear.sample_in_segment(1.0, 0.5).is_none());
+    }
 
     #[test]
     fn equiangular_samples_integrate_the_inverse_square() {

@@ -15,11 +15,14 @@
 //!   worker, at most all of them) each hold the gains of [`CHUNK`] light paths, [`GATHERS_PER_LIGHT_PATH`] light
 //!   hits each, and a hit finds about `pi (radius_scale interior_radius_scale)^2
 //!   samples_per_pixel` photons (four times that, for the density policy's larger radii; never
-//!   more than all of them).
+//!   more than all of them);
+//! - per camera sample in a scene with a scattering medium: a volume photon (one per sample
+//!   and medium segment; counted once), its centre and radius, its store and its sums
+//!   ([`VOLUME_BYTES_PER_SAMPLE`]).
 
 use super::film::PixelGain;
 use super::params::{RadiusPolicy, RenderParams};
-use super::photon::camera_pass::CameraPhoton;
+use super::photon::camera_pass::{CameraPhoton, VolumePhoton};
 use super::photon::light_pass::LIGHT_GROUP_CHUNKS_PER_THREAD;
 use super::photon::photon_map::GatherPhoton;
 use super::scene::{InputError, InputFault};
@@ -37,14 +40,25 @@ pub const SURFACE_SUM_BYTES: u64 = 6 * (12 + 4);
 /// What finding the photons near an edge costs per photon: its index in the pixel lists, its
 /// walls, its flags, and its global index and copied centre and radius for the edge store.
 pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16 + 4;
+/// A volume photon's bytes: the record (twice, while the chunks are merged), its centre and
+/// radius, its share of the volume store, and its sums per half and ring.
+pub const VOLUME_BYTES_PER_SAMPLE: u64 =
+    2 * size_of::<VolumePhoton>() as u64 + 16 + STORE_BYTES_PER_PHOTON + SURFACE_SUM_BYTES;
 /// Light hits that gather, per light path.
 pub const GATHERS_PER_LIGHT_PATH: u64 = 4;
 /// Pixel gains per camera sample of the path tracer (one per vertex of a few bounces).
 pub const PATH_GAINS_PER_SAMPLE: u64 = 4;
 
 /// The bytes a phase (`photon`) or a path-tracing pass over `pixels` pixels needs at most, in
-/// the usual case, with `threads` worker threads; saturates instead of overflowing.
-pub fn phase_bytes(pixels: u64, params: &RenderParams, photon: bool, threads: u64) -> u64 {
+/// the usual case, with `threads` worker threads, in a scene with a scattering medium
+/// (`scattering`) or without; saturates instead of overflowing.
+pub fn phase_bytes(
+    pixels: u64,
+    params: &RenderParams,
+    photon: bool,
+    scattering: bool,
+    threads: u64,
+) -> u64 {
     let spp = params.samples_per_pixel.max(1) as u64;
     let samples = pixels.saturating_mul(spp);
     let pixel = 5 * size_of::<Vec3>() as u64;
@@ -58,12 +72,18 @@ pub fn phase_bytes(pixels: u64, params: &RenderParams, photon: bool, threads: u6
     // gather record, its share of the store and of the store of photons near an edge (every
     // photon may be one), its surface limits, the light pass's sums per half and ring, two
     // gains.
+    let volume = if scattering {
+        VOLUME_BYTES_PER_SAMPLE
+    } else {
+        0
+    };
     let per_sample = 2 * (size_of::<CameraPhoton>() as u64 + 16)
         + size_of::<GatherPhoton>() as u64
         + 2 * STORE_BYTES_PER_PHOTON
         + EDGE_BYTES_PER_PHOTON
         + SURFACE_SUM_BYTES
-        + 2 * gain;
+        + 2 * gain
+        + volume;
     // Photons inside a surface may have the larger radius.
     let r = (params.radius_scale * params.interior_radius_scale) as f64;
     let density = if params.radius_policy == RadiusPolicy::Density {
@@ -90,11 +110,13 @@ pub fn phase_bytes(pixels: u64, params: &RenderParams, photon: bool, threads: u6
 
 /// Refuses a renderer whose phases would hold more camera photons than its store can take
 /// (`TooLarge`), or need more than `params.memory_limit` bytes (`OutOfMemory`; 0 is no
-/// limit). `threads` is the renderer's worker count.
+/// limit). `threads` is the renderer's worker count; `scattering`: whether the scene has a
+/// scattering medium.
 pub fn check(
     pixels: usize,
     params: &RenderParams,
     photon: bool,
+    scattering: bool,
     threads: usize,
 ) -> Result<(), InputError> {
     let samples = (pixels as u64).saturating_mul(params.samples_per_pixel.max(1) as u64);
@@ -110,7 +132,7 @@ pub fn check(
             )));
         }
     }
-    let need = phase_bytes(pixels as u64, params, photon, threads as u64);
+    let need = phase_bytes(pixels as u64, params, photon, scattering, threads as u64);
     if params.memory_limit != 0 && need > params.memory_limit {
         return Err(InputError::new(
             InputFault::OutOfMemory,

@@ -26,6 +26,15 @@ pub struct RenderParams {
     /// seeds) is 0.0057 at 1, 0.0048 at 2 and 0.0046 at 3; the Light Guide's and
     /// caustic_glass's are unchanged, as is the bias at the Cornell Box's edges.
     pub interior_radius_scale: f32,
+    /// Radius of the volume photons, in multiples of `radius_scale`; their estimate uses
+    /// the smallest of three nested balls (a quarter, a half, the whole) that holds
+    /// `adaptive_hits` beams of the phase, as a surface photon's does. Light in fog is smooth
+    /// except in focused beams, so 4 by default: in `cornell_fog` at 128 x 128 after 256
+    /// phases the photon RMSE against Mitsuba 3 (less its light) is 0.0081 at 1, 0.0055 at
+    /// 2, 0.0045 at 4 and 0.0044 at 8 (1.0, 1.02, 1.21 and 1.53 times the CPU time); in
+    /// `fog_caustic` the noise of the fog above the wall falls 2.5x from 1 to 4 and no
+    /// further at 8.
+    pub volume_radius_scale: f32,
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
@@ -55,6 +64,9 @@ pub const DEFAULT_MEMORY_LIMIT: u64 = 8 << 30;
 /// large part of any image.
 pub const MAX_RADIUS_SCALE: f32 = 1e4;
 
+/// The largest `volume_radius_scale`.
+pub const MAX_VOLUME_RADIUS_SCALE: f32 = 16.0;
+
 /// The most worker threads a renderer may ask for.
 pub const MAX_THREADS: u32 = 1024;
 
@@ -68,6 +80,7 @@ impl Default for RenderParams {
             rr_depth: 3,
             radius_scale: 1.0,
             interior_radius_scale: 2.0,
+            volume_radius_scale: 4.0,
             alpha: 2.0 / 3.0,
             seed: 1,
             threads: 0,
@@ -109,6 +122,12 @@ impl RenderParams {
             return Err(InputError::out_of_range(format!(
                 "interior_radius_scale {} must be in [1, 4]",
                 self.interior_radius_scale
+            )));
+        }
+        if !(1.0..=MAX_VOLUME_RADIUS_SCALE).contains(&self.volume_radius_scale) {
+            return Err(InputError::out_of_range(format!(
+                "volume_radius_scale {} must be in [1, {MAX_VOLUME_RADIUS_SCALE}]",
+                self.volume_radius_scale
             )));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {
@@ -157,4 +176,31 @@ pub enum RadiusPolicy {
     /// larger where photons are sparse (grazing or distant surfaces), smaller where they
     /// crowd.
     Density,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radius_scales_out_of_their_ranges_are_refused() {
+        let ok = RenderParams::default();
+        assert!(ok.check().is_ok());
+        for volume_radius_scale in [0.5, MAX_VOLUME_RADIUS_SCALE * 2.0, f32::NAN] {
+            let p = RenderParams {
+                volume_radius_scale,
+                ..ok
+            };
+            let e = p.check().unwrap_err();
+            assert!(e.message.contains("volume_radius_scale"), "{}", e.message);
+        }
+        for interior_radius_scale in [0.0, 5.0, f32::INFINITY] {
+            let p = RenderParams {
+                interior_radius_scale,
+                ..ok
+            };
+            let e = p.check().unwrap_err();
+            assert!(e.message.contains("interior_radius_scale"), "{}", e.message);
+        }
+    }
 }

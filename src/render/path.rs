@@ -43,6 +43,7 @@ impl PathTracer {
             scene.pixels(),
             &params,
             false,
+            false,
             super::workers::threads(params.threads),
         )?;
         Ok(PathTracer {

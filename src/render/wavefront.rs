@@ -157,15 +157,24 @@ pub(crate) trait Handler {
     ) {
     }
 
+    /// Whether paths pass through media to the next surface with the transmittance as their
+    /// weight instead of sampling free flights (the handler estimates what scatters along the
+    /// way in [`Handler::in_medium`]); such paths never scatter.
+    fn tracks_transmittance(&self) -> bool {
+        false
+    }
+
     /// The path scattered in `medium` at `t` along `ray`; its weight holds the flight's.
+    /// Never called when the handler tracks transmittance.
     fn scattered(
         &mut self,
-        v: &mut Vertex<'_, Self::State>,
-        ray: &Ray,
-        t: f32,
-        medium: &Medium,
-        path: Path<Self::State>,
-    );
+        _v: &mut Vertex<'_, Self::State>,
+        _ray: &Ray,
+        _t: f32,
+        _medium: &Medium,
+        _path: Path<Self::State>,
+    ) {
+    }
 
     /// The path's ray reached a surface (after passing through its medium, if any).
     fn surface(
@@ -189,6 +198,11 @@ pub(crate) trait Handler {
         Ok(())
     }
 }
+
+/// Paths that track transmittance ([`Handler::tracks_transmittance`]) go on through a medium
+/// for certain where at least this much light gets through; below, with a chance in
+/// proportion.
+const TRANSMITTANCE_ROULETTE: f32 = 0.5;
 
 /// Traces `wave` through at most `bounces` intersections, handing every vertex to `handler`.
 /// Gains go to `out` (the handler's, and the unblocked shadow rays'); time inside the tracer
@@ -226,12 +240,23 @@ pub(crate) fn trace<H: Handler>(
             if let Some(medium) = scene.media.get(path.medium) {
                 let t_end = if hit.is_hit() { hit.t } else { f32::INFINITY };
                 handler.in_medium(&mut v, ray, t_end, &mut path);
-                match medium.sample_flight(t_end, path.rng.next_f32()) {
-                    Flight::Pass { weight } => path.weight *= weight,
-                    Flight::Scatter { t, weight } => {
-                        path.weight *= weight;
-                        handler.scattered(&mut v, ray, t, medium, path);
+                if handler.tracks_transmittance() {
+                    // Past thick media (little transmittance), Russian roulette thins out the
+                    // paths instead of keeping every one at a tiny weight.
+                    let tr = medium.transmittance(t_end);
+                    let keep = (tr.max_element() / TRANSMITTANCE_ROULETTE).min(1.0);
+                    if keep < 1.0 && path.rng.next_f32() >= keep {
                         continue;
+                    }
+                    path.weight *= tr / keep;
+                } else {
+                    match medium.sample_flight(t_end, path.rng.next_f32()) {
+                        Flight::Pass { weight } => path.weight *= weight,
+                        Flight::Scatter { t, weight } => {
+                            path.weight *= weight;
+                            handler.scattered(&mut v, ray, t, medium, path);
+                            continue;
+                        }
                     }
                 }
             }

@@ -1,9 +1,12 @@
 //! Volume photons and the light path segments (beams) that gather from them, by the
-//! point-beam estimate of Jarosz et al. (2011).
+//! point-beam estimate of Jarosz et al. (2011), with the surface photons' adaptive kernel: a
+//! volume photon's estimate uses the smallest of its nested balls ([`RINGS`]) that the other
+//! half of the phase's beams met at least `adaptive_hits` times.
 
 use super::camera_pass::VolumePhoton;
+use super::photon_map::RINGS;
+use super::ring_sums::{ring_at, PhotonGain, RingSums};
 use crate::geom::{Segment, SegmentHit};
-use crate::render::film::PixelGain;
 use crate::render::medium::Media;
 use crate::render::RenderError;
 use crate::store::{build_store, PhotonStore, StoreParams};
@@ -17,6 +20,8 @@ pub(crate) struct Beam {
     pub t_end: f32,
     pub medium: u32,
     pub flux: Vec3,
+    /// The half of the phase's light paths it comes from.
+    pub half: u32,
 }
 
 /// The phase's volume photons, their centres and radii (as the store and a capture take them),
@@ -65,16 +70,17 @@ impl Volume {
         t_end.min((o - self.center).length() + self.reach)
     }
 
-    /// The point-beam estimate of `beams` at the volume photons they pass: a photon whose
-    /// closest approach to the beam lies on it within its radius gets
-    /// `T(t_c) p(wo, -d) flux / (pi r^2)`, times its own weight. Returns the seconds spent
-    /// searching the store; the gains go to `out`.
+    /// The point-beam estimate of `beams` at the volume photons they pass, before the kernel:
+    /// a photon whose closest approach to the beam lies on it within its radius gets
+    /// `T(t_c) p(wo, -d) flux` times its own weight, in the innermost ring holding the
+    /// approach; [`Volume::finish`] divides by the chosen ring's cross-section. Returns the
+    /// seconds spent searching the store; the hits go to `hits`.
     pub fn gather(
         &self,
         beams: &[Beam],
         media: &Media,
         scratch: &mut BeamScratch,
-        out: &mut Vec<PixelGain>,
+        hits: &mut Vec<PhotonGain>,
     ) -> std::time::Duration {
         let Some(store) = &self.store else {
             return std::time::Duration::ZERO;
@@ -98,21 +104,37 @@ impl Volume {
                 }
                 let to = vp.position - b.origin;
                 let t_c = to.dot(b.dir);
-                if !(0.0..=b.t_end).contains(&t_c)
-                    || (to - b.dir * t_c).length_squared() > vp.radius * vp.radius
-                {
+                if !(0.0..=b.t_end).contains(&t_c) {
                     continue;
                 }
-                let kernel = 1.0 / (PI * vp.radius * vp.radius);
+                let d2 = (to - b.dir * t_c).length_squared();
+                let Some(ring) = ring_at(d2, vp.radius * vp.radius) else {
+                    continue;
+                };
                 let f = med.phase(vp.wo, -b.dir);
-                out.push((
-                    vp.pixel,
-                    vp.throughput * f * b.flux * med.transmittance(t_c) * kernel,
-                ));
+                hits.push(PhotonGain {
+                    id: h.id,
+                    slot: PhotonGain::slot(b.half, ring),
+                    gain: vp.throughput * f * b.flux * med.transmittance(t_c),
+                });
             }
             start = end;
         }
         searched
+    }
+
+    /// Adds every volume photon's estimate from the phase's beam hits (`sums`) to its pixel.
+    pub fn finish(&self, sums: &RingSums, wanted: u32, gathered: &mut [Vec3]) {
+        let photons = &self.photons;
+        sums.finish(
+            wanted,
+            |id| photons[id].pixel,
+            |id, ring| {
+                let r = RINGS[ring] * photons[id].radius;
+                PI * r * r
+            },
+            gathered,
+        );
     }
 }
 
@@ -139,9 +161,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_beam_gathers_the_photons_it_passes_within_their_radius() {
-        let media = Media {
+    fn clear_media() -> Media {
+        Media {
             media: vec![
                 Medium {
                     sigma_a: Vec3::ZERO,
@@ -152,7 +173,23 @@ mod tests {
             ],
             ambient: Some(0),
             interior: Vec::new(),
-        };
+        }
+    }
+
+    fn beam(origin: Vec3, t_end: f32, half: u32) -> Beam {
+        Beam {
+            origin,
+            dir: Vec3::X,
+            t_end,
+            medium: 0,
+            flux: Vec3::ONE,
+            half,
+        }
+    }
+
+    #[test]
+    fn a_beam_gathers_the_photons_it_passes_within_their_radius() {
+        let media = clear_media();
         // On the beam, beside it within the radius, beside it too far, behind its end, and on
         // it but in another medium.
         let photons = vec![
@@ -163,23 +200,70 @@ mod tests {
             photon(4.0, 0.0, 1),
         ];
         let volume = Volume::new(photons, &StoreParams::default()).unwrap();
-        let beam = Beam {
-            origin: Vec3::ZERO,
-            dir: Vec3::X,
-            t_end: volume.beam_end(Vec3::ZERO, 5.0),
-            medium: 0,
-            flux: Vec3::ONE,
-        };
-        let mut out = Vec::new();
-        volume.gather(&[beam], &media, &mut BeamScratch::default(), &mut out);
-        assert_eq!(out.len(), 2, "{out:?}");
-        // Isotropic phase, transmittance to the closest approach (t = 1 and t = 2), kernel.
+        let b = beam(Vec3::ZERO, volume.beam_end(Vec3::ZERO, 5.0), 0);
+        let mut hits = Vec::new();
+        volume.gather(&[b], &media, &mut BeamScratch::default(), &mut hits);
+        let mut got: Vec<(u32, u32)> = hits.iter().map(|h| (h.id, h.slot)).collect();
+        got.sort();
+        // The first passes through the centre (the innermost ball), the second at 0.4 of
+        // radius 0.5 (the outermost).
+        assert_eq!(got, vec![(0, 0), (1, 2)]);
+        // With the full radius always (wanted 0): isotropic phase, transmittance to the
+        // closest approach (t = 1 and t = 2), over the cross-section.
+        let mut sums = RingSums::new(volume.photons.len());
+        sums.add(&hits);
+        let mut gathered = vec![Vec3::ZERO; 8];
+        volume.finish(&sums, 0, &mut gathered);
         let kernel = 1.0 / (4.0 * PI) / (PI * 0.25);
-        let mut got: Vec<f32> = out.iter().map(|g| g.1.x).collect();
-        got.sort_by(f32::total_cmp);
-        let want = [kernel * (-0.2f32).exp(), kernel * (-0.1f32).exp()];
-        for (g, w) in got.iter().zip(want) {
-            assert!((g - w).abs() < 1e-6, "{g} vs {w}");
-        }
+        let want = kernel * ((-0.1f32).exp() + (-0.2f32).exp());
+        assert!(
+            (gathered[7].x - want).abs() < 1e-6,
+            "{} vs {want}",
+            gathered[7].x
+        );
+    }
+
+    #[test]
+    fn a_thin_bundle_of_beams_keeps_its_density_with_the_adaptive_kernel() {
+        // 2000 beams along x through a disc of radius 0.2 around a photon of radius 1 (a
+        // focused beam in fog): the full ball spreads them over 25 times their cross-section,
+        // the adaptive estimate over the innermost ball's (radius 0.25), which holds them all.
+        let media = clear_media();
+        let mut p = photon(0.0, 0.0, 0);
+        p.radius = 1.0;
+        let volume = Volume::new(vec![p], &StoreParams::default()).unwrap();
+        let mut rng = crate::render::rng::Rng::for_item(3, 1, 0);
+        let beams: Vec<Beam> = (0..2000)
+            .map(|k| {
+                let [u, v] = rng.next_2d();
+                let (r, phi) = (0.2 * u.sqrt(), 2.0 * PI * v);
+                let o = Vec3::new(-5.0, r * phi.cos(), r * phi.sin());
+                beam(o, 10.0, k % 2)
+            })
+            .collect();
+        let mut hits = Vec::new();
+        volume.gather(&beams, &media, &mut BeamScratch::default(), &mut hits);
+        assert_eq!(hits.len(), 2000);
+        let estimate = |wanted| {
+            let mut sums = RingSums::new(1);
+            sums.add(&hits);
+            let mut g = vec![Vec3::ZERO; 8];
+            volume.finish(&sums, wanted, &mut g);
+            g[7].x
+        };
+        // Per beam: isotropic phase and the transmittance to x = 0, five units along.
+        let per_beam = (-0.5f32).exp() / (4.0 * PI);
+        let density = 2000.0 * per_beam / (PI * 0.2 * 0.2);
+        let (full, adaptive) = (estimate(0), estimate(4));
+        let want_full = density * 0.04;
+        let want_adaptive = density * 0.04 / 0.0625;
+        assert!(
+            (full - want_full).abs() < 1e-3 * want_full,
+            "{full} vs {want_full}"
+        );
+        assert!(
+            (adaptive - want_adaptive).abs() < 1e-3 * want_adaptive,
+            "{adaptive} vs {want_adaptive}"
+        );
     }
 }

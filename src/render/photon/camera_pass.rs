@@ -1,14 +1,16 @@
 //! The camera pass: jittered rays per pixel follow specular bounces. Emission seen directly or
 //! through specular chains counts. At the first non-specular vertex, next-event estimation
-//! adds direct light and a camera photon is stored. In a medium, a path that scatters leaves a
-//! volume photon and samples the lights through the medium (single scattering).
+//! adds direct light and a camera photon is stored. Along every ray in a scattering medium,
+//! the lights are sampled through the medium (single scattering) and a volume photon is left
+//! at a distance sampled inside the ray's segment; the path goes on through the medium with
+//! its transmittance as weight.
 //!
 //! A photon's radius is `radius_scale` pixel footprints at the path's length, shrunk from
 //! phase to phase as `k^((alpha - 1) / 2)` (Knaus and Zwicker 2011).
 
 use crate::render::bsdf::{Bsdf, Transport};
 use crate::render::film::{accumulate, PixelGain};
-use crate::render::medium::{sample_equiangular, Medium};
+use crate::render::medium::sample_equiangular;
 use crate::render::params::RenderParams;
 use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
 use crate::render::sampling::Frame;
@@ -98,6 +100,8 @@ struct CameraVertices<'a> {
     params: &'a RenderParams,
     /// This phase's radius factor, `phase^((alpha - 1) / 2)`.
     shrink: f32,
+    /// [`RenderParams::volume_radius_scale`].
+    volume_scale: f32,
     surface: SurfacePhotons,
     volume: Vec<VolumePhoton>,
 }
@@ -146,29 +150,24 @@ impl Handler for CameraVertices<'_> {
             }
         }
         v.times.luminance += t0.elapsed().as_secs_f64();
+        // The light that has scattered before, as a volume photon somewhere along the ray;
+        // the path itself goes on through the medium to the next surface with the
+        // transmittance as its weight (`tracks_transmittance`), so that what lies behind a
+        // medium (a lamp seen through fog) is not a coin toss between the two.
+        if let Some((t, w)) = medium.sample_in_segment(t_end, path.rng.next_f32()) {
+            self.volume.push(VolumePhoton {
+                position: o + d * t,
+                wo: -d,
+                medium: path.medium.unwrap_or(0),
+                pixel: path.state.pixel,
+                throughput: path.weight * w,
+                radius: self.radius(path.state.length + t) * self.volume_scale,
+            });
+        }
     }
 
-    fn scattered(
-        &mut self,
-        _v: &mut Vertex<'_, CameraWalk>,
-        ray: &Ray,
-        t: f32,
-        _medium: &Medium,
-        mut path: CameraPath,
-    ) {
-        let x = Vec3::from(ray.origin) + Vec3::from(ray.dir) * t;
-        let wo = -Vec3::from(ray.dir);
-        path.state.length += t;
-        // Single scattering was estimated along the whole ray (`in_medium`); the volume
-        // photon gathers the light that has scattered before.
-        self.volume.push(VolumePhoton {
-            position: x,
-            wo,
-            medium: path.medium.unwrap_or(0),
-            pixel: path.state.pixel,
-            throughput: path.weight,
-            radius: self.radius(path.state.length),
-        });
+    fn tracks_transmittance(&self) -> bool {
+        true
     }
 
     fn surface(
@@ -277,6 +276,7 @@ pub(crate) fn camera_pass(
             scene,
             params,
             shrink,
+            volume_scale: params.volume_radius_scale,
             surface: SurfacePhotons::default(),
             volume: Vec::new(),
         };
@@ -315,7 +315,7 @@ mod tests {
     use super::*;
     use crate::render::camera::Camera;
     use crate::render::emitters::{Emitter, EmitterSet};
-    use crate::render::medium::Media;
+    use crate::render::medium::{Media, Medium};
     use crate::render::scene::Material;
     use crate::render::tracer::TriangleTracer;
 
@@ -391,6 +391,37 @@ mod tests {
             let footprint = scene.camera.footprint(Vec3::from(*c).length());
             let want = params.radius_scale * footprint * shrink;
             assert!((r - want).abs() <= 1e-5 * want, "{r} vs {want}");
+        }
+    }
+
+    #[test]
+    fn volume_photons_get_the_volume_radius_scale() {
+        // Dense fog before the wall: nearly every camera ray scatters, at its own distance.
+        let fog = Medium {
+            sigma_a: Vec3::ZERO,
+            sigma_s: Vec3::splat(2.0),
+            g: 0.0,
+        };
+        let scene = wall_scene(Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        })
+        .with_media(Media::filling(fog))
+        .unwrap();
+        let params = RenderParams {
+            samples_per_pixel: 16,
+            volume_radius_scale: 3.0,
+            ..RenderParams::default()
+        };
+        let pass = camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap();
+        assert!(pass.volume.len() > 4 * 3 * 16 / 2, "{}", pass.volume.len());
+        for v in &pass.volume {
+            let footprint = scene.camera.footprint(v.position.length());
+            let want = 3.0 * params.radius_scale * footprint;
+            assert!(
+                (v.radius - want).abs() <= 1e-4 * want,
+                "{} vs {want}",
+                v.radius
+            );
         }
     }
 

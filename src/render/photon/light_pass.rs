@@ -15,7 +15,8 @@
 
 use super::beams::{Beam, BeamScratch, Volume};
 use super::camera_pass::SurfacePhotons;
-use super::photon_map::{chosen_ring, GatherKind, GatherPhoton, PhotonMap};
+use super::photon_map::{GatherKind, GatherPhoton, PhotonMap};
+use super::ring_sums::{PhotonGain, RingSums};
 use crate::geom::{Segment, SegmentHit};
 use crate::render::bsdf::Transport;
 use crate::render::film::PixelGain;
@@ -142,14 +143,8 @@ struct LightVertices<'a> {
     queries: Option<LightQueries>,
     /// The surface gathers of this chunk.
     hits: Vec<PhotonGain>,
-}
-
-/// What a light hit gives a surface photon: its share before the kernel, and where it is
-/// summed: `3 * half + ring`, with the innermost kernel ring holding the hit.
-struct PhotonGain {
-    id: u32,
-    slot: u32,
-    gain: Vec3,
+    /// The volume gathers of this chunk.
+    volume_hits: Vec<PhotonGain>,
 }
 
 impl LightVertices<'_> {
@@ -234,7 +229,7 @@ impl LightVertices<'_> {
         };
         hits.push(PhotonGain {
             id,
-            slot: 3 * g.half + ring as u32,
+            slot: PhotonGain::slot(g.half, ring),
             gain,
         });
     }
@@ -306,6 +301,7 @@ impl Handler for LightVertices<'_> {
             t_end: beam_end,
             medium: path.medium.unwrap_or(0),
             flux: path.weight,
+            half: path.state.half,
         });
     }
 
@@ -372,13 +368,18 @@ impl Handler for LightVertices<'_> {
     fn bounce_done(
         &mut self,
         _depth: u32,
-        out: &mut Vec<PixelGain>,
+        _out: &mut Vec<PixelGain>,
         times: &mut StageTimes,
     ) -> Result<(), RenderError> {
         self.gather_surfaces(times);
         let volume = self.maps.volume;
         let t0 = Instant::now();
-        let searched = volume.gather(&self.beams, &self.scene.media, &mut self.beam_scratch, out);
+        let searched = volume.gather(
+            &self.beams,
+            &self.scene.media,
+            &mut self.beam_scratch,
+            &mut self.volume_hits,
+        );
         if volume.store.is_some() {
             let all = t0.elapsed().as_secs_f64();
             times.photon_search += searched.as_secs_f64();
@@ -391,57 +392,17 @@ impl Handler for LightVertices<'_> {
 
 /// What one chunk of light paths gives.
 struct LightChunk {
-    /// The beams' gains (the wavefront's output; surface gathers are in `hits`).
-    beam_gains: Vec<PixelGain>,
     times: StageTimes,
     queries: Option<LightQueries>,
     /// Paths cut by the depth limit.
     cut: u64,
+    /// The surface photons' and the volume photons' hits.
     hits: Vec<PhotonGain>,
+    volume_hits: Vec<PhotonGain>,
 }
 
 /// Light-path chunks in flight per worker thread: their gains are the light pass's memory.
 pub(crate) const LIGHT_GROUP_CHUNKS_PER_THREAD: usize = 4;
-
-/// Every surface photon's hits so far, per half of the light paths and per kernel ring.
-struct SurfaceSums {
-    sums: Vec<[Vec3; 6]>,
-    counts: Vec<[u32; 6]>,
-}
-
-impl SurfaceSums {
-    fn new(photons: usize) -> SurfaceSums {
-        SurfaceSums {
-            sums: vec![[Vec3::ZERO; 6]; photons],
-            counts: vec![[0; 6]; photons],
-        }
-    }
-
-    fn add(&mut self, hits: &[PhotonGain]) {
-        for h in hits {
-            self.sums[h.id as usize][h.slot as usize] += h.gain;
-            self.counts[h.id as usize][h.slot as usize] += 1;
-        }
-    }
-
-    /// Adds every surface photon's estimate to its pixel. Each half of the light paths gives
-    /// one: its hits within the ring that [`chosen_ring`] picks from the *other* half's
-    /// counts, over that ring's disc area. The choice is thereby independent of the hits it
-    /// weighs, and adds no bias of its own.
-    fn finish(&self, compact: &[GatherPhoton], wanted: u32, gathered: &mut [Vec3]) {
-        for ((c, s), n) in compact.iter().zip(&self.sums).zip(&self.counts) {
-            if n.iter().all(|&k| k == 0) {
-                continue;
-            }
-            for half in 0..2 {
-                let other = 3 * (1 - half);
-                let ring = chosen_ring([n[other], n[other + 1], n[other + 2]], wanted);
-                let sum: Vec3 = s[3 * half..=3 * half + ring].iter().copied().sum();
-                gathered[c.pixel as usize] += sum / c.ring_area(ring);
-            }
-        }
-    }
-}
 
 /// Runs the light pass of phase `phase` over the phase's maps.
 pub(crate) fn light_pass(
@@ -505,46 +466,55 @@ pub(crate) fn light_pass(
             beam_scratch: BeamScratch::default(),
             queries: capture.then(LightQueries::default),
             hits: Vec::new(),
+            volume_hits: Vec::new(),
         };
         let (mut out, mut t) = (Vec::new(), StageTimes::default());
         let bounces = params.max_depth;
         let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut out, &mut t)?;
         t.photon_tracing =
             start.elapsed().as_secs_f64() - t.geometry - t.photon_search - t.luminance;
+        // Light paths add to pixels through the photons only: `out` stays empty.
+        debug_assert!(out.is_empty());
         Ok(LightChunk {
-            beam_gains: out,
             times: t,
             queries: vertices.queries,
             cut,
             hits: vertices.hits,
+            volume_hits: vertices.volume_hits,
         })
     };
-    // Chunks run in groups of a few per worker; each group's beam gains are added to the
-    // frame, and its surface hits to their photons' sums, in chunk order, and then dropped:
+    // Chunks run in groups of a few per worker; each group's surface and volume hits are
+    // added to their photons' sums, in chunk order, and then dropped:
     // memory does not grow with the light paths, and the sums are those of one pass over all
     // chunks in order.
     let group = LIGHT_GROUP_CHUNKS_PER_THREAD * rayon::current_num_threads().max(1);
     let (mut gathered, mut gathers, mut cut) = (vec![Vec3::ZERO; scene.pixels()], 0u64, 0u64);
-    let mut surface = SurfaceSums::new(compact.len());
+    let mut surface = RingSums::new(compact.len());
+    let mut volume = RingSums::new(maps.volume.photons.len());
     let mut queries = capture.then(LightQueries::default);
     let chunk_count = n.div_ceil(CHUNK);
     for first in (0..chunk_count).step_by(group) {
         let chunks = in_chunk_range(n, first..(first + group).min(chunk_count), run_chunk)?;
         for c in chunks {
-            gathers += (c.beam_gains.len() + c.hits.len()) as u64;
+            gathers += (c.volume_hits.len() + c.hits.len()) as u64;
             cut += c.cut;
             *times += c.times;
-            for (pixel, l) in c.beam_gains {
-                gathered[pixel as usize] += l;
-            }
             surface.add(&c.hits);
+            volume.add(&c.volume_hits);
             if let Some(all) = queries.as_mut() {
                 all.append(c.queries.unwrap_or_default());
             }
         }
     }
     let t = Instant::now();
-    surface.finish(&compact, params.adaptive_hits, &mut gathered);
+    let wanted = params.adaptive_hits;
+    surface.finish(
+        wanted,
+        |id| compact[id].pixel,
+        |id, ring| compact[id].ring_area(ring),
+        &mut gathered,
+    );
+    maps.volume.finish(&volume, wanted, &mut gathered);
     times.luminance += t.elapsed().as_secs_f64();
     Ok(LightPass {
         gathered,
@@ -810,9 +780,9 @@ mod tests {
         let density = 2000.0 / (PI * 0.2 * 0.2);
         let estimate = |wanted| {
             let mut g = vec![Vec3::ZERO];
-            let mut sums = SurfaceSums::new(1);
+            let mut sums = RingSums::new(1);
             sums.add(&hits);
-            sums.finish(&[photon], wanted, &mut g);
+            sums.finish(wanted, |_| 0, |_, ring| photon.ring_area(ring), &mut g);
             g[0].x
         };
         let full = estimate(0);
@@ -842,9 +812,9 @@ mod tests {
             let n = (rng.next_f32() * 17.0) as usize;
             let hits = hits_in_disc(&photon, n, 1.0, &mut rng);
             let mut g = vec![Vec3::ZERO];
-            let mut sums = SurfaceSums::new(1);
+            let mut sums = RingSums::new(1);
             sums.add(&hits);
-            sums.finish(&[photon], 4, &mut g);
+            sums.finish(4, |_| 0, |_, ring| photon.ring_area(ring), &mut g);
             sum += g[0].x as f64;
         }
         let mean = sum / phases as f64;

@@ -23,6 +23,7 @@ pub(crate) mod beams;
 pub(crate) mod camera_pass;
 pub(crate) mod light_pass;
 pub(crate) mod photon_map;
+pub(crate) mod ring_sums;
 
 use super::capture::PhaseCapture;
 use super::film::Film;
@@ -62,7 +63,14 @@ impl Renderer {
     pub fn new(scene: Scene, mut params: RenderParams) -> Result<Renderer, InputError> {
         params.check()?;
         params.light_paths = params.light_paths_for(scene.pixels());
-        memory::check(scene.pixels(), &params, true, threads(params.threads))?;
+        let scattering = scene.media.media.iter().any(|m| m.scatters());
+        memory::check(
+            scene.pixels(),
+            &params,
+            true,
+            scattering,
+            threads(params.threads),
+        )?;
         Ok(Renderer {
             film: Film::new(&scene.camera)?,
             progress: None,

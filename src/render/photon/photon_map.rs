@@ -2,6 +2,7 @@
 //! the compact records that gathers read, and the density radius policy.
 
 use super::camera_pass::{CameraPhoton, SurfacePhotons};
+use super::ring_sums::ring_at;
 use crate::geom::{Segment, SegmentHit};
 use crate::render::bsdf::Bsdf;
 use crate::render::params::RenderParams;
@@ -381,7 +382,7 @@ impl GatherPhoton {
         if off * off > KERNEL_FLATNESS * KERNEL_FLATNESS * self.r2 {
             return None;
         }
-        self.ring_at(to.length_squared())
+        ring_at(to.length_squared(), self.r2)
     }
 
     /// Where the light ray from `origin` to `end` passes through the photon's
@@ -400,20 +401,7 @@ impl GatherPhoton {
             return None;
         }
         let through = origin + (end - origin) * (above / (above - below));
-        self.ring_at((through - self.center).length_squared())
-    }
-
-    /// The innermost ring holding squared distance `d2` from the centre, if any.
-    fn ring_at(&self, d2: f32) -> Option<usize> {
-        if d2 > self.r2 {
-            None
-        } else if d2 <= RINGS[0] * RINGS[0] * self.r2 {
-            Some(0)
-        } else if d2 <= RINGS[1] * RINGS[1] * self.r2 {
-            Some(1)
-        } else {
-            Some(2)
-        }
+        ring_at((through - self.center).length_squared(), self.r2)
     }
 }
 
