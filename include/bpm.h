@@ -272,7 +272,11 @@ typedef struct BpmRenderParams {
      */
     uint32_t integrator;
     /**
-     * Camera samples per pixel per phase (>= 1).
+     * Camera samples per pixel per phase that leave photons (>= 1). Photon mapping traces
+     * twice as many: the others add only what the camera sees itself (emission directly or
+     * through specular chains, direct light, single scattering in media), which lowers the
+     * noise of small bright features such as a light's glints in glass for a camera path and
+     * a shadow ray each.
      */
     uint32_t samples_per_pixel;
     /**
@@ -512,7 +516,8 @@ typedef struct BpmTracer {
  * Called inside a phase (pass) of `bpm_renderer_run_phases` or `bpm_renderer_run_phase_index`
  * after every chunk of work items (1024 camera samples or light paths), with the items done
  * so far in this phase and the phase's total (photon mapping: `width * height *
- * samples_per_pixel + light_paths`; path tracing: `width * height * samples_per_pixel`).
+ * samples_per_pixel * 2 + light_paths`, every camera sample counted; path tracing: `width *
+ * height * samples_per_pixel`).
  * Nonzero cancels the phase: the run returns `BPM_ERROR_CANCELLED` and the image keeps the
  * phases before it.
  *

@@ -675,12 +675,12 @@ fn progress_is_reported_and_cancels_inside_a_phase() {
         let mut p = params(integrator);
         p.samples_per_pixel = 2;
         p.light_paths = 5000;
-        let total = 3200
-            + if integrator == BPM_INTEGRATOR_PHOTON {
-                5000
-            } else {
-                0
-            };
+        // Photon mapping traces two camera samples per photon sample (the header's total).
+        let total = if integrator == BPM_INTEGRATOR_PHOTON {
+            6400 + 5000
+        } else {
+            3200
+        };
         let r = create(&s, &p, &host).unwrap();
         let seen = AtomicU64::new(0);
         CALLS.store(0, Ordering::Relaxed);
@@ -691,10 +691,11 @@ fn progress_is_reported_and_cancels_inside_a_phase() {
         );
         assert_eq!(run(r, 1), BpmStatus::BPM_OK);
         assert_eq!(seen.load(Ordering::Relaxed), total);
-        let chunks = 4 + if integrator == BPM_INTEGRATOR_PHOTON {
-            5
+        // Chunks of 1024 items: 7 of camera samples and 5 of light paths, or 4.
+        let chunks = if integrator == BPM_INTEGRATOR_PHOTON {
+            7 + 5
         } else {
-            0
+            4
         };
         assert_eq!(CALLS.load(Ordering::Relaxed), chunks);
         let before = image(r, 1600);

@@ -39,7 +39,11 @@ pub struct BpmRenderParams {
     pub store: BpmStoreParams,
     /// `BPM_INTEGRATOR_PHOTON` or `BPM_INTEGRATOR_PATH`.
     pub integrator: u32,
-    /// Camera samples per pixel per phase (>= 1).
+    /// Camera samples per pixel per phase that leave photons (>= 1). Photon mapping traces
+    /// twice as many: the others add only what the camera sees itself (emission directly or
+    /// through specular chains, direct light, single scattering in media), which lowers the
+    /// noise of small bright features such as a light's glints in glass for a camera path and
+    /// a shadow ray each.
     pub samples_per_pixel: u32,
     /// Light paths per phase (photon mapping); 0 (the default): one per camera sample,
     /// `width * height * samples_per_pixel`.
@@ -103,7 +107,8 @@ pub type BpmProgressFn =
 /// Called inside a phase (pass) of `bpm_renderer_run_phases` or `bpm_renderer_run_phase_index`
 /// after every chunk of work items (1024 camera samples or light paths), with the items done
 /// so far in this phase and the phase's total (photon mapping: `width * height *
-/// samples_per_pixel + light_paths`; path tracing: `width * height * samples_per_pixel`).
+/// samples_per_pixel * 2 + light_paths`, every camera sample counted; path tracing: `width *
+/// height * samples_per_pixel`).
 /// Nonzero cancels the phase: the run returns `BPM_ERROR_CANCELLED` and the image keeps the
 /// phases before it.
 ///
@@ -187,6 +192,7 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         // Not in the C struct, whose layout stays: the default.
         interior_radius_scale: RenderParams::default().interior_radius_scale,
         volume_radius_scale: RenderParams::default().volume_radius_scale,
+        direct_samples: RenderParams::default().direct_samples,
     };
     params.check().map_err(input_failure)?;
     Ok((params, path))

@@ -71,7 +71,7 @@ pub fn phase_bytes(
     // Per photon: the record, its centre and radius (twice, while the chunks are merged), its
     // gather record, its share of the store and of the store of photons near an edge (every
     // photon may be one), its surface limits, the light pass's sums per half and ring, two
-    // gains.
+    // gains for each of its camera samples.
     let volume = if scattering {
         VOLUME_BYTES_PER_SAMPLE
     } else {
@@ -82,7 +82,7 @@ pub fn phase_bytes(
         + 2 * STORE_BYTES_PER_PHOTON
         + EDGE_BYTES_PER_PHOTON
         + SURFACE_SUM_BYTES
-        + 2 * gain
+        + 2 * gain * params.direct_samples.max(1) as u64
         + volume;
     // Photons inside a surface may have the larger radius.
     let r = (params.radius_scale * params.interior_radius_scale) as f64;

@@ -35,6 +35,16 @@ pub struct RenderParams {
     /// `fog_caustic` the noise of the fog above the wall falls 2.5x from 1 to 4 and no
     /// further at 8.
     pub volume_radius_scale: f32,
+    /// Camera samples per photon sample: each phase traces `samples_per_pixel *
+    /// direct_samples` camera samples per pixel, of which one in `direct_samples` leaves
+    /// photons; the others only add what the camera pass sees itself (emission seen directly
+    /// or through specular chains, direct light, single scattering), which costs a camera
+    /// path and a shadow ray, no photon. 2 by default: at equal phases (256, three seeds) the
+    /// photon error less the reference's own per CPU second is 1.75x better on
+    /// caustic_glass at 128 x 96 (the light's glints in the ball are pixel sampling) and 1.13x
+    /// on the Cornell Box at 128 x 128; the Light Guide (whose error is the light paths')
+    /// pays 10% more time for the same error.
+    pub direct_samples: u32,
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
@@ -67,6 +77,9 @@ pub const MAX_RADIUS_SCALE: f32 = 1e4;
 /// The largest `volume_radius_scale`.
 pub const MAX_VOLUME_RADIUS_SCALE: f32 = 16.0;
 
+/// The largest `direct_samples`.
+pub const MAX_DIRECT_SAMPLES: u32 = 64;
+
 /// The most worker threads a renderer may ask for.
 pub const MAX_THREADS: u32 = 1024;
 
@@ -81,6 +94,7 @@ impl Default for RenderParams {
             radius_scale: 1.0,
             interior_radius_scale: 2.0,
             volume_radius_scale: 4.0,
+            direct_samples: 2,
             alpha: 2.0 / 3.0,
             seed: 1,
             threads: 0,
@@ -93,6 +107,13 @@ impl Default for RenderParams {
 }
 
 impl RenderParams {
+    /// Camera samples per pixel a phase traces: `samples_per_pixel * direct_samples`.
+    pub fn camera_samples_per_pixel(&self) -> u32 {
+        self.samples_per_pixel
+            .max(1)
+            .saturating_mul(self.direct_samples.max(1))
+    }
+
     /// The light paths per phase for an image of `pixels` pixels: `light_paths`, or when it is
     /// 0, one per camera sample.
     pub fn light_paths_for(&self, pixels: usize) -> u32 {
@@ -128,6 +149,12 @@ impl RenderParams {
             return Err(InputError::out_of_range(format!(
                 "volume_radius_scale {} must be in [1, {MAX_VOLUME_RADIUS_SCALE}]",
                 self.volume_radius_scale
+            )));
+        }
+        if !(1..=MAX_DIRECT_SAMPLES).contains(&self.direct_samples) {
+            return Err(InputError::out_of_range(format!(
+                "direct_samples {} must be in [1, {MAX_DIRECT_SAMPLES}]",
+                self.direct_samples
             )));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {
@@ -193,6 +220,14 @@ mod tests {
             };
             let e = p.check().unwrap_err();
             assert!(e.message.contains("volume_radius_scale"), "{}", e.message);
+        }
+        for direct_samples in [0, MAX_DIRECT_SAMPLES + 1] {
+            let p = RenderParams {
+                direct_samples,
+                ..ok
+            };
+            let e = p.check().unwrap_err();
+            assert!(e.message.contains("direct_samples"), "{}", e.message);
         }
         for interior_radius_scale in [0.0, 5.0, f32::INFINITY] {
             let p = RenderParams {

@@ -97,11 +97,13 @@ impl PathTracer {
         let (scene, params) = (&self.scene, &self.params);
         let spp = params.samples_per_pixel.max(1) as usize;
         let chunks = in_chunks(self.film.pixels() * spp, |items| {
-            let wave = camera_wave(scene, params.seed, pass, items, spp, |pixel| RadianceWalk {
-                pixel,
-                bsdf_pdf: None,
-                prev: scene.camera.position,
-                eta_scale: 1.0,
+            let wave = camera_wave(scene, params.seed, pass, items, spp, |pixel, _| {
+                RadianceWalk {
+                    pixel,
+                    bsdf_pdf: None,
+                    prev: scene.camera.position,
+                    eta_scale: 1.0,
+                }
             });
             let mut vertices = PathVertices {
                 scene,

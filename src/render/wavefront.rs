@@ -55,14 +55,15 @@ impl<S> Wave<S> {
 
 /// The camera paths of the pixel samples `items` (`spp` per pixel) of phase or pass `index`:
 /// jittered primary rays, each path with its own random stream, an equal share of its pixel,
-/// the ambient medium, and the integrator's state for its pixel.
+/// the ambient medium, and the integrator's state for its pixel and its sample's place among
+/// the pixel's `spp`.
 pub(crate) fn camera_wave<S>(
     scene: &Scene,
     seed: u64,
     index: u64,
     items: &[usize],
     spp: usize,
-    state: impl Fn(u32) -> S,
+    state: impl Fn(u32, usize) -> S,
 ) -> Wave<S> {
     let mut wave = Wave::with_capacity(items.len());
     for &item in items {
@@ -72,7 +73,7 @@ pub(crate) fn camera_wave<S>(
             rng,
             weight: Vec3::splat(1.0 / spp as f32),
             medium: scene.media.ambient,
-            state: state(pixel),
+            state: state(pixel, item % spp),
         };
         wave.push(ray, path);
     }
@@ -326,6 +327,7 @@ mod tests {
         bounces_done: Vec<u32>,
         passed: Vec<Vec3>,
         light: Vec3,
+        tracks: bool,
     }
 
     impl Handler for Recorder {
@@ -335,6 +337,9 @@ mod tests {
         }
         fn scattered(&mut self, _: &mut Vertex<'_, ()>, _: &Ray, _: f32, _: &Medium, _: Probe) {
             self.scatters += 1;
+        }
+        fn tracks_transmittance(&self) -> bool {
+            self.tracks
         }
         fn surface(&mut self, v: &mut Vertex<'_, ()>, ray: &Ray, hit: &Hit, path: Probe) {
             self.hits.push(v.depth);
@@ -480,6 +485,65 @@ mod tests {
             (first - want).abs().max_element() < 1e-4,
             "{first} vs {want}"
         );
+    }
+
+    #[test]
+    fn paths_that_track_transmittance_pass_with_it_and_roulette_only_below_a_half() {
+        // Scattering media: such paths never scatter. Where half or more gets through, every
+        // path arrives weighted by the transmittance; below, a share T / 0.5 arrives, each
+        // weighted 0.5, so that the mean is still T.
+        for (sigma_s, thick) in [(0.8f32, false), (6.4, true)] {
+            let fog = Medium {
+                sigma_a: Vec3::ZERO,
+                sigma_s: Vec3::new(sigma_s, sigma_s, 0.5 * sigma_s),
+                g: 0.0,
+            };
+            let scene = corridor(Media::filling(fog));
+            let want = fog.transmittance(0.5);
+            let n = 4000;
+            let mut wave = Wave::with_capacity(n);
+            for i in 0..n {
+                let mut one = one_path(Some(0));
+                one.paths[0].rng = Rng::for_item(1, 1, i as u64);
+                wave.push(one.rays[0], one.paths.pop().unwrap());
+            }
+            let mut h = Recorder {
+                tracks: true,
+                ..Recorder::default()
+            };
+            let mut out = Vec::new();
+            trace(
+                &scene,
+                &mut h,
+                wave,
+                1,
+                &mut out,
+                &mut StageTimes::default(),
+            )
+            .unwrap();
+            assert_eq!((h.scatters, h.media_rays), (0, n as u32));
+            let mean = h.passed.iter().copied().sum::<Vec3>() / n as f32;
+            if thick {
+                let keep = want.max_element() / TRANSMITTANCE_ROULETTE;
+                let arrived = h.passed.len() as f32 / n as f32;
+                assert!(
+                    (arrived - keep).abs() < 0.03,
+                    "{arrived} arrived, want {keep}"
+                );
+                let each = want / keep;
+                assert!(h
+                    .passed
+                    .iter()
+                    .all(|w| (*w - each).abs().max_element() < 1e-5));
+                assert!((mean - want).abs().max_element() < 0.05 * want.max_element());
+            } else {
+                assert_eq!(h.passed.len(), n);
+                assert!(h
+                    .passed
+                    .iter()
+                    .all(|w| (*w - want).abs().max_element() < 1e-6));
+            }
+        }
     }
 
     #[test]

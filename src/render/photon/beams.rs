@@ -11,6 +11,7 @@ use crate::render::medium::Media;
 use crate::render::RenderError;
 use crate::store::{build_store, PhotonStore, StoreParams};
 use glam::Vec3;
+use rayon::prelude::*;
 use std::f32::consts::PI;
 
 /// A light path segment in a medium that gathers from the volume photons it passes.
@@ -48,12 +49,13 @@ impl Volume {
                 reach: 0.0,
             });
         }
-        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
-        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
         let (lo, hi) = photons.iter().fold(
             (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
             |(lo, hi), p| (lo.min(p.position), hi.max(p.position)),
         );
+        let photons = in_space_order(photons, lo, hi);
+        let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
+        let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
         let r_max = radii.iter().fold(0.0f32, |a, &r| a.max(r));
         Ok(Volume {
             store: Some(build_store(&centers, &radii, params).map_err(RenderError::Store)?),
@@ -138,6 +140,36 @@ impl Volume {
     }
 }
 
+/// `photons` in Morton order of their positions within `[lo, hi]` (ties in their order before):
+/// a beam's photons, and their sums, then lie close together in memory, not a pixel's width
+/// apart as the camera pass leaves them.
+fn in_space_order(photons: Vec<VolumePhoton>, lo: Vec3, hi: Vec3) -> Vec<VolumePhoton> {
+    const CELLS: f32 = 1024.0;
+    let scale = Vec3::splat(CELLS) / (hi - lo).max(Vec3::splat(f32::MIN_POSITIVE));
+    let mut keys: Vec<u64> = photons
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let c = ((p.position - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(CELLS - 1.0));
+            let code = spread(c.x as u32) | spread(c.y as u32) << 1 | spread(c.z as u32) << 2;
+            (code as u64) << 32 | i as u64
+        })
+        .collect();
+    keys.par_sort_unstable();
+    keys.par_iter()
+        .map(|k| photons[(k & 0xffff_ffff) as usize])
+        .collect()
+}
+
+/// The low 10 bits of `x`, two zero bits after each.
+fn spread(x: u32) -> u32 {
+    let mut x = x & 0x3ff;
+    x = (x | x << 16) & 0x0300_00ff;
+    x = (x | x << 8) & 0x0300_f00f;
+    x = (x | x << 4) & 0x030c_30c3;
+    (x | x << 2) & 0x0924_9249
+}
+
 /// Reused buffers of [`Volume::gather`].
 #[derive(Default)]
 pub(crate) struct BeamScratch {
@@ -203,11 +235,14 @@ mod tests {
         let b = beam(Vec3::ZERO, volume.beam_end(Vec3::ZERO, 5.0), 0);
         let mut hits = Vec::new();
         volume.gather(&[b], &media, &mut BeamScratch::default(), &mut hits);
-        let mut got: Vec<(u32, u32)> = hits.iter().map(|h| (h.id, h.slot)).collect();
-        got.sort();
+        let mut got: Vec<(f32, u32)> = hits
+            .iter()
+            .map(|h| (volume.photons[h.id as usize].position.x, h.slot))
+            .collect();
+        got.sort_by(|a, b| a.0.total_cmp(&b.0));
         // The first passes through the centre (the innermost ball), the second at 0.4 of
         // radius 0.5 (the outermost).
-        assert_eq!(got, vec![(0, 0), (1, 2)]);
+        assert_eq!(got, vec![(1.0, 0), (2.0, 2)]);
         // With the full radius always (wanted 0): isotropic phase, transmittance to the
         // closest approach (t = 1 and t = 2), over the cross-section.
         let mut sums = RingSums::new(volume.photons.len());
@@ -265,5 +300,16 @@ mod tests {
             (adaptive - want_adaptive).abs() < 1e-3 * want_adaptive,
             "{adaptive} vs {want_adaptive}"
         );
+    }
+
+    #[test]
+    fn volume_photons_are_kept_whole_in_space_order() {
+        assert_eq!(spread(0b11), 0b1001);
+        assert_eq!(spread(0x3ff), 0x0924_9249);
+        // A line of photons given backwards comes out forwards, every photon once.
+        let photons: Vec<VolumePhoton> = (0..100).rev().map(|i| photon(i as f32, 0.0, 0)).collect();
+        let sorted = in_space_order(photons, Vec3::ZERO, Vec3::new(99.0, 0.0, 0.0));
+        let xs: Vec<f32> = sorted.iter().map(|p| p.position.x).collect();
+        assert_eq!(xs, (0..100).map(|i| i as f32).collect::<Vec<_>>());
     }
 }

@@ -90,6 +90,9 @@ struct CameraWalk {
     length: f32,
     /// Radiance compression by refraction so far (see [`eta_factor`]).
     eta_scale: f32,
+    /// Whether the sample leaves photons, or only adds what the camera pass sees itself
+    /// (see [`RenderParams::direct_samples`]).
+    leaves_photons: bool,
 }
 
 type CameraPath = Path<CameraWalk>;
@@ -102,6 +105,10 @@ struct CameraVertices<'a> {
     shrink: f32,
     /// [`RenderParams::volume_radius_scale`].
     volume_scale: f32,
+    /// Camera samples per pixel in all, and per sample that leaves photons (whose
+    /// throughput is scaled by it, since they stand for that many).
+    samples: u32,
+    per_photon_sample: u32,
     surface: SurfacePhotons,
     volume: Vec<VolumePhoton>,
 }
@@ -154,13 +161,16 @@ impl Handler for CameraVertices<'_> {
         // the path itself goes on through the medium to the next surface with the
         // transmittance as its weight (`tracks_transmittance`), so that what lies behind a
         // medium (a lamp seen through fog) is not a coin toss between the two.
+        if !path.state.leaves_photons {
+            return;
+        }
         if let Some((t, w)) = medium.sample_in_segment(t_end, path.rng.next_f32()) {
             self.volume.push(VolumePhoton {
                 position: o + d * t,
                 wo: -d,
                 medium: path.medium.unwrap_or(0),
                 pixel: path.state.pixel,
-                throughput: path.weight * w,
+                throughput: path.weight * w * self.per_photon_sample as f32,
                 radius: self.radius(path.state.length + t) * self.volume_scale,
             });
         }
@@ -197,8 +207,8 @@ impl Handler for CameraVertices<'_> {
                 path.state.eta_scale *= eta_factor(&m.bsdf, wo, s.wi);
                 // Specular chains (light guides, glass) end by Russian roulette.
                 if v.depth + 1 >= self.params.rr_depth {
-                    let spp = self.params.samples_per_pixel.max(1) as f32;
-                    let relative = path.weight.max_element() * spp * path.state.eta_scale;
+                    let relative =
+                        path.weight.max_element() * self.samples as f32 * path.state.eta_scale;
                     if !roulette(&mut path.weight, relative, &mut path.rng) {
                         return;
                     }
@@ -233,13 +243,16 @@ impl Handler for CameraVertices<'_> {
             }
         }
         v.times.luminance += t.elapsed().as_secs_f64();
+        if !path.state.leaves_photons {
+            return;
+        }
         let photon = CameraPhoton {
             material: hit.material,
             frame,
             wo,
             bsdf: m.bsdf,
             pixel: path.state.pixel,
-            throughput: path.weight,
+            throughput: path.weight * self.per_photon_sample as f32,
         };
         self.surface.push(photon, p, self.radius(path.state.length));
     }
@@ -263,35 +276,46 @@ pub(crate) fn camera_pass(
     times: &mut StageTimes,
 ) -> Result<CameraPass, RenderError> {
     let pixels = scene.pixels();
-    let spp = params.samples_per_pixel.max(1) as usize;
+    let per_photon_sample = params.direct_samples.max(1);
+    let samples = params.camera_samples_per_pixel();
     let shrink = (phase as f32).powf((params.alpha - 1.0) / 2.0);
-    let chunks = in_chunks(pixels * spp, |items| -> Result<_, RenderError> {
-        let start = Instant::now();
-        let wave = camera_wave(scene, params.seed, phase, items, spp, |pixel| CameraWalk {
-            pixel,
-            length: 0.0,
-            eta_scale: 1.0,
-        });
-        let mut vertices = CameraVertices {
-            scene,
-            params,
-            shrink,
-            volume_scale: params.volume_radius_scale,
-            surface: SurfacePhotons::default(),
-            volume: Vec::new(),
-        };
-        let (mut direct, mut t) = (Vec::new(), StageTimes::default());
-        let bounces = params.max_depth + 1;
-        let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
-        t.camera_pass = start.elapsed().as_secs_f64() - t.geometry - t.luminance;
-        Ok(CameraChunk {
-            direct,
-            surface: vertices.surface,
-            volume: vertices.volume,
-            times: t,
-            cut,
-        })
-    })?;
+    let chunks = in_chunks(
+        pixels * samples as usize,
+        |items| -> Result<_, RenderError> {
+            let start = Instant::now();
+            let spp = samples as usize;
+            let wave = camera_wave(scene, params.seed, phase, items, spp, |pixel, k| {
+                CameraWalk {
+                    pixel,
+                    length: 0.0,
+                    eta_scale: 1.0,
+                    // Every `per_photon_sample`-th sample of the pixel's well-spread sequence.
+                    leaves_photons: k % per_photon_sample as usize == 0,
+                }
+            });
+            let mut vertices = CameraVertices {
+                scene,
+                params,
+                shrink,
+                volume_scale: params.volume_radius_scale,
+                samples,
+                per_photon_sample,
+                surface: SurfacePhotons::default(),
+                volume: Vec::new(),
+            };
+            let (mut direct, mut t) = (Vec::new(), StageTimes::default());
+            let bounces = params.max_depth + 1;
+            let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
+            t.camera_pass = start.elapsed().as_secs_f64() - t.geometry - t.luminance;
+            Ok(CameraChunk {
+                direct,
+                surface: vertices.surface,
+                volume: vertices.volume,
+                times: t,
+                cut,
+            })
+        },
+    )?;
     let direct = accumulate(pixels, chunks.iter().map(|c| c.direct.as_slice()));
     let mut surface = SurfacePhotons::default();
     let mut volume = Vec::new();
@@ -377,6 +401,47 @@ mod tests {
         let centre = pass.direct.iter().map(|d| d.x).fold(0.0f32, f32::max);
         let want = 0.5 / std::f32::consts::PI / (1.5 * 1.5);
         assert!((centre - want).abs() < 0.1 * want, "{centre} vs {want}");
+    }
+
+    #[test]
+    fn only_one_in_direct_samples_leaves_photons_and_it_stands_for_them_all() {
+        let scene = wall_scene(Bsdf::Diffuse {
+            albedo: Vec3::splat(0.5),
+        });
+        let pass = |direct_samples| {
+            let params = RenderParams {
+                samples_per_pixel: 2,
+                direct_samples,
+                ..RenderParams::default()
+            };
+            camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap()
+        };
+        let (one, four) = (pass(1), pass(4));
+        // As many photons either way, and per pixel the same total weight (a pixel's share).
+        assert_eq!(one.surface.len(), 4 * 3 * 2);
+        assert_eq!(four.surface.len(), one.surface.len());
+        let mut weight = [0.0f32; 12];
+        for p in &four.surface.photons {
+            weight[p.pixel as usize] += p.throughput.x;
+        }
+        assert!(weight.iter().all(|w| (w - 1.0).abs() < 1e-5), "{weight:?}");
+        // Direct light from all eight samples per pixel: over 64 phases the same light as
+        // from two (within the sampling noise of a point light's falloff over wide pixels).
+        let total = |direct_samples| {
+            let params = RenderParams {
+                samples_per_pixel: 2,
+                direct_samples,
+                ..RenderParams::default()
+            };
+            (1..=64)
+                .map(|phase| {
+                    let p = camera_pass(&scene, &params, phase, &mut StageTimes::default());
+                    p.unwrap().direct.iter().map(|c| c.x as f64).sum::<f64>()
+                })
+                .sum::<f64>()
+        };
+        let (a, b) = (total(1), total(4));
+        assert!((a - b).abs() < 0.005 * a, "{a} vs {b}");
     }
 
     #[test]

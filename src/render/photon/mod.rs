@@ -148,7 +148,7 @@ impl Renderer {
     /// in any order, sum to the image of running them in sequence.
     pub fn run_phase_index(&mut self, phase: u64) -> Result<(), RenderError> {
         let phase = phase.max(1);
-        let spp = self.params.samples_per_pixel.max(1) as u64;
+        let spp = self.params.camera_samples_per_pixel() as u64;
         let total = self.scene.pixels() as u64 * spp + self.params.light_paths as u64;
         let (pool, progress) = (self.pool.clone(), self.progress.clone());
         run_phase(pool, progress, total, || self.phase(phase))
