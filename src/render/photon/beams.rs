@@ -96,31 +96,42 @@ impl Volume {
             ends.push(found.len());
         }
         let searched = t0.elapsed();
+        // The hits in photon order, each with its beam: the photons' records are then read
+        // front to back instead of one cache miss each.
+        let pairs = &mut scratch.pairs;
+        pairs.clear();
         let mut start = 0;
-        for (b, &end) in beams.iter().zip(ends.iter()) {
-            let med = &media.media[b.medium as usize];
-            for h in &found[start..end] {
-                let vp = &self.photons[h.id as usize];
-                if vp.medium != b.medium {
-                    continue;
-                }
-                let to = vp.position - b.origin;
-                let t_c = to.dot(b.dir);
-                if !(0.0..=b.t_end).contains(&t_c) {
-                    continue;
-                }
-                let d2 = (to - b.dir * t_c).length_squared();
-                let Some(ring) = ring_at(d2, vp.radius * vp.radius) else {
-                    continue;
-                };
-                let f = med.phase(vp.wo, -b.dir);
-                hits.push(PhotonGain {
-                    id: h.id,
-                    slot: PhotonGain::slot(b.half, ring),
-                    gain: vp.throughput * f * b.flux * med.transmittance(t_c),
-                });
-            }
+        for (i, &end) in ends.iter().enumerate() {
+            pairs.extend(
+                found[start..end]
+                    .iter()
+                    .map(|h| (h.id as u64) << 32 | i as u64),
+            );
             start = end;
+        }
+        pairs.sort_unstable();
+        for &pair in pairs.iter() {
+            let (id, b) = ((pair >> 32) as u32, &beams[(pair & 0xffff_ffff) as usize]);
+            let vp = &self.photons[id as usize];
+            if vp.medium != b.medium {
+                continue;
+            }
+            let to = vp.position - b.origin;
+            let t_c = to.dot(b.dir);
+            if !(0.0..=b.t_end).contains(&t_c) {
+                continue;
+            }
+            let d2 = (to - b.dir * t_c).length_squared();
+            let Some(ring) = ring_at(d2, vp.radius * vp.radius) else {
+                continue;
+            };
+            let med = &media.media[b.medium as usize];
+            let f = med.phase(vp.wo, -b.dir);
+            hits.push(PhotonGain {
+                id,
+                slot: PhotonGain::slot(b.half, ring),
+                gain: vp.throughput * f * b.flux * med.transmittance(t_c),
+            });
         }
         searched
     }
@@ -175,6 +186,8 @@ fn spread(x: u32) -> u32 {
 pub(crate) struct BeamScratch {
     found: Vec<SegmentHit>,
     ends: Vec<usize>,
+    /// Every hit as its photon (high half) and its beam (low half).
+    pairs: Vec<u64>,
 }
 
 #[cfg(test)]
