@@ -296,7 +296,7 @@ typedef struct BpmRenderParams {
     /**
      * Initial photon radius in pixel footprints (> 0). Photons inside a surface, whose
      * neighbours within two pixels all lie on it (away from edges, corners and occluders),
-     * get twice that.
+     * get twice that, and volume photons (in a scattering medium) four times.
      */
     float radius_scale;
     /**

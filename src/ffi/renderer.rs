@@ -55,7 +55,7 @@ pub struct BpmRenderParams {
     pub rr_depth: u32,
     /// Initial photon radius in pixel footprints (> 0). Photons inside a surface, whose
     /// neighbours within two pixels all lie on it (away from edges, corners and occluders),
-    /// get twice that.
+    /// get twice that, and volume photons (in a scattering medium) four times.
     pub radius_scale: f32,
     /// Progressive radius exponent in (0, 1]; 2/3 by default.
     pub alpha: f32,
