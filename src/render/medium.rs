@@ -42,6 +42,12 @@ impl Medium {
         Vec3::new(tr(st.x, d), tr(st.y, d), tr(st.z, d))
     }
 
+    /// The one density distances are sampled with: the channels' mean extinction.
+    fn flight_density(&self) -> f32 {
+        let st = self.sigma_t();
+        (st.x + st.y + st.z) / 3.0
+    }
+
     /// Samples a free flight from a segment's start, with `u` in [0, 1).
     pub fn sample_flight(&self, t_max: f32, u: f32) -> Flight {
         if !self.scatters() {
@@ -49,8 +55,7 @@ impl Medium {
                 weight: self.transmittance(t_max),
             };
         }
-        let st = self.sigma_t();
-        let sigma = (st.x + st.y + st.z) / 3.0;
+        let sigma = self.flight_density();
         let t = -(1.0 - u).ln() / sigma;
         if t < t_max {
             // pdf(t) = sigma exp(-sigma t)
@@ -80,8 +85,7 @@ impl Medium {
         if !self.scatters() {
             return None;
         }
-        let st = self.sigma_t();
-        let sigma = (st.x + st.y + st.z) / 3.0;
+        let sigma = self.flight_density();
         // The chance of an event before t_max, 1 - exp(-sigma t_max), kept accurate when small.
         let inside = -(-sigma * t_max).exp_m1();
         if inside.is_nan() || inside <= 0.0 {

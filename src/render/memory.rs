@@ -34,16 +34,16 @@ use std::mem::size_of;
 /// Store bytes per photon, build scratch included (the hash tree holds about 34 and the
 /// hashed grid about 68 once built).
 pub const STORE_BYTES_PER_PHOTON: u64 = 128;
-/// The light pass's running sums of one surface photon: per half of the light paths and per
-/// kernel ring, a gain and a count.
-pub const SURFACE_SUM_BYTES: u64 = 6 * (12 + 4);
+/// The light pass's running sums of one surface or volume photon: per half of the light paths
+/// and per kernel ring, a gain and a count.
+pub const RING_SUM_BYTES: u64 = 6 * (12 + 4);
 /// What finding the photons near an edge costs per photon: its index in the pixel lists, its
 /// walls, its flags, and its global index and copied centre and radius for the edge store.
 pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16 + 4;
 /// A volume photon's bytes: the record (twice, while the chunks are merged), its centre and
 /// radius, its share of the volume store, and its sums per half and ring.
 pub const VOLUME_BYTES_PER_SAMPLE: u64 =
-    2 * size_of::<VolumePhoton>() as u64 + 16 + STORE_BYTES_PER_PHOTON + SURFACE_SUM_BYTES;
+    2 * size_of::<VolumePhoton>() as u64 + 16 + STORE_BYTES_PER_PHOTON + RING_SUM_BYTES;
 /// Light hits that gather, per light path.
 pub const GATHERS_PER_LIGHT_PATH: u64 = 4;
 /// Pixel gains per camera sample of the path tracer (one per vertex of a few bounces).
@@ -81,7 +81,7 @@ pub fn phase_bytes(
         + size_of::<GatherPhoton>() as u64
         + 2 * STORE_BYTES_PER_PHOTON
         + EDGE_BYTES_PER_PHOTON
-        + SURFACE_SUM_BYTES
+        + RING_SUM_BYTES
         + 2 * gain * params.direct_samples.max(1) as u64
         + volume;
     // Photons inside a surface may have the larger radius.

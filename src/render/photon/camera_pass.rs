@@ -37,7 +37,7 @@ pub(crate) struct CameraPhoton {
 }
 
 /// The phase's surface photons, their centres and radii in step.
-#[derive(Default)]
+#[derive(Clone, Default)]
 pub(crate) struct SurfacePhotons {
     pub photons: Vec<CameraPhoton>,
     pub centers: Vec<[f32; 3]>,
@@ -103,12 +103,6 @@ struct CameraVertices<'a> {
     params: &'a RenderParams,
     /// This phase's radius factor, `phase^((alpha - 1) / 2)`.
     shrink: f32,
-    /// [`RenderParams::volume_radius_scale`].
-    volume_scale: f32,
-    /// Camera samples per pixel in all, and per sample that leaves photons (whose
-    /// throughput is scaled by it, since they stand for that many).
-    samples: u32,
-    per_photon_sample: u32,
     surface: SurfacePhotons,
     volume: Vec<VolumePhoton>,
 }
@@ -117,6 +111,12 @@ impl CameraVertices<'_> {
     /// The integration radius of a photon at path length `length` from the camera.
     fn radius(&self, length: f32) -> f32 {
         (self.params.radius_scale * self.scene.camera.footprint(length) * self.shrink).max(1e-30)
+    }
+
+    /// The camera samples a sample that leaves photons stands for
+    /// ([`RenderParams::direct_samples`]): its photons' throughput is scaled by it.
+    fn per_photon_sample(&self) -> f32 {
+        self.params.direct_samples.max(1) as f32
     }
 }
 
@@ -170,8 +170,8 @@ impl Handler for CameraVertices<'_> {
                 wo: -d,
                 medium: path.medium.unwrap_or(0),
                 pixel: path.state.pixel,
-                throughput: path.weight * w * self.per_photon_sample as f32,
-                radius: self.radius(path.state.length + t) * self.volume_scale,
+                throughput: path.weight * w * self.per_photon_sample(),
+                radius: self.radius(path.state.length + t) * self.params.volume_radius_scale,
             });
         }
     }
@@ -207,8 +207,8 @@ impl Handler for CameraVertices<'_> {
                 path.state.eta_scale *= eta_factor(&m.bsdf, wo, s.wi);
                 // Specular chains (light guides, glass) end by Russian roulette.
                 if v.depth + 1 >= self.params.rr_depth {
-                    let relative =
-                        path.weight.max_element() * self.samples as f32 * path.state.eta_scale;
+                    let samples = self.params.camera_samples_per_pixel() as f32;
+                    let relative = path.weight.max_element() * samples * path.state.eta_scale;
                     if !roulette(&mut path.weight, relative, &mut path.rng) {
                         return;
                     }
@@ -252,7 +252,7 @@ impl Handler for CameraVertices<'_> {
             wo,
             bsdf: m.bsdf,
             pixel: path.state.pixel,
-            throughput: path.weight * self.per_photon_sample as f32,
+            throughput: path.weight * self.per_photon_sample(),
         };
         self.surface.push(photon, p, self.radius(path.state.length));
     }
@@ -297,9 +297,6 @@ pub(crate) fn camera_pass(
                 scene,
                 params,
                 shrink,
-                volume_scale: params.volume_radius_scale,
-                samples,
-                per_photon_sample,
                 surface: SurfacePhotons::default(),
                 volume: Vec::new(),
             };

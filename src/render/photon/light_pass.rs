@@ -588,6 +588,12 @@ mod tests {
 
     /// Photon 0 on the floor's lit side (pixel 0), photon 1 at the same place but on the
     /// floor's other side (pixel 1).
+    /// One photon map of `surface`, taken in an image of `width` x 1 pixels.
+    fn map_of(surface: &SurfacePhotons, width: u32) -> PhotonMap {
+        let limits = SurfaceLimits::of(surface, (width, 1));
+        PhotonMap::build(surface, limits, &StoreParams::default(), 1, false).unwrap()
+    }
+
     fn photons() -> SurfacePhotons {
         let mut s = SurfacePhotons::default();
         for (pixel, n) in [(0u32, Vec3::Z), (1, Vec3::NEG_Z)] {
@@ -618,14 +624,7 @@ mod tests {
             ..RenderParams::default()
         };
         let surface = photons();
-        let map = PhotonMap::build(
-            &surface,
-            SurfaceLimits::of(&surface, (2, 1)),
-            &StoreParams::default(),
-            1,
-            false,
-        )
-        .unwrap();
+        let map = map_of(&surface, 2);
         let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
         let maps = PhaseMaps {
             photons: &surface,
@@ -683,14 +682,7 @@ mod tests {
         let mut floor = surface.photons[0];
         floor.pixel = 2;
         surface.push(floor, Vec3::new(1.5, 0.0, 0.0), 0.25);
-        let map = PhotonMap::build(
-            &surface,
-            SurfaceLimits::of(&surface, (3, 1)),
-            &StoreParams::default(),
-            1,
-            false,
-        )
-        .unwrap();
+        let map = map_of(&surface, 3);
         let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
         let maps = PhaseMaps {
             photons: &surface,

@@ -609,11 +609,7 @@ mod tests {
         for (i, &inside) in limits.interior.iter().enumerate() {
             assert_eq!(inside, i % 8 <= 4, "photon {i}");
         }
-        let mut widened = SurfacePhotons {
-            photons: photons.photons.clone(),
-            centers: photons.centers.clone(),
-            radii: photons.radii.clone(),
-        };
+        let mut widened = photons.clone();
         widen_interior(&mut widened, &limits, 2.0);
         for (i, &r) in widened.radii.iter().enumerate() {
             assert_eq!(r, if i % 8 <= 4 { 1.0 } else { 0.5 }, "photon {i}");
@@ -683,22 +679,11 @@ mod tests {
     fn grouped_maps_answer_with_global_ids_from_the_hit_material_only() {
         let photons = grid(10, |i| (i % 2) as u32);
         let params = StoreParams::default();
-        let one = PhotonMap::build(
-            &photons,
-            SurfaceLimits::of(&photons, (10, 1)),
-            &params,
-            3,
-            false,
-        )
-        .unwrap();
-        let grouped = PhotonMap::build(
-            &photons,
-            SurfaceLimits::of(&photons, (10, 1)),
-            &params,
-            3,
-            true,
-        )
-        .unwrap();
+        let build = |grouped| {
+            let limits = SurfaceLimits::of(&photons, (10, 1));
+            PhotonMap::build(&photons, limits, &params, 3, grouped).unwrap()
+        };
+        let (one, grouped) = (build(false), build(true));
         let (mut found, mut local) = (Vec::new(), Vec::new());
         one.query(0, Vec3::new(4.5, 0.0, 0.0), &mut found, &mut local);
         found.sort_unstable();

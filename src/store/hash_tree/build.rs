@@ -5,9 +5,9 @@
 //!    with a parallel radix sort ([`super::sort`]), every kd node is a run of photons sharing
 //!    a key prefix, and a node splits where the next bit turns to 1. A node with at most
 //!    `leaf_size` photons (or at the deepest level) is a leaf, cut into chunks of up to 8
-//!    consecutive photons. Consecutive photons follow the
-//!    split path, so each chunk is spatially tight. Empty halves are simply absent (the paper's
-//!    case 1). Leaf counters per depth come out of this pass.
+//!    consecutive photons. Consecutive photons follow the split path, so each chunk is
+//!    spatially tight. Empty halves are simply absent (the paper's case 1). Leaf counters per
+//!    depth come out of this pass.
 //! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
 //! 4. Levels: a table for node `N` is laid on a depth below `N`, no deeper than
 //!    `max_table_depth`, chosen by `level_rule` from counters per depth of `N`'s subtree: kd
