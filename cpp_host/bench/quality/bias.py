@@ -35,8 +35,7 @@ def main():
              "rows, left to right, top to bottom; those darker than 5% of the mean are left out of the "
              "worst.", "",
              "| set | flags | CPU s | mean error | worst region | RMSE | regions |", "|---|---|---|---|---|---|---|"]
-    for item in args.set:
-        label, flags = item.split("=", 1)
+    for label, flags in run.parse_sets(args.set):
         imgs, cpu = [], 0.0
         for seed in (31, 32):
             path = os.path.join(outdir, f"{label.replace(' ', '_')}_seed{seed}.pfm")
@@ -56,10 +55,7 @@ def main():
                      f"{worst[0] * 100:+.1f}% +- {worst[1] * 100:.1f} | {rmse:.4f} | " +
                      " ".join(f"{e * 100:+.0f}" for e, _ in regs) + " |")
         print(lines[-1], flush=True)
-    lines.append("")
-    with open(os.path.join(outdir, "bias.md"), "w") as f:
-        f.write("\n".join(lines))
-    print("\n".join(lines))
+    run.write_report(outdir, "bias.md", lines)
 
 
 if __name__ == "__main__":

@@ -64,10 +64,7 @@ def main():
     for label, m in sets:
         e = [im[m].mean() / ref[m].mean() - 1 for im in imgs]
         lines.append(f"| {label} | {int(m.sum())} | {50 * (e[0] + e[1]):+.2f}% +- {50 * abs(e[0] - e[1]):.2f} |")
-    lines.append("")
-    with open(os.path.join(outdir, "edges.md"), "w") as f:
-        f.write("\n".join(lines))
-    print("\n".join(lines))
+    run.write_report(outdir, "edges.md", lines)
 
 
 if __name__ == "__main__":

@@ -336,11 +336,19 @@ def reference(runner, scene, args):
     return ref, floor, halves
 
 
+def write_report(outdir, name, lines):
+    """Writes the Markdown `lines` (and a closing empty line) to OUTDIR/NAME and prints them."""
+    text = "\n".join(lines + [""])
+    with open(os.path.join(outdir, name), "w") as f:
+        f.write(text)
+    print(text)
+
+
 def parse_sets(items):
     sets = []
     for it in items:
         if "=" not in it:
-            sys.exit(f"quality: a bpm flag set is LABEL=FLAGS, not '{it}'")
+            sys.exit(f"quality: expected LABEL=FLAGS (or LABEL=PATH for a build), not '{it}'")
         label, flags = it.split("=", 1)
         sets.append((label.strip(), flags.strip()))
     return sets
@@ -562,10 +570,8 @@ def verify(runner, scene, args):
             worst = max(worst, abs(e))
     rmse = float(np.sqrt(np.mean((bpm - ref) ** 2)))
     lines += ["", f"Worst region {worst * 100:.2f}%. RMSE between the two images {rmse:.4f}; "
-              f"the reference's own RMSE {floor:.4f}.", ""]
-    with open(os.path.join(outdir, "verify.md"), "w") as f:
-        f.write("\n".join(lines))
-    print("\n".join(lines))
+              f"the reference's own RMSE {floor:.4f}."]
+    write_report(outdir, "verify.md", lines)
 
 
 def main():

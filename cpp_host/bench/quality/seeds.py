@@ -27,8 +27,8 @@ def main():
     p.add_argument("--build", action="append", default=[], metavar="LABEL=PATH")
     p.add_argument("--set", action="append", default=[], metavar="LABEL=FLAGS")
     args = p.parse_args()
-    builds = [b.split("=", 1) for b in args.build] or [["bpm-render", args.bpm_render]]
-    sets = [s.split("=", 1) for s in args.set] or [["defaults", ""]]
+    builds = run.parse_sets(args.build) or [("bpm-render", args.bpm_render)]
+    sets = run.parse_sets(args.set) or [("defaults", "")]
     seeds = [int(s) for s in args.seeds.split(",")]
     _, r, scene, ref, outdir = run.tool_setup(args, "seeds")
     import numpy as np
@@ -53,10 +53,7 @@ def main():
             lines.append(f"| {blabel} | {slabel} `{flags}` | {cpu / len(seeds):.1f} | {e.mean():.5f} | "
                          f"{se:.5f} | {', '.join(f'{x:.4f}' for x in e)} |")
             print(lines[-1], flush=True)
-    lines.append("")
-    with open(os.path.join(outdir, "seeds.md"), "w") as f:
-        f.write("\n".join(lines))
-    print("\n".join(lines))
+    run.write_report(outdir, "seeds.md", lines)
 
 
 if __name__ == "__main__":
