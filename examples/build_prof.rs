@@ -51,6 +51,8 @@ fn main() {
     // CPU seconds (user + sys) of the process: on a shared machine they count the work, not
     // the time other tenants took.
     let mut best_cpu = vec![f64::INFINITY; kinds.len() * threads.len()];
+    // The structure's fingerprint, to check that a faster build builds the same store.
+    let mut digest = vec![0u64; kinds.len()];
     for _ in 0..reps {
         for (k, &kind) in kinds.iter().enumerate() {
             for (j, &t) in threads.iter().enumerate() {
@@ -61,7 +63,7 @@ fn main() {
                 let (start, cpu0) = (Instant::now(), cpu_seconds());
                 let s = build_store(&centers, &radii, &params).unwrap();
                 let (e, c) = (start.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
-                std::hint::black_box(&s);
+                digest[k] = s.stats().digest;
                 let b = &mut best[k * threads.len() + j];
                 *b = b.min(e);
                 let b = &mut best_cpu[k * threads.len() + j];
@@ -74,11 +76,12 @@ fn main() {
         for (j, &t) in threads.iter().enumerate() {
             let b = best[k * threads.len() + j];
             println!(
-                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count), CPU {:8.2} ms",
+                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count), CPU {:8.2} ms, digest {:016x}",
                 kind.name(),
                 b * 1e3,
                 one / b,
-                best_cpu[k * threads.len() + j] * 1e3
+                best_cpu[k * threads.len() + j] * 1e3,
+                digest[k]
             );
         }
     }

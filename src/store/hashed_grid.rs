@@ -11,7 +11,7 @@ use super::scratch::with_mailbox;
 use super::{
     digest_words, vec_bytes, Input, PhotonSoa, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
-use crate::geom::{Aabb, Segment, SegmentHit};
+use crate::geom::{per_axis, Aabb, Segment, SegmentHit};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -150,7 +150,7 @@ impl HashedGrid {
     #[inline(always)]
     fn cell_of(&self, p: Vec3) -> [u32; 3] {
         let g = (p - self.bounds.min) * self.inv_cell;
-        [0, 1, 2].map(|a| (g[a].max(0.0) as u32).min(self.res[a] - 1))
+        per_axis(|a| (g[a].max(0.0) as u32).min(self.res[a] - 1))
     }
 
     #[inline(always)]

@@ -275,16 +275,12 @@ pub(crate) fn validate<'a>(
             "grid_cell_scale must be finite and > 0",
         ));
     }
-    if let Some(i) = centers
-        .par_iter()
-        .position_first(|c| !c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD))
-    {
+    if let Some(i) = first_failing(centers, |c| {
+        !c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD)
+    }) {
         return Err(BuildError::NonFiniteCenter(i));
     }
-    if let Some(i) = radii
-        .par_iter()
-        .position_first(|r| !(r.is_finite() && *r > 0.0 && *r <= MAX_COORD))
-    {
+    if let Some(i) = first_failing(radii, |r| !(r.is_finite() && *r > 0.0 && *r <= MAX_COORD)) {
         return Err(BuildError::InvalidRadius(i));
     }
     // Bounds without margin first, then the margin relative to their extent.
@@ -315,6 +311,18 @@ pub(crate) fn validate<'a>(
         bounds,
         margin,
     })
+}
+
+/// The first index where `bad` holds, checked in parallel chunks. Rayon's `position_first`
+/// synchronises per item, which cost the builds a sixth of their time at phase sizes; a valid
+/// input (the usual case) is read once either way.
+fn first_failing<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Option<usize> {
+    use rayon::prelude::*;
+    const CHUNK: usize = 4096;
+    v.par_chunks(CHUNK)
+        .enumerate()
+        .filter_map(|(k, c)| c.iter().position(&bad).map(|i| k * CHUNK + i))
+        .min()
 }
 
 /// Tells segments whose f64 rounding may reach beyond the pruning margin of a store (coordinates

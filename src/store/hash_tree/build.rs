@@ -40,7 +40,7 @@ use super::refs::{self, Frame, RefBlock, MAX_LEAF, REFS};
 use super::sort;
 use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
-use crate::geom::Aabb;
+use crate::geom::{per_axis, Aabb};
 use crate::store::{Input, LevelRule, PhotonBlocks, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -136,7 +136,7 @@ impl Plan {
         ];
         Frame {
             scale: self.scale(levels),
-            origin: [0, 1, 2].map(|a| (self.origin[a] + local[a]) as f32),
+            origin: per_axis(|a| (self.origin[a] + local[a]) as f32),
             inv_cells: [1.0; 3],
         }
     }
@@ -151,7 +151,7 @@ impl Plan {
     }
 
     fn key(&self, cell: [u32; 3]) -> u32 {
-        let l = [0, 1, 2].map(|a| cell[a] - self.origin[a]);
+        let l = per_axis(|a| cell[a] - self.origin[a]);
         l[0] | l[1] << self.delta[0] | l[2] << (self.delta[0] + self.delta[1])
     }
 }
@@ -197,7 +197,7 @@ impl Planner<'_> {
         // them would go to the overflow list instead.
         let refs_at = |rel: usize, stride: usize| -> (u64, u64) {
             let delta = self.levels.delta(dn, dn + rel);
-            let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
+            let origin = per_axis(|a| origin_cell[a] << delta[a]);
             subtree_leaves
                 .iter()
                 .step_by(stride)
@@ -243,7 +243,7 @@ impl Planner<'_> {
         };
         let depth = dn + best;
         let delta = self.levels.delta(dn, depth);
-        let origin = [0, 1, 2].map(|a| origin_cell[a] << delta[a]);
+        let origin = per_axis(|a| origin_cell[a] << delta[a]);
         let id = self.plans.len() as u32;
         self.plans.push(Plan {
             depth,

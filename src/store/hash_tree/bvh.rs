@@ -134,6 +134,44 @@ enum Item {
     Chunks(u32, u32),
 }
 
+/// A list of at most `WIDTH` items, kept inline: the builder makes several per node, and as
+/// heap lists they took a third of its time.
+#[derive(Clone, Copy)]
+struct Few<T: Copy> {
+    len: usize,
+    items: [T; WIDTH],
+}
+
+impl<T: Copy> Few<T> {
+    fn new(fill: T) -> Self {
+        Few {
+            len: 0,
+            items: [fill; WIDTH],
+        }
+    }
+
+    fn push(&mut self, t: T) {
+        self.items[self.len] = t;
+        self.len += 1;
+    }
+
+    /// Removes item `k`, putting the last one in its place (as `Vec::swap_remove`).
+    fn swap_remove(&mut self, k: usize) -> T {
+        let t = self.items[k];
+        self.len -= 1;
+        self.items[k] = self.items[self.len];
+        t
+    }
+
+    fn as_slice(&self) -> &[T] {
+        &self.items[..self.len]
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [T] {
+        &mut self.items[..self.len]
+    }
+}
+
 /// The kd-tree as the wide builder sees it.
 pub struct KdView<'a> {
     /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of any
@@ -185,25 +223,28 @@ impl KdView<'_> {
     }
 
     /// The items an item opens into; `None` for a single chunk.
-    fn open(&self, it: Item) -> Option<Vec<Item>> {
+    fn open(&self, it: Item) -> Option<Few<Item>> {
+        let mut out = Few::new(Item::Chunks(0, 0));
         match it {
-            Item::Node(i) => Some(match (self.children)(i) {
-                Some(c) => c.iter().flatten().map(|&c| self.item(c)).collect(),
+            Item::Node(i) => match (self.children)(i) {
+                Some(c) => c.iter().flatten().for_each(|&c| out.push(self.item(c))),
                 None => {
                     let (f, n) = (self.chunks)(i);
-                    vec![Item::Chunks(f, n)]
+                    out.push(Item::Chunks(f, n));
                 }
-            }),
-            Item::Chunks(_, 1) => None,
+            },
+            Item::Chunks(_, 1) => return None,
             Item::Chunks(f, n) => {
                 if n as usize <= WIDTH {
-                    Some((f..f + n).map(|c| Item::Chunks(c, 1)).collect())
+                    (f..f + n).for_each(|c| out.push(Item::Chunks(c, 1)));
                 } else {
                     let h = n / 2;
-                    Some(vec![Item::Chunks(f, h), Item::Chunks(f + h, n - h)])
+                    out.push(Item::Chunks(f, h));
+                    out.push(Item::Chunks(f + h, n - h));
                 }
             }
         }
+        Some(out)
     }
 }
 
@@ -212,11 +253,11 @@ pub fn build(view: &KdView, root: u32) -> Vec<WideNode> {
     let mut nodes = Vec::new();
     let mut it = Item::Node(root);
     // A root that is one chunk, or a chain of single children, still gets a node.
-    while let Some(mut o) = view.open(it) {
-        if o.len() != 1 {
+    while let Some(o) = view.open(it) {
+        if o.len != 1 {
             break;
         }
-        it = o.pop().expect("one item");
+        it = o.items[0];
     }
     emit(view, it, &mut nodes);
     nodes.shrink_to_fit();
@@ -227,19 +268,23 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
     let id = nodes.len() as u32;
     nodes.push(WideNode::new(&[]));
     // Open the item with the largest bounds until eight children (or nothing opens).
-    let mut items: Vec<(Item, Aabb)> = match view.open(top) {
-        Some(o) => o.into_iter().map(|i| (i, view.bounds(i))).collect(),
-        None => vec![(top, view.bounds(top))],
-    };
+    let mut items = Few::new((Item::Chunks(0, 0), Aabb::EMPTY));
+    match view.open(top) {
+        Some(o) => o
+            .as_slice()
+            .iter()
+            .for_each(|&i| items.push((i, view.bounds(i)))),
+        None => items.push((top, view.bounds(top))),
+    }
     loop {
         let mut best: Option<(usize, f32)> = None;
-        for (k, (it, b)) in items.iter().enumerate() {
+        for (k, (it, b)) in items.as_slice().iter().enumerate() {
             if best.is_some_and(|x| x.1 >= area(b)) {
                 continue;
             }
             if view
                 .opens_into(*it)
-                .is_some_and(|n| items.len() - 1 + n <= WIDTH)
+                .is_some_and(|n| items.len - 1 + n <= WIDTH)
             {
                 best = Some((k, area(b)));
             }
@@ -247,19 +292,21 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
         let Some((k, _)) = best else { break };
         let (it, _) = items.swap_remove(k);
         let opened = view.open(it).expect("it opens");
-        items.extend(opened.into_iter().map(|i| (i, view.bounds(i))));
+        for &i in opened.as_slice() {
+            items.push((i, view.bounds(i)));
+        }
     }
     // Runs of at most eight chunks that did not open share leaf-only nodes, packed first fit
     // by decreasing length: fewer, fuller nodes.
-    let mut children = Vec::with_capacity(WIDTH);
-    let mut runs: Vec<(u32, u32)> = Vec::new();
-    let mut large = Vec::new();
-    for (it, b) in items {
+    let mut children = Few::new((Aabb::EMPTY, NO_CHILD, false));
+    let mut runs = Few::new((0u32, 0u32));
+    let mut large = Few::new((0usize, Item::Chunks(0, 0)));
+    for &(it, b) in items.as_slice() {
         match it {
             Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], true)),
             Item::Chunks(f, n) if n as usize <= WIDTH => runs.push((f, n)),
             Item::Node(i) if (view.chunks)(i).1 >= PARALLEL_CHUNKS => {
-                large.push((children.len(), it));
+                large.push((children.len, it));
                 children.push((b, NO_CHILD, false));
             }
             _ => {
@@ -271,48 +318,56 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
     // Large subtrees are built in parallel, each into its own list, then appended. Which
     // subtrees those are depends on their size only, so the tree is the same for any thread
     // count.
-    let built: Vec<Vec<WideNode>> = large
-        .par_iter()
-        .map(|&(_, it)| {
-            let mut sub = Vec::new();
-            emit(view, it, &mut sub);
-            sub
-        })
-        .collect();
-    for (&(slot, _), sub) in large.iter().zip(built) {
-        let offset = nodes.len() as u32;
-        children[slot].1 = offset;
-        nodes.extend(sub.into_iter().map(|n| n.moved_by(offset)));
-    }
-    runs.sort_by_key(|r| std::cmp::Reverse(r.1));
-    let mut bins: Vec<Vec<u32>> = Vec::new();
-    for (f, n) in runs {
-        let bin = match bins.iter_mut().find(|b| b.len() + n as usize <= WIDTH) {
-            Some(b) => b,
-            None => {
-                bins.push(Vec::with_capacity(WIDTH));
-                bins.last_mut().expect("pushed")
-            }
-        };
-        bin.extend(f..f + n);
-    }
-    for bin in bins {
-        let leaves: Vec<(Aabb, u32, bool)> = bin
-            .iter()
-            .map(|&c| {
-                (
-                    view.chunk_bounds[c as usize],
-                    view.chunk_refs[c as usize],
-                    true,
-                )
+    if large.len > 0 {
+        let built: Vec<Vec<WideNode>> = large
+            .as_slice()
+            .par_iter()
+            .map(|&(_, it)| {
+                let mut sub = Vec::new();
+                emit(view, it, &mut sub);
+                sub
             })
             .collect();
-        let node = WideNode::new(&leaves);
-        let b = leaves.iter().fold(Aabb::EMPTY, |a, l| a.union(&l.0));
+        for (&(slot, _), sub) in large.as_slice().iter().zip(built) {
+            let offset = nodes.len() as u32;
+            children.items[slot].1 = offset;
+            nodes.extend(sub.into_iter().map(|n| n.moved_by(offset)));
+        }
+    }
+    runs.as_mut_slice().sort_by_key(|r| std::cmp::Reverse(r.1));
+    let mut bins = Few::new(Few::new(0u32));
+    for &(f, n) in runs.as_slice() {
+        let k = match bins
+            .as_slice()
+            .iter()
+            .position(|b| b.len + n as usize <= WIDTH)
+        {
+            Some(k) => k,
+            None => {
+                bins.push(Few::new(0));
+                bins.len - 1
+            }
+        };
+        (f..f + n).for_each(|c| bins.items[k].push(c));
+    }
+    for bin in bins.as_slice() {
+        let mut leaves = Few::new((Aabb::EMPTY, 0, true));
+        for &c in bin.as_slice() {
+            leaves.push((
+                view.chunk_bounds[c as usize],
+                view.chunk_refs[c as usize],
+                true,
+            ));
+        }
+        let node = WideNode::new(leaves.as_slice());
+        let b = leaves
+            .as_slice()
+            .iter()
+            .fold(Aabb::EMPTY, |a, l| a.union(&l.0));
         children.push((b, nodes.len() as u32, false));
         nodes.push(node);
     }
-    nodes[id as usize] = WideNode::new(&children);
+    nodes[id as usize] = WideNode::new(children.as_slice());
     id
 }
 

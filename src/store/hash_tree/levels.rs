@@ -7,7 +7,7 @@
 //! scaling by a power of two is exact, the cell at a deeper level always lies inside the cell at
 //! a shallower one, bit for bit.
 
-use crate::geom::Aabb;
+use crate::geom::{per_axis, Aabb};
 use glam::Vec3;
 
 /// Deepest kd level (the split path of a photon is a 60-bit key).
@@ -99,7 +99,7 @@ impl Levels {
     #[cfg(test)]
     pub fn cell(&self, u: Vec3, depth: usize) -> [u32; 3] {
         let b = self.bits[depth];
-        [0, 1, 2].map(|a| {
+        per_axis(|a| {
             let g = u[a] * (1u32 << b[a]) as f32;
             (g.max(0.0) as u32).min((1u32 << b[a]) - 1)
         })
@@ -111,14 +111,14 @@ impl Levels {
     #[inline(always)]
     pub fn deep_cell(&self, u: Vec3) -> [u64; 3] {
         let b = self.bits[MAX_DEPTH];
-        [0, 1, 2].map(|a| (u[a] * (1u64 << b[a]) as f32).max(0.0) as u64)
+        per_axis(|a| (u[a] * (1u64 << b[a]) as f32).max(0.0) as u64)
     }
 
     /// [`Levels::cell`] at `depth` of a [`Levels::deep_cell`].
     #[inline(always)]
     pub fn cell_of_deep(&self, deep: [u64; 3], depth: usize) -> [u32; 3] {
         let (full, b) = (self.bits[MAX_DEPTH], self.bits[depth]);
-        [0, 1, 2].map(|a| (deep[a] >> (full[a] - b[a])).min((1u64 << b[a]) - 1) as u32)
+        per_axis(|a| (deep[a] >> (full[a] - b[a])).min((1u64 << b[a]) - 1) as u32)
     }
 
     /// The photon's split path: bit `63 - d` says on which side of the split at depth `d` the
@@ -139,9 +139,11 @@ impl Levels {
     fn deepest_cell(&self, c: Vec3) -> [u64; 3] {
         let u = (c.as_dvec3() - self.min.as_dvec3()) * self.inv_ext.as_dvec3();
         let full = self.bits[MAX_DEPTH];
-        [0, 1, 2].map(|a| {
-            let n = 1u64 << full[a];
-            ((u[a] * n as f64).max(0.0) as u64).min(n - 1)
+        // Through i64 (one conversion instruction; u64 takes a branch): cells stay below 2^24,
+        // and negative, NaN and huge values clamp as before.
+        per_axis(|a| {
+            let n = 1i64 << full[a];
+            ((u[a] * n as f64) as i64).clamp(0, n - 1) as u64
         })
     }
 
@@ -177,7 +179,7 @@ impl Levels {
 
     /// Extra splits per axis from `from` down to `to`.
     pub fn delta(&self, from: usize, to: usize) -> [u8; 3] {
-        [0, 1, 2].map(|a| self.bits[to][a] - self.bits[from][a])
+        per_axis(|a| self.bits[to][a] - self.bits[from][a])
     }
 }
 

@@ -41,7 +41,7 @@ mod table;
 use super::{
     digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
-use crate::geom::{Aabb, LocalSegment, Segment, SegmentHit};
+use crate::geom::{per_axis, Aabb, LocalSegment, Segment, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
 use refs::{unpack, Frame, RefBlock, NO_LEAF};
@@ -115,7 +115,7 @@ impl HashTree {
 
     #[inline(always)]
     fn local_key(&self, t: &Table, cell: [u32; 3]) -> u32 {
-        let l = [0, 1, 2].map(|a| cell[a].wrapping_sub(t.origin[a]));
+        let l = per_axis(|a| cell[a].wrapping_sub(t.origin[a]));
         l[0] | l[1] << t.shift_y | l[2] << t.shift_z
     }
 
@@ -198,8 +198,7 @@ impl PhotonStore for HashTree {
                     out,
                 );
             }
-            let cell =
-                [0, 1, 2].map(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
+            let cell = per_axis(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => return,
                 Some(Value::Blocks(first, end)) => {

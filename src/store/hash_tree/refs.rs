@@ -8,6 +8,7 @@
 //! 8 bits per axis in the cell's frame, rounded outwards: 10 bytes a reference instead of 28
 //! for f32 bounds, and sixteen are tested with one 16-lane byte comparison per bound.
 
+use crate::geom::per_axis;
 use glam::Vec3;
 use wide::u8x16;
 
@@ -52,7 +53,7 @@ impl Frame {
     /// `q(a) <= q(b)`; a point inside the frame is never clamped.
     #[inline(always)]
     pub fn quantise(&self, u: Vec3) -> [u8; 3] {
-        [0, 1, 2].map(|a| {
+        per_axis(|a| {
             (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS)
                 .floor()
                 .clamp(0.0, STEPS - 1.0) as u8
