@@ -36,7 +36,7 @@ use std::mem::size_of;
 pub const STORE_BYTES_PER_PHOTON: u64 = 128;
 /// The light pass's running sums of one surface or volume photon: per half of the light paths
 /// and per kernel ring, a gain and a count.
-pub const RING_SUM_BYTES: u64 = 6 * (12 + 4);
+pub const RING_SUM_BYTES: u64 = 2 * crate::render::photon::photon_map::RING_COUNT as u64 * (12 + 4);
 /// What finding the photons near an edge costs per photon: its index in the pixel lists, its
 /// walls, its flags, and its global index and copied centre and radius for the edge store.
 pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16 + 4;

@@ -276,16 +276,18 @@ impl PhotonBlocks {
                 next[b] += 1;
             }
         }
+        // Each block is made whole by one task and written once: filling preset lists would
+        // first touch every page on one thread (a quarter of the layout's time at 1M photons).
         let mut pb = PhotonBlocks {
-            blocks: vec![PhotonBlock::EMPTY; blocks],
-            ids: vec![[u32::MAX; LANES]; blocks],
+            blocks: Vec::new(),
+            ids: Vec::new(),
             photons: order.len(),
         };
-        pb.blocks
-            .par_iter_mut()
-            .zip(pb.ids.par_iter_mut())
-            .enumerate()
-            .for_each(|(b, (block, ids))| {
+        (0..blocks)
+            .into_par_iter()
+            .map(|b| {
+                let mut block = PhotonBlock::EMPTY;
+                let mut ids = [u32::MAX; LANES];
                 let (lo, hi) = (b * LANES, (b + 1) * LANES);
                 for &r in &touching[row[b] as usize..row[b + 1] as usize] {
                     let (start, len) = (runs[r as usize].0 as usize, runs[r as usize].1 as usize);
@@ -301,7 +303,9 @@ impl PhotonBlocks {
                         ids[lane] = order[k];
                     }
                 }
-            });
+                (block, ids)
+            })
+            .unzip_into_vecs(&mut pb.blocks, &mut pb.ids);
         (pb, firsts)
     }
 

@@ -370,7 +370,9 @@ pub(crate) const KERNEL_FLATNESS: f32 = 0.25;
 /// so that where light is plentiful the kernel is smaller than small features (extraction
 /// dots, caustics, the corners of a room), and where it is scarce the full radius keeps the
 /// variance down.
-pub(crate) const RINGS: [f32; 3] = [0.25, 0.5, 1.0];
+pub(crate) const RINGS: [f32; RING_COUNT] = [0.25, 0.5, 1.0];
+/// Kernel rings per photon (the last is the full radius).
+pub(crate) const RING_COUNT: usize = 3;
 
 impl GatherPhoton {
     /// The innermost ring (index into [`RINGS`]) holding a hit at `p`, or `None` when the hit
@@ -407,18 +409,18 @@ impl GatherPhoton {
 
 /// The ring a photon's estimate uses, from its hits per ring: the smallest whose disc holds
 /// at least `wanted` hits (the full radius when none does, or when `wanted` is 0).
-pub(crate) fn chosen_ring(hits: [u32; 3], wanted: u32) -> usize {
+pub(crate) fn chosen_ring(hits: [u32; RING_COUNT], wanted: u32) -> usize {
     if wanted == 0 {
-        return 2;
+        return RING_COUNT - 1;
     }
     let mut inside = 0;
-    for (ring, h) in hits.iter().enumerate().take(2) {
+    for (ring, h) in hits.iter().enumerate().take(RING_COUNT - 1) {
         inside += h;
         if inside >= wanted {
             return ring;
         }
     }
-    2
+    RING_COUNT - 1
 }
 
 /// A gather record's response to light arriving from `wi`.

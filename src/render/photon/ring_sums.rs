@@ -2,11 +2,11 @@
 //! and the adaptive estimate made from them once the phase's hits are all in. Surface photons
 //! (discs) and volume photons (balls met by beams) share it.
 
-use super::photon_map::{chosen_ring, RINGS};
+use super::photon_map::{chosen_ring, RINGS, RING_COUNT};
 use glam::Vec3;
 
 /// What a light hit gives a photon: its share before the kernel, and where it is summed:
-/// `3 * half + ring`, with the innermost kernel ring holding the hit.
+/// `RING_COUNT * half + ring`, with the innermost kernel ring holding the hit.
 pub(crate) struct PhotonGain {
     pub id: u32,
     pub slot: u32,
@@ -16,21 +16,21 @@ pub(crate) struct PhotonGain {
 impl PhotonGain {
     /// The slot of a hit in `ring` from the light paths of `half`.
     pub fn slot(half: u32, ring: usize) -> u32 {
-        3 * half + ring as u32
+        (RING_COUNT as u32) * half + ring as u32
     }
 }
 
 /// Every photon's hits so far, per half of the light paths and per kernel ring.
 pub(crate) struct RingSums {
-    sums: Vec<[Vec3; 6]>,
-    counts: Vec<[u32; 6]>,
+    sums: Vec<[Vec3; 2 * RING_COUNT]>,
+    counts: Vec<[u32; 2 * RING_COUNT]>,
 }
 
 impl RingSums {
     pub fn new(photons: usize) -> RingSums {
         RingSums {
-            sums: vec![[Vec3::ZERO; 6]; photons],
-            counts: vec![[0; 6]; photons],
+            sums: vec![[Vec3::ZERO; 2 * RING_COUNT]; photons],
+            counts: vec![[0; 2 * RING_COUNT]; photons],
         }
     }
 
@@ -58,9 +58,11 @@ impl RingSums {
                 continue;
             }
             for half in 0..2 {
-                let other = 3 * (1 - half);
-                let ring = chosen_ring([n[other], n[other + 1], n[other + 2]], wanted);
-                let sum: Vec3 = s[3 * half..=3 * half + ring].iter().copied().sum();
+                let other = RING_COUNT * (1 - half);
+                let counts = std::array::from_fn(|k| n[other + k]);
+                let ring = chosen_ring(counts, wanted);
+                let mine = RING_COUNT * half;
+                let sum: Vec3 = s[mine..=mine + ring].iter().copied().sum();
                 gathered[pixel(id) as usize] += sum / measure(id, ring);
             }
         }
@@ -71,12 +73,12 @@ impl RingSums {
 /// its centre, if any.
 pub(crate) fn ring_at(d2: f32, r2: f32) -> Option<usize> {
     if d2 > r2 {
-        None
-    } else if d2 <= RINGS[0] * RINGS[0] * r2 {
-        Some(0)
-    } else if d2 <= RINGS[1] * RINGS[1] * r2 {
-        Some(1)
-    } else {
-        Some(2)
+        return None;
     }
+    Some(
+        RINGS[..RING_COUNT - 1]
+            .iter()
+            .position(|&f| d2 <= f * f * r2)
+            .unwrap_or(RING_COUNT - 1),
+    )
 }

@@ -51,6 +51,10 @@ const NONE: u32 = u32::MAX;
 /// many leaves; smaller ones are cheaper listed in their cell than probed a second time.
 const SUBTABLE_MIN_LEAVES: u32 = 32;
 
+/// Kd nodes of at least this many photons split their halves as parallel tasks.
+const PARALLEL_SPLIT: usize = 1 << 16;
+
+#[cfg_attr(test, derive(Debug, PartialEq))]
 struct KdNode {
     depth: u8,
     start: u32,
@@ -59,6 +63,8 @@ struct KdNode {
     leaf: u32,
     /// Leaves (chunks) in this subtree.
     leaves: u32,
+    /// Photons in this subtree.
+    photons: u32,
 }
 
 struct Kd<'a> {
@@ -67,6 +73,8 @@ struct Kd<'a> {
     nodes: Vec<KdNode>,
     leaves: Vec<(u32, u32)>,
     max_depth: usize,
+    /// Nodes of at least this many photons split their halves in parallel.
+    parallel_split: usize,
 }
 
 impl Kd<'_> {
@@ -80,6 +88,7 @@ impl Kd<'_> {
             children: [NONE; 2],
             leaf: NONE,
             leaves: 1,
+            photons: len as u32,
         });
         if len <= self.leaf_size || depth == MAX_DEPTH {
             // Leaves longer than a reference can describe (only at the deepest level, or with a
@@ -98,16 +107,54 @@ impl Kd<'_> {
         let bit = 1u64 << (63 - depth);
         let mid = start + self.keys[start..end].partition_point(|k| k & bit == 0);
         let before = self.leaves.len();
-        if mid > start {
-            let c = self.split(start, mid, depth + 1);
-            self.nodes[id as usize].children[0] = c;
-        }
-        if end > mid {
-            let c = self.split(mid, end, depth + 1);
-            self.nodes[id as usize].children[1] = c;
+        if len >= self.parallel_split && mid > start && end > mid {
+            // Both halves as parallel tasks, appended in the order the serial recursion
+            // would have made them: the same tree for any thread count.
+            let (keys, leaf_size, parallel_split) =
+                (self.keys, self.leaf_size, self.parallel_split);
+            let sub = |s: usize, e: usize| {
+                let mut kd = Kd {
+                    keys,
+                    leaf_size,
+                    nodes: Vec::new(),
+                    leaves: Vec::new(),
+                    max_depth: 0,
+                    parallel_split,
+                };
+                kd.split(s, e, depth + 1);
+                kd
+            };
+            let (low, high) = rayon::join(|| sub(start, mid), || sub(mid, end));
+            self.nodes[id as usize].children = [self.append(low), self.append(high)];
+        } else {
+            if mid > start {
+                let c = self.split(start, mid, depth + 1);
+                self.nodes[id as usize].children[0] = c;
+            }
+            if end > mid {
+                let c = self.split(mid, end, depth + 1);
+                self.nodes[id as usize].children[1] = c;
+            }
         }
         self.nodes[id as usize].leaves = (self.leaves.len() - before) as u32;
         id
+    }
+
+    /// Appends a subtree built on its own (its root is its node 0); returns the root's id here.
+    fn append(&mut self, sub: Kd) -> u32 {
+        let (node0, leaf0) = (self.nodes.len() as u32, self.leaves.len() as u32);
+        self.max_depth = self.max_depth.max(sub.max_depth);
+        self.nodes.extend(sub.nodes.into_iter().map(|mut nd| {
+            for c in nd.children.iter_mut().filter(|c| **c != NONE) {
+                *c += node0;
+            }
+            if nd.leaf != NONE {
+                nd.leaf += leaf0;
+            }
+            nd
+        }));
+        self.leaves.extend(sub.leaves);
+        node0
     }
 }
 
@@ -238,7 +285,7 @@ impl Planner<'_> {
                         overflow: (o * stride as u64) as f64,
                     }
                 };
-                levels::cost_model(counters, top_photons(self.kd, node), max_rel)
+                levels::cost_model(counters, top.photons as u64, max_rel)
             }
         };
         let depth = dn + best;
@@ -284,24 +331,6 @@ impl Planner<'_> {
         }
         id
     }
-}
-
-/// Photons under kd node `node`.
-fn top_photons(kd: &Kd, node: u32) -> u64 {
-    let mut n = 0u64;
-    let mut stack = vec![node];
-    while let Some(i) = stack.pop() {
-        let nd = &kd.nodes[i as usize];
-        if nd.leaf != NONE {
-            n += kd.leaves[nd.leaf as usize..(nd.leaf + nd.leaves) as usize]
-                .iter()
-                .map(|l| l.1 as u64)
-                .sum::<u64>();
-        } else {
-            stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
-        }
-    }
-    n
 }
 
 /// A box as the cells of its corners at the deepest level ([`Levels::deep_cell`]): the cells
@@ -434,6 +463,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         nodes: Vec::new(),
         leaves: Vec::new(),
         max_depth: 0,
+        parallel_split: PARALLEL_SPLIT,
     };
     kd.split(0, n, 0);
     // The photons in split-path order, gathered once in parallel: every later pass over them
@@ -664,4 +694,45 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.blocks = blocks;
     tree.wide = wide_nodes;
     tree
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Split in parallel, the kd-tree is node for node the serial recursion's.
+    #[test]
+    fn the_parallel_split_builds_the_serial_tree() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut keys: Vec<u64> = (0..300_000)
+            .map(|i| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                // Clusters, duplicates and a spread: uneven halves at every depth.
+                match i % 5 {
+                    0 => state & !0xffff_ffff,
+                    1 => 42 << 40,
+                    _ => state,
+                }
+            })
+            .collect();
+        keys.sort_unstable();
+        let kd = |parallel_split: usize| {
+            let mut kd = Kd {
+                keys: &keys,
+                leaf_size: 32,
+                nodes: Vec::new(),
+                leaves: Vec::new(),
+                max_depth: 0,
+                parallel_split,
+            };
+            kd.split(0, keys.len(), 0);
+            kd
+        };
+        let (serial, parallel) = (kd(usize::MAX), kd(1000));
+        assert_eq!(serial.nodes, parallel.nodes);
+        assert_eq!(serial.leaves, parallel.leaves);
+        assert_eq!(serial.max_depth, parallel.max_depth);
+    }
 }
