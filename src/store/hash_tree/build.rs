@@ -316,15 +316,35 @@ impl Planner<'_> {
                     frontier.extend(nd.children.iter().copied().filter(|&c| c != NONE));
                 }
             }
+            // The subtables are planned as parallel tasks, each into its own list, appended
+            // in the order the serial recursion would have made them.
+            let planned: Vec<Vec<Plan>> = inner
+                .par_iter()
+                .map(|&i| {
+                    let mut sub = Planner {
+                        kd: self.kd,
+                        leaf_cells: self.leaf_cells,
+                        levels: self.levels,
+                        params: self.params,
+                        plans: Vec::new(),
+                    };
+                    sub.plan(i, level + 1);
+                    sub.plans
+                })
+                .collect();
             let mut subs = Vec::with_capacity(inner.len());
-            for i in inner {
+            for (&i, plans) in inner.iter().zip(planned) {
                 let cell = self.levels.node_cell(
                     self.kd.keys[self.kd.nodes[i as usize].start as usize],
                     depth,
                 );
                 let key = self.plans[id as usize].key(cell);
-                let sub = self.plan(i, level + 1);
-                subs.push((key, sub));
+                let first = self.plans.len() as u32;
+                self.plans.extend(plans.into_iter().map(|mut p| {
+                    p.subs.iter_mut().for_each(|s| s.1 += first);
+                    p
+                }));
+                subs.push((key, first));
             }
             subs.sort_unstable();
             self.plans[id as usize].subs = subs;
@@ -575,13 +595,24 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             out
         })
         .collect();
-    let mut cells: Vec<(u64, u32)> =
-        Vec::with_capacity(placements.iter().map(|p| p.cells.len()).sum());
-    let mut overflow: Vec<(u32, u32)> = Vec::new();
-    for p in placements {
-        cells.extend(p.cells);
-        overflow.extend(p.overflow);
+    // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
+    let total = placements.iter().map(|p| p.cells.len()).sum();
+    let mut cells: Vec<(u64, u32)> = (0..total).into_par_iter().map(|_| (0, 0)).collect();
+    let mut rest = cells.as_mut_slice();
+    let mut parts = Vec::with_capacity(placements.len());
+    for p in &placements {
+        let (part, tail) = std::mem::take(&mut rest).split_at_mut(p.cells.len());
+        parts.push((part, &p.cells));
+        rest = tail;
     }
+    parts
+        .into_par_iter()
+        .for_each(|(part, from)| part.copy_from_slice(from));
+    let mut overflow: Vec<(u32, u32)> = placements
+        .iter()
+        .flat_map(|p| p.overflow.iter().copied())
+        .collect();
+    drop(placements);
     // By (table, key), stably: a cell's leaves stay in leaf order. Ranked by the position of
     // the cell among all tables' cells, so that the leading digit spreads over the root
     // table's cells too.
@@ -615,7 +646,21 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         total += (run_end(r) - start).div_ceil(REFS);
     }
     first_block.push(total as u32);
-    let mut blocks: Vec<RefBlock> = (0..total)
+    // Each table's overflow list follows the cell lists, table by table (`overflow` is
+    // sorted by table), so that the block list is allocated once at its final size.
+    let listed: Vec<&[(u32, u32)]> = (0..plans.len() as u32)
+        .map(|t| {
+            &overflow[overflow.partition_point(|o| o.0 < t)..overflow.partition_point(|o| o.0 <= t)]
+        })
+        .collect();
+    let mut overflow_first = Vec::with_capacity(plans.len() + 1);
+    let mut blocks_total = total;
+    for l in &listed {
+        overflow_first.push(blocks_total as u32);
+        blocks_total += l.len().div_ceil(REFS);
+    }
+    overflow_first.push(blocks_total as u32);
+    let mut blocks: Vec<RefBlock> = (0..blocks_total)
         .into_par_iter()
         .map(|_| RefBlock::EMPTY)
         .collect();
@@ -627,7 +672,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     };
     // Groups of runs of about 4096 blocks each.
     let run_blocks = |r: usize| (first_block[r + 1] - first_block[r]) as usize;
-    let groups = sort::split_groups(&mut blocks, run_starts.len(), run_blocks, 4096);
+    let groups = sort::split_groups(&mut blocks[..total], run_starts.len(), run_blocks, 4096);
     groups.into_par_iter().for_each(|(first, end, group)| {
         let base = first_block[first];
         for r in first..end {
@@ -644,27 +689,43 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             table::cell_value(first, end - first, &mut long_lists),
         ));
     }
-    let mut tables = Vec::with_capacity(plans.len());
-    let mut buckets = Vec::new();
     for (t, plan) in plans.iter().enumerate() {
-        let of_start = blocks.len() as u32;
-        // `overflow` is sorted by table: this table's entries are one run of it.
-        let listed = &overflow[overflow.partition_point(|o| o.0 < t as u32)
-            ..overflow.partition_point(|o| o.0 <= t as u32)];
-        blocks.resize(blocks.len() + listed.len().div_ceil(REFS), RefBlock::EMPTY);
+        let (first, end) = (overflow_first[t] as usize, overflow_first[t + 1] as usize);
         fill_blocks(
-            &mut blocks[of_start as usize..],
+            &mut blocks[first..end],
             &plan.table_frame(levels),
             &leaf_u,
             &packed,
-            listed.iter().map(|o| o.1),
+            listed[t].iter().map(|o| o.1),
         );
-        let e = &mut entries[t];
-        e.sort_unstable();
-        let count = table::bucket_count(e.len());
-        let start = buckets.len();
-        buckets.resize(start + count, Bucket::EMPTY);
-        table::insert_all(&mut buckets[start..], e);
+    }
+    // The hash tables, each in its own slice of one bucket list, in parallel. A table's
+    // entries are two sorted runs (its subtables, its cells): the stable sort merges them.
+    let counts: Vec<usize> = entries
+        .iter()
+        .map(|e| table::bucket_count(e.len()))
+        .collect();
+    let mut buckets: Vec<Bucket> = (0..counts.iter().sum::<usize>())
+        .into_par_iter()
+        .map(|_| Bucket::EMPTY)
+        .collect();
+    let mut rest = buckets.as_mut_slice();
+    let mut slices = Vec::with_capacity(plans.len());
+    for &c in &counts {
+        let (table, tail) = std::mem::take(&mut rest).split_at_mut(c);
+        slices.push(table);
+        rest = tail;
+    }
+    slices
+        .into_par_iter()
+        .zip(entries.par_iter_mut())
+        .for_each(|(table, e)| {
+            e.sort();
+            table::insert_all(table, e);
+        });
+    let mut tables = Vec::with_capacity(plans.len());
+    let mut start = 0;
+    for (t, plan) in plans.iter().enumerate() {
         let bits = levels.bits[plan.depth];
         tables.push(Table {
             scale: bits.map(|b| (1u32 << b) as f32),
@@ -674,17 +735,14 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             shift_y: plan.delta[0] as u32,
             shift_z: (plan.delta[0] + plan.delta[1]) as u32,
             bucket_start: start as u32,
-            bucket_count: count as u32,
-            overflow: (of_start, blocks.len() as u32),
+            bucket_count: counts[t] as u32,
+            overflow: (overflow_first[t], overflow_first[t + 1]),
             level: plan.level,
         });
+        start += counts[t];
     }
-
-    // The lists grew by pushing: give back what doubling left unused.
-    blocks.shrink_to_fit();
-    buckets.shrink_to_fit();
+    // The long lists grew by pushing: give back what doubling left unused.
     long_lists.shrink_to_fit();
-    tables.shrink_to_fit();
     tree.max_depth = kd.max_depth as u32;
     tree.leaves = leaves.len();
     tree.photons = photons;
