@@ -1,5 +1,6 @@
 //! Runs many point (or segment) queries on one store, for profilers.
-//! `cargo run --release --example query_prof -- hash-tree room 100000 point`
+//! `cargo run --release --example query_prof -- hash-tree room 100000 point` (env: REPS,
+//! SORTED, RADII=S to scale the radii)
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 use bpm::*;
@@ -12,6 +13,12 @@ fn main() {
         _ => (datasets::caustic(n, 1), datasets::caustic(50_000, 2)),
     };
     let mut probe = probe;
+    // RADII=S scales every radius (S < 1: few hits per query).
+    let mut ph = ph;
+    if let Ok(scale) = std::env::var("RADII") {
+        let scale: f32 = scale.parse().unwrap();
+        ph.radii.iter_mut().for_each(|r| *r *= scale);
+    }
     if std::env::var("SORTED").is_ok() {
         probe.centers.sort_by(|a, b| {
             (a[2] * 8.0)

@@ -150,7 +150,9 @@ impl HashTree {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 let r = block.leaf[lane];
-                self.photons.prefetch(unpack(r).0);
+                // The ids too: with few hits per query their load was the other miss.
+                let (slot, len) = unpack(r);
+                self.photons.prefetch_run(slot, len);
                 open[count] = r;
                 count += 1;
                 if count == BATCH {
