@@ -371,9 +371,11 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
     id
 }
 
-/// Stack entries for a traversal: at most seven siblings wait per level of a tree at most
-/// 64 levels deep (60 kd levels plus the splitting of long leaves).
-const STACK: usize = 7 * 64 + 1;
+/// Stack entries of a traversal, one per level of a tree at most 64 levels deep (60 kd levels
+/// plus the splitting of long leaves): a node and the children of it still to visit. (One
+/// entry per waiting child needed seven per level, and zeroing those 1.8 KB cost a short
+/// segment's query 5%.)
+const STACK: usize = 64 + 1;
 
 /// Appends the hits of every chunk under node 0 whose bounds the segment meets. Bounds are
 /// relative to `min` (the root cell's corner).
@@ -400,13 +402,29 @@ pub fn query(
     // The frame's origin relative to `min`: a difference of nearby f32 values (ulps of the
     // extent).
     let o_local = s.origin - min;
-    let mut stack = [0u32; STACK];
-    let mut sp = 1;
+    let mut stack = [(0u32, 0u32); STACK];
+    let mut sp = 0;
+    let mut next = Some(0u32);
     let mut pending = [0u32; PENDING];
     let mut queued = 0;
-    while sp > 0 {
-        sp -= 1;
-        let node = &nodes[stack[sp] as usize];
+    loop {
+        // The node to test: the root first, then the last waiting child of the deepest
+        // node with children left (the order of a stack of single children).
+        let id = match next.take() {
+            Some(id) => id,
+            None if sp == 0 => break,
+            None => {
+                let (parent, waiting) = &mut stack[sp - 1];
+                let k = 31 - waiting.leading_zeros();
+                *waiting &= !(1 << k);
+                let child = nodes[*parent as usize].child[k as usize];
+                if *waiting == 0 {
+                    sp -= 1;
+                }
+                child
+            }
+        };
+        let node = &nodes[id as usize];
         let mut t0 = f32x8::ZERO;
         let mut t1 = t_end;
         let mut ok = f32x8::ZERO.cmp_le(f32x8::ZERO);
@@ -433,12 +451,14 @@ pub fn query(
         let mut mask = (ok & t0.cmp_le(t1)).move_mask() as u32 & live;
         let leaves = mask & node.leaf_mask;
         mask &= !node.leaf_mask;
-        while mask != 0 {
-            let k = mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            stack[sp] = node.child[k];
+        if mask != 0 {
+            stack[sp] = (id, mask);
             sp += 1;
-            prefetch_node(nodes, node.child[k]);
+            while mask != 0 {
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                prefetch_node(nodes, node.child[k]);
+            }
         }
         // Chunks wait in a small queue with their photons prefetched, so that their cache
         // misses overlap with the rest of the walk instead of queueing one after another.
