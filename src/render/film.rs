@@ -110,9 +110,49 @@ pub fn pixel_offset(seed: u64, pixel: u32, sample: u64) -> [f32; 2] {
     [at(0), at(1)]
 }
 
+/// A well-spread number in [0, 1) for the `j`-th photon sample of `pixel` (counted over all
+/// phases): the base-2 radical inverse of `j`, shifted by a random offset per pixel. Any 2^k
+/// consecutive photon samples from a multiple of 2^k put one number in each of 2^k equal
+/// intervals. The camera pass places a sample's first volume photon along its ray with it, so
+/// that over the phases a pixel's volume photons spread along the ray instead of clumping by
+/// chance. The radical inverse, not a third additive recurrence beside [`pixel_offset`]'s: those
+/// would move in step with the pixel offsets over runs of samples.
+pub fn flight_offset(seed: u64, pixel: u32, j: u64) -> f32 {
+    let mut rng = Rng::for_item(seed, 0, pixel as u64);
+    rng.next_2d(); // the pixel offsets' shift
+    let shift = rng.next_f32() as f64;
+    let inverse = (j as u32).reverse_bits() as f64 / (1u64 << 32) as f64;
+    // Rounding to f32 must not give 1.0.
+    (((inverse + shift).fract()) as f32).min(1.0 - f32::EPSILON / 2.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn flight_offsets_put_one_sample_in_each_stratum() {
+        for pixel in [0, 7, 12345] {
+            for k in [1u32, 3, 6] {
+                let n = 1u64 << k;
+                for first in [0, n, 5 * n] {
+                    let mut seen = vec![0; n as usize];
+                    for j in first..first + n {
+                        let u = flight_offset(3, pixel, j);
+                        assert!((0.0..1.0).contains(&u));
+                        // The strata of the shifted grid: one number in each.
+                        let shift = flight_offset(3, pixel, 0) as f64;
+                        let x = (u as f64 - shift).rem_euclid(1.0);
+                        seen[((x * n as f64 + 1e-6) as usize).min(n as usize - 1)] += 1;
+                    }
+                    assert!(
+                        seen.iter().all(|&c| c == 1),
+                        "{pixel} {k} {first}: {seen:?}"
+                    );
+                }
+            }
+        }
+    }
 
     /// Mean absolute error, over `pixels` pixels, of `n` samples' estimate of the area under
     /// an edge through the pixel (the half below the diagonal x + y = 1).

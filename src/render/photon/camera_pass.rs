@@ -9,8 +9,8 @@
 //! phase to phase as `k^((alpha - 1) / 2)` (Knaus and Zwicker 2011).
 
 use crate::render::bsdf::{Bsdf, Transport};
-use crate::render::film::{accumulate, PixelGain};
-use crate::render::medium::sample_equiangular;
+use crate::render::film::{accumulate, flight_offset, PixelGain};
+use crate::render::medium::{sample_equiangular, Medium};
 use crate::render::params::RenderParams;
 use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
 use crate::render::sampling::Frame;
@@ -93,9 +93,31 @@ struct CameraWalk {
     /// Whether the sample leaves photons, or only adds what the camera pass sees itself
     /// (see [`RenderParams::direct_samples`]).
     leaves_photons: bool,
+    /// Where along its segment the path's first volume photon goes ([`flight_offset`]: spread
+    /// over the pixel's photon samples of all phases); later ones draw from the path's stream.
+    first_flight: Option<f32>,
 }
 
 type CameraPath = Path<CameraWalk>;
+
+/// The distance along a camera segment below which its volume photons take the footprint at
+/// that distance instead of their own: a quarter of the segment, or of the mean free path
+/// where the segment has no end. A photon's kernel follows the pixel footprint, which shrinks
+/// to nothing at the segment's start; the variance of a kernel estimate grows as one over its
+/// area, so photons sampled next to the camera (or next to a surface a specular path left)
+/// made isolated bright pixels in fog (fog_caustic: 250-450 times their neighbours after 32
+/// phases). Light in fog varies little over a quarter of the way to the surface behind.
+const NEAR_FRACTION: f32 = 0.25;
+
+fn near_floor(t_end: f32, medium: &Medium) -> f32 {
+    let reach = if t_end.is_finite() {
+        t_end
+    } else {
+        let st = medium.sigma_t();
+        3.0 / (st.x + st.y + st.z).max(f32::MIN_POSITIVE)
+    };
+    NEAR_FRACTION * reach
+}
 
 /// The camera pass's part of the bounce loop, for one chunk of pixel samples.
 struct CameraVertices<'a> {
@@ -164,14 +186,19 @@ impl Handler for CameraVertices<'_> {
         if !path.state.leaves_photons {
             return;
         }
-        if let Some((t, w)) = medium.sample_in_segment(t_end, path.rng.next_f32()) {
+        let u = match path.state.first_flight.take() {
+            Some(u) => u,
+            None => path.rng.next_f32(),
+        };
+        if let Some((t, w)) = medium.sample_in_segment(t_end, u) {
             self.volume.push(VolumePhoton {
                 position: o + d * t,
                 wo: -d,
                 medium: path.medium.unwrap_or(0),
                 pixel: path.state.pixel,
                 throughput: path.weight * w * self.per_photon_sample(),
-                radius: self.radius(path.state.length + t) * self.params.volume_radius_scale,
+                radius: self.radius(path.state.length + t.max(near_floor(t_end, &medium)))
+                    * self.params.volume_radius_scale,
             });
         }
     }
@@ -285,12 +312,17 @@ pub(crate) fn camera_pass(
             let start = Instant::now();
             let spp = samples as usize;
             let wave = camera_wave(scene, params.seed, phase, items, spp, |pixel, k| {
+                // Every `per_photon_sample`-th sample of the pixel's well-spread sequence.
+                let leaves_photons = k % per_photon_sample as usize == 0;
+                // The photon sample's index among the pixel's photon samples of all phases.
+                let j = (phase.max(1) - 1) * params.samples_per_pixel.max(1) as u64
+                    + (k / per_photon_sample as usize) as u64;
                 CameraWalk {
                     pixel,
                     length: 0.0,
                     eta_scale: 1.0,
-                    // Every `per_photon_sample`-th sample of the pixel's well-spread sequence.
-                    leaves_photons: k % per_photon_sample as usize == 0,
+                    leaves_photons,
+                    first_flight: leaves_photons.then(|| flight_offset(params.seed, pixel, j)),
                 }
             });
             let mut vertices = CameraVertices {
@@ -476,15 +508,24 @@ mod tests {
         };
         let pass = camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap();
         assert!(pass.volume.len() > 4 * 3 * 16 / 2, "{}", pass.volume.len());
+        let mut near = 0;
         for v in &pass.volume {
-            let footprint = scene.camera.footprint(v.position.length());
+            // The camera is at the origin and the wall at z = 2: the photon's ray meets the
+            // wall at distance `2 / dir.z`. Photons in the first quarter of the way take the
+            // footprint a quarter of the way.
+            let t = v.position.length();
+            let t_end = 2.0 * t / v.position.z;
+            let floor = NEAR_FRACTION * t_end;
+            near += usize::from(t < floor);
+            let footprint = scene.camera.footprint(t.max(floor));
             let want = 3.0 * params.radius_scale * footprint;
             assert!(
                 (v.radius - want).abs() <= 1e-4 * want,
-                "{} vs {want}",
+                "{} vs {want} at {t} of {t_end}",
                 v.radius
             );
         }
+        assert!(near > 0, "no photon near the camera to test the floor with");
     }
 
     #[test]
