@@ -184,8 +184,6 @@ pub struct SegmentHit {
     pub t: f32,
 }
 
-/// The point predicate: closed ball, `|p - c|^2 <= r^2`, summed as `dx*dx + dy*dy + dz*dz` in f32.
-/// The SIMD kernels evaluate exactly these operations in this order.
 /// `[f(0), f(1), f(2)]`: a value per axis. Unlike `[0, 1, 2].map(f)`, which can stay an
 /// out-of-line call per use, this always inlines (the build and the queries call it per
 /// photon and per cell).
@@ -194,6 +192,8 @@ pub fn per_axis<T>(f: impl Fn(usize) -> T) -> [T; 3] {
     [f(0), f(1), f(2)]
 }
 
+/// The point predicate: closed ball, `|p - c|^2 <= r^2`, summed as `dx*dx + dy*dy + dz*dz` in f32.
+/// The SIMD kernels evaluate exactly these operations in this order.
 #[inline(always)]
 pub fn point_in_ball(p: Vec3, c: Vec3, r2: f32) -> bool {
     let dx = p.x - c.x;

@@ -48,6 +48,12 @@ impl Medium {
         (st.x + st.y + st.z) / 3.0
     }
 
+    /// The mean distance to an event at [`Medium::flight_density`] (a very large number for a
+    /// medium that does not interact).
+    pub fn mean_free_path(&self) -> f32 {
+        1.0 / self.flight_density().max(f32::MIN_POSITIVE)
+    }
+
     /// Samples a free flight from a segment's start, with `u` in [0, 1).
     pub fn sample_flight(&self, t_max: f32, u: f32) -> Flight {
         if !self.scatters() {

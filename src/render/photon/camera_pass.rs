@@ -113,8 +113,7 @@ fn near_floor(t_end: f32, medium: &Medium) -> f32 {
     let reach = if t_end.is_finite() {
         t_end
     } else {
-        let st = medium.sigma_t();
-        3.0 / (st.x + st.y + st.z).max(f32::MIN_POSITIVE)
+        medium.mean_free_path()
     };
     NEAR_FRACTION * reach
 }
@@ -437,13 +436,19 @@ mod tests {
         let scene = wall_scene(Bsdf::Diffuse {
             albedo: Vec3::splat(0.5),
         });
+        let params = |direct_samples| RenderParams {
+            samples_per_pixel: 2,
+            direct_samples,
+            ..RenderParams::default()
+        };
         let pass = |direct_samples| {
-            let params = RenderParams {
-                samples_per_pixel: 2,
-                direct_samples,
-                ..RenderParams::default()
-            };
-            camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap()
+            camera_pass(
+                &scene,
+                &params(direct_samples),
+                1,
+                &mut StageTimes::default(),
+            )
+            .unwrap()
         };
         let (one, four) = (pass(1), pass(4));
         // As many photons either way, and per pixel the same total weight (a pixel's share).
@@ -457,11 +462,7 @@ mod tests {
         // Direct light from all eight samples per pixel: over 64 phases the same light as
         // from two (within the sampling noise of a point light's falloff over wide pixels).
         let total = |direct_samples| {
-            let params = RenderParams {
-                samples_per_pixel: 2,
-                direct_samples,
-                ..RenderParams::default()
-            };
+            let params = params(direct_samples);
             (1..=64)
                 .map(|phase| {
                     let p = camera_pass(&scene, &params, phase, &mut StageTimes::default());

@@ -598,16 +598,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
     let total = placements.iter().map(|p| p.cells.len()).sum();
     let mut cells: Vec<(u64, u32)> = (0..total).into_par_iter().map(|_| (0, 0)).collect();
-    let mut rest = cells.as_mut_slice();
-    let mut parts = Vec::with_capacity(placements.len());
-    for p in &placements {
-        let (part, tail) = std::mem::take(&mut rest).split_at_mut(p.cells.len());
-        parts.push((part, &p.cells));
-        rest = tail;
-    }
-    parts
+    sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
         .into_par_iter()
-        .for_each(|(part, from)| part.copy_from_slice(from));
+        .zip(&placements)
+        .for_each(|(part, p)| part.copy_from_slice(&p.cells));
     let mut overflow: Vec<(u32, u32)> = placements
         .iter()
         .flat_map(|p| p.overflow.iter().copied())
@@ -709,14 +703,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .into_par_iter()
         .map(|_| Bucket::EMPTY)
         .collect();
-    let mut rest = buckets.as_mut_slice();
-    let mut slices = Vec::with_capacity(plans.len());
-    for &c in &counts {
-        let (table, tail) = std::mem::take(&mut rest).split_at_mut(c);
-        slices.push(table);
-        rest = tail;
-    }
-    slices
+    sort::split_lengths(&mut buckets, counts.iter().copied())
         .into_par_iter()
         .zip(entries.par_iter_mut())
         .for_each(|(table, e)| {

@@ -107,6 +107,20 @@ pub fn split_groups<T>(
     groups
 }
 
+/// Cuts `v` into consecutive slices of the given lengths (which sum to at most its length),
+/// for parallel tasks that each fill one.
+pub fn split_lengths<T>(v: &mut [T], lengths: impl IntoIterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut rest = v;
+    lengths
+        .into_iter()
+        .map(|len| {
+            let (part, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            rest = tail;
+            part
+        })
+        .collect()
+}
+
 /// Counting sort of `from` into `to` by `digit` (stable); returns the bucket starts.
 fn scatter(
     from: &[Pair],
