@@ -221,7 +221,8 @@ impl BpmSegment {
 
     /// The Rust segment, or why this one is refused (`index` names it in the message).
     pub(super) fn to_segment(self, index: Option<usize>) -> FfiResult<Segment> {
-        let name = match index {
+        // Named only on failure: formatting on every call took a quarter of a batch query.
+        let name = || match index {
             Some(k) => format!("segment {k}"),
             None => "the segment".to_owned(),
         };
@@ -234,13 +235,13 @@ impl BpmSegment {
         if !finite {
             return Err(fail(
                 BpmStatus::BPM_ERROR_NON_FINITE,
-                format!("{name} has a NaN or infinite component ({self:?})"),
+                format!("{} has a NaN or infinite component ({self:?})", name()),
             ));
         }
         if self.tmin > self.tmax {
             return Err(fail(
                 BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
-                format!("{name} has tmin {} > tmax {}", self.tmin, self.tmax),
+                format!("{} has tmin {} > tmax {}", name(), self.tmin, self.tmax),
             ));
         }
         let seg = Segment::new(
