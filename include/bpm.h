@@ -281,7 +281,9 @@ typedef struct BpmRenderParams {
     uint32_t samples_per_pixel;
     /**
      * Light paths per phase (photon mapping); 0 (the default): one per camera sample,
-     * `width * height * samples_per_pixel`.
+     * `width * height * samples_per_pixel * 2` (every camera sample counted, as in the
+     * progress total), or `width * height * samples_per_pixel` in a scene with a scattering
+     * medium, where light paths cost more (each segment is also a beam query).
      */
     uint32_t light_paths;
     /**

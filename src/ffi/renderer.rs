@@ -46,7 +46,9 @@ pub struct BpmRenderParams {
     /// a shadow ray each.
     pub samples_per_pixel: u32,
     /// Light paths per phase (photon mapping); 0 (the default): one per camera sample,
-    /// `width * height * samples_per_pixel`.
+    /// `width * height * samples_per_pixel * 2` (every camera sample counted, as in the
+    /// progress total), or `width * height * samples_per_pixel` in a scene with a scattering
+    /// medium, where light paths cost more (each segment is also a beam query).
     pub light_paths: u32,
     /// Most bounces of a path (>= 1): a safety net, since Russian roulette ends paths; paths it
     /// cuts are counted by `bpm_renderer_paths_cut`.

@@ -8,9 +8,16 @@ pub struct RenderParams {
     pub store: StoreParams,
     pub samples_per_pixel: u32,
     /// Light paths per phase; 0 (the default): one per camera sample, `pixels *
-    /// samples_per_pixel` (as pbrt's SPPM does). Fewer, shorter phases beat more light per
-    /// phase at equal time: on the Light Guide at 128 x 96 the photon RMSE at 60 CPU s is the
-    /// same from a half to twice that count, and 1.2x higher at 100,000 paths per phase.
+    /// samples_per_pixel * direct_samples` (as pbrt's SPPM does, every camera sample counted,
+    /// those that leave no photons too), or in a scene with a scattering medium one per photon
+    /// sample, `pixels * samples_per_pixel`. Against one per photon sample, at equal CPU time
+    /// (20 / 60 / 180 s): caustic_glass at 128 x 96, whose error is the kernel's blur of the
+    /// caustic's focus, 0.84x / 0.74x / 0.88x the RMSE; the Cornell Box the same (0.97x / 0.94x
+    /// / 0.96x); the Light Guide the same within its noise (1.00x / 0.99x / 1.02x). In a medium
+    /// every light path segment is also a beam query against the volume photons, so light
+    /// costs more: `cornell_fog` at 128 x 128 has 1.25x / 1.03x the RMSE at 20 / 60 s with
+    /// twice the paths. Far more is worse: on the Light Guide the RMSE at 60 CPU s is 1.2x
+    /// higher at 100,000 paths per phase.
     pub light_paths: u32,
     /// Most bounces of a camera or light path: a safety net, since Russian roulette decides
     /// path lengths; paths it cuts are counted ([`RenderStats::paths_cut`](super::RenderStats)).
@@ -114,13 +121,20 @@ impl RenderParams {
             .saturating_mul(self.direct_samples.max(1))
     }
 
-    /// The light paths per phase for an image of `pixels` pixels: `light_paths`, or when it is
-    /// 0, one per camera sample.
-    pub fn light_paths_for(&self, pixels: usize) -> u32 {
+    /// The light paths per phase for an image of `pixels` pixels, in a scene with a
+    /// `scattering` medium or not: `light_paths`, or when it is 0, one per camera sample
+    /// ([`RenderParams::camera_samples_per_pixel`] per pixel), or with a scattering medium one
+    /// per photon sample.
+    pub fn light_paths_for(&self, pixels: usize, scattering: bool) -> u32 {
         if self.light_paths > 0 {
             return self.light_paths;
         }
-        let samples = pixels as u64 * self.samples_per_pixel.max(1) as u64;
+        let per_pixel = if scattering {
+            self.samples_per_pixel.max(1)
+        } else {
+            self.camera_samples_per_pixel()
+        };
+        let samples = pixels as u64 * per_pixel as u64;
         samples.clamp(1, u32::MAX as u64) as u32
     }
 
@@ -208,6 +222,26 @@ pub enum RadiusPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn light_paths_default_to_one_per_camera_sample_or_per_photon_sample_in_a_medium() {
+        let p = RenderParams {
+            samples_per_pixel: 3,
+            direct_samples: 2,
+            ..RenderParams::default()
+        };
+        assert_eq!(p.light_paths_for(100, false), 600);
+        assert_eq!(p.light_paths_for(100, true), 300);
+        let set = RenderParams {
+            light_paths: 77,
+            ..p
+        };
+        assert_eq!(set.light_paths_for(100, false), 77);
+        assert_eq!(set.light_paths_for(100, true), 77);
+        // Never zero, never beyond u32.
+        assert_eq!(p.light_paths_for(0, false), 1);
+        assert_eq!(p.light_paths_for(usize::MAX / 8, false), u32::MAX);
+    }
 
     #[test]
     fn radius_scales_out_of_their_ranges_are_refused() {

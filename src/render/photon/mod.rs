@@ -62,8 +62,8 @@ impl Renderer {
     /// ([`RenderParams::check`]).
     pub fn new(scene: Scene, mut params: RenderParams) -> Result<Renderer, InputError> {
         params.check()?;
-        params.light_paths = params.light_paths_for(scene.pixels());
         let scattering = scene.media.media.iter().any(|m| m.scatters());
+        params.light_paths = params.light_paths_for(scene.pixels(), scattering);
         memory::check(
             scene.pixels(),
             &params,
