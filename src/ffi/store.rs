@@ -221,7 +221,8 @@ impl BpmSegment {
 
     /// The Rust segment, or why this one is refused (`index` names it in the message).
     pub(super) fn to_segment(self, index: Option<usize>) -> FfiResult<Segment> {
-        // Named only on failure: formatting on every call took a quarter of a batch query.
+        // Named only on failure: formatting on every call took a third of the time of a batch
+        // of the Light Guide's segment queries.
         let name = || match index {
             Some(k) => format!("segment {k}"),
             None => "the segment".to_owned(),
