@@ -75,8 +75,7 @@ pub fn accumulate<'g>(
 /// `index` (from 1), and its pixel; [`pixel_offset`] places it in its pixel.
 pub fn primary_ray(camera: &Camera, seed: u64, index: u64, item: usize, spp: usize) -> (u32, Ray) {
     let pixel = (item / spp) as u32;
-    let sample = (index.max(1) - 1) * spp as u64 + (item % spp) as u64;
-    let [jx, jy] = pixel_offset(seed, pixel, sample);
+    let [jx, jy] = pixel_offset(seed, pixel, sample_index(index, spp, item % spp));
     let dir = camera.direction(
         (pixel % camera.width) as f32 + jx,
         (pixel / camera.width) as f32 + jy,
@@ -90,6 +89,12 @@ pub fn primary_ray(camera: &Camera, seed: u64, index: u64, item: usize, spp: usi
             tmax: f32::INFINITY,
         },
     )
+}
+
+/// The index, counted over all phases, of a pixel's `k`-th of `spp` samples in phase or pass
+/// `index` (from 1).
+pub fn sample_index(index: u64, spp: usize, k: usize) -> u64 {
+    (index.max(1) - 1) * spp as u64 + k as u64
 }
 
 /// Where in its pixel the `sample`-th sample of `pixel` (counted over all phases) lies: the

@@ -9,7 +9,7 @@
 //! phase to phase as `k^((alpha - 1) / 2)` (Knaus and Zwicker 2011).
 
 use crate::render::bsdf::{Bsdf, Transport};
-use crate::render::film::{accumulate, flight_offset, PixelGain};
+use crate::render::film::{accumulate, flight_offset, sample_index, PixelGain};
 use crate::render::medium::{sample_equiangular, Medium};
 use crate::render::params::RenderParams;
 use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
@@ -314,8 +314,11 @@ pub(crate) fn camera_pass(
                 // Every `per_photon_sample`-th sample of the pixel's well-spread sequence.
                 let leaves_photons = k % per_photon_sample as usize == 0;
                 // The photon sample's index among the pixel's photon samples of all phases.
-                let j = (phase.max(1) - 1) * params.samples_per_pixel.max(1) as u64
-                    + (k / per_photon_sample as usize) as u64;
+                let j = sample_index(
+                    phase,
+                    params.samples_per_pixel.max(1) as usize,
+                    k / per_photon_sample as usize,
+                );
                 CameraWalk {
                     pixel,
                     length: 0.0,
