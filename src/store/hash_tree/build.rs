@@ -77,7 +77,7 @@ struct Kd<'a> {
     parallel_split: usize,
 }
 
-impl Kd<'_> {
+impl<'a> Kd<'a> {
     fn split(&mut self, start: usize, end: usize, depth: usize) -> u32 {
         let id = self.nodes.len() as u32;
         self.max_depth = self.max_depth.max(depth);
@@ -110,17 +110,8 @@ impl Kd<'_> {
         if len >= self.parallel_split && mid > start && end > mid {
             // Both halves as parallel tasks, appended in the order the serial recursion
             // would have made them: the same tree for any thread count.
-            let (keys, leaf_size, parallel_split) =
-                (self.keys, self.leaf_size, self.parallel_split);
             let sub = |s: usize, e: usize| {
-                let mut kd = Kd {
-                    keys,
-                    leaf_size,
-                    nodes: Vec::new(),
-                    leaves: Vec::new(),
-                    max_depth: 0,
-                    parallel_split,
-                };
+                let mut kd = self.empty();
                 kd.split(s, e, depth + 1);
                 kd
             };
@@ -138,6 +129,16 @@ impl Kd<'_> {
         }
         self.nodes[id as usize].leaves = (self.leaves.len() - before) as u32;
         id
+    }
+
+    /// A tree with the same keys and parameters and no nodes yet.
+    fn empty(&self) -> Kd<'a> {
+        Kd {
+            nodes: Vec::new(),
+            leaves: Vec::new(),
+            max_depth: 0,
+            ..*self
+        }
     }
 
     /// Appends a subtree built on its own (its root is its node 0); returns the root's id here.
@@ -322,11 +323,8 @@ impl Planner<'_> {
                 .par_iter()
                 .map(|&i| {
                     let mut sub = Planner {
-                        kd: self.kd,
-                        leaf_cells: self.leaf_cells,
-                        levels: self.levels,
-                        params: self.params,
                         plans: Vec::new(),
+                        ..*self
                     };
                     sub.plan(i, level + 1);
                     sub.plans
