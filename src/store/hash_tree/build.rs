@@ -61,10 +61,15 @@ struct KdNode {
     children: [u32; 2],
     /// First leaf id (a leaf node may be several chunks), or `NONE` for an inner node.
     leaf: u32,
+    /// The first leaf of the subtree: its leaves are `first_leaf .. first_leaf + leaves`.
+    first_leaf: u32,
     /// Leaves (chunks) in this subtree.
     leaves: u32,
     /// Photons in this subtree.
     photons: u32,
+    /// Nodes in this subtree, itself included: nodes are in depth-first order (a node, then
+    /// its low subtree, then its high one), so a subtree is the nodes `id .. id + nodes`.
+    nodes: u32,
 }
 
 struct Kd<'a> {
@@ -87,8 +92,10 @@ impl<'a> Kd<'a> {
             start: start as u32,
             children: [NONE; 2],
             leaf: NONE,
+            first_leaf: self.leaves.len() as u32,
             leaves: 1,
             photons: len as u32,
+            nodes: 1,
         });
         if len <= self.leaf_size || depth == MAX_DEPTH {
             // Leaves longer than a reference can describe (only at the deepest level, or with a
@@ -128,6 +135,7 @@ impl<'a> Kd<'a> {
             }
         }
         self.nodes[id as usize].leaves = (self.leaves.len() - before) as u32;
+        self.nodes[id as usize].nodes = self.nodes.len() as u32 - id;
         id
     }
 
@@ -152,10 +160,95 @@ impl<'a> Kd<'a> {
             if nd.leaf != NONE {
                 nd.leaf += leaf0;
             }
+            nd.first_leaf += leaf0;
             nd
         }));
         self.leaves.extend(sub.leaves);
         node0
+    }
+}
+
+/// Kd nodes per task when a subtree's depth counters are counted in parallel.
+const PARALLEL_COUNT: usize = 1 << 14;
+
+/// Counters per depth below a node, of the nodes of its subtree.
+struct DepthHistogram {
+    nodes: Vec<u64>,
+    /// Chunks of the leaves at each depth.
+    leaves: Vec<u64>,
+    leaf_nodes: Vec<u64>,
+}
+
+impl DepthHistogram {
+    fn zero() -> DepthHistogram {
+        DepthHistogram {
+            nodes: vec![0; MAX_DEPTH + 1],
+            leaves: vec![0; MAX_DEPTH + 1],
+            leaf_nodes: vec![0; MAX_DEPTH + 1],
+        }
+    }
+
+    /// The counters of `nodes`, at depths relative to `top`.
+    fn of(nodes: &[KdNode], top: usize) -> DepthHistogram {
+        let mut h = DepthHistogram::zero();
+        for nd in nodes {
+            let d = nd.depth as usize - top;
+            h.nodes[d] += 1;
+            if nd.leaf != NONE {
+                h.leaves[d] += nd.leaves as u64;
+                h.leaf_nodes[d] += 1;
+            }
+        }
+        h
+    }
+
+    fn sum(mut self, other: DepthHistogram) -> DepthHistogram {
+        let add = |a: &mut Vec<u64>, b: &[u64]| a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+        add(&mut self.nodes, &other.nodes);
+        add(&mut self.leaves, &other.leaves);
+        add(&mut self.leaf_nodes, &other.leaf_nodes);
+        self
+    }
+}
+
+/// Kd nodes of at least this many nodes in their subtree get their bounds as parallel tasks.
+const PARALLEL_BOUNDS: u32 = 1 << 14;
+
+/// The sphere bounds of every node of the subtree `nodes` (its root first, in depth-first
+/// order; the root is node `base` of the tree) into `out`, from the bounds of the chunks,
+/// `leaves`. Large subtrees split into their two children's as parallel tasks; below that,
+/// one pass from the last node back (children follow their parent).
+fn subtree_bounds(nodes: &[KdNode], base: u32, leaves: &[Aabb], out: &mut [Aabb]) {
+    let root = &nodes[0];
+    if root.leaf == NONE && root.nodes >= PARALLEL_BOUNDS {
+        // The first child is node 1 here, and the second, if any, follows its subtree.
+        let low = nodes[1].nodes as usize;
+        let (nodes_low, nodes_high) = nodes[1..].split_at(low);
+        let (out_low, out_high) = out[1..].split_at_mut(low);
+        let high_base = base + 1 + low as u32;
+        rayon::join(
+            || subtree_bounds(nodes_low, base + 1, leaves, out_low),
+            || {
+                if !nodes_high.is_empty() {
+                    subtree_bounds(nodes_high, high_base, leaves, out_high)
+                }
+            },
+        );
+        out[0] = out[1].union(&out.get(1 + low).copied().unwrap_or(Aabb::EMPTY));
+        return;
+    }
+    for i in (0..nodes.len()).rev() {
+        let nd = &nodes[i];
+        out[i] = if nd.leaf != NONE {
+            leaves[nd.leaf as usize..(nd.leaf + nd.leaves) as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |a, b| a.union(b))
+        } else {
+            nd.children
+                .iter()
+                .filter(|&&c| c != NONE)
+                .fold(Aabb::EMPTY, |a, &c| a.union(&out[(c - base) as usize]))
+        };
     }
 }
 
@@ -219,23 +312,33 @@ impl Planner<'_> {
     fn plan(&mut self, node: u32, level: u8) -> u32 {
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
-        // Counters per relative depth in this subtree, and its chunks.
-        let mut leaves_at = vec![0u64; MAX_DEPTH + 1];
-        let mut leaf_nodes_at = vec![0u64; MAX_DEPTH + 1];
-        let mut nodes_at = vec![0u64; MAX_DEPTH + 1];
-        let mut subtree_leaves = Vec::new();
-        let mut stack = vec![node];
-        while let Some(i) = stack.pop() {
-            let nd = &self.kd.nodes[i as usize];
-            nodes_at[nd.depth as usize - dn] += 1;
-            if nd.leaf != NONE {
-                leaves_at[nd.depth as usize - dn] += nd.leaves as u64;
-                leaf_nodes_at[nd.depth as usize - dn] += 1;
-                subtree_leaves.extend(nd.leaf..nd.leaf + nd.leaves);
-            } else {
-                stack.extend(nd.children.iter().copied().filter(|&c| c != NONE));
-            }
-        }
+        // Counters per relative depth in this subtree (a range of nodes, counted in parallel
+        // when large), and its chunks (consecutive too).
+        let subtree = &self.kd.nodes[node as usize..(node + top.nodes) as usize];
+        let DepthHistogram {
+            nodes: nodes_at,
+            leaves: leaves_at,
+            leaf_nodes: leaf_nodes_at,
+        } = if subtree.len() >= PARALLEL_COUNT {
+            subtree
+                .par_chunks(PARALLEL_COUNT)
+                .map(|c| DepthHistogram::of(c, dn))
+                .reduce(DepthHistogram::zero, DepthHistogram::sum)
+        } else {
+            DepthHistogram::of(subtree, dn)
+        };
+        let subtree_leaves = top.first_leaf..top.first_leaf + top.leaves;
+        // Every `stride`-th chunk, in the order of a depth-first walk that takes the high child
+        // first: leaf nodes from the last back, each one's chunks in order.
+        let sample = |stride: usize| -> Vec<u32> {
+            subtree
+                .iter()
+                .rev()
+                .filter(|nd| nd.leaf != NONE)
+                .flat_map(|nd| nd.leaf..nd.leaf + nd.leaves)
+                .step_by(stride)
+                .collect()
+        };
         let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
         let max_rel = (self.params.max_table_depth as usize)
             .min(deepest)
@@ -243,12 +346,11 @@ impl Planner<'_> {
         let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
         // Cell references the subtree's leaves would need `rel` levels down, and how many of
         // them would go to the overflow list instead.
-        let refs_at = |rel: usize, stride: usize| -> (u64, u64) {
+        let refs_at = |rel: usize, chunks: &[u32]| -> (u64, u64) {
             let delta = self.levels.delta(dn, dn + rel);
             let origin = per_axis(|a| origin_cell[a] << delta[a]);
-            subtree_leaves
+            chunks
                 .iter()
-                .step_by(stride)
                 .map(|&l| {
                     let c = covered_range(
                         self.levels,
@@ -269,16 +371,18 @@ impl Planner<'_> {
         let best = match self.params.level_rule {
             LevelRule::Paper => {
                 let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
+                let all: Vec<u32> = subtree_leaves.collect();
                 levels::paper_rule(&leaves_at, max_rel, |rel| {
-                    let (r, o) = refs_at(rel, 1);
+                    let (r, o) = refs_at(rel, &all);
                     (r + o) as f64 <= budget
                 })
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
                 let stride = (subtree_leaves.len() / 1024).max(1);
+                let chunks = sample(stride);
                 let counters = |rel: usize| {
-                    let (r, o) = refs_at(rel, stride);
+                    let (r, o) = refs_at(rel, &chunks);
                     levels::DepthCounters {
                         nodes: nodes_at[rel],
                         leaf_nodes: leaf_nodes_at[rel],
@@ -472,8 +576,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .map(|i| (levels.path_key(input.center(i as usize)), i))
         .collect();
     sort::sort_pairs(&mut keyed, |k| k);
-    let keys: Vec<u64> = keyed.iter().map(|k| k.0).collect();
-    let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
+    let (keys, order): (Vec<u64>, Vec<u32>) = keyed.par_iter().copied().unzip();
     drop(keyed);
     let mut kd = Kd {
         keys: &keys,
@@ -516,35 +619,15 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
 
     // 3b. The segment index: kd node bounds (children come after their parent), collapsed.
     let mut node_bounds = vec![Aabb::EMPTY; kd.nodes.len()];
-    let mut first_chunk = vec![0u32; kd.nodes.len()];
-    for i in (0..kd.nodes.len()).rev() {
-        let nd = &kd.nodes[i];
-        first_chunk[i] = if nd.leaf != NONE {
-            nd.leaf
-        } else {
-            let c = nd
-                .children
-                .iter()
-                .find(|&&c| c != NONE)
-                .expect("inner nodes have a child");
-            first_chunk[*c as usize]
-        };
-        node_bounds[i] = if nd.leaf != NONE {
-            leaves[nd.leaf as usize..(nd.leaf + nd.leaves) as usize]
-                .iter()
-                .fold(Aabb::EMPTY, |a, b| a.union(b))
-        } else {
-            nd.children
-                .iter()
-                .filter(|&&c| c != NONE)
-                .fold(Aabb::EMPTY, |a, &c| a.union(&node_bounds[c as usize]))
-        };
-    }
+    subtree_bounds(&kd.nodes, 0, &leaves, &mut node_bounds);
     let children = |i: u32| {
         let nd = &kd.nodes[i as usize];
         (nd.leaf == NONE).then(|| nd.children.map(|c| (c != NONE).then_some(c)))
     };
-    let chunks = |i: u32| (first_chunk[i as usize], kd.nodes[i as usize].leaves);
+    let chunks = |i: u32| {
+        let nd = &kd.nodes[i as usize];
+        (nd.first_leaf, nd.leaves)
+    };
     let wide_nodes = bvh::build(
         &bvh::KdView {
             children: &children,
@@ -777,5 +860,49 @@ mod tests {
         assert_eq!(serial.nodes, parallel.nodes);
         assert_eq!(serial.leaves, parallel.leaves);
         assert_eq!(serial.max_depth, parallel.max_depth);
+
+        // Every subtree is the range of nodes and of leaves its counts say, and the bounds
+        // found by splitting large subtrees into tasks are those of one pass over all nodes.
+        let nodes = &parallel.nodes;
+        for (i, nd) in nodes.iter().enumerate() {
+            let range = &nodes[i..i + nd.nodes as usize];
+            assert!(range
+                .iter()
+                .all(|n| n.depth > nd.depth || std::ptr::eq(n, nd)));
+            let leaves: u32 = range
+                .iter()
+                .filter(|n| n.leaf != NONE)
+                .map(|n| n.leaves)
+                .sum();
+            assert_eq!(leaves, nd.leaves);
+            let first = range.iter().find(|n| n.leaf != NONE).unwrap().leaf;
+            assert_eq!(first, nd.first_leaf);
+        }
+        let boxes: Vec<Aabb> = parallel
+            .leaves
+            .iter()
+            .map(|&(start, len)| {
+                let at = Vec3::splat(start as f32);
+                Aabb {
+                    min: at,
+                    max: at + Vec3::new(len as f32, 1.0, (start % 7) as f32),
+                }
+            })
+            .collect();
+        assert!(
+            nodes[0].nodes > PARALLEL_BOUNDS,
+            "the root splits into tasks"
+        );
+        let mut split = vec![Aabb::EMPTY; nodes.len()];
+        subtree_bounds(nodes, 0, &boxes, &mut split);
+        for (i, nd) in nodes.iter().enumerate() {
+            let leaves = &boxes[nd.first_leaf as usize..(nd.first_leaf + nd.leaves) as usize];
+            let want = leaves.iter().fold(Aabb::EMPTY, |a, b| a.union(b));
+            assert_eq!(
+                (split[i].min, split[i].max),
+                (want.min, want.max),
+                "node {i}"
+            );
+        }
     }
 }
