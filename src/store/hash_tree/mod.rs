@@ -33,7 +33,9 @@
 
 mod build;
 mod bvh;
+mod kd;
 mod levels;
+mod planner;
 mod refs;
 mod sort;
 mod table;

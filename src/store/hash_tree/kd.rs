@@ -1,0 +1,256 @@
+//! The kd-tree of the hash tree's build: photons sorted by split path ([`super::levels`]),
+//! every node a run of them sharing a key prefix, split where the next bit turns to 1. Nodes
+//! are in depth-first order (a node, its low subtree, its high one), so a subtree is a range of
+//! nodes and its leaves a range of leaves, which the planner and the segment index read as
+//! such.
+
+use super::levels::MAX_DEPTH;
+use super::refs::MAX_LEAF;
+use crate::geom::Aabb;
+
+/// No child, or no leaf (an inner node).
+pub(super) const NONE: u32 = u32::MAX;
+
+/// Kd nodes of at least this many photons split their halves as parallel tasks.
+pub(super) const PARALLEL_SPLIT: usize = 1 << 16;
+
+#[cfg_attr(test, derive(Debug, PartialEq))]
+pub(super) struct KdNode {
+    pub(super) depth: u8,
+    pub(super) start: u32,
+    pub(super) children: [u32; 2],
+    /// First leaf id (a leaf node may be several chunks), or `NONE` for an inner node.
+    pub(super) leaf: u32,
+    /// The first leaf of the subtree: its leaves are `first_leaf .. first_leaf + leaves`.
+    pub(super) first_leaf: u32,
+    /// Leaves (chunks) in this subtree.
+    pub(super) leaves: u32,
+    /// Photons in this subtree.
+    pub(super) photons: u32,
+    /// Nodes in this subtree, itself included: nodes are in depth-first order (a node, then
+    /// its low subtree, then its high one), so a subtree is the nodes `id .. id + nodes`.
+    pub(super) nodes: u32,
+}
+
+pub(super) struct Kd<'a> {
+    pub(super) keys: &'a [u64],
+    pub(super) leaf_size: usize,
+    pub(super) nodes: Vec<KdNode>,
+    pub(super) leaves: Vec<(u32, u32)>,
+    pub(super) max_depth: usize,
+    /// Nodes of at least this many photons split their halves in parallel.
+    pub(super) parallel_split: usize,
+}
+
+impl<'a> Kd<'a> {
+    pub(super) fn split(&mut self, start: usize, end: usize, depth: usize) -> u32 {
+        let id = self.nodes.len() as u32;
+        self.max_depth = self.max_depth.max(depth);
+        let len = end - start;
+        self.nodes.push(KdNode {
+            depth: depth as u8,
+            start: start as u32,
+            children: [NONE; 2],
+            leaf: NONE,
+            first_leaf: self.leaves.len() as u32,
+            leaves: 1,
+            photons: len as u32,
+            nodes: 1,
+        });
+        if len <= self.leaf_size || depth == MAX_DEPTH {
+            // Leaves longer than a reference can describe (only at the deepest level, or with a
+            // large `leaf_size`) become several chunks, each a leaf of its own.
+            self.nodes[id as usize].leaf = self.leaves.len() as u32;
+            let mut s = start;
+            while s < end {
+                let l = (end - s).min(MAX_LEAF as usize);
+                self.leaves.push((s as u32, l as u32));
+                s += l;
+            }
+            self.nodes[id as usize].leaves =
+                (self.leaves.len() - self.nodes[id as usize].leaf as usize) as u32;
+            return id;
+        }
+        let bit = 1u64 << (63 - depth);
+        let mid = start + self.keys[start..end].partition_point(|k| k & bit == 0);
+        let before = self.leaves.len();
+        if len >= self.parallel_split && mid > start && end > mid {
+            // Both halves as parallel tasks, appended in the order the serial recursion
+            // would have made them: the same tree for any thread count.
+            let sub = |s: usize, e: usize| {
+                let mut kd = self.empty();
+                kd.split(s, e, depth + 1);
+                kd
+            };
+            let (low, high) = rayon::join(|| sub(start, mid), || sub(mid, end));
+            self.nodes[id as usize].children = [self.append(low), self.append(high)];
+        } else {
+            if mid > start {
+                let c = self.split(start, mid, depth + 1);
+                self.nodes[id as usize].children[0] = c;
+            }
+            if end > mid {
+                let c = self.split(mid, end, depth + 1);
+                self.nodes[id as usize].children[1] = c;
+            }
+        }
+        self.nodes[id as usize].leaves = (self.leaves.len() - before) as u32;
+        self.nodes[id as usize].nodes = self.nodes.len() as u32 - id;
+        id
+    }
+
+    /// A tree with the same keys and parameters and no nodes yet.
+    pub(super) fn empty(&self) -> Kd<'a> {
+        Kd {
+            nodes: Vec::new(),
+            leaves: Vec::new(),
+            max_depth: 0,
+            ..*self
+        }
+    }
+
+    /// Appends a subtree built on its own (its root is its node 0); returns the root's id here.
+    fn append(&mut self, sub: Kd) -> u32 {
+        let (node0, leaf0) = (self.nodes.len() as u32, self.leaves.len() as u32);
+        self.max_depth = self.max_depth.max(sub.max_depth);
+        self.nodes.extend(sub.nodes.into_iter().map(|mut nd| {
+            for c in nd.children.iter_mut().filter(|c| **c != NONE) {
+                *c += node0;
+            }
+            if nd.leaf != NONE {
+                nd.leaf += leaf0;
+            }
+            nd.first_leaf += leaf0;
+            nd
+        }));
+        self.leaves.extend(sub.leaves);
+        node0
+    }
+}
+
+/// Kd nodes of at least this many nodes in their subtree get their bounds as parallel tasks.
+const PARALLEL_BOUNDS: u32 = 1 << 14;
+
+/// The sphere bounds of every node of the subtree `nodes` (its root first, in depth-first
+/// order; the root is node `base` of the tree) into `out`, from the bounds of the chunks,
+/// `leaves`. Large subtrees split into their two children's as parallel tasks; below that,
+/// one pass from the last node back (children follow their parent).
+pub(super) fn subtree_bounds(nodes: &[KdNode], base: u32, leaves: &[Aabb], out: &mut [Aabb]) {
+    let root = &nodes[0];
+    if root.leaf == NONE && root.nodes >= PARALLEL_BOUNDS {
+        // The first child is node 1 here, and the second, if any, follows its subtree.
+        let low = nodes[1].nodes as usize;
+        let (nodes_low, nodes_high) = nodes[1..].split_at(low);
+        let (out_low, out_high) = out[1..].split_at_mut(low);
+        let high_base = base + 1 + low as u32;
+        rayon::join(
+            || subtree_bounds(nodes_low, base + 1, leaves, out_low),
+            || {
+                if !nodes_high.is_empty() {
+                    subtree_bounds(nodes_high, high_base, leaves, out_high)
+                }
+            },
+        );
+        out[0] = out[1].union(&out.get(1 + low).copied().unwrap_or(Aabb::EMPTY));
+        return;
+    }
+    for i in (0..nodes.len()).rev() {
+        let nd = &nodes[i];
+        out[i] = if nd.leaf != NONE {
+            leaves[nd.leaf as usize..(nd.leaf + nd.leaves) as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |a, b| a.union(b))
+        } else {
+            nd.children
+                .iter()
+                .filter(|&&c| c != NONE)
+                .fold(Aabb::EMPTY, |a, &c| a.union(&out[(c - base) as usize]))
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    /// Split in parallel, the kd-tree is node for node the serial recursion's.
+    #[test]
+    fn the_parallel_split_builds_the_serial_tree() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut keys: Vec<u64> = (0..300_000)
+            .map(|i| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                // Clusters, duplicates and a spread: uneven halves at every depth.
+                match i % 5 {
+                    0 => state & !0xffff_ffff,
+                    1 => 42 << 40,
+                    _ => state,
+                }
+            })
+            .collect();
+        keys.sort_unstable();
+        let kd = |parallel_split: usize| {
+            let mut kd = Kd {
+                keys: &keys,
+                leaf_size: 32,
+                nodes: Vec::new(),
+                leaves: Vec::new(),
+                max_depth: 0,
+                parallel_split,
+            };
+            kd.split(0, keys.len(), 0);
+            kd
+        };
+        let (serial, parallel) = (kd(usize::MAX), kd(1000));
+        assert_eq!(serial.nodes, parallel.nodes);
+        assert_eq!(serial.leaves, parallel.leaves);
+        assert_eq!(serial.max_depth, parallel.max_depth);
+
+        // Every subtree is the range of nodes and of leaves its counts say, and the bounds
+        // found by splitting large subtrees into tasks are those of one pass over all nodes.
+        let nodes = &parallel.nodes;
+        for (i, nd) in nodes.iter().enumerate() {
+            let range = &nodes[i..i + nd.nodes as usize];
+            assert!(range
+                .iter()
+                .all(|n| n.depth > nd.depth || std::ptr::eq(n, nd)));
+            let leaves: u32 = range
+                .iter()
+                .filter(|n| n.leaf != NONE)
+                .map(|n| n.leaves)
+                .sum();
+            assert_eq!(leaves, nd.leaves);
+            let first = range.iter().find(|n| n.leaf != NONE).unwrap().leaf;
+            assert_eq!(first, nd.first_leaf);
+        }
+        let boxes: Vec<Aabb> = parallel
+            .leaves
+            .iter()
+            .map(|&(start, len)| {
+                let at = Vec3::splat(start as f32);
+                Aabb {
+                    min: at,
+                    max: at + Vec3::new(len as f32, 1.0, (start % 7) as f32),
+                }
+            })
+            .collect();
+        assert!(
+            nodes[0].nodes > PARALLEL_BOUNDS,
+            "the root splits into tasks"
+        );
+        let mut split = vec![Aabb::EMPTY; nodes.len()];
+        subtree_bounds(nodes, 0, &boxes, &mut split);
+        for (i, nd) in nodes.iter().enumerate() {
+            let leaves = &boxes[nd.first_leaf as usize..(nd.first_leaf + nd.leaves) as usize];
+            let want = leaves.iter().fold(Aabb::EMPTY, |a, b| a.union(b));
+            assert_eq!(
+                (split[i].min, split[i].max),
+                (want.min, want.max),
+                "node {i}"
+            );
+        }
+    }
+}

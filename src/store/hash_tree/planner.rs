@@ -1,0 +1,290 @@
+//! Which depths of the kd-tree get hash tables (step 4 of [`super::build`]): for a table's kd
+//! node, counters per depth of its subtree (kd nodes, leaves, and the cell references its
+//! chunks' sphere bounds would need there) go to the level rule, and inner nodes at the chosen
+//! depth with enough chunks get next-level tables, planned as parallel tasks.
+
+use super::kd::{Kd, KdNode, NONE};
+use super::levels::{self, Levels, MAX_DEPTH};
+use super::refs::Frame;
+use crate::geom::per_axis;
+use crate::store::{LevelRule, StoreParams};
+use rayon::prelude::*;
+
+/// A kd node at a table's depth gets a next-level table only if its subtree has at least this
+/// many leaves; smaller ones are cheaper listed in their cell than probed a second time.
+const SUBTABLE_MIN_LEAVES: u32 = 32;
+
+/// Kd nodes per task when a subtree's depth counters are counted in parallel.
+const PARALLEL_COUNT: usize = 1 << 14;
+
+/// Counters per depth below a node, of the nodes of its subtree.
+struct DepthHistogram {
+    nodes: Vec<u64>,
+    /// Chunks of the leaves at each depth.
+    leaves: Vec<u64>,
+    leaf_nodes: Vec<u64>,
+}
+
+impl DepthHistogram {
+    fn zero() -> DepthHistogram {
+        DepthHistogram {
+            nodes: vec![0; MAX_DEPTH + 1],
+            leaves: vec![0; MAX_DEPTH + 1],
+            leaf_nodes: vec![0; MAX_DEPTH + 1],
+        }
+    }
+
+    /// The counters of `nodes`, at depths relative to `top`.
+    fn of(nodes: &[KdNode], top: usize) -> DepthHistogram {
+        let mut h = DepthHistogram::zero();
+        for nd in nodes {
+            let d = nd.depth as usize - top;
+            h.nodes[d] += 1;
+            if nd.leaf != NONE {
+                h.leaves[d] += nd.leaves as u64;
+                h.leaf_nodes[d] += 1;
+            }
+        }
+        h
+    }
+
+    fn sum(mut self, other: DepthHistogram) -> DepthHistogram {
+        let add = |a: &mut Vec<u64>, b: &[u64]| a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+        add(&mut self.nodes, &other.nodes);
+        add(&mut self.leaves, &other.leaves);
+        add(&mut self.leaf_nodes, &other.leaf_nodes);
+        self
+    }
+}
+
+/// A table while it is being planned.
+pub(super) struct Plan {
+    pub(super) depth: usize,
+    pub(super) level: u8,
+    pub(super) origin: [u32; 3],
+    pub(super) delta: [u8; 3],
+    /// (local key, table) of the cells that are next-level tables, sorted by key.
+    pub(super) subs: Vec<(u32, u32)>,
+}
+
+impl Plan {
+    pub(super) fn scale(&self, levels: &Levels) -> [f32; 3] {
+        levels.bits[self.depth].map(|b| (1u32 << b) as f32)
+    }
+
+    /// The quantisation frame of the cell with local `key` (as the query forms it).
+    pub(super) fn cell_frame(&self, levels: &Levels, key: u32) -> Frame {
+        let d = self.delta.map(u32::from);
+        let local = [
+            key & ((1 << d[0]) - 1),
+            (key >> d[0]) & ((1 << d[1]) - 1),
+            key >> (d[0] + d[1]),
+        ];
+        Frame {
+            scale: self.scale(levels),
+            origin: per_axis(|a| (self.origin[a] + local[a]) as f32),
+            inv_cells: [1.0; 3],
+        }
+    }
+
+    /// The quantisation frame of the whole table (for its overflow list).
+    pub(super) fn table_frame(&self, levels: &Levels) -> Frame {
+        Frame {
+            scale: self.scale(levels),
+            origin: self.origin.map(|o| o as f32),
+            inv_cells: self.delta.map(|d| 1.0 / ((1u32 << d) as f32)),
+        }
+    }
+
+    pub(super) fn key(&self, cell: [u32; 3]) -> u32 {
+        let l = per_axis(|a| cell[a] - self.origin[a]);
+        l[0] | l[1] << self.delta[0] | l[2] << (self.delta[0] + self.delta[1])
+    }
+}
+
+pub(super) struct Planner<'a> {
+    pub(super) kd: &'a Kd<'a>,
+    /// Sphere bounds of every leaf as cells of the deepest level.
+    pub(super) leaf_cells: &'a [DeepBox],
+    pub(super) levels: &'a Levels,
+    pub(super) params: &'a StoreParams,
+    pub(super) plans: Vec<Plan>,
+}
+
+impl Planner<'_> {
+    /// Plans the table for kd node `node` (an inner node, or the root) and its subtables.
+    #[allow(clippy::needless_range_loop)] // the relative depth indexes and computes
+    pub(super) fn plan(&mut self, node: u32, level: u8) -> u32 {
+        let top = &self.kd.nodes[node as usize];
+        let dn = top.depth as usize;
+        // Counters per relative depth in this subtree (a range of nodes, counted in parallel
+        // when large), and its chunks (consecutive too).
+        let subtree = &self.kd.nodes[node as usize..(node + top.nodes) as usize];
+        let DepthHistogram {
+            nodes: nodes_at,
+            leaves: leaves_at,
+            leaf_nodes: leaf_nodes_at,
+        } = if subtree.len() >= PARALLEL_COUNT {
+            subtree
+                .par_chunks(PARALLEL_COUNT)
+                .map(|c| DepthHistogram::of(c, dn))
+                .reduce(DepthHistogram::zero, DepthHistogram::sum)
+        } else {
+            DepthHistogram::of(subtree, dn)
+        };
+        let subtree_leaves = top.first_leaf..top.first_leaf + top.leaves;
+        // Every `stride`-th chunk, in the order of a depth-first walk that takes the high child
+        // first: leaf nodes from the last back, each one's chunks in order.
+        let sample = |stride: usize| -> Vec<u32> {
+            subtree
+                .iter()
+                .rev()
+                .filter(|nd| nd.leaf != NONE)
+                .flat_map(|nd| nd.leaf..nd.leaf + nd.leaves)
+                .step_by(stride)
+                .collect()
+        };
+        let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
+        let max_rel = (self.params.max_table_depth as usize)
+            .min(deepest)
+            .min(MAX_DEPTH - dn);
+        let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
+        // Cell references the subtree's leaves would need `rel` levels down, and how many of
+        // them would go to the overflow list instead.
+        let refs_at = |rel: usize, chunks: &[u32]| -> (u64, u64) {
+            let delta = self.levels.delta(dn, dn + rel);
+            let origin = per_axis(|a| origin_cell[a] << delta[a]);
+            chunks
+                .iter()
+                .map(|&l| {
+                    let c = covered_range(
+                        self.levels,
+                        self.leaf_cells[l as usize],
+                        dn + rel,
+                        origin,
+                        delta,
+                    )
+                    .map_or(0, |r| r.1);
+                    if c > self.params.overflow_cells as u64 {
+                        (0, 1)
+                    } else {
+                        (c, 0)
+                    }
+                })
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        };
+        let best = match self.params.level_rule {
+            LevelRule::Paper => {
+                let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
+                let all: Vec<u32> = subtree_leaves.collect();
+                levels::paper_rule(&leaves_at, max_rel, |rel| {
+                    let (r, o) = refs_at(rel, &all);
+                    (r + o) as f64 <= budget
+                })
+            }
+            LevelRule::CostModel => {
+                // A sample of the chunks is enough for the counters of a large subtree.
+                let stride = (subtree_leaves.len() / 1024).max(1);
+                let chunks = sample(stride);
+                let counters = |rel: usize| {
+                    let (r, o) = refs_at(rel, &chunks);
+                    levels::DepthCounters {
+                        nodes: nodes_at[rel],
+                        leaf_nodes: leaf_nodes_at[rel],
+                        refs: (r * stride as u64) as f64,
+                        overflow: (o * stride as u64) as f64,
+                    }
+                };
+                levels::cost_model(counters, top.photons as u64, max_rel)
+            }
+        };
+        let depth = dn + best;
+        let delta = self.levels.delta(dn, depth);
+        let origin = per_axis(|a| origin_cell[a] << delta[a]);
+        let id = self.plans.len() as u32;
+        self.plans.push(Plan {
+            depth,
+            level,
+            origin,
+            delta,
+            subs: Vec::new(),
+        });
+        if level as u32 + 1 < self.params.max_table_levels {
+            // Inner nodes at the table's depth become next-level tables.
+            let mut frontier = vec![node];
+            let mut inner = Vec::new();
+            while let Some(i) = frontier.pop() {
+                let nd = &self.kd.nodes[i as usize];
+                if nd.leaf != NONE {
+                    continue;
+                }
+                if nd.depth as usize == depth {
+                    if nd.leaves >= SUBTABLE_MIN_LEAVES {
+                        inner.push(i);
+                    }
+                } else {
+                    frontier.extend(nd.children.iter().copied().filter(|&c| c != NONE));
+                }
+            }
+            // The subtables are planned as parallel tasks, each into its own list, appended
+            // in the order the serial recursion would have made them.
+            let planned: Vec<Vec<Plan>> = inner
+                .par_iter()
+                .map(|&i| {
+                    let mut sub = Planner {
+                        plans: Vec::new(),
+                        ..*self
+                    };
+                    sub.plan(i, level + 1);
+                    sub.plans
+                })
+                .collect();
+            let mut subs = Vec::with_capacity(inner.len());
+            for (&i, plans) in inner.iter().zip(planned) {
+                let cell = self.levels.node_cell(
+                    self.kd.keys[self.kd.nodes[i as usize].start as usize],
+                    depth,
+                );
+                let key = self.plans[id as usize].key(cell);
+                let first = self.plans.len() as u32;
+                self.plans.extend(plans.into_iter().map(|mut p| {
+                    p.subs.iter_mut().for_each(|s| s.1 += first);
+                    p
+                }));
+                subs.push((key, first));
+            }
+            subs.sort_unstable();
+            self.plans[id as usize].subs = subs;
+        }
+        id
+    }
+}
+
+/// A box as the cells of its corners at the deepest level ([`Levels::deep_cell`]): the cells
+/// at every depth the planning and the fill ask for are shifts of them.
+pub(super) type DeepBox = ([u64; 3], [u64; 3]);
+
+/// The cell range, per axis, of the table at `depth` (local region `origin`, `2^delta` cells per
+/// axis) that the box `b` overlaps, and the number of cells in it; `None` if none.
+pub(super) fn covered_range(
+    levels: &Levels,
+    b: DeepBox,
+    depth: usize,
+    origin: [u32; 3],
+    delta: [u8; 3],
+) -> Option<([(u32, u32); 3], u64)> {
+    let lo = levels.cell_of_deep(b.0, depth);
+    let hi = levels.cell_of_deep(b.1, depth);
+    let mut range = [(0u32, 0u32); 3];
+    let mut count = 1u64;
+    for a in 0..3 {
+        let first = lo[a].max(origin[a]);
+        let last = hi[a].min(origin[a] + ((1u32 << delta[a]) - 1));
+        if first > last {
+            return None;
+        }
+        range[a] = (first, last);
+        count *= (last - first + 1) as u64;
+    }
+    Some((range, count))
+}
