@@ -156,33 +156,58 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .par_iter()
         .map(|&i| (input.centers[i as usize], input.radii[i as usize]))
         .collect();
-    let (photons, first_slots) = PhotonBlocks::from_gathered(&gathered, &order, &kd.leaves);
+
+    // 3. Chunk sphere bounds, relative to the root cell's corner `levels.min`: differences of
+    // nearby f32 coordinates are exact or round by an ulp of the extent, so the bounds stay as
+    // tight far from the origin as at it (in world coordinates they would round to the ulps
+    // of the coordinates, which can exceed the radii). Grown by the margin, rounded outwards.
+    // Side by side with the photon blocks, whose layout is worked out on one thread.
+    let chunk_bounds = || -> Vec<Aabb> {
+        kd.leaves
+            .par_iter()
+            .map(|&(start, len)| {
+                let balls = gathered[start as usize..(start + len) as usize]
+                    .iter()
+                    .map(|&(c, r)| (Vec3::from(c) - levels.min, r));
+                Aabb::inflated_sphere_bounds_union(balls, input.margin)
+            })
+            .collect()
+    };
+    let ((photons, first_slots), leaves) = rayon::join(
+        || PhotonBlocks::from_gathered(&gathered, &order, &kd.leaves),
+        chunk_bounds,
+    );
     let packed: Vec<u32> = kd
         .leaves
         .iter()
         .zip(&first_slots)
         .map(|(&(_, len), &b)| refs::pack(b, len))
         .collect();
-
-    // 3. Chunk sphere bounds, relative to the root cell's corner `levels.min`: differences of
-    // nearby f32 coordinates are exact or round by an ulp of the extent, so the bounds stay as
-    // tight far from the origin as at it (in world coordinates they would round to the ulps
-    // of the coordinates, which can exceed the radii). Grown by the margin, rounded outwards.
-    let leaves: Vec<Aabb> = kd
-        .leaves
-        .par_iter()
-        .map(|&(start, len)| {
-            let balls = gathered[start as usize..(start + len) as usize]
-                .iter()
-                .map(|&(c, r)| (Vec3::from(c) - levels.min, r));
-            Aabb::inflated_sphere_bounds_union(balls, input.margin)
-        })
-        .collect();
     drop(gathered);
 
-    // 3b. The segment index: kd node bounds (children come after their parent), collapsed.
+    // The segment index and the tables read the same chunks and build apart: side by side,
+    // so that the parts of each that run on one thread overlap with the other's.
+    let (wide_nodes, tables) = rayon::join(
+        || segment_index(&kd, &leaves, &packed),
+        || Tables::build(&kd, &leaves, &packed, levels, params),
+    );
+    tree.max_depth = kd.max_depth as u32;
+    tree.leaves = leaves.len();
+    tree.photons = photons;
+    tree.tables = tables.tables;
+    tree.buckets = tables.buckets;
+    tree.long_lists = tables.long_lists;
+    tree.blocks = tables.blocks;
+    tree.wide = wide_nodes;
+    tree
+}
+
+/// 3b. The segment index: the kd nodes' sphere bounds (children come after their parent), and
+/// the kd-tree collapsed into eight-wide nodes over the chunks (`leaves`: their bounds,
+/// `packed`: their photon references).
+fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> Vec<bvh::WideNode> {
     let mut node_bounds = vec![Aabb::EMPTY; kd.nodes.len()];
-    subtree_bounds(&kd.nodes, 0, &leaves, &mut node_bounds);
+    subtree_bounds(&kd.nodes, 0, leaves, &mut node_bounds);
     let children = |i: u32| {
         let nd = &kd.nodes[i as usize];
         (nd.leaf == NONE).then(|| nd.children.map(|c| (c != NONE).then_some(c)))
@@ -191,196 +216,213 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         let nd = &kd.nodes[i as usize];
         (nd.first_leaf, nd.leaves)
     };
-    let wide_nodes = bvh::build(
+    bvh::build(
         &bvh::KdView {
             children: &children,
             chunks: &chunks,
             node_bounds: &node_bounds,
-            chunk_bounds: &leaves,
-            chunk_refs: &packed,
+            chunk_bounds: leaves,
+            chunk_refs: packed,
         },
         0,
-    );
-    drop(node_bounds);
+    )
+}
 
-    // 4. Which depths get tables.
-    let leaf_u: Vec<(Vec3, Vec3)> = leaves
-        .par_iter()
-        .map(|l| (levels.normalise_local(l.min), levels.normalise_local(l.max)))
-        .collect();
-    let leaf_cells: Vec<DeepBox> = leaf_u
-        .par_iter()
-        .map(|&(lo, hi)| (levels.deep_cell(lo), levels.deep_cell(hi)))
-        .collect();
-    let mut planner = Planner {
-        kd: &kd,
-        leaf_cells: &leaf_cells,
-        levels,
-        params,
-        plans: Vec::new(),
-    };
-    planner.plan(0, 0);
-    let plans = planner.plans;
+/// Steps 4 to 6: the hash tables, their cell and overflow lists, and the long lists.
+struct Tables {
+    tables: Vec<Table>,
+    buckets: Vec<Bucket>,
+    long_lists: Vec<(u32, u32)>,
+    blocks: Vec<RefBlock>,
+}
 
-    // 5. Every leaf into every cell its sphere bounds overlap.
-    let filler = Filler {
-        plans: &plans,
-        levels,
-        overflow_cells: params.overflow_cells as u64,
-    };
-    let placements: Vec<Placement> = leaf_cells
-        .par_chunks(1024)
-        .enumerate()
-        .map(|(chunk, bounds)| {
-            let mut out = Placement::default();
-            for (k, &b) in bounds.iter().enumerate() {
-                filler.place(0, b, (chunk * 1024 + k) as u32, &mut out);
-            }
-            out
-        })
-        .collect();
-    // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
-    let total = placements.iter().map(|p| p.cells.len()).sum();
-    let mut cells: Vec<(u64, u32)> = (0..total).into_par_iter().map(|_| (0, 0)).collect();
-    sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
-        .into_par_iter()
-        .zip(&placements)
-        .for_each(|(part, p)| part.copy_from_slice(&p.cells));
-    let mut overflow: Vec<(u32, u32)> = placements
-        .iter()
-        .flat_map(|p| p.overflow.iter().copied())
-        .collect();
-    drop(placements);
-    // By (table, key), stably: a cell's leaves stay in leaf order. Ranked by the position of
-    // the cell among all tables' cells, so that the leading digit spreads over the root
-    // table's cells too.
-    let mut first_cell = Vec::with_capacity(plans.len());
-    let mut cells_before = 0u64;
-    for p in &plans {
-        first_cell.push(cells_before);
-        cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
-    }
-    sort::sort_pairs(&mut cells, |k| {
-        first_cell[(k >> 32) as usize] + (k & 0xffff_ffff)
-    });
-    overflow.sort_unstable();
+impl Tables {
+    /// The tables over the chunks of `kd` (`leaves`: their bounds, `packed`: their photon
+    /// references).
+    fn build(
+        kd: &Kd,
+        leaves: &[Aabb],
+        packed: &[u32],
+        levels: &Levels,
+        params: &StoreParams,
+    ) -> Tables {
+        // 4. Which depths get tables.
+        let leaf_u: Vec<(Vec3, Vec3)> = leaves
+            .par_iter()
+            .map(|l| (levels.normalise_local(l.min), levels.normalise_local(l.max)))
+            .collect();
+        let leaf_cells: Vec<DeepBox> = leaf_u
+            .par_iter()
+            .map(|&(lo, hi)| (levels.deep_cell(lo), levels.deep_cell(hi)))
+            .collect();
+        let mut planner = Planner {
+            kd,
+            leaf_cells: &leaf_cells,
+            levels,
+            params,
+            plans: Vec::new(),
+        };
+        planner.plan(0, 0);
+        let plans = planner.plans;
 
-    // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
-    let mut entries: Vec<Vec<(u32, u32)>> = plans
-        .iter()
-        .map(|p| p.subs.iter().map(|&(k, s)| (k, s | SUBTABLE)).collect())
-        .collect();
-    // Runs of one cell, and the first block of each: then every run fills its own blocks, in
-    // parallel, in disjoint slices of the block list.
-    let run_starts: Vec<usize> = (0..cells.len())
-        .into_par_iter()
-        .filter(|&k| k == 0 || cells[k].0 != cells[k - 1].0)
-        .collect();
-    let run_end = |r: usize| run_starts.get(r + 1).copied().unwrap_or(cells.len());
-    let mut first_block = Vec::with_capacity(run_starts.len() + 1);
-    let mut total = 0usize;
-    for (r, &start) in run_starts.iter().enumerate() {
-        first_block.push(total as u32);
-        total += (run_end(r) - start).div_ceil(REFS);
-    }
-    first_block.push(total as u32);
-    // Each table's overflow list follows the cell lists, table by table (`overflow` is
-    // sorted by table), so that the block list is allocated once at its final size.
-    let listed: Vec<&[(u32, u32)]> = (0..plans.len() as u32)
-        .map(|t| {
-            &overflow[overflow.partition_point(|o| o.0 < t)..overflow.partition_point(|o| o.0 <= t)]
-        })
-        .collect();
-    let mut overflow_first = Vec::with_capacity(plans.len() + 1);
-    let mut blocks_total = total;
-    for l in &listed {
-        overflow_first.push(blocks_total as u32);
-        blocks_total += l.len().div_ceil(REFS);
-    }
-    overflow_first.push(blocks_total as u32);
-    let mut blocks: Vec<RefBlock> = (0..blocks_total)
-        .into_par_iter()
-        .map(|_| RefBlock::EMPTY)
-        .collect();
-    let fill_run = |r: usize, out: &mut [RefBlock]| {
-        let cell = cells[run_starts[r]].0;
-        let frame = plans[(cell >> 32) as usize].cell_frame(levels, cell as u32);
-        let leaves = cells[run_starts[r]..run_end(r)].iter().map(|c| c.1);
-        fill_blocks(out, &frame, &leaf_u, &packed, leaves);
-    };
-    // Groups of runs of about 4096 blocks each.
-    let run_blocks = |r: usize| (first_block[r + 1] - first_block[r]) as usize;
-    let groups = sort::split_groups(&mut blocks[..total], run_starts.len(), run_blocks, 4096);
-    groups.into_par_iter().for_each(|(first, end, group)| {
-        let base = first_block[first];
-        for r in first..end {
-            let (a, b) = (first_block[r] - base, first_block[r + 1] - base);
-            fill_run(r, &mut group[a as usize..b as usize]);
+        // 5. Every leaf into every cell its sphere bounds overlap.
+        let filler = Filler {
+            plans: &plans,
+            levels,
+            overflow_cells: params.overflow_cells as u64,
+        };
+        let placements: Vec<Placement> = leaf_cells
+            .par_chunks(1024)
+            .enumerate()
+            .map(|(chunk, bounds)| {
+                let mut out = Placement::default();
+                for (k, &b) in bounds.iter().enumerate() {
+                    filler.place(0, b, (chunk * 1024 + k) as u32, &mut out);
+                }
+                out
+            })
+            .collect();
+        // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
+        let total = placements.iter().map(|p| p.cells.len()).sum();
+        let mut cells: Vec<(u64, u32)> = (0..total).into_par_iter().map(|_| (0, 0)).collect();
+        sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
+            .into_par_iter()
+            .zip(&placements)
+            .for_each(|(part, p)| part.copy_from_slice(&p.cells));
+        let mut overflow: Vec<(u32, u32)> = placements
+            .iter()
+            .flat_map(|p| p.overflow.iter().copied())
+            .collect();
+        drop(placements);
+        // By (table, key), stably: a cell's leaves stay in leaf order. Ranked by the position of
+        // the cell among all tables' cells, so that the leading digit spreads over the root
+        // table's cells too.
+        let mut first_cell = Vec::with_capacity(plans.len());
+        let mut cells_before = 0u64;
+        for p in &plans {
+            first_cell.push(cells_before);
+            cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
         }
-    });
-    let mut long_lists = Vec::new();
-    for (r, &k) in run_starts.iter().enumerate() {
-        let cell = cells[k].0;
-        let (first, end) = (first_block[r], first_block[r + 1]);
-        entries[(cell >> 32) as usize].push((
-            cell as u32,
-            table::cell_value(first, end - first, &mut long_lists),
-        ));
-    }
-    for (t, plan) in plans.iter().enumerate() {
-        let (first, end) = (overflow_first[t] as usize, overflow_first[t + 1] as usize);
-        fill_blocks(
-            &mut blocks[first..end],
-            &plan.table_frame(levels),
-            &leaf_u,
-            &packed,
-            listed[t].iter().map(|o| o.1),
-        );
-    }
-    // The hash tables, each in its own slice of one bucket list, in parallel. A table's
-    // entries are two sorted runs (its subtables, its cells): the stable sort merges them.
-    let counts: Vec<usize> = entries
-        .iter()
-        .map(|e| table::bucket_count(e.len()))
-        .collect();
-    let mut buckets: Vec<Bucket> = (0..counts.iter().sum::<usize>())
-        .into_par_iter()
-        .map(|_| Bucket::EMPTY)
-        .collect();
-    sort::split_lengths(&mut buckets, counts.iter().copied())
-        .into_par_iter()
-        .zip(entries.par_iter_mut())
-        .for_each(|(table, e)| {
-            e.sort();
-            table::insert_all(table, e);
+        sort::sort_pairs(&mut cells, |k| {
+            first_cell[(k >> 32) as usize] + (k & 0xffff_ffff)
         });
-    let mut tables = Vec::with_capacity(plans.len());
-    let mut start = 0;
-    for (t, plan) in plans.iter().enumerate() {
-        let bits = levels.bits[plan.depth];
-        tables.push(Table {
-            scale: bits.map(|b| (1u32 << b) as f32),
-            max_cell: bits.map(|b| (1u32 << b) - 1),
-            origin: plan.origin,
-            span: plan.delta.map(|d| (1u32 << d) - 1),
-            shift_y: plan.delta[0] as u32,
-            shift_z: (plan.delta[0] + plan.delta[1]) as u32,
-            bucket_start: start as u32,
-            bucket_count: counts[t] as u32,
-            overflow: (overflow_first[t], overflow_first[t + 1]),
-            level: plan.level,
+        overflow.sort_unstable();
+
+        // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
+        let mut entries: Vec<Vec<(u32, u32)>> = plans
+            .iter()
+            .map(|p| p.subs.iter().map(|&(k, s)| (k, s | SUBTABLE)).collect())
+            .collect();
+        // Runs of one cell, and the first block of each: then every run fills its own blocks, in
+        // parallel, in disjoint slices of the block list.
+        let run_starts: Vec<usize> = (0..cells.len())
+            .into_par_iter()
+            .filter(|&k| k == 0 || cells[k].0 != cells[k - 1].0)
+            .collect();
+        let run_end = |r: usize| run_starts.get(r + 1).copied().unwrap_or(cells.len());
+        let mut first_block = Vec::with_capacity(run_starts.len() + 1);
+        let mut total = 0usize;
+        for (r, &start) in run_starts.iter().enumerate() {
+            first_block.push(total as u32);
+            total += (run_end(r) - start).div_ceil(REFS);
+        }
+        first_block.push(total as u32);
+        // Each table's overflow list follows the cell lists, table by table (`overflow` is
+        // sorted by table), so that the block list is allocated once at its final size.
+        let listed: Vec<&[(u32, u32)]> = (0..plans.len() as u32)
+            .map(|t| {
+                &overflow
+                    [overflow.partition_point(|o| o.0 < t)..overflow.partition_point(|o| o.0 <= t)]
+            })
+            .collect();
+        let mut overflow_first = Vec::with_capacity(plans.len() + 1);
+        let mut blocks_total = total;
+        for l in &listed {
+            overflow_first.push(blocks_total as u32);
+            blocks_total += l.len().div_ceil(REFS);
+        }
+        overflow_first.push(blocks_total as u32);
+        let mut blocks: Vec<RefBlock> = (0..blocks_total)
+            .into_par_iter()
+            .map(|_| RefBlock::EMPTY)
+            .collect();
+        let fill_run = |r: usize, out: &mut [RefBlock]| {
+            let cell = cells[run_starts[r]].0;
+            let frame = plans[(cell >> 32) as usize].cell_frame(levels, cell as u32);
+            let leaves = cells[run_starts[r]..run_end(r)].iter().map(|c| c.1);
+            fill_blocks(out, &frame, &leaf_u, packed, leaves);
+        };
+        // Groups of runs of about 4096 blocks each.
+        let run_blocks = |r: usize| (first_block[r + 1] - first_block[r]) as usize;
+        let groups = sort::split_groups(&mut blocks[..total], run_starts.len(), run_blocks, 4096);
+        groups.into_par_iter().for_each(|(first, end, group)| {
+            let base = first_block[first];
+            for r in first..end {
+                let (a, b) = (first_block[r] - base, first_block[r + 1] - base);
+                fill_run(r, &mut group[a as usize..b as usize]);
+            }
         });
-        start += counts[t];
+        let mut long_lists = Vec::new();
+        for (r, &k) in run_starts.iter().enumerate() {
+            let cell = cells[k].0;
+            let (first, end) = (first_block[r], first_block[r + 1]);
+            entries[(cell >> 32) as usize].push((
+                cell as u32,
+                table::cell_value(first, end - first, &mut long_lists),
+            ));
+        }
+        for (t, plan) in plans.iter().enumerate() {
+            let (first, end) = (overflow_first[t] as usize, overflow_first[t + 1] as usize);
+            fill_blocks(
+                &mut blocks[first..end],
+                &plan.table_frame(levels),
+                &leaf_u,
+                packed,
+                listed[t].iter().map(|o| o.1),
+            );
+        }
+        // The hash tables, each in its own slice of one bucket list, in parallel. A table's
+        // entries are two sorted runs (its subtables, its cells): the stable sort merges them.
+        let counts: Vec<usize> = entries
+            .iter()
+            .map(|e| table::bucket_count(e.len()))
+            .collect();
+        let mut buckets: Vec<Bucket> = (0..counts.iter().sum::<usize>())
+            .into_par_iter()
+            .map(|_| Bucket::EMPTY)
+            .collect();
+        sort::split_lengths(&mut buckets, counts.iter().copied())
+            .into_par_iter()
+            .zip(entries.par_iter_mut())
+            .for_each(|(table, e)| {
+                e.sort();
+                table::insert_all(table, e);
+            });
+        let mut tables = Vec::with_capacity(plans.len());
+        let mut start = 0;
+        for (t, plan) in plans.iter().enumerate() {
+            let bits = levels.bits[plan.depth];
+            tables.push(Table {
+                scale: bits.map(|b| (1u32 << b) as f32),
+                max_cell: bits.map(|b| (1u32 << b) - 1),
+                origin: plan.origin,
+                span: plan.delta.map(|d| (1u32 << d) - 1),
+                shift_y: plan.delta[0] as u32,
+                shift_z: (plan.delta[0] + plan.delta[1]) as u32,
+                bucket_start: start as u32,
+                bucket_count: counts[t] as u32,
+                overflow: (overflow_first[t], overflow_first[t + 1]),
+                level: plan.level,
+            });
+            start += counts[t];
+        }
+        // The long lists grew by pushing: give back what doubling left unused.
+        long_lists.shrink_to_fit();
+        Tables {
+            tables,
+            buckets,
+            long_lists,
+            blocks,
+        }
     }
-    // The long lists grew by pushing: give back what doubling left unused.
-    long_lists.shrink_to_fit();
-    tree.max_depth = kd.max_depth as u32;
-    tree.leaves = leaves.len();
-    tree.photons = photons;
-    tree.tables = tables;
-    tree.buckets = buckets;
-    tree.long_lists = long_lists;
-    tree.blocks = blocks;
-    tree.wide = wide_nodes;
-    tree
 }
