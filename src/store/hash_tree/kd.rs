@@ -43,6 +43,8 @@ pub(super) struct Kd<'a> {
 }
 
 impl<'a> Kd<'a> {
+    /// Appends the node of the photons `start .. end` (their keys sorted) at `depth` and then
+    /// its subtree, depth-first; returns the node's id.
     pub(super) fn split(&mut self, start: usize, end: usize, depth: usize) -> u32 {
         let id = self.nodes.len() as u32;
         self.max_depth = self.max_depth.max(depth);
