@@ -27,8 +27,7 @@ def main():
     import numpy as np
     import mitsuba_scene as ms
     h, w = ref.shape[:2]
-    regions = [(slice(j * h // 3, (j + 1) * h // 3), slice(i * w // 4, (i + 1) * w // 4))
-               for j in range(3) for i in range(4)]
+    regions = [sl for _, _, _, sl in run.regions(h, w)]
     lines = [f"### Bias after {args.phases} phases: {scene.name}, {scene.width} x {scene.height}", "",
              f"Image / reference - 1, mean of two seeds (+- standard error from the two). Reference: "
              f"Mitsuba 3, {2 * (args.ref_spp // 2)} spp, mean {ref.mean():.4f}. Regions: 4 columns x 3 "

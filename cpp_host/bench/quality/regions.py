@@ -21,30 +21,20 @@ sys.path.insert(0, HERE)
 import run  # noqa: E402
 
 
-def grid(h, w):
-    return [(f"c{i}r{j}", slice(j * h // 3, (j + 1) * h // 3), slice(i * w // 4, (i + 1) * w // 4))
-            for j in range(3) for i in range(4)]
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     run.tool_arguments(p, phases=0)
     p.add_argument("--breakdown", action="append", default=[], metavar="REGION")
     p.add_argument("images", nargs="+", help="PFM images rendered by bpm-render")
     args = p.parse_args()
-    run.ensure_venv(os.path.abspath(args.venv))
+    _, _, scene, ref, halves = run.tool_reference(args)
     import numpy as np
     import mitsuba_scene as ms
-    _, args.variant = run.setup_mitsuba(args.variant, args.threads)
-    args.max_lanes = 1 << 22
-    args.out = os.path.abspath(args.out)
-    scene = run.Scene(args.scene, args.width, args.height)
-    ref, _, halves = run.reference(run.Runner(args), scene, args)
     lum = lambda a: a[..., :3].mean(-1)  # noqa: E731
     ref_l, halves_l = lum(ref), [lum(x) for x in halves]
     imgs = [lum(ms.read_pfm(path).astype(np.float64)) for path in args.images]
     h, w = ref_l.shape
-    regions = grid(h, w) + [("image", slice(None), slice(None))]
+    regions = [(name, *sl) for name, _, _, sl in run.regions(h, w)] + [("image", slice(None), slice(None))]
     print(f"### Regions: {scene.name}, {w} x {h}, {len(imgs)} images against {2 * (args.ref_spp // 2)} spp")
     print()
     print("| region | error | per image | the reference's halves differ by | region mean / image mean |")

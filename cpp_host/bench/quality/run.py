@@ -129,16 +129,23 @@ def tool_arguments(p, phases):
     p.add_argument("--venv", default=os.path.join(REPO, "build", "quality-venv"))
 
 
-def tool_setup(args, folder):
-    """For bias.py and edges.py: the environment, Mitsuba, a Runner, the scene, its reference
-    (made if missing) and the tool's output folder `folder` under the scene's."""
+def tool_reference(args):
+    """For the smaller tools: the environment, Mitsuba, a Runner, the scene, and its reference
+    (made if missing) with its two halves."""
     ensure_venv(os.path.abspath(args.venv))
     mi, args.variant = setup_mitsuba(args.variant, args.threads)
     args.max_lanes = 1 << 22
     args.out = os.path.abspath(args.out)
     runner = Runner(args)
     scene = Scene(args.scene, args.width, args.height)
-    ref, _, _ = reference(runner, scene, args)
+    ref, _, halves = reference(runner, scene, args)
+    return mi, runner, scene, ref, halves
+
+
+def tool_setup(args, folder):
+    """For bias.py, edges.py and seeds.py: `tool_reference`, and the tool's output folder
+    `folder` under the scene's."""
+    mi, runner, scene, ref, _ = tool_reference(args)
     outdir = os.path.join(args.out, f"{scene.name}_{scene.width}x{scene.height}", folder)
     os.makedirs(outdir, exist_ok=True)
     return mi, runner, scene, ref, outdir
@@ -275,6 +282,14 @@ class Runner:
 # ----------------------------------------------------------------------------------------
 # Error measures
 
+def regions(h, w, grid=(4, 3)):
+    """The regions of an image of h x w pixels cut into `grid` (columns, rows), row by row from
+    the top left: (name `c<column>r<row>`, column, row, (row slice, column slice))."""
+    gx, gy = grid
+    return [(f"c{i}r{j}", i, j, (slice(j * h // gy, (j + 1) * h // gy), slice(i * w // gx, (i + 1) * w // gx)))
+            for j in range(gy) for i in range(gx)]
+
+
 def metrics(img, ref, grid=(4, 3)):
     import numpy as np
     d = img.astype(np.float64) - ref
@@ -283,21 +298,18 @@ def metrics(img, ref, grid=(4, 3)):
     out = {"mean": float(img.mean()), "rmse": rmse, "rel_rmse": rmse / ref_mean,
            "mean_err": float(img.mean()) / ref_mean - 1.0, "max_pixel": float(img.max())}
     h, w = ref.shape[:2]
-    gx, gy = grid
-    worst, worst_at, regions = 0.0, "", []
-    for j in range(gy):
-        for i in range(gx):
-            sl = (slice(j * h // gy, (j + 1) * h // gy), slice(i * w // gx, (i + 1) * w // gx))
-            rm = float(ref[sl].mean())
-            # Regions darker than 5% of the image mean are left out of the worst-region figure:
-            # their relative error says little.
-            e = float(img[sl].mean()) / rm - 1.0 if rm > 0 else 0.0
-            regions.append(e)
-            if rm >= 0.05 * ref_mean and abs(e) > abs(worst):
-                worst, worst_at = e, f"c{i}r{j}"
+    worst, worst_at, errors = 0.0, "", []
+    for name, _, _, sl in regions(h, w, grid):
+        rm = float(ref[sl].mean())
+        # Regions darker than 5% of the image mean are left out of the worst-region figure:
+        # their relative error says little.
+        e = float(img[sl].mean()) / rm - 1.0 if rm > 0 else 0.0
+        errors.append(e)
+        if rm >= 0.05 * ref_mean and abs(e) > abs(worst):
+            worst, worst_at = e, name
     out["worst_region"] = worst
     out["worst_region_at"] = worst_at
-    out["regions"] = regions
+    out["regions"] = errors
     return out
 
 
@@ -563,11 +575,8 @@ def verify(runner, scene, args):
         rm, bm = ref[..., c].mean(), bpm[..., c].mean()
         lines.append(f"| channel {cname} | {rm:.5f} | {bm:.5f} | {(bm / rm - 1) * 100:+.2f}% | |")
     worst = 0.0
-    for j in range(3):
-        for i in range(4):
-            sl = (slice(j * h // 3, (j + 1) * h // 3), slice(i * w // 4, (i + 1) * w // 4))
-            e = row(f"column {i}, row {j}", sl)
-            worst = max(worst, abs(e))
+    for _, i, j, sl in regions(h, w):
+        worst = max(worst, abs(row(f"column {i}, row {j}", sl)))
     rmse = float(np.sqrt(np.mean((bpm - ref) ** 2)))
     lines += ["", f"Worst region {worst * 100:.2f}%. RMSE between the two images {rmse:.4f}; "
               f"the reference's own RMSE {floor:.4f}."]
