@@ -8,8 +8,8 @@
 //!   the image copy), 12 bytes each;
 //! - per camera sample (photon mapping): a camera photon with its centre and radius, twice
 //!   (the chunks' lists and the merged one), its gather record, [`STORE_BYTES_PER_PHOTON`]
-//!   of photon store twice (the store, and the store of photons near an edge, which may hold
-//!   them all), [`EDGE_BYTES_PER_PHOTON`] to find those, and its direct-light gains;
+//!   of photon store, [`EDGE_BYTES_PER_PHOTON`] to find the photons near an edge, and its
+//!   direct-light gains;
 //! - per camera sample (path tracing): [`PATH_GAINS_PER_SAMPLE`] pixel gains;
 //! - the light pass: the chunks in flight at once ([`LIGHT_GROUP_CHUNKS_PER_THREAD`] per
 //!   worker, at most all of them) each hold the gains of [`CHUNK`] light paths, [`GATHERS_PER_LIGHT_PATH`] light
@@ -38,8 +38,8 @@ pub const STORE_BYTES_PER_PHOTON: u64 = 128;
 /// and per kernel ring, a gain and a count.
 pub const RING_SUM_BYTES: u64 = 2 * crate::render::photon::photon_map::RING_COUNT as u64 * (12 + 4);
 /// What finding the photons near an edge costs per photon: its index in the pixel lists, its
-/// walls, its flags, and its global index and copied centre and radius for the edge store.
-pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4 + 16 + 4;
+/// walls, its flags, and its global index in the list of those near an edge.
+pub const EDGE_BYTES_PER_PHOTON: u64 = 4 + 8 + 4 + 4;
 /// A volume photon's bytes: the record (twice, while the chunks are merged), its centre and
 /// radius, its share of the volume store, and its sums per half and ring.
 pub const VOLUME_BYTES_PER_SAMPLE: u64 =
@@ -69,8 +69,7 @@ pub fn phase_bytes(
             .saturating_add(samples.saturating_mul(PATH_GAINS_PER_SAMPLE * gain));
     }
     // Per photon: the record, its centre and radius (twice, while the chunks are merged), its
-    // gather record, its share of the store and of the store of photons near an edge (every
-    // photon may be one), its surface limits, the light pass's sums per half and ring, two
+    // gather record, its share of the store, its surface limits, the light pass's sums per half and ring, two
     // gains for each of its camera samples.
     let volume = if scattering {
         VOLUME_BYTES_PER_SAMPLE
@@ -79,7 +78,7 @@ pub fn phase_bytes(
     };
     let per_sample = 2 * (size_of::<CameraPhoton>() as u64 + 16)
         + size_of::<GatherPhoton>() as u64
-        + 2 * STORE_BYTES_PER_PHOTON
+        + STORE_BYTES_PER_PHOTON
         + EDGE_BYTES_PER_PHOTON
         + RING_SUM_BYTES
         + 2 * gain * params.direct_samples.max(1) as u64

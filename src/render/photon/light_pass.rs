@@ -1,10 +1,10 @@
 //! The light pass: paths from the emitters (power-proportional choice, cosine emission). Every
 //! light ray after the path's first scattering (light before it is direct light, which the
-//! camera pass counts) gathers into the camera photons it reaches: a photon receives
-//! `throughput * f(wo, wi) * flux / (pi r^2)` when the ray lands on a non-specular surface
-//! inside the photon's disc, or, in vacuum, when it passes through the disc from the photon's
-//! side ([`GatherPhoton::crossing`]): light that would have landed on the photon's surface had
-//! the surface gone on past the edge of a small feature.
+//! camera pass counts) gathers into the camera photons around where it lands: a photon
+//! receives `throughput * f(wo, wi) * flux / A` when the ray lands on a non-specular surface
+//! inside the photon's disc, `A` being the area of the disc on the photon's surface (for
+//! photons near an edge, measured with probe rays once the phase's hits are in:
+//! [`super::coverage`]).
 //!
 //! A photon gathers only light that lands on its side of the surface: the light hit's normal,
 //! turned towards where the light came from, must face the same way as the photon's normal,
@@ -15,9 +15,10 @@
 
 use super::beams::{Beam, BeamScratch, Volume};
 use super::camera_pass::SurfacePhotons;
+use super::coverage;
 use super::photon_map::{GatherKind, GatherPhoton, PhotonMap};
 use super::ring_sums::{PhotonGain, RingSums};
-use crate::geom::{Segment, SegmentHit};
+use crate::geom::Segment;
 use crate::render::bsdf::Transport;
 use crate::render::film::PixelGain;
 use crate::render::medium::Medium;
@@ -26,7 +27,7 @@ use crate::render::rays::{free_ray, offset_ray, shading_frame};
 use crate::render::rng::Rng;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
-use crate::render::tracer::{self, Hit, Ray};
+use crate::render::tracer::{Hit, Ray};
 use crate::render::wavefront::{self, roulette, Handler, Path, Vertex, Wave};
 use crate::render::workers::{in_chunk_range, CHUNK};
 use crate::render::RenderError;
@@ -84,41 +85,25 @@ struct LightWalk {
 
 type LightPath = Path<LightWalk>;
 
-/// A light ray after the path's first scattering, which gathers from the camera photons
-/// around where it lands and from those whose discs it passes through.
+/// A light ray after the path's first scattering that lands on a gathering (non-specular)
+/// surface, and gathers from the camera photons around where it lands.
 struct Gather {
     /// The half of the light paths it comes from.
     half: u32,
-    /// The material it lands on (`MISS` when it leaves the scene).
+    /// The material it lands on.
     material: u32,
-    /// Whether it lands on a surface that gathers (one that is not specular).
-    lands_diffuse: bool,
-    origin: Vec3,
     dir: Vec3,
-    tmin: f32,
-    /// How far it goes: to where it lands, or (infinity) out of the scene.
-    t_end: f32,
-    /// Where it lands; once answered, where a ray leaving the scene leaves the photons'
-    /// reach.
+    /// Where it lands.
     end: Vec3,
     /// The light's side of the surface it lands on.
     lit_side: Vec3,
     flux: Vec3,
-    /// Whether the ray is in vacuum, so that its flux is the same all along it and it may
-    /// gather where it passes through a disc; in a medium it gathers where it lands only.
-    passes: bool,
 }
 
-impl Gather {
-    fn lands(&self) -> bool {
-        self.material != tracer::MISS
-    }
-}
-
-/// The ring of photon `c`'s disc where light ray `g` lands, if it lands on a gathering
-/// surface inside the disc, on the photon's side.
+/// The ring of photon `c`'s disc where light ray `g` lands, if it lands inside the disc, on
+/// the photon's side.
 fn landing(c: &GatherPhoton, g: &Gather) -> Option<usize> {
-    if g.lands_diffuse && c.n.dot(g.lit_side) > 0.0 {
+    if c.n.dot(g.lit_side) > 0.0 {
         c.ring(g.end)
     } else {
         None
@@ -135,9 +120,8 @@ struct LightVertices<'a> {
     pending: Vec<Gather>,
     beams: Vec<Beam>,
     found: Vec<u32>,
-    crossed: Vec<SegmentHit>,
-    /// Per pending ray, where its photons end in `found` and in `crossed`.
-    ends: Vec<(usize, usize)>,
+    /// Per pending ray, where its photons end in `found`.
+    ends: Vec<usize>,
     local: Vec<u32>,
     beam_scratch: BeamScratch,
     queries: Option<LightQueries>,
@@ -157,44 +141,24 @@ impl LightVertices<'_> {
         roulette(&mut path.weight, relative, &mut path.rng)
     }
 
-    /// Answers this bounce's light rays: every photon around where a ray lands, or whose
-    /// disc it passes through, receives its share (before the kernel, which is chosen once
-    /// the phase's hits are known).
+    /// Answers this bounce's light rays: every photon around where a ray lands receives its
+    /// share (before the kernel, which is chosen once the phase's hits are known).
     fn gather_surfaces(&mut self, times: &mut StageTimes) {
         let t0 = Instant::now();
         self.found.clear();
-        self.crossed.clear();
         self.ends.clear();
         let map = self.maps.map;
-        for g in &mut self.pending {
-            if g.lands_diffuse {
-                map.query(g.material, g.end, &mut self.found, &mut self.local);
-            }
-            if g.passes {
-                match map.query_edges(g.origin, g.dir, g.tmin, g.t_end, &mut self.crossed) {
-                    Some(t_end) if !g.lands() => g.end = g.origin + g.dir * t_end,
-                    Some(_) => {}
-                    None => g.passes = false,
-                }
-            }
-            self.ends.push((self.found.len(), self.crossed.len()));
+        for g in &self.pending {
+            map.query(g.material, g.end, &mut self.found, &mut self.local);
+            self.ends.push(self.found.len());
         }
         let t1 = Instant::now();
-        let mut start = (0, 0);
+        let mut start = 0;
         let (compact, photons) = (self.compact, self.maps.photons);
         for (g, &end) in self.pending.iter().zip(&self.ends) {
-            for &id in &self.found[start.0..end.0] {
+            for &id in &self.found[start..end] {
                 if let Some(ring) = landing(&compact[id as usize], g) {
                     Self::add_gain(compact, photons, g, id, ring, &mut self.hits);
-                }
-            }
-            for h in &self.crossed[start.1..end.1] {
-                let c = &compact[h.id as usize];
-                // A ray that landed in the disc was counted there (the point query).
-                if landing(c, g).is_none() {
-                    if let Some(ring) = c.crossing(g.origin, g.end) {
-                        Self::add_gain(compact, photons, g, h.id, ring, &mut self.hits);
-                    }
                 }
             }
             start = end;
@@ -234,36 +198,22 @@ impl LightVertices<'_> {
         });
     }
 
-    /// Queues the light ray that just ended (at `hit`, or leaving the scene) for the
-    /// bounce's gathers, when it follows the path's first scattering: light before it is
-    /// direct light, which the camera pass counts.
-    fn queue(&mut self, depth: u32, ray: &Ray, hit: Option<(&Hit, bool)>, path: &LightPath) {
-        let lands_diffuse = hit.is_some_and(|h| h.1);
-        // In a medium a ray gathers only where it lands on a gathering surface.
-        if depth == 0 || (!lands_diffuse && path.medium.is_some()) {
+    /// Queues the light ray that just landed on the gathering surface `hit` for the bounce's
+    /// gathers, when it follows the path's first scattering: light before it is direct
+    /// light, which the camera pass counts.
+    fn queue(&mut self, depth: u32, ray: &Ray, hit: &Hit, path: &LightPath) {
+        if depth == 0 {
             return;
         }
         let dir = Vec3::from(ray.dir);
-        let (material, t_end, end, lit_side) = match hit {
-            Some((hit, _)) => {
-                let ng = Vec3::from(hit.geometric_normal);
-                let lit_side = if ng.dot(dir) < 0.0 { ng } else { -ng };
-                (hit.material, hit.t, Vec3::from(hit.position), lit_side)
-            }
-            None => (tracer::MISS, f32::INFINITY, Vec3::ZERO, Vec3::ZERO),
-        };
+        let ng = Vec3::from(hit.geometric_normal);
         self.pending.push(Gather {
             half: path.state.half,
-            material,
-            lands_diffuse,
-            origin: Vec3::from(ray.origin),
+            material: hit.material,
             dir,
-            tmin: ray.tmin,
-            t_end,
-            end,
-            lit_side,
+            end: Vec3::from(hit.position),
+            lit_side: if ng.dot(dir) < 0.0 { ng } else { -ng },
             flux: path.weight,
-            passes: path.medium.is_none(),
         });
     }
 }
@@ -321,9 +271,8 @@ impl Handler for LightVertices<'_> {
         v.go_on(free_ray(o + d * t, wi), path);
     }
 
-    fn missed(&mut self, v: &mut Vertex<'_, LightWalk>, ray: &Ray, path: LightPath) {
-        self.queue(v.depth, ray, None, &path);
-    }
+    /// A light ray that leaves the scene gathers nothing.
+    fn missed(&mut self, _: &mut Vertex<'_, LightWalk>, _: &Ray, _: LightPath) {}
 
     fn surface(
         &mut self,
@@ -344,7 +293,9 @@ impl Handler for LightVertices<'_> {
                 q.points.push(p.to_array());
             }
         }
-        self.queue(v.depth, ray, Some((hit, !m.bsdf.is_specular())), &path);
+        if !m.bsdf.is_specular() {
+            self.queue(v.depth, ray, hit, &path);
+        }
         let frame = shading_frame(&m.bsdf, hit, wi_world);
         let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
         let Some(s) = m
@@ -414,7 +365,7 @@ pub(crate) fn light_pass(
     times: &mut StageTimes,
 ) -> Result<LightPass, RenderError> {
     let t = Instant::now();
-    let compact: Vec<GatherPhoton> = maps
+    let mut compact: Vec<GatherPhoton> = maps
         .photons
         .photons
         .par_iter()
@@ -460,7 +411,6 @@ pub(crate) fn light_pass(
             pending: Vec::new(),
             beams: Vec::new(),
             found: Vec::new(),
-            crossed: Vec::new(),
             ends: Vec::new(),
             local: Vec::new(),
             beam_scratch: BeamScratch::default(),
@@ -506,6 +456,25 @@ pub(crate) fn light_pass(
             }
         }
     }
+    // The share of each ring on the photon's surface, for the photons near an edge that
+    // gathered light: their estimates divide by it.
+    let t = Instant::now();
+    let lit_edges: Vec<u32> = maps
+        .map
+        .edges()
+        .iter()
+        .copied()
+        .filter(|&id| surface.has_hits(id as usize))
+        .collect();
+    coverage::measure(
+        scene,
+        maps.photons,
+        &mut compact,
+        &lit_edges,
+        params.seed,
+        phase,
+    )?;
+    times.geometry += t.elapsed().as_secs_f64();
     let t = Instant::now();
     let wanted = params.adaptive_hits;
     surface.finish(
@@ -661,12 +630,24 @@ mod tests {
         squares_under_a_point_light(&squares, 2.0, 2.5, 3)
     }
 
+    /// Photons facing +z of radius 0.25 at the centre of [`feature_under_a_ceiling`]'s square
+    /// (pixel 0), on the middle of its edge (pixel 1), and at `third` (pixel 2).
+    fn square_photons(third: Vec3) -> SurfacePhotons {
+        let mut surface = photons();
+        surface.photons[1].frame = Frame::new(Vec3::Z);
+        surface.centers = vec![[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]];
+        let mut p = surface.photons[0];
+        p.pixel = 2;
+        surface.push(p, third, 0.25);
+        surface
+    }
+
     #[test]
     fn a_disc_over_the_edge_of_a_small_feature_keeps_its_density() {
         // Photon 0 at the square's centre, photon 1 on its edge: half of photon 1's disc is
-        // beyond the square, where the light passes on down to the floor. Counted where it
-        // passes through the disc, that light makes up the missing half; landings alone
-        // would give photon 1 about half of photon 0's estimate.
+        // beyond the square, where the light passes on down to the floor. Over the whole
+        // disc's area its landings would give it about half of photon 0's estimate; over the
+        // part on the square, which its probes measure, the same.
         let scene = feature_under_a_ceiling();
         let params = RenderParams {
             light_paths: 200_000,
@@ -674,14 +655,9 @@ mod tests {
             adaptive_hits: 0,
             ..RenderParams::default()
         };
-        let mut surface = photons();
-        surface.photons[1].frame = Frame::new(Vec3::Z);
-        surface.centers = vec![[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]];
         // The pixel beyond sees the floor, behind the square's plane: the square's photons
         // are near its edge.
-        let mut floor = surface.photons[0];
-        floor.pixel = 2;
-        surface.push(floor, Vec3::new(1.5, 0.0, 0.0), 0.25);
+        let surface = square_photons(Vec3::new(1.5, 0.0, 0.0));
         let map = map_of(&surface, 3);
         let volume = Volume::new(Vec::new(), &StoreParams::default()).unwrap();
         let maps = PhaseMaps {
@@ -699,34 +675,27 @@ mod tests {
     }
 
     #[test]
-    fn crossings_count_light_through_the_disc_from_the_normals_side_only() {
-        let c = GatherPhoton::new(
-            &CameraPhoton {
-                material: 0,
-                frame: Frame::new(Vec3::Z),
-                wo: Vec3::Z,
-                bsdf: Bsdf::Diffuse { albedo: Vec3::ONE },
-                pixel: 0,
-                throughput: Vec3::ONE,
-            },
-            Vec3::ZERO,
-            1.0,
-        );
-        let down =
-            |x: f32, from: f32, to: f32| c.crossing(Vec3::new(x, 0.0, from), Vec3::new(x, 0.0, to));
-        assert_eq!(down(0.1, 2.0, -1.0), Some(0));
-        assert_eq!(
-            down(0.9, 2.0, -0.01),
-            Some(2),
-            "it may end just below the plane"
-        );
-        assert_eq!(down(1.1, 2.0, -1.0), None, "outside the radius");
-        assert_eq!(down(0.1, -1.0, 2.0), None, "from the other side");
-        assert_eq!(down(0.1, 0.2, -1.0), None, "from inside the slab");
-        assert_eq!(down(0.1, 2.0, 0.01), None, "ends above the plane");
-        // A slanted ray from above x = 2: it crosses the plane at x = 0.75.
-        let slanted = c.crossing(Vec3::new(2.0, 0.0, 1.5), Vec3::new(-0.5, 0.0, -1.5));
-        assert_eq!(slanted, Some(2));
+    fn probes_measure_the_share_of_each_ring_on_the_surface() {
+        // Photons of radius 0.25 on the 1 x 1 square at z = 1: at its centre, on the middle
+        // of an edge, and at a corner, where the square holds all, half and a quarter of
+        // each ring.
+        let scene = feature_under_a_ceiling();
+        let surface = square_photons(Vec3::new(0.5, 0.5, 1.0));
+        let mut compact: Vec<GatherPhoton> = (0..3)
+            .map(|i| {
+                let c = Vec3::from(surface.centers[i]);
+                GatherPhoton::new(&surface.photons[i], c, surface.radii[i])
+            })
+            .collect();
+        coverage::measure(&scene, &surface, &mut compact, &[0, 1, 2], 1, 1).unwrap();
+        assert_eq!(compact[0].cover, [1.0; 3], "inside");
+        for (id, want) in [(1, 0.5), (2, 0.25)] {
+            let cover = compact[id].cover;
+            assert!((cover[2] - want).abs() < 0.1, "photon {id}: {cover:?}");
+            assert!((cover[1] - want).abs() < 0.2, "photon {id}: {cover:?}");
+            let area = compact[id].ring_area(2) / (PI * 0.25 * 0.25);
+            assert!((area - cover[2]).abs() < 1e-6);
+        }
     }
 
     /// A photon of radius 1 at the origin, facing +z, with unit diffuse weight.

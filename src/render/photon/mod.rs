@@ -21,6 +21,7 @@
 
 pub(crate) mod beams;
 pub(crate) mod camera_pass;
+pub(crate) mod coverage;
 pub(crate) mod light_pass;
 pub(crate) mod photon_map;
 pub(crate) mod ring_sums;

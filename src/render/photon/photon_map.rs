@@ -3,7 +3,6 @@
 
 use super::camera_pass::{CameraPhoton, SurfacePhotons};
 use super::ring_sums::ring_at;
-use crate::geom::{Segment, SegmentHit};
 use crate::render::bsdf::Bsdf;
 use crate::render::params::RenderParams;
 use crate::render::RenderError;
@@ -19,22 +18,15 @@ pub(crate) struct PhotonMap {
     members: Vec<Vec<u32>>,
     /// Per material, its store (grouped maps only; `u32::MAX` for none).
     by_material: Vec<u32>,
-    /// A box holding every photon's sphere (empty: min above max), to end light rays that
-    /// leave the scene.
-    bounds: (Vec3, Vec3),
-    /// The photons whose discs may reach past the edge of their surface
-    /// ([`SurfaceLimits`]), and a store over them alone for the light rays that pass
-    /// (ungrouped maps only).
-    edges: Option<(Box<dyn PhotonStore>, Vec<u32>)>,
+    /// The photons whose discs may reach past the edge of their surface ([`SurfaceLimits`]).
+    edges: Vec<u32>,
     /// Per photon, the distances to the walls its disc meets ([`SurfaceLimits`]).
     walls: Vec<Walls>,
 }
 
 impl PhotonMap {
-    /// Builds the map over `photons`, those of an image `image` = (width, height) pixels.
-    /// Ungrouped, the store is built from the photons' own centre and radius arrays, and a
-    /// second one over the photons near an edge ([`SurfaceLimits`]); grouped, one from each
-    /// material's share.
+    /// Builds the map over `photons`. Ungrouped, the store is built from the photons' own
+    /// centre and radius arrays; grouped, one from each material's share.
     pub fn build(
         photons: &SurfacePhotons,
         limits: SurfaceLimits,
@@ -42,26 +34,19 @@ impl PhotonMap {
         materials: usize,
         grouped: bool,
     ) -> Result<PhotonMap, RenderError> {
-        let bounds = sphere_bounds(&photons.centers, &photons.radii);
         let store_of = |idx: &[u32]| {
             let centers: Vec<[f32; 3]> = idx.iter().map(|&i| photons.centers[i as usize]).collect();
             let radii: Vec<f32> = idx.iter().map(|&i| photons.radii[i as usize]).collect();
             build_store(&centers, &radii, params).map_err(RenderError::Store)
         };
         if !grouped {
-            let (store, edge_store) = rayon::join(
-                || {
-                    build_store(&photons.centers, &photons.radii, params)
-                        .map_err(RenderError::Store)
-                },
-                || store_of(&limits.edges),
-            );
+            let store = build_store(&photons.centers, &photons.radii, params)
+                .map_err(RenderError::Store)?;
             return Ok(PhotonMap {
-                stores: vec![store?],
+                stores: vec![store],
                 members: Vec::new(),
                 by_material: Vec::new(),
-                bounds,
-                edges: Some((edge_store?, limits.edges)),
+                edges: limits.edges,
                 walls: limits.walls,
             });
         }
@@ -85,8 +70,7 @@ impl PhotonMap {
             stores,
             members: groups.into_iter().map(|g| g.1).collect(),
             by_material,
-            bounds,
-            edges: None,
+            edges: limits.edges,
             walls: limits.walls,
         })
     }
@@ -96,34 +80,10 @@ impl PhotonMap {
         &self.walls
     }
 
-    /// Appends the photons near an edge ([`SurfaceLimits`]) whose spheres the light ray from
-    /// `origin` along `dir` meets between `tmin` and `t_end` (infinity: until it leaves every
-    /// sphere's reach), with their global ids, and gives the parameter where the ray ends. `None` for
-    /// a grouped map: a light hit gathers only from its own material's store there, and rays
-    /// do not gather where they pass.
-    pub fn query_edges(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        tmin: f32,
-        t_end: f32,
-        found: &mut Vec<SegmentHit>,
-    ) -> Option<f32> {
-        let (store, members) = self.edges.as_ref()?;
-        let t_end = if t_end.is_finite() {
-            t_end
-        } else {
-            ray_exit(self.bounds, origin, dir)?
-        };
-        let segment = Segment::new(origin, dir, tmin, t_end);
-        if segment.is_valid() && !store.is_empty() {
-            let first = found.len();
-            store.query_segment(&segment, found);
-            for h in &mut found[first..] {
-                h.id = members[h.id as usize];
-            }
-        }
-        Some(t_end)
+    /// The photons near an edge ([`SurfaceLimits::edges`]), whose rings' share on their
+    /// surface the light pass measures ([`super::coverage`]).
+    pub fn edges(&self) -> &[u32] {
+        &self.edges
     }
 
     /// Global indices of the photons whose spheres contain `p`, from the store that a hit on
@@ -166,16 +126,17 @@ pub(crate) type Walls = [f32; 2];
 ///
 /// - A photon behind the plane and off the surface (the floor beyond a table's edge, the
 ///   reflector under a light guide's dot), or a pixel without photons, puts the photon near
-///   an edge ([`SurfaceLimits::edges`]), where its disc reaches past its surface and light
-///   passing through the disc must be counted ([`GatherPhoton::crossing`]). On the surface
-///   means off its plane by at most [`KERNEL_FLATNESS`] times the distance (or the radius, if
-///   more) and facing within 60 degrees of it. The test errs on the side of an edge, which
-///   costs only the passing rays' search.
+///   an edge ([`SurfaceLimits::edges`]), where its disc may reach past its surface: the
+///   light pass measures the share of each ring on the surface with probe rays
+///   ([`super::coverage`]). On the surface means off its plane by at most
+///   [`KERNEL_FLATNESS`] times the distance (or the radius, if more) and facing within 60
+///   degrees of it. The test errs on the side of an edge, which costs only the probes.
 /// - A photon in front of the plane is an occluder or the other wall of a concave corner,
 ///   where no light passes the plane. A steep one (at least 30 degrees from the plane) gives a
 ///   wall ([`SurfaceLimits::walls`]): the line where its plane meets the photon's. The part of
 ///   the disc behind a wall holds no surface, so the kernel's area leaves it out
-///   ([`disc_share`]); otherwise the corners of a room come out too dark.
+///   ([`disc_share`]); otherwise the corners of a room come out too dark. (Near an edge the
+///   probes see the walls too, and replace them.)
 pub(crate) struct SurfaceLimits {
     pub edges: Vec<u32>,
     pub walls: Vec<Walls>,
@@ -319,26 +280,7 @@ pub(crate) fn disc_share(walls: Walls, radius: f32) -> f32 {
     share(walls[0]) * share(walls[1])
 }
 
-/// The box around every sphere; empty (min above max) for no photons.
-fn sphere_bounds(centers: &[[f32; 3]], radii: &[f32]) -> (Vec3, Vec3) {
-    let mut b = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for (c, &r) in centers.iter().zip(radii) {
-        let c = Vec3::from(*c);
-        b = (b.0.min(c - r), b.1.max(c + r));
-    }
-    b
-}
-
-/// Where a ray leaves `bounds`, or `None` when it never is inside them.
-fn ray_exit(bounds: (Vec3, Vec3), origin: Vec3, dir: Vec3) -> Option<f32> {
-    let inv = dir.recip();
-    let (t0, t1) = ((bounds.0 - origin) * inv, (bounds.1 - origin) * inv);
-    let enter = t0.min(t1).max_element().max(0.0);
-    let exit = t0.max(t1).min_element();
-    (exit.is_finite() && exit >= enter).then_some(exit)
-}
-
-/// What a gather reads of a camera photon, in 56 bytes, so that the light pass reads the big
+/// What a gather reads of a camera photon, in 68 bytes, so that the light pass reads the big
 /// [`CameraPhoton`] only for non-diffuse photons.
 #[derive(Clone, Copy)]
 pub(crate) struct GatherPhoton {
@@ -355,6 +297,9 @@ pub(crate) struct GatherPhoton {
     /// Where walls cut the disc ([`SurfaceLimits`]); the kernel's area leaves out the part
     /// behind them.
     pub walls: Walls,
+    /// Per ring, the share of its disc on the photon's surface: 1, or for a photon near an
+    /// edge as its probes measured it ([`super::coverage`]).
+    pub cover: [f32; RING_COUNT],
 }
 
 /// The kernel's half thickness across the photon's surface, in radii. The store finds the
@@ -385,25 +330,6 @@ impl GatherPhoton {
             return None;
         }
         ring_at(to.length_squared(), self.r2)
-    }
-
-    /// Where the light ray from `origin` to `end` passes through the photon's
-    /// disc from its normal's side, as the ring it crosses: `None` unless the ray starts
-    /// beyond the slab on the normal's side, ends on the other side of the photon's plane,
-    /// and crosses the plane within the radius. For a ray that did not land on a gathering
-    /// surface in the disc, this is light that would have landed on the photon's surface had
-    /// the surface gone on there: it fills the part of the disc beyond the edge of a small
-    /// feature (an extraction dot, a decal, the top of a small object), so that the disc
-    /// stays normalised by its whole area.
-    pub fn crossing(&self, origin: Vec3, end: Vec3) -> Option<usize> {
-        let slab2 = KERNEL_FLATNESS * KERNEL_FLATNESS * self.r2;
-        let above = self.n.dot(origin - self.center);
-        let below = self.n.dot(end - self.center);
-        if above <= 0.0 || below >= 0.0 || above * above <= slab2 {
-            return None;
-        }
-        let through = origin + (end - origin) * (above / (above - below));
-        ring_at((through - self.center).length_squared(), self.r2)
     }
 }
 
@@ -456,6 +382,7 @@ impl GatherPhoton {
             center,
             r2: radius * radius,
             walls: [f32::INFINITY; 2],
+            cover: [1.0; RING_COUNT],
         }
     }
 
@@ -467,7 +394,7 @@ impl GatherPhoton {
     /// The area of ring `ring`'s disc that lies on the photon's surface.
     pub fn ring_area(&self, ring: usize) -> f32 {
         let radius = RINGS[ring] * self.r2.sqrt();
-        PI * radius * radius * disc_share(self.walls, radius)
+        PI * radius * radius * disc_share(self.walls, radius) * self.cover[ring]
     }
 }
 

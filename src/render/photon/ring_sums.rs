@@ -34,6 +34,11 @@ impl RingSums {
         }
     }
 
+    /// Whether photon `id` has any hit.
+    pub fn has_hits(&self, id: usize) -> bool {
+        self.counts[id].iter().any(|&k| k > 0)
+    }
+
     pub fn add(&mut self, hits: &[PhotonGain]) {
         for h in hits {
             self.sums[h.id as usize][h.slot as usize] += h.gain;
