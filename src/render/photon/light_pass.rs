@@ -698,6 +698,43 @@ mod tests {
         }
     }
 
+    #[test]
+    fn probes_look_past_another_surface_over_the_photons_own() {
+        // A glass-like sheet of another material 0.03 above a square, within the slab of a
+        // photon of radius 0.25 (0.0625): the probes meet the sheet first and the square
+        // behind it, so the whole disc counts.
+        let mut t = TriangleTracer::default();
+        let quad = |t: &mut TriangleTracer, h: f32, z: f32, material: u32| {
+            let [a, b, c, d] =
+                [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| Vec3::new(x, y, z));
+            t.add_quad(a, b, c, d, material);
+        };
+        quad(&mut t, 2.0, 1.0, 0);
+        quad(&mut t, 2.0, 1.03, 1);
+        let camera =
+            Camera::look_at(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 40.0, 1, 1).unwrap();
+        let diffuse = Material {
+            bsdf: Bsdf::Diffuse {
+                albedo: Vec3::splat(0.5),
+            },
+            emission: Vec3::ZERO,
+        };
+        let light = Emitter::Point {
+            position: Vec3::new(0.0, 0.0, 2.0),
+            intensity: Vec3::ONE,
+        };
+        let emitters = EmitterSet::new(vec![light]).unwrap();
+        let scene = Scene::new(camera, vec![diffuse; 2], emitters, Media::default(), t).unwrap();
+        let surface = square_photons(Vec3::new(0.5, 0.5, 1.0));
+        let mut compact = vec![GatherPhoton::new(
+            &surface.photons[0],
+            Vec3::new(0.0, 0.0, 1.0),
+            0.25,
+        )];
+        coverage::measure(&scene, &surface, &mut compact, &[0], 1, 1).unwrap();
+        assert_eq!(compact[0].cover, [1.0; 3]);
+    }
+
     /// A photon of radius 1 at the origin, facing +z, with unit diffuse weight.
     fn unit_photon() -> GatherPhoton {
         let c = CameraPhoton {
