@@ -69,8 +69,8 @@ pub fn phase_bytes(
             .saturating_add(samples.saturating_mul(PATH_GAINS_PER_SAMPLE * gain));
     }
     // Per photon: the record, its centre and radius (twice, while the chunks are merged), its
-    // gather record, its share of the store, its surface limits, the light pass's sums per half and ring, two
-    // gains for each of its camera samples.
+    // gather record, its share of the store, its surface limits, the light pass's sums per
+    // half and ring, two gains for each of its camera samples.
     let volume = if scattering {
         VOLUME_BYTES_PER_SAMPLE
     } else {

@@ -123,10 +123,8 @@ fn probe_batch(
             }
         }
     }
-    Ok(batch
-        .iter()
-        .enumerate()
-        .map(|(j, _)| {
+    Ok((0..batch.len())
+        .map(|j| {
             let (mut inside, mut all) = ([0u32; RING_COUNT], [0u32; RING_COUNT]);
             for k in 0..PROBES {
                 for ring in rings[j * PROBES + k]..RING_COUNT {
@@ -152,7 +150,11 @@ fn lit_side(c: &GatherPhoton, photons: &SurfacePhotons, id: u32) -> Vec3 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_scenes::{
+        feature_under_a_ceiling, square_photons, squares_under_a_point_light,
+    };
     use super::*;
+    use std::f32::consts::PI;
 
     #[test]
     fn the_probes_fill_each_ring_evenly() {
@@ -164,5 +166,46 @@ mod tests {
         }
         // Rings hold PROBES * RINGS[k]^2 points in all: 2, 8 and 32.
         assert_eq!(per_ring, [2, 6, 24]);
+    }
+
+    #[test]
+    fn probes_measure_the_share_of_each_ring_on_the_surface() {
+        // Photons of radius 0.25 on the 1 x 1 square at z = 1: at its centre, on the middle
+        // of an edge, and at a corner, where the square holds all, half and a quarter of
+        // each ring.
+        let scene = feature_under_a_ceiling();
+        let surface = square_photons(Vec3::new(0.5, 0.5, 1.0));
+        let mut compact: Vec<GatherPhoton> = (0..3)
+            .map(|i| {
+                let c = Vec3::from(surface.centers[i]);
+                GatherPhoton::new(&surface.photons[i], c, surface.radii[i])
+            })
+            .collect();
+        measure(&scene, &surface, &mut compact, &[0, 1, 2], 1, 1).unwrap();
+        assert_eq!(compact[0].cover, [1.0; 3], "inside");
+        for (id, want) in [(1, 0.5), (2, 0.25)] {
+            let cover = compact[id].cover;
+            assert!((cover[2] - want).abs() < 0.1, "photon {id}: {cover:?}");
+            assert!((cover[1] - want).abs() < 0.2, "photon {id}: {cover:?}");
+            let area = compact[id].ring_area(2) / (PI * 0.25 * 0.25);
+            assert!((area - cover[2]).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn probes_look_past_another_surface_over_the_photons_own() {
+        // A glass-like sheet of another material 0.03 above a square, within the slab of a
+        // photon of radius 0.25 (0.0625): the probes meet the sheet first and the square
+        // behind it, so the whole disc counts.
+        let scene =
+            squares_under_a_point_light(&[(2.0, 1.0, true, 0), (2.0, 1.03, true, 1)], 2.0, 3.0, 1);
+        let surface = square_photons(Vec3::new(0.5, 0.5, 1.0));
+        let mut compact = vec![GatherPhoton::new(
+            &surface.photons[0],
+            Vec3::new(0.0, 0.0, 1.0),
+            0.25,
+        )];
+        measure(&scene, &surface, &mut compact, &[0], 1, 1).unwrap();
+        assert_eq!(compact[0].cover, [1.0; 3]);
     }
 }

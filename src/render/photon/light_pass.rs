@@ -495,92 +495,15 @@ pub(crate) fn light_pass(
 
 #[cfg(test)]
 mod tests {
+    use super::super::test_scenes::{
+        corridor, feature_under_a_ceiling, map_of, photons, square_photons,
+    };
     use super::*;
     use crate::render::bsdf::Bsdf;
-    use crate::render::camera::Camera;
-    use crate::render::emitters::{Emitter, EmitterSet};
-    use crate::render::medium::Media;
     use crate::render::photon::camera_pass::CameraPhoton;
-    use crate::render::photon::photon_map::SurfaceLimits;
     use crate::render::sampling::Frame;
-    use crate::render::scene::Material;
-    use crate::render::tracer::TriangleTracer;
     use crate::store::StoreParams;
     use std::f32::consts::PI;
-
-    /// Diffuse squares (albedo 0.5) `(half width, z, facing +z)` centred on the z axis, lit by
-    /// a point light at `(0, 0, light_z)`, seen by a camera at `(0, 0, eye_z)` looking down, of
-    /// `width` x 1 pixels.
-    fn squares_under_a_point_light(
-        squares: &[(f32, f32, bool)],
-        light_z: f32,
-        eye_z: f32,
-        width: u32,
-    ) -> Scene {
-        let mut t = TriangleTracer::default();
-        for &(h, z, up) in squares {
-            let [a, b, c, d] =
-                [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| Vec3::new(x, y, z));
-            if up {
-                t.add_quad(a, b, c, d, 0);
-            } else {
-                t.add_quad(d, c, b, a, 0);
-            }
-        }
-        let eye = Vec3::new(0.0, 0.0, eye_z);
-        let camera = Camera::look_at(eye, Vec3::ZERO, Vec3::Y, 40.0, width, 1).unwrap();
-        let wall = Material {
-            bsdf: Bsdf::Diffuse {
-                albedo: Vec3::splat(0.5),
-            },
-            emission: Vec3::ZERO,
-        };
-        let light = Emitter::Point {
-            position: Vec3::new(0.0, 0.0, light_z),
-            intensity: Vec3::ONE,
-        };
-        Scene::new(
-            camera,
-            vec![wall],
-            EmitterSet::new(vec![light]).unwrap(),
-            Media::default(),
-            t,
-        )
-        .unwrap()
-    }
-
-    /// Two facing diffuse walls, z = 0 (facing +z) and z = 1 (facing -z), and a point light
-    /// between them: light reaches the floor wall after one bounce off the ceiling wall.
-    fn corridor() -> Scene {
-        squares_under_a_point_light(&[(20.0, 0.0, true), (20.0, 1.0, false)], 0.5, 0.9, 2)
-    }
-
-    /// Photon 0 on the floor's lit side (pixel 0), photon 1 at the same place but on the
-    /// floor's other side (pixel 1).
-    /// One photon map of `surface`, taken in an image of `width` x 1 pixels.
-    fn map_of(surface: &SurfacePhotons, width: u32) -> PhotonMap {
-        let limits = SurfaceLimits::of(surface, (width, 1));
-        PhotonMap::build(surface, limits, &StoreParams::default(), 1, false).unwrap()
-    }
-
-    fn photons() -> SurfacePhotons {
-        let mut s = SurfacePhotons::default();
-        for (pixel, n) in [(0u32, Vec3::Z), (1, Vec3::NEG_Z)] {
-            s.photons.push(CameraPhoton {
-                material: 0,
-                frame: Frame::new(n),
-                wo: Vec3::Z,
-                bsdf: Bsdf::Diffuse {
-                    albedo: Vec3::splat(0.5),
-                },
-                pixel,
-                throughput: Vec3::ONE,
-            });
-            s.centers.push([0.0, 0.0, 0.0]);
-            s.radii.push(0.25);
-        }
-        s
-    }
 
     #[test]
     fn light_lands_only_on_the_photons_of_its_side() {
@@ -621,27 +544,6 @@ mod tests {
         assert!(q.beams.is_empty());
     }
 
-    /// A lit 1 x 1 square (a dot, a decal, the top of a small object) at z = 1 above a far
-    /// floor at z = 0, both diffuse and facing +z, under a ceiling at z = 3 that a point
-    /// light at z = 2 lights: the light reaching the square and the floor after one bounce
-    /// comes down from the ceiling.
-    fn feature_under_a_ceiling() -> Scene {
-        let squares = [(0.5, 1.0, true), (20.0, 0.0, true), (20.0, 3.0, false)];
-        squares_under_a_point_light(&squares, 2.0, 2.5, 3)
-    }
-
-    /// Photons facing +z of radius 0.25 at the centre of [`feature_under_a_ceiling`]'s square
-    /// (pixel 0), on the middle of its edge (pixel 1), and at `third` (pixel 2).
-    fn square_photons(third: Vec3) -> SurfacePhotons {
-        let mut surface = photons();
-        surface.photons[1].frame = Frame::new(Vec3::Z);
-        surface.centers = vec![[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]];
-        let mut p = surface.photons[0];
-        p.pixel = 2;
-        surface.push(p, third, 0.25);
-        surface
-    }
-
     #[test]
     fn a_disc_over_the_edge_of_a_small_feature_keeps_its_density() {
         // Photon 0 at the square's centre, photon 1 on its edge: half of photon 1's disc is
@@ -672,67 +574,6 @@ mod tests {
         // The one-bounce irradiance falls off by under 2% from the centre to the edge.
         let ratio = edge / centre;
         assert!((ratio - 1.0).abs() < 0.08, "edge / centre {ratio}");
-    }
-
-    #[test]
-    fn probes_measure_the_share_of_each_ring_on_the_surface() {
-        // Photons of radius 0.25 on the 1 x 1 square at z = 1: at its centre, on the middle
-        // of an edge, and at a corner, where the square holds all, half and a quarter of
-        // each ring.
-        let scene = feature_under_a_ceiling();
-        let surface = square_photons(Vec3::new(0.5, 0.5, 1.0));
-        let mut compact: Vec<GatherPhoton> = (0..3)
-            .map(|i| {
-                let c = Vec3::from(surface.centers[i]);
-                GatherPhoton::new(&surface.photons[i], c, surface.radii[i])
-            })
-            .collect();
-        coverage::measure(&scene, &surface, &mut compact, &[0, 1, 2], 1, 1).unwrap();
-        assert_eq!(compact[0].cover, [1.0; 3], "inside");
-        for (id, want) in [(1, 0.5), (2, 0.25)] {
-            let cover = compact[id].cover;
-            assert!((cover[2] - want).abs() < 0.1, "photon {id}: {cover:?}");
-            assert!((cover[1] - want).abs() < 0.2, "photon {id}: {cover:?}");
-            let area = compact[id].ring_area(2) / (PI * 0.25 * 0.25);
-            assert!((area - cover[2]).abs() < 1e-6);
-        }
-    }
-
-    #[test]
-    fn probes_look_past_another_surface_over_the_photons_own() {
-        // A glass-like sheet of another material 0.03 above a square, within the slab of a
-        // photon of radius 0.25 (0.0625): the probes meet the sheet first and the square
-        // behind it, so the whole disc counts.
-        let mut t = TriangleTracer::default();
-        let quad = |t: &mut TriangleTracer, h: f32, z: f32, material: u32| {
-            let [a, b, c, d] =
-                [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| Vec3::new(x, y, z));
-            t.add_quad(a, b, c, d, material);
-        };
-        quad(&mut t, 2.0, 1.0, 0);
-        quad(&mut t, 2.0, 1.03, 1);
-        let camera =
-            Camera::look_at(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 40.0, 1, 1).unwrap();
-        let diffuse = Material {
-            bsdf: Bsdf::Diffuse {
-                albedo: Vec3::splat(0.5),
-            },
-            emission: Vec3::ZERO,
-        };
-        let light = Emitter::Point {
-            position: Vec3::new(0.0, 0.0, 2.0),
-            intensity: Vec3::ONE,
-        };
-        let emitters = EmitterSet::new(vec![light]).unwrap();
-        let scene = Scene::new(camera, vec![diffuse; 2], emitters, Media::default(), t).unwrap();
-        let surface = square_photons(Vec3::new(0.5, 0.5, 1.0));
-        let mut compact = vec![GatherPhoton::new(
-            &surface.photons[0],
-            Vec3::new(0.0, 0.0, 1.0),
-            0.25,
-        )];
-        coverage::measure(&scene, &surface, &mut compact, &[0], 1, 1).unwrap();
-        assert_eq!(compact[0].cover, [1.0; 3]);
     }
 
     /// A photon of radius 1 at the origin, facing +z, with unit diffuse weight.

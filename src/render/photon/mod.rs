@@ -25,6 +25,8 @@ pub(crate) mod coverage;
 pub(crate) mod light_pass;
 pub(crate) mod photon_map;
 pub(crate) mod ring_sums;
+#[cfg(test)]
+pub(crate) mod test_scenes;
 
 use super::capture::PhaseCapture;
 use super::film::Film;

@@ -59,7 +59,7 @@ impl RingSums {
         gathered: &mut [Vec3],
     ) {
         for (id, (s, n)) in self.sums.iter().zip(&self.counts).enumerate() {
-            if n.iter().all(|&k| k == 0) {
+            if !self.has_hits(id) {
                 continue;
             }
             for half in 0..2 {
