@@ -195,6 +195,7 @@ fn params_from(p: &BpmRenderParams) -> FfiResult<(RenderParams, bool)> {
         interior_radius_scale: RenderParams::default().interior_radius_scale,
         volume_radius_scale: RenderParams::default().volume_radius_scale,
         direct_samples: RenderParams::default().direct_samples,
+        specular_samples: RenderParams::default().specular_samples,
     };
     params.check().map_err(input_failure)?;
     Ok((params, path))

@@ -173,6 +173,27 @@ impl Bsdf {
     }
 }
 
+impl Bsdf {
+    /// A smooth dielectric's reflection and refraction at once, weighted by their Fresnel
+    /// shares (reflection `F`, refraction `(1 - F)` times what [`Bsdf::sample`] gives it);
+    /// `None` for other materials, at grazing `wo` and under total internal reflection.
+    pub fn dielectric_branches(&self, wo: Vec3, mode: Transport) -> Option<[BsdfSample; 2]> {
+        let Bsdf::Dielectric { ior, transmittance } = *self else {
+            return None;
+        };
+        let (eta_i, eta_t) = if wo.z > 0.0 { (1.0, ior) } else { (ior, 1.0) };
+        let f = fresnel_dielectric(wo.z.abs(), eta_i, eta_t);
+        if wo.z == 0.0 || !(f > 0.0 && f < 1.0) {
+            return None;
+        }
+        let mut reflected = sample_dielectric(wo, ior, transmittance, 0.0, mode);
+        let mut refracted = sample_dielectric(wo, ior, transmittance, 1.0, mode);
+        reflected.weight *= f;
+        refracted.weight *= 1.0 - f;
+        Some([reflected, refracted])
+    }
+}
+
 /// Fresnel reflectance of a smooth dielectric for incidence cosine `cos_i` (> 0) going from
 /// index `eta_i` into `eta_t`; 1 under total internal reflection.
 pub fn fresnel_dielectric(cos_i: f32, eta_i: f32, eta_t: f32) -> f32 {
@@ -401,6 +422,49 @@ mod tests {
         assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-6 && s.specular);
         assert_eq!(s.weight, Vec3::splat(0.9));
         assert_eq!(b.eval(wo, s.wi), Vec3::ZERO);
+    }
+
+    #[test]
+    fn dielectric_branches_are_both_samples_with_their_fresnel_shares() {
+        let ior = 1.5f32;
+        let tint = Vec3::new(0.9, 0.8, 0.7);
+        let b = Bsdf::Dielectric {
+            ior,
+            transmittance: tint,
+        };
+        for (wo, eta_i, eta_t) in [
+            (dir(0.3, 0.2), 1.0, ior),
+            (dir(1.2, 2.0), 1.0, ior),
+            (-dir(0.5, 1.0), ior, 1.0),
+        ] {
+            let f = fresnel_dielectric(wo.z.abs(), eta_i, eta_t);
+            let [reflected, refracted] = b.dielectric_branches(wo, Transport::Radiance).unwrap();
+            let want_r = b.sample(wo, [0.5, 0.5], 0.0, Transport::Radiance).unwrap();
+            let want_t = b
+                .sample(wo, [0.5, 0.5], 0.999_999, Transport::Radiance)
+                .unwrap();
+            assert!((reflected.wi - want_r.wi).length() < 1e-6);
+            assert!((refracted.wi - want_t.wi).length() < 1e-6);
+            assert!((reflected.weight - want_r.weight * f).abs().max_element() < 1e-6);
+            assert!(
+                (refracted.weight - want_t.weight * (1.0 - f))
+                    .abs()
+                    .max_element()
+                    < 1e-6
+            );
+            assert!(reflected.wi.z * wo.z > 0.0 && refracted.wi.z * wo.z < 0.0);
+        }
+        // Beyond the critical angle inside the glass there is one way only; other materials
+        // have no branches.
+        assert!(b
+            .dielectric_branches(-dir(50f32.to_radians(), 0.0), Transport::Radiance)
+            .is_none());
+        let mirror = Bsdf::Mirror {
+            reflectance: Vec3::ONE,
+        };
+        assert!(mirror
+            .dielectric_branches(dir(0.3, 0.2), Transport::Radiance)
+            .is_none());
     }
 
     #[test]

@@ -75,20 +75,22 @@ pub fn accumulate<'g>(
 /// `index` (from 1), and its pixel; [`pixel_offset`] places it in its pixel.
 pub fn primary_ray(camera: &Camera, seed: u64, index: u64, item: usize, spp: usize) -> (u32, Ray) {
     let pixel = (item / spp) as u32;
-    let [jx, jy] = pixel_offset(seed, pixel, sample_index(index, spp, item % spp));
+    let at = pixel_offset(seed, pixel, sample_index(index, spp, item % spp));
+    (pixel, primary_ray_at(camera, pixel, at))
+}
+
+/// The camera ray through the point `at` (in [0, 1)^2) of `pixel`.
+pub fn primary_ray_at(camera: &Camera, pixel: u32, at: [f32; 2]) -> Ray {
     let dir = camera.direction(
-        (pixel % camera.width) as f32 + jx,
-        (pixel / camera.width) as f32 + jy,
+        (pixel % camera.width) as f32 + at[0],
+        (pixel / camera.width) as f32 + at[1],
     );
-    (
-        pixel,
-        Ray {
-            origin: camera.position.to_array(),
-            tmin: 0.0,
-            dir: dir.to_array(),
-            tmax: f32::INFINITY,
-        },
-    )
+    Ray {
+        origin: camera.position.to_array(),
+        tmin: 0.0,
+        dir: dir.to_array(),
+        tmax: f32::INFINITY,
+    }
 }
 
 /// The index, counted over all phases, of a pixel's `k`-th of `spp` samples in phase or pass
@@ -103,10 +105,14 @@ pub fn sample_index(index: u64, spp: usize, k: usize) -> u64 {
 /// pixel, and the samples of successive phases stratify it: an edge through a pixel converges
 /// as about 1/n instead of 1/sqrt(n). A phase's offsets still come from its index alone.
 pub fn pixel_offset(seed: u64, pixel: u32, sample: u64) -> [f32; 2] {
+    // Phase 0 is never rendered: its streams are free for the per-pixel offsets.
+    pixel_offset_with(Rng::for_item(seed, 0, pixel as u64).next_2d(), sample)
+}
+
+/// The `sample`-th point of the R2 sequence shifted by `shift` (see [`pixel_offset`]).
+pub fn pixel_offset_with(shift: [f32; 2], sample: u64) -> [f32; 2] {
     // 1/g and 1/g^2, g the plastic number (the real root of x^3 = x + 1).
     const A: [f64; 2] = [0.754_877_666_246_692_8, 0.569_840_290_998_053_3];
-    // Phase 0 is never rendered: its streams are free for the per-pixel offsets.
-    let shift = Rng::for_item(seed, 0, pixel as u64).next_2d();
     let at = |i: usize| {
         let x = (shift[i] as f64 + A[i] * sample as f64).fract();
         // Rounding to f32 must not give 1.0.

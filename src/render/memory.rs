@@ -82,6 +82,7 @@ pub fn phase_bytes(
         + EDGE_BYTES_PER_PHOTON
         + RING_SUM_BYTES
         + 2 * gain * params.direct_samples.max(1) as u64
+        + extra_sample_gains(params) * gain
         + volume;
     // Photons inside a surface may have the larger radius.
     let r = (params.radius_scale * params.interior_radius_scale) as f64;
@@ -105,6 +106,14 @@ pub fn phase_bytes(
         .saturating_mul(pixel)
         .saturating_add(samples.saturating_mul(per_sample))
         .saturating_add(light)
+}
+
+/// Gains per photon sample of the extra samples through specular surfaces (at most
+/// `specular_samples` per camera sample, two each when they split at glass), and their pixel
+/// index.
+fn extra_sample_gains(params: &RenderParams) -> u64 {
+    let per_photon_sample = params.specular_samples as f64 * params.direct_samples.max(1) as f64;
+    (3.0 * per_photon_sample).ceil() as u64
 }
 
 /// Refuses a renderer whose phases would hold more camera photons than its store can take

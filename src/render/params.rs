@@ -52,6 +52,14 @@ pub struct RenderParams {
     /// on the Cornell Box at 128 x 128; the Light Guide (whose error is the light paths')
     /// pays 10% more time for the same error.
     pub direct_samples: u32,
+    /// Extra camera samples per phase for what pixels see through specular surfaces, as a
+    /// multiple of the phase's camera samples: they go to the pixels whose camera rays meet a
+    /// specular surface first, in proportion to that share of each pixel (measured once, by
+    /// probe rays), at most 16 per camera sample of a pixel, and add only what a camera path
+    /// finds past that surface: emission (a lamp's glint in a glass ball, found by pixel
+    /// sampling alone), direct light and single scattering. No photons, no light paths. 0:
+    /// none. See [`crate::render::photon`]'s `specular_samples`.
+    pub specular_samples: f32,
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,
     pub seed: u64,
@@ -84,6 +92,12 @@ pub const MAX_RADIUS_SCALE: f32 = 1e4;
 /// The largest `volume_radius_scale`.
 pub const MAX_VOLUME_RADIUS_SCALE: f32 = 16.0;
 
+/// The default `specular_samples`.
+pub const DEFAULT_SPECULAR_SAMPLES: f32 = 0.25;
+
+/// The largest `specular_samples`.
+pub const MAX_SPECULAR_SAMPLES: f32 = 16.0;
+
 /// The largest `direct_samples`.
 pub const MAX_DIRECT_SAMPLES: u32 = 64;
 
@@ -102,6 +116,7 @@ impl Default for RenderParams {
             interior_radius_scale: 2.0,
             volume_radius_scale: 4.0,
             direct_samples: 2,
+            specular_samples: DEFAULT_SPECULAR_SAMPLES,
             alpha: 2.0 / 3.0,
             seed: 1,
             threads: 0,
@@ -169,6 +184,12 @@ impl RenderParams {
             return Err(InputError::out_of_range(format!(
                 "direct_samples {} must be in [1, {MAX_DIRECT_SAMPLES}]",
                 self.direct_samples
+            )));
+        }
+        if !(0.0..=MAX_SPECULAR_SAMPLES).contains(&self.specular_samples) {
+            return Err(InputError::out_of_range(format!(
+                "specular_samples {} must be in [0, {MAX_SPECULAR_SAMPLES}]",
+                self.specular_samples
             )));
         }
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {

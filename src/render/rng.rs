@@ -51,6 +51,13 @@ impl Rng {
         (self.next_u32() >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
     }
 
+    /// A generator for a path that branches off this one's: keyed by this one's next two
+    /// outputs, so the two go on unrelated.
+    pub fn split(&mut self) -> Rng {
+        let key = ((self.next_u32() as u64) << 32) | self.next_u32() as u64;
+        Rng::for_item(key, u64::MAX, key)
+    }
+
     /// Two uniform numbers in [0, 1).
     pub fn next_2d(&mut self) -> [f32; 2] {
         [self.next_f32(), self.next_f32()]

@@ -8,16 +8,20 @@
 //! A photon's radius is `radius_scale` pixel footprints at the path's length, shrunk from
 //! phase to phase as `k^((alpha - 1) / 2)` (Knaus and Zwicker 2011).
 
-use crate::render::bsdf::{Bsdf, Transport};
-use crate::render::film::{accumulate, flight_offset, sample_index, PixelGain};
+use super::specular_samples::{extra_offset, SpecularSamples, EXTRA_STREAMS};
+use crate::render::bsdf::{Bsdf, BsdfSample, Transport};
+use crate::render::film::{accumulate, flight_offset, primary_ray_at, sample_index, PixelGain};
 use crate::render::medium::{sample_equiangular, Medium};
 use crate::render::params::RenderParams;
 use crate::render::rays::{offset_ray, shading_frame, shadow_ray};
+use crate::render::rng::Rng;
 use crate::render::sampling::Frame;
 use crate::render::scene::Scene;
 use crate::render::stats::StageTimes;
 use crate::render::tracer::{Hit, Ray};
-use crate::render::wavefront::{self, camera_wave, eta_factor, roulette, Handler, Path, Vertex};
+use crate::render::wavefront::{
+    self, camera_wave, eta_factor, roulette, Handler, Path, Vertex, Wave,
+};
 use crate::render::workers::in_chunks;
 use crate::render::RenderError;
 use glam::Vec3;
@@ -85,6 +89,7 @@ pub(crate) struct CameraPass {
 
 /// A camera path's own state: its pixel, and its length so far (for the footprint). Its
 /// weight is its throughput.
+#[derive(Clone, Copy)]
 struct CameraWalk {
     pixel: u32,
     length: f32,
@@ -96,6 +101,15 @@ struct CameraWalk {
     /// Where along its segment the path's first volume photon goes ([`flight_offset`]: spread
     /// over the pixel's photon samples of all phases); later ones draw from the path's stream.
     first_flight: Option<f32>,
+    /// An extra sample ([`SpecularSamples`]): it adds only the emission it sees past a
+    /// specular first hit, within [`SpecularSamples::depth`] bounces, and ends at any other.
+    specular_only: bool,
+    /// The share of the emission the path sees that it adds: past a specular first hit, a
+    /// camera sample's part among its pixel's camera and extra samples; 1 before.
+    emission_share: f32,
+    /// The samples of its pixel the path's starting weight is a share of (for Russian
+    /// roulette).
+    samples: f32,
 }
 
 type CameraPath = Path<CameraWalk>;
@@ -124,6 +138,7 @@ struct CameraVertices<'a> {
     params: &'a RenderParams,
     /// This phase's radius factor, `phase^((alpha - 1) / 2)`.
     shrink: f32,
+    specular: &'a SpecularSamples,
     surface: SurfacePhotons,
     volume: Vec<VolumePhoton>,
 }
@@ -141,6 +156,53 @@ impl CameraVertices<'_> {
     }
 }
 
+/// Where a camera path meets a specular surface: what [`CameraVertices::turn`] needs.
+struct SpecularTurn<'f> {
+    p: Vec3,
+    ng: Vec3,
+    /// The incoming ray's direction.
+    dir: Vec3,
+    frame: &'f Frame,
+    /// The direction back along the path, in `frame`.
+    wo: Vec3,
+    bsdf: &'f Bsdf,
+    material: u32,
+}
+
+impl CameraVertices<'_> {
+    /// `path` goes on from a specular surface in the sampled direction `s`, unless Russian
+    /// roulette ends it.
+    fn turn(
+        &self,
+        v: &mut Vertex<'_, CameraWalk>,
+        at: &SpecularTurn<'_>,
+        s: BsdfSample,
+        mut path: CameraPath,
+    ) {
+        if path.state.specular_only && v.depth >= self.specular.depth() {
+            return;
+        }
+        let wi = at.frame.to_world(s.wi);
+        path.weight *= s.weight;
+        path.state.eta_scale *= eta_factor(at.bsdf, at.wo, s.wi);
+        if v.depth == 0 && !path.state.specular_only {
+            path.state.emission_share = self.specular.camera_share(path.state.pixel);
+        }
+        // Specular chains (light guides, glass) end by Russian roulette.
+        if v.depth + 1 >= self.params.rr_depth {
+            let relative = path.weight.max_element() * path.state.samples * path.state.eta_scale;
+            if !roulette(&mut path.weight, relative, &mut path.rng) {
+                return;
+            }
+        }
+        path.medium = self
+            .scene
+            .media
+            .after_surface(path.medium, at.material, at.ng, at.dir, wi);
+        v.go_on(offset_ray(at.p, at.ng, wi, f32::INFINITY), path);
+    }
+}
+
 impl Handler for CameraVertices<'_> {
     type State = CameraWalk;
 
@@ -154,6 +216,10 @@ impl Handler for CameraVertices<'_> {
         t_end: f32,
         path: &mut CameraPath,
     ) {
+        // An extra sample adds emission only.
+        if path.state.specular_only {
+            return;
+        }
         let Some(medium) = self.scene.media.get(path.medium).copied() else {
             return;
         };
@@ -219,35 +285,61 @@ impl Handler for CameraVertices<'_> {
         let p = Vec3::from(hit.position);
         let ng = Vec3::from(hit.geometric_normal);
         path.state.length += hit.t;
+        // An extra sample adds only the emission it sees past a specular first hit.
+        let extra = path.state.specular_only;
+        if extra && v.depth == 0 && !m.bsdf.is_specular() {
+            return;
+        }
         // Emission seen directly or through specular bounces.
-        if ng.dot(wo_world) > 0.0 {
-            v.out.push((path.state.pixel, path.weight * m.emission));
+        if ng.dot(wo_world) > 0.0 && !(extra && v.depth == 0) {
+            // Past the extra samples' last bounce, the camera samples alone see it.
+            let share = if v.depth <= self.specular.depth() {
+                path.state.emission_share
+            } else {
+                1.0
+            };
+            let gain = path.weight * m.emission * share;
+            v.out.push((path.state.pixel, gain));
         }
         let frame = shading_frame(&m.bsdf, hit, wo_world);
         let wo = frame.to_local(wo_world);
         if m.bsdf.is_specular() {
-            let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
-            if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
-                let wi = frame.to_world(s.wi);
-                path.weight *= s.weight;
-                path.state.eta_scale *= eta_factor(&m.bsdf, wo, s.wi);
-                // Specular chains (light guides, glass) end by Russian roulette.
-                if v.depth + 1 >= self.params.rr_depth {
-                    let samples = self.params.camera_samples_per_pixel() as f32;
-                    let relative = path.weight.max_element() * samples * path.state.eta_scale;
-                    if !roulette(&mut path.weight, relative, &mut path.rng) {
-                        return;
-                    }
+            let turn = SpecularTurn {
+                p,
+                ng,
+                dir: Vec3::from(ray.dir),
+                frame: &frame,
+                wo,
+                bsdf: &m.bsdf,
+                material: hit.material,
+            };
+            // An extra sample follows both ways at a glass first hit, each with its Fresnel
+            // share: a lamp's glint in the glass's reflection then depends on where the
+            // sample lies in its pixel alone, not also on a choice made with chance F (4%
+            // facing the glass).
+            let split = if extra && v.depth == 0 {
+                m.bsdf.dielectric_branches(wo, Transport::Radiance)
+            } else {
+                None
+            };
+            if let Some([reflected, refracted]) = split {
+                let branch = Path {
+                    rng: path.rng.split(),
+                    weight: path.weight,
+                    medium: path.medium,
+                    state: path.state,
+                };
+                self.turn(v, &turn, reflected, branch);
+                self.turn(v, &turn, refracted, path);
+            } else {
+                let (u, uc) = (path.rng.next_2d(), path.rng.next_f32());
+                if let Some(s) = m.bsdf.sample(wo, u, uc, Transport::Radiance) {
+                    self.turn(v, &turn, s, path);
                 }
-                path.medium = scene.media.after_surface(
-                    path.medium,
-                    hit.material,
-                    ng,
-                    Vec3::from(ray.dir),
-                    wi,
-                );
-                v.go_on(offset_ray(p, ng, wi, f32::INFINITY), path);
             }
+            return;
+        }
+        if extra {
             return;
         }
         // Next-event estimation of direct light.
@@ -294,10 +386,11 @@ struct CameraChunk {
 }
 
 /// Runs the camera pass of phase `phase`: direct light per pixel, the surface camera photons,
-/// and the volume ones.
+/// and the volume ones; then the phase's extra samples through specular surfaces.
 pub(crate) fn camera_pass(
     scene: &Scene,
     params: &RenderParams,
+    specular: &SpecularSamples,
     phase: u64,
     times: &mut StageTimes,
 ) -> Result<CameraPass, RenderError> {
@@ -305,48 +398,59 @@ pub(crate) fn camera_pass(
     let per_photon_sample = params.direct_samples.max(1);
     let samples = params.camera_samples_per_pixel();
     let shrink = (phase as f32).powf((params.alpha - 1.0) / 2.0);
-    let chunks = in_chunks(
-        pixels * samples as usize,
-        |items| -> Result<_, RenderError> {
-            let start = Instant::now();
-            let spp = samples as usize;
-            let wave = camera_wave(scene, params.seed, phase, items, spp, |pixel, k| {
-                // Every `per_photon_sample`-th sample of the pixel's well-spread sequence.
-                let leaves_photons = k % per_photon_sample as usize == 0;
-                // The photon sample's index among the pixel's photon samples of all phases.
-                let j = sample_index(
-                    phase,
-                    params.samples_per_pixel.max(1) as usize,
-                    k / per_photon_sample as usize,
-                );
-                CameraWalk {
-                    pixel,
-                    length: 0.0,
-                    eta_scale: 1.0,
-                    leaves_photons,
-                    first_flight: leaves_photons.then(|| flight_offset(params.seed, pixel, j)),
-                }
-            });
-            let mut vertices = CameraVertices {
-                scene,
-                params,
-                shrink,
-                surface: SurfacePhotons::default(),
-                volume: Vec::new(),
-            };
-            let (mut direct, mut t) = (Vec::new(), StageTimes::default());
-            let bounces = params.max_depth + 1;
-            let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
-            t.camera_pass = start.elapsed().as_secs_f64() - t.geometry - t.luminance;
-            Ok(CameraChunk {
-                direct,
-                surface: vertices.surface,
-                volume: vertices.volume,
-                times: t,
-                cut,
-            })
-        },
-    )?;
+    let trace_wave = |wave: Wave<CameraWalk>, start: Instant| -> Result<_, RenderError> {
+        let mut vertices = CameraVertices {
+            scene,
+            params,
+            shrink,
+            specular,
+            surface: SurfacePhotons::default(),
+            volume: Vec::new(),
+        };
+        let (mut direct, mut t) = (Vec::new(), StageTimes::default());
+        let bounces = params.max_depth + 1;
+        let cut = wavefront::trace(scene, &mut vertices, wave, bounces, &mut direct, &mut t)?;
+        t.camera_pass = start.elapsed().as_secs_f64() - t.geometry - t.luminance;
+        Ok(CameraChunk {
+            direct,
+            surface: vertices.surface,
+            volume: vertices.volume,
+            times: t,
+            cut,
+        })
+    };
+    let mut chunks = in_chunks(pixels * samples as usize, |items| {
+        let start = Instant::now();
+        let spp = samples as usize;
+        let wave = camera_wave(scene, params.seed, phase, items, spp, |pixel, k| {
+            // Every `per_photon_sample`-th sample of the pixel's well-spread sequence.
+            let leaves_photons = k % per_photon_sample as usize == 0;
+            // The photon sample's index among the pixel's photon samples of all phases.
+            let j = sample_index(
+                phase,
+                params.samples_per_pixel.max(1) as usize,
+                k / per_photon_sample as usize,
+            );
+            CameraWalk {
+                pixel,
+                length: 0.0,
+                eta_scale: 1.0,
+                leaves_photons,
+                first_flight: leaves_photons.then(|| flight_offset(params.seed, pixel, j)),
+                specular_only: false,
+                emission_share: 1.0,
+                samples: samples as f32,
+            }
+        });
+        trace_wave(wave, start)
+    })?;
+    chunks.extend(in_chunks(specular.total(), |items| {
+        let start = Instant::now();
+        trace_wave(
+            extra_wave(scene, params.seed, phase, specular, items),
+            start,
+        )
+    })?);
     let direct = accumulate(pixels, chunks.iter().map(|c| c.direct.as_slice()));
     let mut surface = SurfacePhotons::default();
     let mut volume = Vec::new();
@@ -363,6 +467,42 @@ pub(crate) fn camera_pass(
         volume,
         cut,
     })
+}
+
+/// The paths of a phase's extra samples `items` ([`SpecularSamples`]): each at its place in
+/// its pixel's own well-spread sequence, on its own stream, with an equal share of the pixel's
+/// view through specular surfaces.
+fn extra_wave(
+    scene: &Scene,
+    seed: u64,
+    phase: u64,
+    specular: &SpecularSamples,
+    items: &[usize],
+) -> Wave<CameraWalk> {
+    let mut wave = Wave::with_capacity(items.len());
+    for &item in items {
+        let (pixel, k) = specular.sample(item);
+        let index = sample_index(phase, specular.of_pixel(pixel) as usize, k as usize);
+        let at = extra_offset(seed, pixel, index);
+        let samples = specular.samples_through_specular(pixel);
+        let path = Path {
+            rng: Rng::for_item(seed, phase, EXTRA_STREAMS + item as u64),
+            weight: Vec3::splat(1.0 / samples),
+            medium: scene.media.ambient,
+            state: CameraWalk {
+                pixel,
+                length: 0.0,
+                eta_scale: 1.0,
+                leaves_photons: false,
+                first_flight: None,
+                specular_only: true,
+                emission_share: 1.0,
+                samples,
+            },
+        };
+        wave.push(primary_ray_at(&scene.camera, pixel, at), path);
+    }
+    wave
 }
 
 #[cfg(test)]
@@ -405,6 +545,11 @@ mod tests {
         .unwrap()
     }
 
+    /// No extra samples through specular surfaces.
+    fn none(scene: &Scene, params: &RenderParams) -> SpecularSamples {
+        SpecularSamples::none(scene.pixels(), params.camera_samples_per_pixel())
+    }
+
     #[test]
     fn one_photon_per_sample_with_the_footprint_radius() {
         let scene = wall_scene(Bsdf::Diffuse {
@@ -414,7 +559,14 @@ mod tests {
             samples_per_pixel: 2,
             ..RenderParams::default()
         };
-        let pass = camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap();
+        let pass = camera_pass(
+            &scene,
+            &params,
+            &none(&scene, &params),
+            1,
+            &mut StageTimes::default(),
+        )
+        .unwrap();
         assert_eq!(pass.surface.len(), 4 * 3 * 2);
         assert!(pass.volume.is_empty());
         for (i, c) in pass.surface.centers.iter().enumerate() {
@@ -445,9 +597,11 @@ mod tests {
             ..RenderParams::default()
         };
         let pass = |direct_samples| {
+            let params = params(direct_samples);
             camera_pass(
                 &scene,
-                &params(direct_samples),
+                &params,
+                &none(&scene, &params),
                 1,
                 &mut StageTimes::default(),
             )
@@ -468,7 +622,13 @@ mod tests {
             let params = params(direct_samples);
             (1..=64)
                 .map(|phase| {
-                    let p = camera_pass(&scene, &params, phase, &mut StageTimes::default());
+                    let p = camera_pass(
+                        &scene,
+                        &params,
+                        &none(&scene, &params),
+                        phase,
+                        &mut StageTimes::default(),
+                    );
                     p.unwrap().direct.iter().map(|c| c.x as f64).sum::<f64>()
                 })
                 .sum::<f64>()
@@ -483,7 +643,14 @@ mod tests {
             albedo: Vec3::splat(0.5),
         });
         let params = RenderParams::default();
-        let later = camera_pass(&scene, &params, 64, &mut StageTimes::default()).unwrap();
+        let later = camera_pass(
+            &scene,
+            &params,
+            &none(&scene, &params),
+            64,
+            &mut StageTimes::default(),
+        )
+        .unwrap();
         let shrink = 64f32.powf((params.alpha - 1.0) / 2.0);
         for (c, &r) in later.surface.centers.iter().zip(&later.surface.radii) {
             let footprint = scene.camera.footprint(Vec3::from(*c).length());
@@ -510,7 +677,14 @@ mod tests {
             volume_radius_scale: 3.0,
             ..RenderParams::default()
         };
-        let pass = camera_pass(&scene, &params, 1, &mut StageTimes::default()).unwrap();
+        let pass = camera_pass(
+            &scene,
+            &params,
+            &none(&scene, &params),
+            1,
+            &mut StageTimes::default(),
+        )
+        .unwrap();
         assert!(pass.volume.len() > 4 * 3 * 16 / 2, "{}", pass.volume.len());
         let mut near = 0;
         for v in &pass.volume {
@@ -539,9 +713,11 @@ mod tests {
         let scene = wall_scene(Bsdf::Mirror {
             reflectance: Vec3::ONE,
         });
+        let params = RenderParams::default();
         let pass = camera_pass(
             &scene,
-            &RenderParams::default(),
+            &params,
+            &none(&scene, &params),
             1,
             &mut StageTimes::default(),
         )

@@ -25,6 +25,7 @@ pub(crate) mod coverage;
 pub(crate) mod light_pass;
 pub(crate) mod photon_map;
 pub(crate) mod ring_sums;
+pub(crate) mod specular_samples;
 #[cfg(test)]
 pub(crate) mod test_scenes;
 
@@ -41,6 +42,7 @@ use camera_pass::camera_pass;
 use glam::Vec3;
 use light_pass::{light_pass, PhaseMaps};
 use photon_map::{adapt_radii, widen_interior, PhotonMap, SurfaceLimits};
+use specular_samples::SpecularSamples;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -58,6 +60,8 @@ pub struct Renderer {
     captured_volume: Option<PhaseCapture>,
     /// Told of the work items done inside each phase; may cancel it.
     progress: Option<Arc<ProgressFn>>,
+    /// Every phase's extra samples through specular surfaces, measured before the first.
+    specular: Option<SpecularSamples>,
 }
 
 impl Renderer {
@@ -84,6 +88,7 @@ impl Renderer {
             capture: false,
             captured: None,
             captured_volume: None,
+            specular: None,
         })
     }
 
@@ -151,8 +156,18 @@ impl Renderer {
     /// in any order, sum to the image of running them in sequence.
     pub fn run_phase_index(&mut self, phase: u64) -> Result<(), RenderError> {
         let phase = phase.max(1);
+        if self.specular.is_none() {
+            let (scene, params) = (&self.scene, &self.params);
+            let t = Instant::now();
+            let measured = run_phase(self.pool.clone(), None, 0, || {
+                SpecularSamples::measure(scene, params)
+            })?;
+            self.stats.times.camera_pass += t.elapsed().as_secs_f64();
+            self.specular = Some(measured);
+        }
+        let extra = self.specular.as_ref().map_or(0, |s| s.total()) as u64;
         let spp = self.params.camera_samples_per_pixel() as u64;
-        let total = self.scene.pixels() as u64 * spp + self.params.light_paths as u64;
+        let total = self.scene.pixels() as u64 * spp + extra + self.params.light_paths as u64;
         let (pool, progress) = (self.pool.clone(), self.progress.clone());
         run_phase(pool, progress, total, || self.phase(phase))
     }
@@ -160,7 +175,11 @@ impl Renderer {
     fn phase(&mut self, phase: u64) -> Result<(), RenderError> {
         let (scene, params) = (&self.scene, &self.params);
         let mut times = StageTimes::default();
-        let pass = camera_pass(scene, params, phase, &mut times)?;
+        let specular = self
+            .specular
+            .as_ref()
+            .expect("measured before the first phase");
+        let pass = camera_pass(scene, params, specular, phase, &mut times)?;
         let mut surface = pass.surface;
         let t = Instant::now();
         if params.radius_policy == RadiusPolicy::Density {
