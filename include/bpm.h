@@ -518,8 +518,9 @@ typedef struct BpmTracer {
  * Called inside a phase (pass) of `bpm_renderer_run_phases` or `bpm_renderer_run_phase_index`
  * after every chunk of work items (1024 camera samples or light paths), with the items done
  * so far in this phase and the phase's total (photon mapping: `width * height *
- * samples_per_pixel * 2 + light_paths`, every camera sample counted; path tracing: `width *
- * height * samples_per_pixel`).
+ * samples_per_pixel * 2 + light_paths`, every camera sample counted, plus the extra camera
+ * samples in pixels that see a specular surface first, at most a quarter of the camera
+ * samples; path tracing: `width * height * samples_per_pixel`).
  * Nonzero cancels the phase: the run returns `BPM_ERROR_CANCELLED` and the image keeps the
  * phases before it.
  *

@@ -175,9 +175,9 @@ impl Bsdf {
 
 impl Bsdf {
     /// A smooth dielectric's reflection and refraction at once, weighted by their Fresnel
-    /// shares (reflection `F`, refraction `(1 - F)` times what [`Bsdf::sample`] gives it);
-    /// `None` for other materials, at grazing `wo` and under total internal reflection.
-    pub fn dielectric_branches(&self, wo: Vec3, mode: Transport) -> Option<[BsdfSample; 2]> {
+    /// shares (reflection `F`, refraction `(1 - F)` times what [`Bsdf::sample`] gives it), and
+    /// `F`; `None` for other materials, at grazing `wo` and under total internal reflection.
+    pub fn dielectric_branches(&self, wo: Vec3, mode: Transport) -> Option<(f32, [BsdfSample; 2])> {
         let Bsdf::Dielectric { ior, transmittance } = *self else {
             return None;
         };
@@ -190,7 +190,7 @@ impl Bsdf {
         let mut refracted = sample_dielectric(wo, ior, transmittance, 1.0, mode);
         reflected.weight *= f;
         refracted.weight *= 1.0 - f;
-        Some([reflected, refracted])
+        Some((f, [reflected, refracted]))
     }
 }
 
@@ -438,7 +438,9 @@ mod tests {
             (-dir(0.5, 1.0), ior, 1.0),
         ] {
             let f = fresnel_dielectric(wo.z.abs(), eta_i, eta_t);
-            let [reflected, refracted] = b.dielectric_branches(wo, Transport::Radiance).unwrap();
+            let (share, [reflected, refracted]) =
+                b.dielectric_branches(wo, Transport::Radiance).unwrap();
+            assert_eq!(share, f);
             let want_r = b.sample(wo, [0.5, 0.5], 0.0, Transport::Radiance).unwrap();
             let want_t = b
                 .sample(wo, [0.5, 0.5], 0.999_999, Transport::Radiance)

@@ -108,9 +108,9 @@ pub fn phase_bytes(
         .saturating_add(light)
 }
 
-/// Gains per photon sample of the extra samples through specular surfaces (at most
-/// `specular_samples` per camera sample, two each when they split at glass), and their pixel
-/// index.
+/// Gains per photon sample of the extra samples through specular surfaces (`specular_samples`
+/// per camera sample): one per emissive vertex each meets, on either branch of a split at
+/// glass; three are counted, for the few that meet lamps.
 fn extra_sample_gains(params: &RenderParams) -> u64 {
     let per_photon_sample = params.specular_samples as f64 * params.direct_samples.max(1) as f64;
     (3.0 * per_photon_sample).ceil() as u64

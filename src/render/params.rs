@@ -55,10 +55,12 @@ pub struct RenderParams {
     /// Extra camera samples per phase for what pixels see through specular surfaces, as a
     /// multiple of the phase's camera samples: they go to the pixels whose camera rays meet a
     /// specular surface first, in proportion to that share of each pixel (measured once, by
-    /// probe rays), at most 16 per camera sample of a pixel, and add only what a camera path
-    /// finds past that surface: emission (a lamp's glint in a glass ball, found by pixel
-    /// sampling alone), direct light and single scattering. No photons, no light paths. 0:
-    /// none. See [`crate::render::photon`]'s `specular_samples`.
+    /// probe rays), at most 16 per camera sample of a pixel, and add only the emission they
+    /// see within 4 bounces past that surface (a lamp's glint in a glass ball, found by pixel
+    /// sampling alone); no direct light, photons or light paths. 0: none. 0.25 by default: on
+    /// caustic_glass at 128 x 96 and 180 CPU s the RMSE is 0.0095 against 0.0106-0.0169
+    /// without (three seeds), and 0.5 is no better there while the Light Guide, whose plate is
+    /// glass and shows no light, pays more for it.
     pub specular_samples: f32,
     /// Progressive radius exponent (Knaus and Zwicker); 2/3 by default.
     pub alpha: f32,

@@ -2,6 +2,11 @@
 //!
 //! Every random decision of a phase draws from a stream keyed by (seed, phase, pixel or path
 //! index), so an image does not depend on how work is split among threads.
+//!
+//! The items of [`Rng::for_item`] in use: in phase 0 (never rendered), the film's per-pixel
+//! offsets at the pixel index, and from `1 << 60` the probes and counts of the extra samples
+//! through specular surfaces (`photon::specular_samples`); in a phase, camera samples from 0,
+//! extra samples from `1 << 61`, edge probes from `1 << 62`, light paths from `u64::MAX / 2`.
 
 /// A PCG32 generator: 64-bit state, one of 2^63 streams, 32-bit outputs.
 #[derive(Clone, Debug)]

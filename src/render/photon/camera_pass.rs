@@ -103,12 +103,13 @@ struct CameraWalk {
     first_flight: Option<f32>,
     /// An extra sample ([`SpecularSamples`]): it adds only the emission it sees past a
     /// specular first hit, within [`SpecularSamples::depth`] bounces, and ends at any other.
-    specular_only: bool,
+    emission_only: bool,
     /// The share of the emission the path sees that it adds: past a specular first hit, a
-    /// camera sample's part among its pixel's camera and extra samples; 1 before.
+    /// camera sample's part among its pixel's camera and extra samples; 1 before (and, for
+    /// a camera sample, past the extra samples' depth, where it is not read).
     emission_share: f32,
-    /// The samples of its pixel the path's starting weight is a share of (for Russian
-    /// roulette).
+    /// The samples of its pixel the path's starting weight is a share of, over the share of
+    /// a split it follows (for Russian roulette).
     samples: f32,
 }
 
@@ -179,13 +180,13 @@ impl CameraVertices<'_> {
         s: BsdfSample,
         mut path: CameraPath,
     ) {
-        if path.state.specular_only && v.depth >= self.specular.depth() {
+        if path.state.emission_only && v.depth >= self.specular.depth() {
             return;
         }
         let wi = at.frame.to_world(s.wi);
         path.weight *= s.weight;
         path.state.eta_scale *= eta_factor(at.bsdf, at.wo, s.wi);
-        if v.depth == 0 && !path.state.specular_only {
+        if v.depth == 0 && !path.state.emission_only {
             path.state.emission_share = self.specular.camera_share(path.state.pixel);
         }
         // Specular chains (light guides, glass) end by Russian roulette.
@@ -217,7 +218,7 @@ impl Handler for CameraVertices<'_> {
         path: &mut CameraPath,
     ) {
         // An extra sample adds emission only.
-        if path.state.specular_only {
+        if path.state.emission_only {
             return;
         }
         let Some(medium) = self.scene.media.get(path.medium).copied() else {
@@ -286,12 +287,12 @@ impl Handler for CameraVertices<'_> {
         let ng = Vec3::from(hit.geometric_normal);
         path.state.length += hit.t;
         // An extra sample adds only the emission it sees past a specular first hit.
-        let extra = path.state.specular_only;
+        let extra = path.state.emission_only;
         if extra && v.depth == 0 && !m.bsdf.is_specular() {
             return;
         }
         // Emission seen directly or through specular bounces.
-        if ng.dot(wo_world) > 0.0 && !(extra && v.depth == 0) {
+        if ng.dot(wo_world) > 0.0 && m.emission != Vec3::ZERO && !(extra && v.depth == 0) {
             // Past the extra samples' last bounce, the camera samples alone see it.
             let share = if v.depth <= self.specular.depth() {
                 path.state.emission_share
@@ -322,13 +323,17 @@ impl Handler for CameraVertices<'_> {
             } else {
                 None
             };
-            if let Some([reflected, refracted]) = split {
-                let branch = Path {
+            if let Some((f, [reflected, refracted])) = split {
+                // Each branch's weight starts at its share of the path's, which Russian
+                // roulette must not count against it.
+                let mut branch = Path {
                     rng: path.rng.split(),
                     weight: path.weight,
                     medium: path.medium,
                     state: path.state,
                 };
+                branch.state.samples /= f;
+                path.state.samples /= 1.0 - f;
                 self.turn(v, &turn, reflected, branch);
                 self.turn(v, &turn, refracted, path);
             } else {
@@ -437,7 +442,7 @@ pub(crate) fn camera_pass(
                 eta_scale: 1.0,
                 leaves_photons,
                 first_flight: leaves_photons.then(|| flight_offset(params.seed, pixel, j)),
-                specular_only: false,
+                emission_only: false,
                 emission_share: 1.0,
                 samples: samples as f32,
             }
@@ -495,7 +500,7 @@ fn extra_wave(
                 eta_scale: 1.0,
                 leaves_photons: false,
                 first_flight: None,
-                specular_only: true,
+                emission_only: true,
                 emission_share: 1.0,
                 samples,
             },

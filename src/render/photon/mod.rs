@@ -138,8 +138,9 @@ impl Renderer {
     }
 
     /// From now on, `progress(done, total)` hears inside each phase of the work items (camera
-    /// samples, then light paths) done so far, after every chunk of them, from the worker
-    /// threads, one call at a time; returning true cancels the phase
+    /// samples and the extra samples through specular surfaces, then light paths) done so
+    /// far, after every chunk of them, from the worker threads, one call at a time; returning
+    /// true cancels the phase
     /// ([`RenderError::Cancelled`]), whose frame is then dropped. `None` removes it.
     pub fn set_progress(&mut self, progress: Option<Arc<ProgressFn>>) {
         self.progress = progress;

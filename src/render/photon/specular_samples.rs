@@ -4,9 +4,10 @@
 //! window) is found by pixel sampling alone: no photon and no shadow ray reaches it. Where such
 //! a glint covers a small part of a pixel, a few samples per phase hit it and the pixel stays
 //! noisy long after the photons have converged. Each phase therefore traces extra camera
-//! samples in the pixels whose camera rays meet a specular surface first, which add only what
-//! a camera path gathers after that surface (emission, direct light, single scattering); they
-//! leave no photons and cost no light paths.
+//! samples in the pixels whose camera rays meet a specular surface first, which add only the
+//! emission they see within [`EXTRA_DEPTH`] bounces past that surface, following both
+//! reflection and refraction at a glass first hit; they leave no photons, add no direct light
+//! and cost no light paths.
 //!
 //! How many a pixel gets is fixed for the whole render and chosen from geometry alone, never
 //! from the radiance seen: [`PROBES_PER_PIXEL`] probe rays per pixel, on their own streams,
@@ -17,9 +18,10 @@
 //! depend on the seed and the scene alone, phases rendered by several renderers in any order
 //! still sum to the same image.
 //!
-//! A pixel's part seen through a specular surface is then the mean over all of its samples of
-//! the phase, its camera samples and its extra ones; the rest (what its camera rays meet first)
-//! stays the mean over its camera samples, and its photons are only the camera samples'.
+//! A pixel's emission seen at depths 1 to [`EXTRA_DEPTH`] of its camera paths is then the mean
+//! over all of its samples of the phase, its camera samples and its extra ones; the rest (what
+//! its camera rays meet first, direct light, deeper emission) stays the mean over its camera
+//! samples, and its photons are only the camera samples'.
 
 use crate::render::film::{pixel_offset_with, primary_ray_at};
 use crate::render::params::RenderParams;
@@ -44,21 +46,20 @@ pub(crate) const MOST_PER_CAMERA_SAMPLE: f32 = 16.0;
 
 /// Streams of phase 0 after the film's per-pixel ones: the probes' pixel offsets, and the
 /// per-pixel numbers that round the extra counts.
-const PROBE_STREAMS: u64 = 1 << 60;
+const SHARE_PROBE_STREAMS: u64 = 1 << 60;
 const ROUNDING_STREAMS: u64 = 3 << 59;
 /// The extra samples' own pixel offsets (phase 0) and paths (their phase).
 pub(crate) const EXTRA_STREAMS: u64 = 1 << 61;
 
-/// The extra samples of every phase: how many each pixel gets, and for each of a phase's extra
-/// samples, its pixel and its place among the pixel's.
+/// The extra samples of every phase: how many each pixel gets. A phase's extra samples are
+/// numbered pixel by pixel.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct SpecularSamples {
-    /// Extra samples per phase, per pixel.
+    /// Extra samples per phase, per pixel (at most [`MOST_PER_CAMERA_SAMPLE`] times the camera
+    /// samples).
     per_pixel: Vec<u32>,
-    /// The pixel of each of a phase's extra samples, pixel by pixel.
-    pixel_of: Vec<u32>,
-    /// Where each pixel's extra samples start in `pixel_of`.
-    first: Vec<u32>,
+    /// Where each pixel's extra samples start among the phase's, and at the end their total.
+    first: Vec<u64>,
     /// The camera samples per pixel of a phase.
     camera_samples: u32,
     /// The most bounces an extra sample follows ([`EXTRA_DEPTH`]).
@@ -70,8 +71,7 @@ impl SpecularSamples {
     pub(crate) fn none(pixels: usize, camera_samples: u32) -> SpecularSamples {
         SpecularSamples {
             per_pixel: vec![0; pixels],
-            pixel_of: Vec::new(),
-            first: vec![0; pixels],
+            first: vec![0; pixels + 1],
             camera_samples,
             depth: EXTRA_DEPTH,
         }
@@ -114,14 +114,15 @@ impl SpecularSamples {
         let per_share = (budget as f64 * shares.len() as f64 / total)
             .min(MOST_PER_CAMERA_SAMPLE as f64)
             * camera_samples as f64;
+        let mut first = 0u64;
         for (pixel, &share) in shares.iter().enumerate() {
             let u = Rng::for_item(seed, 0, ROUNDING_STREAMS + pixel as u64).next_f32() as f64;
             let n = (share as f64 * per_share + u).floor() as u32;
-            out.first[pixel] = out.pixel_of.len() as u32;
+            out.first[pixel] = first;
             out.per_pixel[pixel] = n;
-            out.pixel_of
-                .extend(std::iter::repeat_n(pixel as u32, n as usize));
+            first += n as u64;
         }
+        out.first[shares.len()] = first;
         out
     }
 
@@ -133,7 +134,7 @@ impl SpecularSamples {
 
     /// Extra samples per phase in all.
     pub(crate) fn total(&self) -> usize {
-        self.pixel_of.len()
+        self.first.last().copied().unwrap_or(0) as usize
     }
 
     /// Extra samples per phase of `pixel`.
@@ -143,8 +144,10 @@ impl SpecularSamples {
 
     /// The pixel of a phase's extra sample `item`, and the sample's place among the pixel's.
     pub(crate) fn sample(&self, item: usize) -> (u32, u32) {
-        let pixel = self.pixel_of[item];
-        (pixel, item as u32 - self.first[pixel as usize])
+        let item = item as u64;
+        // The last pixel whose samples start at or before `item`, among those that have some.
+        let pixel = self.first.partition_point(|&f| f <= item) - 1;
+        (pixel as u32, (item - self.first[pixel]) as u32)
     }
 
     /// The share of what a camera sample of `pixel` sees through a specular surface: its
@@ -178,7 +181,7 @@ fn specular_shares(scene: &Scene, seed: u64) -> Result<Vec<f32>, RenderError> {
         let mut pixels = Vec::with_capacity(items.len());
         for &item in items {
             let pixel = (item / PROBES_PER_PIXEL) as u32;
-            let shift = Rng::for_item(seed, 0, PROBE_STREAMS + pixel as u64).next_2d();
+            let shift = Rng::for_item(seed, 0, SHARE_PROBE_STREAMS + pixel as u64).next_2d();
             let at = pixel_offset_with(shift, (item % PROBES_PER_PIXEL) as u64);
             rays.push(primary_ray_at(&scene.camera, pixel, at));
             pixels.push(pixel);
@@ -218,9 +221,9 @@ mod tests {
 
     /// A camera at the origin looking along +z (4 x 3 pixels) at a `surface` (a mirror or a
     /// glass pane) at z = 2 that fills the right half of the image (x < 0) exactly; behind the
-    /// camera, facing it, a small lamp of radiance `lamp` at z = -1 whose reflection covers
-    /// part of a pixel, and a grey wall at z = -1.01 lit by a point light.
-    fn reflecting_scene(surface: Bsdf, lamp: f32) -> Scene {
+    /// camera, facing it, a lamp of radiance `lamp` at z = -1 over `[x0, x1] x [y0, y1]`, and
+    /// a grey wall at z = -1.01 lit by a point light.
+    fn reflecting_scene(surface: Bsdf, lamp: f32, [x0, x1, y0, y1]: [f32; 4]) -> Scene {
         let mut t = TriangleTracer::default();
         let q = |x0: f32, x1: f32, y0: f32, y1: f32, z: f32| {
             [
@@ -233,7 +236,7 @@ mod tests {
         let [a, b, c, d] = q(-9.0, 0.0, -9.0, 9.0, 2.0);
         t.add_quad(a, b, c, d, 0);
         // The reflection of (x, y, -1) lies at (x / 2.5, y / 2.5, 2) on the mirror.
-        let [a, b, c, d] = q(-1.1, -0.9, 0.1, 0.3, -1.0);
+        let [a, b, c, d] = q(x0, x1, y0, y1, -1.0);
         t.add_quad(a, b, c, d, 1);
         let [a, b, c, d] = q(-9.0, 9.0, -9.0, 9.0, -1.01);
         t.add_quad(a, b, c, d, 2);
@@ -266,7 +269,7 @@ mod tests {
         let mirror = Bsdf::Mirror {
             reflectance: Vec3::ONE,
         };
-        reflecting_scene(mirror, 100.0)
+        reflecting_scene(mirror, 100.0, SMALL_LAMP)
     }
 
     fn glass_scene() -> Scene {
@@ -274,7 +277,34 @@ mod tests {
             ior: 1.5,
             transmittance: Vec3::ONE,
         };
-        reflecting_scene(glass, 2500.0)
+        reflecting_scene(glass, 2500.0, SMALL_LAMP)
+    }
+
+    /// A lamp whose reflection covers about 3% of pixel (2, 1).
+    const SMALL_LAMP: [f32; 4] = [-1.1, -0.9, 0.1, 0.3];
+
+    #[test]
+    fn extra_samples_weigh_as_much_as_camera_samples() {
+        // Every ray that meets the half-silvered mirror sees the lamp: each pixel on it is
+        // exactly the lamp's radiance times the reflectance, whatever the samples' weights
+        // would have to share.
+        let mirror = Bsdf::Mirror {
+            reflectance: Vec3::splat(0.5),
+        };
+        let scene = reflecting_scene(mirror, 10.0, [-9.0, 0.5, -9.0, 9.0]);
+        for budget in [0.0, 0.5, 4.0] {
+            let p = params(budget);
+            let s = SpecularSamples::measure(&scene, &p).unwrap();
+            let pass = camera_pass(&scene, &p, &s, 2, &mut StageTimes::default()).unwrap();
+            for (pixel, d) in pass.direct.iter().enumerate() {
+                let want = if pixel % 4 >= 2 { 5.0 } else { 0.0 };
+                assert!(
+                    (d.x - want).abs() <= 1e-5 * want,
+                    "budget {budget}, pixel {pixel} ({} extras): {d}, want {want}",
+                    s.of_pixel(pixel as u32)
+                );
+            }
+        }
     }
 
     /// The mirror of [`mirror_scene`] facing a second mirror at z = -0.5 behind the camera,
