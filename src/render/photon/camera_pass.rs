@@ -550,9 +550,10 @@ mod tests {
         .unwrap()
     }
 
-    /// No extra samples through specular surfaces.
-    fn none(scene: &Scene, params: &RenderParams) -> SpecularSamples {
-        SpecularSamples::none(scene.pixels(), params.camera_samples_per_pixel())
+    /// The camera pass of `phase` without extra samples through specular surfaces.
+    fn plain_pass(scene: &Scene, params: &RenderParams, phase: u64) -> CameraPass {
+        let none = SpecularSamples::none(scene.pixels(), params.camera_samples_per_pixel());
+        camera_pass(scene, params, &none, phase, &mut StageTimes::default()).unwrap()
     }
 
     #[test]
@@ -564,14 +565,7 @@ mod tests {
             samples_per_pixel: 2,
             ..RenderParams::default()
         };
-        let pass = camera_pass(
-            &scene,
-            &params,
-            &none(&scene, &params),
-            1,
-            &mut StageTimes::default(),
-        )
-        .unwrap();
+        let pass = plain_pass(&scene, &params, 1);
         assert_eq!(pass.surface.len(), 4 * 3 * 2);
         assert!(pass.volume.is_empty());
         for (i, c) in pass.surface.centers.iter().enumerate() {
@@ -603,14 +597,7 @@ mod tests {
         };
         let pass = |direct_samples| {
             let params = params(direct_samples);
-            camera_pass(
-                &scene,
-                &params,
-                &none(&scene, &params),
-                1,
-                &mut StageTimes::default(),
-            )
-            .unwrap()
+            plain_pass(&scene, &params, 1)
         };
         let (one, four) = (pass(1), pass(4));
         // As many photons either way, and per pixel the same total weight (a pixel's share).
@@ -627,14 +614,11 @@ mod tests {
             let params = params(direct_samples);
             (1..=64)
                 .map(|phase| {
-                    let p = camera_pass(
-                        &scene,
-                        &params,
-                        &none(&scene, &params),
-                        phase,
-                        &mut StageTimes::default(),
-                    );
-                    p.unwrap().direct.iter().map(|c| c.x as f64).sum::<f64>()
+                    plain_pass(&scene, &params, phase)
+                        .direct
+                        .iter()
+                        .map(|c| c.x as f64)
+                        .sum::<f64>()
                 })
                 .sum::<f64>()
         };
@@ -648,14 +632,7 @@ mod tests {
             albedo: Vec3::splat(0.5),
         });
         let params = RenderParams::default();
-        let later = camera_pass(
-            &scene,
-            &params,
-            &none(&scene, &params),
-            64,
-            &mut StageTimes::default(),
-        )
-        .unwrap();
+        let later = plain_pass(&scene, &params, 64);
         let shrink = 64f32.powf((params.alpha - 1.0) / 2.0);
         for (c, &r) in later.surface.centers.iter().zip(&later.surface.radii) {
             let footprint = scene.camera.footprint(Vec3::from(*c).length());
@@ -682,14 +659,7 @@ mod tests {
             volume_radius_scale: 3.0,
             ..RenderParams::default()
         };
-        let pass = camera_pass(
-            &scene,
-            &params,
-            &none(&scene, &params),
-            1,
-            &mut StageTimes::default(),
-        )
-        .unwrap();
+        let pass = plain_pass(&scene, &params, 1);
         assert!(pass.volume.len() > 4 * 3 * 16 / 2, "{}", pass.volume.len());
         let mut near = 0;
         for v in &pass.volume {
@@ -719,14 +689,7 @@ mod tests {
             reflectance: Vec3::ONE,
         });
         let params = RenderParams::default();
-        let pass = camera_pass(
-            &scene,
-            &params,
-            &none(&scene, &params),
-            1,
-            &mut StageTimes::default(),
-        )
-        .unwrap();
+        let pass = plain_pass(&scene, &params, 1);
         assert_eq!(pass.surface.len(), 0);
         assert!(pass.direct.iter().all(|d| *d == Vec3::ZERO));
     }

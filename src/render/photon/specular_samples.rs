@@ -219,27 +219,27 @@ mod tests {
     use crate::render::tracer::TriangleTracer;
     use glam::Vec3;
 
+    /// Adds the rectangle `[x0, x1] x [y0, y1]` at height `z` of `material`, facing +z.
+    fn rect(t: &mut TriangleTracer, [x0, x1, y0, y1]: [f32; 4], z: f32, material: u32) {
+        t.add_quad(
+            Vec3::new(x0, y0, z),
+            Vec3::new(x1, y0, z),
+            Vec3::new(x1, y1, z),
+            Vec3::new(x0, y1, z),
+            material,
+        );
+    }
+
     /// A camera at the origin looking along +z (4 x 3 pixels) at a `surface` (a mirror or a
     /// glass pane) at z = 2 that fills the right half of the image (x < 0) exactly; behind the
     /// camera, facing it, a lamp of radiance `lamp` at z = -1 over `[x0, x1] x [y0, y1]`, and
     /// a grey wall at z = -1.01 lit by a point light.
-    fn reflecting_scene(surface: Bsdf, lamp: f32, [x0, x1, y0, y1]: [f32; 4]) -> Scene {
+    fn reflecting_scene(surface: Bsdf, lamp: f32, lamp_rect: [f32; 4]) -> Scene {
         let mut t = TriangleTracer::default();
-        let q = |x0: f32, x1: f32, y0: f32, y1: f32, z: f32| {
-            [
-                Vec3::new(x0, y0, z),
-                Vec3::new(x1, y0, z),
-                Vec3::new(x1, y1, z),
-                Vec3::new(x0, y1, z),
-            ]
-        };
-        let [a, b, c, d] = q(-9.0, 0.0, -9.0, 9.0, 2.0);
-        t.add_quad(a, b, c, d, 0);
+        rect(&mut t, [-9.0, 0.0, -9.0, 9.0], 2.0, 0);
         // The reflection of (x, y, -1) lies at (x / 2.5, y / 2.5, 2) on the mirror.
-        let [a, b, c, d] = q(x0, x1, y0, y1, -1.0);
-        t.add_quad(a, b, c, d, 1);
-        let [a, b, c, d] = q(-9.0, 9.0, -9.0, 9.0, -1.01);
-        t.add_quad(a, b, c, d, 2);
+        rect(&mut t, lamp_rect, -1.0, 1);
+        rect(&mut t, [-9.0, 9.0, -9.0, 9.0], -1.01, 2);
         let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 40.0, 4, 3).unwrap();
         let light = Emitter::Point {
             position: Vec3::new(0.0, 0.0, 1.0),
@@ -312,23 +312,12 @@ mod tests {
     /// mirror, mirror, mirror, lamp) in pixel (2, 1), and at no other depth there.
     fn corridor_scene() -> Scene {
         let mut t = TriangleTracer::default();
-        let q = |x0: f32, x1: f32, y0: f32, y1: f32, z: f32| {
-            [
-                Vec3::new(x0, y0, z),
-                Vec3::new(x1, y0, z),
-                Vec3::new(x1, y1, z),
-                Vec3::new(x0, y1, z),
-            ]
-        };
-        let [a, b, c, d] = q(-9.0, 0.0, -9.0, 9.0, 2.0);
-        t.add_quad(a, b, c, d, 0);
+        rect(&mut t, [-9.0, 0.0, -9.0, 9.0], 2.0, 0);
         // A ray along (dx, dy, 1) meets z = -0.5 at 4.5 (dx, dy) after one bounce and at
         // 9.5 (dx, dy) after three; this mirror ends where the third bounce would send the
         // lamp's pixel's rays to the lamp once more.
-        let [a, b, c, d] = q(-1.1, 1.0, -20.0, 20.0, -0.5);
-        t.add_quad(a, b, c, d, 0);
-        let [a, b, c, d] = q(-1.9, -1.7, 0.5, 0.9, -0.49);
-        t.add_quad(a, b, c, d, 1);
+        rect(&mut t, [-1.1, 1.0, -20.0, 20.0], -0.5, 0);
+        rect(&mut t, [-1.9, -1.7, 0.5, 0.9], -0.49, 1);
         let camera = Camera::look_at(Vec3::ZERO, Vec3::Z, Vec3::Y, 40.0, 4, 3).unwrap();
         let mirror = Material {
             bsdf: Bsdf::Mirror {
