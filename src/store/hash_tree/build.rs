@@ -138,7 +138,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .into_par_iter()
         .map(|i| (levels.path_key(input.center(i as usize)), i))
         .collect();
-    sort::sort_pairs(&mut keyed, |k| k);
+    // A node of at most min(leaf size, 8) photons is one chunk of one leaf: the order inside
+    // it is never read, so the sort leaves such groups as they come.
+    let small = (params.leaf_size as usize).min(8);
+    sort::sort_pairs_but_small_classes(&mut keyed, |k| k, small);
     let (keys, order): (Vec<u64>, Vec<u32>) = keyed.par_iter().copied().unzip();
     drop(keyed);
     let mut kd = Kd {

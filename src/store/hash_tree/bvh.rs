@@ -53,10 +53,10 @@ impl WideNode {
         // extent, far inside its `eps`.
         let mut step = ((b.max - b.min) * (1.0 / STEPS) * (1.0 + 4.0 * f32::EPSILON))
             .max(Vec3::splat(f32::MIN_POSITIVE));
-        let at = |base: f32, q: u8, step: f32| base as f64 + q as f64 * step as f64;
+        let at = |base: f32, q: f32, step: f32| base as f64 + q as f64 * step as f64;
         if !children.is_empty() {
             for a in 0..3 {
-                while at(b.min[a], 255, step[a]) < b.max[a] as f64 {
+                while at(b.min[a], STEPS, step[a]) < b.max[a] as f64 {
                     step[a] *= 1.0 + 1.0 / 1024.0;
                 }
             }
@@ -70,20 +70,18 @@ impl WideNode {
             hi: [[0; WIDTH]; 3],
             child: [NO_CHILD; WIDTH],
         };
-        for (k, &(cb, child, leaf)) in children.iter().enumerate() {
-            for a in 0..3 {
-                // Outwards: the dequantised box must contain the child's box.
-                let mut ql = ((cb.min[a] - b.min[a]) / step[a]).floor().clamp(0.0, STEPS) as u8;
-                while ql > 0 && at(b.min[a], ql, step[a]) > cb.min[a] as f64 {
-                    ql -= 1;
-                }
-                let mut qh = ((cb.max[a] - b.min[a]) / step[a]).ceil().clamp(0.0, STEPS) as u8;
-                while qh < 255 && at(b.min[a], qh, step[a]) < cb.max[a] as f64 {
-                    qh += 1;
-                }
-                node.lo[a][k] = ql;
-                node.hi[a][k] = qh;
+        for a in 0..3 {
+            // Unused lanes quantise the node's own corner (they are never tested).
+            let (mut lo, mut hi) = ([b.min[a]; WIDTH], [b.min[a]; WIDTH]);
+            for (k, c) in children.iter().enumerate() {
+                lo[k] = c.0.min[a];
+                hi[k] = c.0.max[a];
             }
+            let count = children.len();
+            node.lo[a][..count].copy_from_slice(&quantise(lo, b.min[a], step[a], false)[..count]);
+            node.hi[a][..count].copy_from_slice(&quantise(hi, b.min[a], step[a], true)[..count]);
+        }
+        for (k, &(_, child, leaf)) in children.iter().enumerate() {
             node.child[k] = child;
             if leaf {
                 node.leaf_mask |= 1 << k;
@@ -511,6 +509,26 @@ fn open_chunks(
     }
 }
 
+/// Eight values in steps of `step` from `base`, rounded outwards: down (`up = false`) or up,
+/// within `0..=255` (the caller's steps reach its values). The quotient is computed in f32
+/// with three roundings, under 2e-7 of it, so under 5e-5 of a step at 255 steps: moving it by
+/// 1/4096 of a step before rounding makes the result outward in exact arithmetic, at the
+/// price of one more step for the rare value within 1/4096 of a step boundary.
+#[inline(always)]
+fn quantise(v: [f32; WIDTH], base: f32, step: f32, up: bool) -> [u8; WIDTH] {
+    const SLACK: f32 = 1.0 / 4096.0;
+    let x = (f32x8::from(v) - f32x8::splat(base)) * f32x8::splat(step.recip());
+    let q = if up {
+        (x + f32x8::splat(SLACK)).ceil()
+    } else {
+        (x - f32x8::splat(SLACK)).floor()
+    };
+    q.fast_max(f32x8::ZERO)
+        .fast_min(f32x8::splat(STEPS))
+        .to_array()
+        .map(|q| q as u8)
+}
+
 /// Eight quantised steps as floats.
 #[inline(always)]
 fn steps(v: &[u8; WIDTH]) -> f32x8 {
@@ -532,8 +550,11 @@ mod tests {
             state ^= state << 17;
             (state >> 40) as f32 / (1u64 << 24) as f32
         };
-        for scale in [1e-6f32, 1.0, 3e4, 1e12] {
-            let shift = Vec3::new(1e5, -3e4, 7e4) * scale;
+        for (scale, far) in [1e-6f32, 1.0, 3e4, 1e12]
+            .into_iter()
+            .flat_map(|s| [(s, 0.0), (s, 1.0)])
+        {
+            let shift = Vec3::new(1e5, -3e4, 7e4) * scale * far;
             let children: Vec<(Aabb, u32, bool)> = (0..8)
                 .map(|k| {
                     let c = shift + Vec3::new(next(), next(), next()) * scale;
@@ -548,15 +569,54 @@ mod tests {
                     )
                 })
                 .collect();
-            let node = WideNode::new(&children);
-            for (k, c) in children.iter().enumerate() {
-                let q = node.child_bounds(k);
-                for a in 0..3 {
-                    assert!(
-                        q[0][a] <= c.0.min[a] as f64 && q[1][a] >= c.0.max[a] as f64,
-                        "{q:?} {c:?}"
-                    );
+            check(&children);
+            // Children whose bounds lie on the node's step lattice, or up to two ulps off it: their
+            // union is child 0, so the node has the steps of a node over child 0 alone.
+            let whole = children[0].0.union(&children[1].0);
+            let lattice = WideNode::new(&[(whole, 0, true)]);
+            let (base, step) = (Vec3::from(lattice.base), Vec3::from(lattice.step));
+            for round in 0..500 {
+                let mut on_lattice = vec![(whole, 0, true)];
+                for k in 1..8u32 {
+                    // The f32 nearest to step `q`, moved by `ulps`.
+                    let at = |q: f32, ulps: i32| {
+                        let v = |a: usize| {
+                            let mut x = (base[a] as f64 + q as f64 * step[a] as f64) as f32;
+                            for _ in 0..ulps.abs() {
+                                x = if ulps > 0 { x.next_up() } else { x.next_down() };
+                            }
+                            x
+                        };
+                        Vec3::new(v(0), v(1), v(2)).clamp(whole.min, whole.max)
+                    };
+                    let ulps = (k + round) as i32 % 5 - 2;
+                    let q0 = (next() * 255.0).floor();
+                    let q1 = (next() * 255.0).floor();
+                    let (lo, hi) = (at(q0.min(q1), ulps), at(q0.max(q1), -ulps));
+                    on_lattice.push((
+                        Aabb {
+                            min: lo,
+                            max: hi.max(lo),
+                        },
+                        k,
+                        true,
+                    ));
                 }
+                check(&on_lattice);
+            }
+        }
+    }
+
+    /// The node over `children` contains each of them.
+    fn check(children: &[(Aabb, u32, bool)]) {
+        let node = WideNode::new(children);
+        for (k, c) in children.iter().enumerate() {
+            let q = node.child_bounds(k);
+            for a in 0..3 {
+                assert!(
+                    q[0][a] <= c.0.min[a] as f64 && q[1][a] >= c.0.max[a] as f64,
+                    "{q:?} {c:?}"
+                );
             }
         }
     }

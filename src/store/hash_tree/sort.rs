@@ -24,7 +24,20 @@ const INSERTION: usize = 24;
 /// Sorts `v` stably by the key's `rank` (a number strictly increasing in the key), most
 /// significant digits first.
 pub fn sort_pairs(v: &mut [Pair], rank: impl Fn(u64) -> u64 + Sync) {
-    if v.len() <= 1 {
+    sort_pairs_but_small_classes(v, rank, 1);
+}
+
+/// [`sort_pairs`], except that a class of pairs whose ranks share a prefix, holding at most
+/// `small` pairs (and inside no larger such class), is left in input order: contiguous and in
+/// its place, but not sorted within. The kd split needs no more where a node of `small`
+/// photons is always a leaf, and small classes are most of a radix sort's calls.
+pub fn sort_pairs_but_small_classes(
+    v: &mut [Pair],
+    rank: impl Fn(u64) -> u64 + Sync,
+    small: usize,
+) {
+    let small = small.max(1);
+    if v.len() <= small {
         return;
     }
     let (lo, hi) = v
@@ -71,9 +84,13 @@ pub fn sort_pairs(v: &mut [Pair], rank: impl Fn(u64) -> u64 + Sync) {
                     group[at..at + piece.len()].copy_from_slice(piece);
                     at += piece.len();
                 }
-                refine(&mut group[start..at], &mut tmp, shift, &|p, sh, m| {
-                    digit(p, sh, m)
-                });
+                refine(
+                    &mut group[start..at],
+                    &mut tmp,
+                    shift,
+                    small,
+                    &|p, sh, m| digit(p, sh, m),
+                );
             }
         });
 }
@@ -144,14 +161,16 @@ fn scatter(
     starts
 }
 
-/// Orders a bucket whose pairs share the rank bits above `shift`, one thread.
+/// Orders a bucket whose pairs share the rank bits above `shift` (all pairs with those bits),
+/// one thread; buckets of at most `small` pairs stay as they are.
 fn refine(
     a: &mut [Pair],
     tmp: &mut Vec<Pair>,
     shift: u32,
+    small: usize,
     digit: &impl Fn(&Pair, u32, u64) -> usize,
 ) {
-    if a.len() <= 1 || shift == 0 {
+    if a.len() <= small || shift == 0 {
         return;
     }
     if a.len() <= INSERTION {
@@ -177,8 +196,8 @@ fn refine(
     a.copy_from_slice(&tmp[..a.len()]);
     for b in 0..buckets {
         let (s, e) = (starts[b] as usize, starts[b + 1] as usize);
-        if e - s > 1 {
-            refine(&mut a[s..e], tmp, sh, digit);
+        if e - s > small {
+            refine(&mut a[s..e], tmp, sh, small, digit);
         }
     }
 }
@@ -204,6 +223,56 @@ mod tests {
         let mut got = v;
         sort_pairs(&mut got, rank);
         assert_eq!(got, want);
+    }
+
+    /// What the kd split reads from `sort_pairs_but_small_classes`: a class of more than
+    /// `small` pairs sharing a prefix is in order of its next bit, and stable where all its
+    /// keys are equal.
+    fn check_classes(v: Vec<Pair>, small: usize) {
+        let mut want = v.clone();
+        want.sort_by_key(|p| p.0);
+        let mut got = v;
+        sort_pairs_but_small_classes(&mut got, |k| k, small);
+        let mut as_set = got.clone();
+        as_set.sort_by_key(|p| p.0);
+        assert_eq!(as_set, want, "a permutation");
+        // The class of `pairs` (which share their first `d` bits): if large, ordered by bit
+        // `d` (so both halves are contiguous), each half checked in turn.
+        fn check(pairs: &[Pair], d: u32, small: usize) {
+            if pairs.len() <= small {
+                return;
+            }
+            if d == 64 {
+                assert!(pairs.windows(2).all(|w| w[0].1 < w[1].1), "stable");
+                return;
+            }
+            let bit = |q: &Pair| (q.0 >> (63 - d)) & 1;
+            assert!(
+                pairs.windows(2).all(|w| bit(&w[0]) <= bit(&w[1])),
+                "{pairs:?}"
+            );
+            let mid = pairs.partition_point(|q| bit(q) == 0);
+            check(&pairs[..mid], d + 1, small);
+            check(&pairs[mid..], d + 1, small);
+        }
+        check(&got, 0, small);
+    }
+
+    #[test]
+    fn small_classes_stay_whole_and_in_place() {
+        let mut next = keys(0x2545_f491_4f6c_dd1d);
+        for small in [1, 2, 8, 33] {
+            for n in [0, 1, 7, 8, 9, 300, 3_000] {
+                check_classes((0..n).map(|i| (next(), i as u32)).collect(), small);
+                check_classes((0..n).map(|i| (next() % 5, i as u32)).collect(), small);
+                check_classes(
+                    (0..n)
+                        .map(|i| ((1 << 40) + (next() % 64 << 8), i as u32))
+                        .collect(),
+                    small,
+                );
+            }
+        }
     }
 
     #[test]
