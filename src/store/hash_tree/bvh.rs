@@ -570,8 +570,8 @@ mod tests {
                 })
                 .collect();
             check(&children);
-            // Children whose bounds lie on the node's step lattice, or up to two ulps off it: their
-            // union is child 0, so the node has the steps of a node over child 0 alone.
+            // Children whose bounds lie on the node's step lattice, or up to two ulps off it:
+            // their union is child 0, so the node has the steps of a node over child 0 alone.
             let whole = children[0].0.union(&children[1].0);
             let lattice = WideNode::new(&[(whole, 0, true)]);
             let (base, step) = (Vec3::from(lattice.base), Vec3::from(lattice.step));
