@@ -887,7 +887,9 @@ enum BpmStatus bpm_store_params_default(uint32_t kind, struct BpmStoreParams *ou
  * - `params`: from `bpm_store_params_default`, possibly changed.
  *
  * The input is copied: the arrays may be freed or reused as soon as the call returns. The
- * build runs in parallel.
+ * build runs in parallel. A hash-tree build keeps up to four of its large scratch arrays
+ * (about 16 bytes per photon each) for the next build, which then need not fault its pages
+ * in again; `bpm_store_release_build_scratch` frees them.
  *
  * Returns `BPM_OK` and stores the new handle in `*out_store` (release it with
  * `bpm_store_release`). Otherwise `*out_store` is left as it was and the status says why:
@@ -922,6 +924,14 @@ enum BpmStatus bpm_store_build(const float *centers,
  * `store` is NULL or a live handle from `bpm_store_build`, not used again afterwards.
  */
 void bpm_store_release(struct BpmStore *store);
+
+/**
+ * Frees the scratch arrays that hash-tree builds keep for the next build (see
+ * `bpm_store_build`), and returns how many bytes they held. Builds after it allocate afresh.
+ *
+ * Thread safety: any thread, at any time, also while other threads build.
+ */
+size_t bpm_store_release_build_scratch(void);
 
 /**
  * Finds every photon whose closed ball contains `point`: `|point - c_i|^2 <= r_i^2`, summed as

@@ -1272,3 +1272,34 @@ fn version_and_status_names() {
         assert_eq!(name.to_str().unwrap(), st.name());
     }
 }
+
+#[test]
+fn build_scratch_is_kept_between_builds_and_released_on_request() {
+    // Large enough for the build to keep its arrays; other tests in this process build and
+    // take kept arrays too, so a release that finds them taken is tried again.
+    let ph = photons(100_000, 77);
+    let reference = build(BPM_STORE_BRUTE_FORCE, &photons(100_000, 77));
+    let mut released = 0;
+    for _ in 0..20 {
+        let store = build(BPM_STORE_HASH_TREE, &ph);
+        released = bpm_store_release_build_scratch();
+        // The store owns its own memory: it answers as before after the release.
+        for p in [[5.0, 5.0, 5.0], [1.0, 9.0, 3.0]] {
+            assert_eq!(
+                sorted(point_hits(&store, p)),
+                sorted(point_hits(&reference, p))
+            );
+        }
+        if released > 0 {
+            break;
+        }
+    }
+    // About four arrays of 16 bytes per photon or per cell entry.
+    assert!(released >= 16 * 100_000, "{released} bytes released");
+    let again = build(BPM_STORE_HASH_TREE, &ph);
+    let p = [5.0, 5.0, 5.0];
+    assert_eq!(
+        sorted(point_hits(&again, p)),
+        sorted(point_hits(&reference, p))
+    );
+}

@@ -334,7 +334,9 @@ pub unsafe extern "C" fn bpm_store_params_default(
 /// - `params`: from `bpm_store_params_default`, possibly changed.
 ///
 /// The input is copied: the arrays may be freed or reused as soon as the call returns. The
-/// build runs in parallel.
+/// build runs in parallel. A hash-tree build keeps up to four of its large scratch arrays
+/// (about 16 bytes per photon each) for the next build, which then need not fault its pages
+/// in again; `bpm_store_release_build_scratch` frees them.
 ///
 /// Returns `BPM_OK` and stores the new handle in `*out_store` (release it with
 /// `bpm_store_release`). Otherwise `*out_store` is left as it was and the status says why:
@@ -423,6 +425,19 @@ pub unsafe extern "C" fn bpm_store_release(store: *mut BpmStore) {
             // released once, by the contract.
             drop(unsafe { Box::from_raw(store) });
         }
+    })
+}
+
+/// Frees the scratch arrays that hash-tree builds keep for the next build (see
+/// `bpm_store_build`), and returns how many bytes they held. Builds after it allocate afresh.
+///
+/// Thread safety: any thread, at any time, also while other threads build.
+#[no_mangle]
+pub extern "C" fn bpm_store_release_build_scratch() -> usize {
+    ffi_guard!(0, {
+        let bytes = crate::store::build_scratch_bytes();
+        crate::store::release_build_scratch();
+        bytes
     })
 }
 

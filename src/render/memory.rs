@@ -31,8 +31,9 @@ use crate::store::{self, StoreKind};
 use glam::Vec3;
 use std::mem::size_of;
 
-/// Store bytes per photon, build scratch included (the hash tree holds about 34 and the
-/// hashed grid about 68 once built).
+/// Store bytes per photon, build scratch included (the hash tree holds about 34 once built,
+/// and keeps up to about 64 of scratch arrays for the next phase's build; the hashed grid
+/// holds about 68).
 pub const STORE_BYTES_PER_PHOTON: u64 = 128;
 /// The light pass's running sums of one surface or volume photon: per half of the light paths
 /// and per kernel ring, a gain and a count.

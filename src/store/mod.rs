@@ -377,6 +377,18 @@ pub(crate) fn with_threads<T: Send>(threads: u32, f: impl FnOnce() -> T + Send) 
     }
 }
 
+/// Bytes of the scratch arrays that hash-tree builds keep for the next build: a renderer builds
+/// a store every phase, and arrays that large would otherwise come back from the kernel a page
+/// at a time (at most four arrays, about 16 bytes per photon each).
+pub fn build_scratch_bytes() -> usize {
+    hash_tree::kept::SCRATCH.bytes()
+}
+
+/// Frees the arrays counted by [`build_scratch_bytes`]; later builds allocate afresh.
+pub fn release_build_scratch() {
+    hash_tree::kept::SCRATCH.release()
+}
+
 /// Builds a store of `params.kind` over the photons (centres, radii; id = index).
 pub fn build_store(
     centers: &[[f32; 3]],

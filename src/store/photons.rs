@@ -242,14 +242,14 @@ impl PhotonBlocks {
             .iter()
             .map(|&i| (centers[i as usize], radii[i as usize]))
             .collect();
-        Self::from_gathered(&gathered, order, runs)
+        Self::from_gathered(&gathered, |k| order[k], runs)
     }
 
     /// [`PhotonBlocks::from_runs`] for photons already gathered in order: `gathered[k]` is the
-    /// centre and radius of photon `order[k]`.
+    /// centre and radius of photon `id(k)`.
     pub fn from_gathered(
         gathered: &[([f32; 3], f32)],
-        order: &[u32],
+        id: impl Fn(usize) -> u32 + Sync,
         runs: &[(u32, u32)],
     ) -> (Self, Vec<u32>) {
         let (firsts, blocks) = place_runs(runs);
@@ -281,7 +281,7 @@ impl PhotonBlocks {
         let mut pb = PhotonBlocks {
             blocks: Vec::new(),
             ids: Vec::new(),
-            photons: order.len(),
+            photons: gathered.len(),
         };
         (0..blocks)
             .into_par_iter()
@@ -300,7 +300,7 @@ impl PhotonBlocks {
                         block.y[lane] = c[1];
                         block.z[lane] = c[2];
                         block.r2[lane] = rad * rad;
-                        ids[lane] = order[k];
+                        ids[lane] = id(k);
                     }
                 }
                 (block, ids)

@@ -36,6 +36,7 @@
 
 use super::bvh;
 use super::kd::{subtree_bounds, Kd, NONE, PARALLEL_SPLIT};
+use super::kept::SCRATCH;
 use super::levels::Levels;
 use super::planner::{covered_range, DeepBox, Plan, Planner};
 use super::refs::{self, Frame, RefBlock, REFS};
@@ -134,18 +135,18 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let levels = &tree.levels;
 
     // 2. Split paths, sorted; the kd-tree over them.
-    let mut keyed: Vec<(u64, u32)> = (0..n as u32)
-        .into_par_iter()
-        .map(|i| (levels.path_key(input.center(i as usize)), i))
-        .collect();
+    let mut keyed = SCRATCH.take(n);
+    keyed.par_extend(
+        (0..n as u32)
+            .into_par_iter()
+            .map(|i| (levels.path_key(input.center(i as usize)), i)),
+    );
     // A node of at most min(leaf size, 8) photons is one chunk of one leaf: the order inside
     // it is never read, so the sort leaves such groups as they come.
     let small = (params.leaf_size as usize).min(8);
     sort::sort_pairs_but_small_classes(&mut keyed, |k| k, small);
-    let (keys, order): (Vec<u64>, Vec<u32>) = keyed.par_iter().copied().unzip();
-    drop(keyed);
     let mut kd = Kd {
-        keys: &keys,
+        sorted: &keyed,
         leaf_size: params.leaf_size as usize,
         nodes: Vec::new(),
         leaves: Vec::new(),
@@ -154,10 +155,10 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     };
     kd.split(0, n, 0);
     // The photons in split-path order, gathered once in parallel: every later pass over them
-    // reads consecutive memory instead of jumping through `order`.
-    let gathered: Vec<([f32; 3], f32)> = order
+    // reads consecutive memory instead of jumping through the sorted indices.
+    let gathered: Vec<([f32; 3], f32)> = keyed
         .par_iter()
-        .map(|&i| (input.centers[i as usize], input.radii[i as usize]))
+        .map(|&(_, i)| (input.centers[i as usize], input.radii[i as usize]))
         .collect();
 
     // 3. Chunk sphere bounds, relative to the root cell's corner `levels.min`: differences of
@@ -177,7 +178,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
             .collect()
     };
     let ((photons, first_slots), leaves) = rayon::join(
-        || PhotonBlocks::from_gathered(&gathered, &order, &kd.leaves),
+        || PhotonBlocks::from_gathered(&gathered, |k| keyed[k].1, &kd.leaves),
         chunk_bounds,
     );
     let packed: Vec<u32> = kd
@@ -202,6 +203,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.long_lists = tables.long_lists;
     tree.blocks = tables.blocks;
     tree.wide = wide_nodes;
+    SCRATCH.give(keyed);
     tree
 }
 
@@ -287,7 +289,7 @@ impl Tables {
             .collect();
         // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
         let total = placements.iter().map(|p| p.cells.len()).sum();
-        let mut cells: Vec<(u64, u32)> = (0..total).into_par_iter().map(|_| (0, 0)).collect();
+        let mut cells = SCRATCH.take_zeroed(total);
         sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
             .into_par_iter()
             .zip(&placements)
@@ -421,6 +423,7 @@ impl Tables {
         }
         // The long lists grew by pushing: give back what doubling left unused.
         long_lists.shrink_to_fit();
+        SCRATCH.give(cells);
         Tables {
             tables,
             buckets,

@@ -33,7 +33,8 @@ pub(super) struct KdNode {
 }
 
 pub(super) struct Kd<'a> {
-    pub(super) keys: &'a [u64],
+    /// (split path, photon index) of every photon, sorted by split path.
+    pub(super) sorted: &'a [(u64, u32)],
     pub(super) leaf_size: usize,
     pub(super) nodes: Vec<KdNode>,
     pub(super) leaves: Vec<(u32, u32)>,
@@ -74,7 +75,7 @@ impl<'a> Kd<'a> {
             return id;
         }
         let bit = 1u64 << (63 - depth);
-        let mid = start + self.keys[start..end].partition_point(|k| k & bit == 0);
+        let mid = start + self.sorted[start..end].partition_point(|k| k.0 & bit == 0);
         let before = self.leaves.len();
         if len >= self.parallel_split && mid > start && end > mid {
             // Both halves as parallel tasks, appended in the order the serial recursion
@@ -99,6 +100,11 @@ impl<'a> Kd<'a> {
         self.nodes[id as usize].leaves = (self.leaves.len() - before) as u32;
         self.nodes[id as usize].nodes = self.nodes.len() as u32 - id;
         id
+    }
+
+    /// The split path of the photon in sorted position `i`.
+    pub(super) fn key(&self, i: u32) -> u64 {
+        self.sorted[i as usize].0
     }
 
     /// A tree with the same keys and parameters and no nodes yet.
@@ -194,9 +200,10 @@ mod tests {
             })
             .collect();
         keys.sort_unstable();
+        let sorted: Vec<(u64, u32)> = keys.iter().map(|&k| (k, 0)).collect();
         let kd = |parallel_split: usize| {
             let mut kd = Kd {
-                keys: &keys,
+                sorted: &sorted,
                 leaf_size: 32,
                 nodes: Vec::new(),
                 leaves: Vec::new(),

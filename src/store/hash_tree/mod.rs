@@ -34,6 +34,7 @@
 mod build;
 mod bvh;
 mod kd;
+pub(crate) mod kept;
 mod levels;
 mod planner;
 mod refs;

@@ -148,7 +148,7 @@ impl Planner<'_> {
         let max_rel = (self.params.max_table_depth as usize)
             .min(deepest)
             .min(MAX_DEPTH - dn);
-        let origin_cell = self.levels.node_cell(self.kd.keys[top.start as usize], dn);
+        let origin_cell = self.levels.node_cell(self.kd.key(top.start), dn);
         // Cell references the subtree's leaves would need `rel` levels down, and how many of
         // them would go to the overflow list instead.
         let refs_at = |rel: usize, chunks: &[u32]| -> (u64, u64) {
@@ -241,10 +241,9 @@ impl Planner<'_> {
                 .collect();
             let mut subs = Vec::with_capacity(inner.len());
             for (&i, plans) in inner.iter().zip(planned) {
-                let cell = self.levels.node_cell(
-                    self.kd.keys[self.kd.nodes[i as usize].start as usize],
-                    depth,
-                );
+                let cell = self
+                    .levels
+                    .node_cell(self.kd.key(self.kd.nodes[i as usize].start), depth);
                 let key = self.plans[id as usize].key(cell);
                 let first = self.plans.len() as u32;
                 self.plans.extend(plans.into_iter().map(|mut p| {

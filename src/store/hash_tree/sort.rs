@@ -10,9 +10,8 @@
 //! The sort is stable, so pairs made in payload order (photon index, leaf index) come out as a
 //! comparison sort of the whole pairs would give them, for any thread count.
 
+use super::kept::{Pair, SCRATCH};
 use rayon::prelude::*;
-
-type Pair = (u64, u32);
 
 /// Widest digit: more write streams than 2^11 thrash the caches while scattering.
 const MAX_BITS: u32 = 11;
@@ -63,7 +62,7 @@ pub fn sort_pairs_but_small_classes(
     let local: Vec<(Vec<Pair>, Vec<u32>)> = v
         .par_chunks(chunk)
         .map(|c| {
-            let mut out = vec![(0, 0); c.len()];
+            let mut out = SCRATCH.take_zeroed(c.len());
             let starts = scatter(c, &mut out, buckets, |p| digit(p, shift, mask));
             (out, starts)
         })
@@ -93,6 +92,7 @@ pub fn sort_pairs_but_small_classes(
                 );
             }
         });
+    local.into_iter().for_each(|(pairs, _)| SCRATCH.give(pairs));
 }
 
 /// Cuts `v`, the consecutive parts `0..parts` of `size(part)` items each, into groups of whole
@@ -174,15 +174,8 @@ fn refine(
         return;
     }
     if a.len() <= INSERTION {
-        // Stable insertion sort on the remaining bits.
-        let m = (1u64 << shift) - 1;
-        for i in 1..a.len() {
-            let mut j = i;
-            while j > 0 && digit(&a[j - 1], 0, m) > digit(&a[j], 0, m) {
-                a.swap(j - 1, j);
-                j -= 1;
-            }
-        }
+        // The rank grows with the key, so the keys compare as the ranks do.
+        a.sort_by_key(|p| p.0);
         return;
     }
     let bits = shift
@@ -267,7 +260,7 @@ mod tests {
                 check_classes((0..n).map(|i| (next() % 5, i as u32)).collect(), small);
                 check_classes(
                     (0..n)
-                        .map(|i| ((1 << 40) + (next() % 64 << 8), i as u32))
+                        .map(|i| ((1 << 40) + ((next() % 64) << 8), i as u32))
                         .collect(),
                     small,
                 );
