@@ -2,11 +2,13 @@
 //!
 //! 1. Bounds: the union of all sphere bounds is the root cell, so every ball lies inside it.
 //! 2. Split ([`super::kd`]): each photon's split path is a 60-bit key ([`Levels::path_key`]);
-//!    sorted by it with a parallel radix sort ([`super::sort`]), every kd node is a run of
-//!    photons sharing a key prefix, and a node splits where the next bit turns to 1. A node
-//!    with at most `leaf_size` photons (or at the deepest level) is a leaf, cut into chunks of
-//!    up to 8 consecutive photons. Consecutive photons follow the split path, so each chunk is
-//!    spatially tight. Empty halves are simply absent (the paper's case 1).
+//!    sorted by it with a parallel radix sort ([`super::sort`]; a class of at most
+//!    min(`leaf_size`, 8) photons sharing a prefix is one chunk and stays unsorted inside),
+//!    every kd node is a run of photons sharing a key prefix, and a node splits where the
+//!    next bit turns to 1. A node with at most `leaf_size` photons (or at the deepest level)
+//!    is a leaf, cut into chunks of up to 8 consecutive photons. Consecutive photons follow
+//!    the split path, so each chunk is spatially tight. Empty halves are simply absent (the
+//!    paper's case 1).
 //! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
 //! 4. Levels ([`super::planner`]): a table for node `N` is laid on a depth below `N`, no deeper
 //!    than `max_table_depth`, chosen by `level_rule` from counters per depth of `N`'s subtree:
@@ -33,6 +35,8 @@
 //!    reference blocks and bucketed hash tables.
 //!
 //! Every step is a pure function of the input, so the structure is the same for any thread count.
+//! The large arrays of (key, index) pairs come from and go back to [`super::kept`], so that a
+//! renderer's next phase finds their pages already in memory.
 
 use super::bvh;
 use super::kd::{subtree_bounds, Kd, NONE, PARALLEL_SPLIT};
