@@ -340,6 +340,18 @@ fn rounds() -> usize {
         .unwrap_or(5)
 }
 
+/// `--point-batch N`: point queries go to `query_points` N at a time (a store may overlap
+/// their memory accesses; the kd kinds, the grid and brute force answer them one by one);
+/// 0 (the default) asks `query_point` once per point.
+fn point_batch() -> usize {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == "--point-batch")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(0)
+}
+
 fn measure_all(
     ph: &Photons,
     configs: &[(String, StoreParams)],
@@ -373,6 +385,7 @@ fn measure_all(
     }
     let mut out: Vec<u32> = Vec::with_capacity(4096);
     let mut sout: Vec<SegmentHit> = Vec::with_capacity(4096);
+    let point_batch = point_batch();
     for _ in 0..rounds() {
         for (store, row) in stores.iter().zip(rows.iter_mut()) {
             // The oracle is O(n) per query: give it a slice of the queries.
@@ -389,10 +402,20 @@ fn measure_all(
             };
             let t = Instant::now();
             let mut hits = 0usize;
-            for p in pts {
-                out.clear();
-                store.query_point(*p, &mut out);
-                hits += out.len();
+            if point_batch > 0 {
+                let mut ends = Vec::new();
+                for batch in pts.chunks(point_batch) {
+                    out.clear();
+                    ends.clear();
+                    store.query_points(batch, &mut out, &mut ends);
+                    hits += out.len();
+                }
+            } else {
+                for p in pts {
+                    out.clear();
+                    store.query_point(*p, &mut out);
+                    hits += out.len();
+                }
             }
             row.point_qps = row
                 .point_qps

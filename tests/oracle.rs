@@ -172,6 +172,33 @@ fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
                 kind.name()
             );
         }
+        // The batch call, in batches of uneven sizes: each query's set as alone.
+        let (mut out, mut ends) = (Vec::new(), Vec::new());
+        let mut q = 0;
+        for batch in pts
+            .chunks(13)
+            .flat_map(|c| [&c[..c.len().min(2)], &c[c.len().min(2)..]])
+        {
+            out.clear();
+            ends.clear();
+            store.query_points(batch, &mut out, &mut ends);
+            assert_eq!(ends.len(), batch.len());
+            let mut from = 0;
+            for (&p, &to) in batch.iter().zip(&ends) {
+                let mut got = out[from..to].to_vec();
+                got.sort_unstable();
+                let want = sorted_ids(oracle.as_ref(), p);
+                assert_eq!(
+                    got,
+                    want,
+                    "{} {}: batched point query {q} at {p:?}",
+                    ph.name,
+                    kind.name()
+                );
+                from = to;
+                q += 1;
+            }
+        }
         for (q, s) in segs.iter().enumerate() {
             let want = sorted_hits(oracle.as_ref(), s);
             found += want.len();

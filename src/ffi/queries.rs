@@ -131,7 +131,29 @@ pub(super) trait Queries {
         k: usize,
         hits: &mut Vec<Self::Hit>,
     ) -> FfiResult<()>;
+    /// Answers queries `range` in order into `hits`, pushing `hits.len()` onto `ends` after
+    /// each (a store may overlap their memory accesses).
+    ///
+    /// # Safety
+    /// As for `answer`.
+    unsafe fn answer_many(
+        &self,
+        store: &dyn PhotonStore,
+        range: std::ops::Range<usize>,
+        hits: &mut Vec<Self::Hit>,
+        ends: &mut Vec<usize>,
+    ) -> FfiResult<()> {
+        for k in range {
+            // SAFETY: forwarded to the caller.
+            unsafe { self.answer(store, k, hits) }?;
+            ends.push(hits.len());
+        }
+        Ok(())
+    }
 }
+
+/// Queries a batch call hands to the store at once.
+const BATCH: usize = 64;
 
 /// Point queries: `n` points at `stride` bytes (`single`: the one point of a single call,
 /// named without an index in messages).
@@ -182,6 +204,28 @@ impl Queries for Points {
     ) -> FfiResult<()> {
         // SAFETY: `k < n` and the array was checked.
         store.query_point(unsafe { self.point(k) }?, hits);
+        Ok(())
+    }
+    unsafe fn answer_many(
+        &self,
+        store: &dyn PhotonStore,
+        range: std::ops::Range<usize>,
+        hits: &mut Vec<u32>,
+        ends: &mut Vec<usize>,
+    ) -> FfiResult<()> {
+        let mut points = [Vec3::ZERO; BATCH];
+        let count = range.len().min(BATCH);
+        for (slot, k) in points.iter_mut().zip(range.clone()) {
+            // SAFETY: `k < n` and the array was checked.
+            *slot = unsafe { self.point(k) }?;
+        }
+        store.query_points(&points[..count], hits, ends);
+        // Queries past one batch (callers pass at most `BATCH`) one at a time.
+        for k in range.skip(BATCH) {
+            // SAFETY: as above.
+            unsafe { self.answer(store, k, hits) }?;
+            ends.push(hits.len());
+        }
         Ok(())
     }
 }
@@ -329,17 +373,24 @@ pub(super) unsafe fn query_batch<Q: Queries>(
     unsafe { queries.check() }?;
     let total = with_scratch(Q::scratch(), |hits| -> FfiResult<usize> {
         let mut total = 0usize;
+        let mut ends = Vec::with_capacity(BATCH);
         // SAFETY: `offsets` is writable for `n + 1` entries (checked above).
         unsafe { write_at(offsets, 0, 0) };
-        for k in 0..n {
+        for first in (0..n).step_by(BATCH) {
+            let end = (first + BATCH).min(n);
             hits.clear();
-            // SAFETY: `k < n`; the queries were checked above.
-            unsafe { queries.answer(store, k, hits) }?;
-            // SAFETY: `out` was checked above.
-            unsafe { out.write::<Q>(total, hits) };
-            total = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
-            // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-            unsafe { write_at(offsets, k + 1, total) };
+            ends.clear();
+            // SAFETY: `first .. end` lies within `0 .. n`; the queries were checked above.
+            unsafe { queries.answer_many(store, first..end, hits, &mut ends) }?;
+            let mut from = 0;
+            for (k, &to) in (first..end).zip(&ends) {
+                // SAFETY: `out` was checked above.
+                unsafe { out.write::<Q>(total, &hits[from..to]) };
+                total = total.checked_add(to - from).ok_or_else(too_many_hits)?;
+                // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+                unsafe { write_at(offsets, k + 1, total) };
+                from = to;
+            }
         }
         Ok(total)
     })?;

@@ -172,7 +172,29 @@ pub trait PhotonStore: Send + Sync {
     /// Appends every id whose ball the segment meets, with the entry parameter.
     /// The segment must satisfy [`Segment::is_valid`]; otherwise nothing is appended.
     fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>);
+    /// [`PhotonStore::query_point`] for every point in turn: appends the hits of point `k`
+    /// and then pushes `out.len()` onto `ends`. A store may overlap the memory accesses of
+    /// several queries; the sets are those of single queries.
+    fn query_points(&self, points: &[Vec3], out: &mut Vec<u32>, ends: &mut Vec<usize>) {
+        for &p in points {
+            self.query_point(p, out);
+            ends.push(out.len());
+        }
+    }
     fn stats(&self) -> StoreStats;
+}
+
+/// Hints the cache to fetch the line that holds `r`.
+#[inline(always)]
+pub(crate) fn prefetch_line<T>(r: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch has no architectural effect and never faults; the address is that of
+    // a live reference.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            r as *const T as *const i8,
+        );
+    }
 }
 
 /// Why a build was refused.

@@ -167,6 +167,93 @@ impl HashTree {
         self.open_leaves(&open[..count], p, out);
     }
 
+    /// Point queries in groups of [`GROUP`], each stage for all of a group before the next:
+    /// the root buckets (prefetched), the cell lists (prefetched), the photon runs the lists
+    /// pass (prefetched), the photon tests. A query's misses are a chain, bucket, list, photons;
+    /// walked one query at a time they queue, and in stages they overlap with the group's.
+    fn query_points_grouped(&self, points: &[Vec3], out: &mut Vec<u32>, ends: &mut Vec<usize>) {
+        for group in points.chunks(GROUP) {
+            let mut state = [Staged::Done; GROUP];
+            let mut u = [Vec3::ZERO; GROUP];
+            // 1. Root buckets.
+            for (k, &p) in group.iter().enumerate() {
+                if self.tables.is_empty() || !self.bounds.contains(p) {
+                    continue;
+                }
+                u[k] = self.levels.normalise(p);
+                let tab = &self.tables[0];
+                let b = table::home(
+                    self.local_key(tab, self.cell_of(tab, u[k])),
+                    tab.bucket_count - 1,
+                );
+                crate::store::prefetch_line(&self.buckets[(tab.bucket_start + b) as usize]);
+                state[k] = Staged::Walk;
+            }
+            // 2. Tables down to the cell list.
+            for k in 0..group.len() {
+                if matches!(state[k], Staged::Done) {
+                    continue;
+                }
+                let mut t = 0;
+                state[k] = loop {
+                    let tab = &self.tables[t];
+                    if tab.overflow.0 != tab.overflow.1 {
+                        break Staged::Plain;
+                    }
+                    let cell = self.cell_of(tab, u[k]);
+                    match self.lookup(tab, self.local_key(tab, cell)) {
+                        None => break Staged::Done,
+                        Some(Value::Blocks(first, end)) => {
+                            crate::store::prefetch_line(&self.blocks[first]);
+                            break Staged::List(t as u32, cell, first as u32, end as u32);
+                        }
+                        Some(Value::Table(sub)) => t = sub,
+                    }
+                };
+            }
+            // 3. The lists' blocks: the runs they pass, prefetched.
+            let mut open = [[0u32; OPEN]; GROUP];
+            let mut opened = [0usize; GROUP];
+            for k in 0..group.len() {
+                let Staged::List(t, cell, first, end) = state[k] else {
+                    continue;
+                };
+                let frame = Self::cell_frame(&self.tables[t as usize], cell);
+                let ps = frame.quantise(u[k]).map(u8x16::splat);
+                'blocks: for block in &self.blocks[first as usize..end as usize] {
+                    let mut mask = block.containing(&ps);
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        if opened[k] == OPEN {
+                            state[k] = Staged::Plain;
+                            break 'blocks;
+                        }
+                        let r = block.leaf[lane];
+                        let (slot, len) = unpack(r);
+                        self.photons.prefetch_run(slot, len);
+                        open[k][opened[k]] = r;
+                        opened[k] += 1;
+                    }
+                }
+            }
+            // 4. Photon tests.
+            for (k, &p) in group.iter().enumerate() {
+                match state[k] {
+                    Staged::Plain => self.query_point(p, out),
+                    Staged::List(..) => self.open_leaves(&open[k][..opened[k]], p, out),
+                    _ => {}
+                }
+                ends.push(out.len());
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn cell_of(&self, tab: &Table, u: Vec3) -> [u32; 3] {
+        per_axis(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]))
+    }
+
     #[inline(always)]
     fn open_leaves(&self, refs: &[u32], p: Vec3, out: &mut Vec<u32>) {
         for &r in refs {
@@ -176,6 +263,22 @@ impl HashTree {
     }
 }
 
+/// Point queries walked together, stage by stage.
+const GROUP: usize = 8;
+/// Photon runs a grouped query holds; a query that passes more is answered on its own.
+const OPEN: usize = 32;
+
+/// Where a grouped point query stands between stages.
+#[derive(Clone, Copy)]
+enum Staged {
+    Done,
+    Walk,
+    /// Answered on its own (an overflow list on its path, or many runs).
+    Plain,
+    /// Its cell list: table, cell, blocks `first .. end`.
+    List(u32, [u32; 3], u32, u32),
+}
+
 impl PhotonStore for HashTree {
     fn kind(&self) -> StoreKind {
         StoreKind::HashTree
@@ -183,6 +286,10 @@ impl PhotonStore for HashTree {
 
     fn len(&self) -> usize {
         self.photons.len()
+    }
+
+    fn query_points(&self, points: &[Vec3], out: &mut Vec<u32>, ends: &mut Vec<usize>) {
+        self.query_points_grouped(points, out, ends)
     }
 
     fn query_point(&self, p: Vec3, out: &mut Vec<u32>) {
@@ -203,7 +310,7 @@ impl PhotonStore for HashTree {
                     out,
                 );
             }
-            let cell = per_axis(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]));
+            let cell = self.cell_of(tab, u);
             match self.lookup(tab, self.local_key(tab, cell)) {
                 None => return,
                 Some(Value::Blocks(first, end)) => {
