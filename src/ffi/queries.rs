@@ -51,6 +51,7 @@ fn too_many_hits() -> Failure {
 thread_local! {
     static POINT_HITS: Cell<Vec<u32>> = const { Cell::new(Vec::new()) };
     static SEGMENT_HITS: Cell<Vec<SegmentHit>> = const { Cell::new(Vec::new()) };
+    static QUERY_ENDS: Cell<Vec<usize>> = const { Cell::new(Vec::new()) };
 }
 
 /// Runs `f` with this thread's scratch vector, empty. The vector is taken out of its slot for
@@ -372,27 +373,28 @@ pub(super) unsafe fn query_batch<Q: Queries>(
     // SAFETY: the queries are NULL or readable by the contract.
     unsafe { queries.check() }?;
     let total = with_scratch(Q::scratch(), |hits| -> FfiResult<usize> {
-        let mut total = 0usize;
-        let mut ends = Vec::with_capacity(BATCH);
-        // SAFETY: `offsets` is writable for `n + 1` entries (checked above).
-        unsafe { write_at(offsets, 0, 0) };
-        for first in (0..n).step_by(BATCH) {
-            let end = (first + BATCH).min(n);
-            hits.clear();
-            ends.clear();
-            // SAFETY: `first .. end` lies within `0 .. n`; the queries were checked above.
-            unsafe { queries.answer_many(store, first..end, hits, &mut ends) }?;
-            let mut from = 0;
-            for (k, &to) in (first..end).zip(&ends) {
-                // SAFETY: `out` was checked above.
-                unsafe { out.write::<Q>(total, &hits[from..to]) };
-                total = total.checked_add(to - from).ok_or_else(too_many_hits)?;
-                // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-                unsafe { write_at(offsets, k + 1, total) };
-                from = to;
+        with_scratch(&QUERY_ENDS, |ends| {
+            let mut total = 0usize;
+            // SAFETY: `offsets` is writable for `n + 1` entries (checked above).
+            unsafe { write_at(offsets, 0, 0) };
+            for first in (0..n).step_by(BATCH) {
+                let end = (first + BATCH).min(n);
+                hits.clear();
+                ends.clear();
+                // SAFETY: `first .. end` lies within `0 .. n`; the queries were checked above.
+                unsafe { queries.answer_many(store, first..end, hits, ends) }?;
+                let mut from = 0;
+                for (k, &to) in (first..end).zip(ends.iter()) {
+                    // SAFETY: `out` was checked above.
+                    unsafe { out.write::<Q>(total, &hits[from..to]) };
+                    total = total.checked_add(to - from).ok_or_else(too_many_hits)?;
+                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+                    unsafe { write_at(offsets, k + 1, total) };
+                    from = to;
+                }
             }
-        }
-        Ok(total)
+            Ok(total)
+        })
     })?;
     // SAFETY: `out_total` is non-null and writable by the contract.
     unsafe { write_at(out_total, 0, total) };
