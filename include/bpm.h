@@ -1002,8 +1002,8 @@ enum BpmStatus bpm_store_query_segment(const struct BpmStore *store,
  * `BPM_ERROR_COUNT_OVERFLOW`.
  *
  * The store receives the points 64 at a time: the hash tree walks several queries together,
- * so that their cache misses overlap (at a million photons about 1.2x to 2x the rate of
- * single calls), with the same sets.
+ * so that their cache misses overlap (at a million photons up to about twice the rate of
+ * single calls, most where a query finds few photons), with the same sets.
  *
  * Thread safety: any number of threads may query the same store at once. Steady-state calls
  * do not allocate.
