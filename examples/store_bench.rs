@@ -26,13 +26,6 @@ struct Row {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let arg = |name: &str, default: &str| -> String {
-        args.iter()
-            .position(|a| a == name)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-            .unwrap_or_else(|| default.to_string())
-    };
     let sizes: Vec<usize> = arg("--sizes", "100000,1000000")
         .split(',')
         .map(|s| s.parse().expect("size"))
@@ -329,27 +322,27 @@ fn fmt_rate(r: f64) -> String {
     }
 }
 
+/// The value after `name` on the command line, or `default`.
+fn arg(name: &str, default: &str) -> String {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .cloned()
+        .unwrap_or_else(|| default.to_string())
+}
+
 /// Best of `--rounds` runs (default 5) over the same queries; the rounds of all kinds are
 /// interleaved so that load from elsewhere on this shared machine hits every kind alike.
 fn rounds() -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == "--rounds")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|r| r.parse().ok())
-        .unwrap_or(5)
+    arg("--rounds", "5").parse().unwrap_or(5)
 }
 
 /// `--point-batch N`: point queries go to `query_points` N at a time (a store may overlap
 /// their memory accesses; the kd kinds, the grid and brute force answer them one by one);
 /// 0 (the default) asks `query_point` once per point.
 fn point_batch() -> usize {
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == "--point-batch")
-        .and_then(|i| args.get(i + 1))
-        .and_then(|r| r.parse().ok())
-        .unwrap_or(0)
+    arg("--point-batch", "0").parse().unwrap_or(0)
 }
 
 fn measure_all(

@@ -215,17 +215,13 @@ impl Queries for Points {
         ends: &mut Vec<usize>,
     ) -> FfiResult<()> {
         let mut points = [Vec3::ZERO; BATCH];
-        let count = range.len().min(BATCH);
-        for (slot, k) in points.iter_mut().zip(range.clone()) {
-            // SAFETY: `k < n` and the array was checked.
-            *slot = unsafe { self.point(k) }?;
-        }
-        store.query_points(&points[..count], hits, ends);
-        // Queries past one batch (callers pass at most `BATCH`) one at a time.
-        for k in range.skip(BATCH) {
-            // SAFETY: as above.
-            unsafe { self.answer(store, k, hits) }?;
-            ends.push(hits.len());
+        for first in range.clone().step_by(BATCH) {
+            let count = (range.end - first).min(BATCH);
+            for (slot, k) in points.iter_mut().zip(first..first + count) {
+                // SAFETY: `k < n` and the array was checked.
+                *slot = unsafe { self.point(k) }?;
+            }
+            store.query_points(&points[..count], hits, ends);
         }
         Ok(())
     }

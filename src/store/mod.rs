@@ -184,17 +184,36 @@ pub trait PhotonStore: Send + Sync {
     fn stats(&self) -> StoreStats;
 }
 
-/// Hints the cache to fetch the line that holds `r`.
+/// Hints the cache to fetch the line that holds the start of `r`.
 #[inline(always)]
 pub(crate) fn prefetch_line<T>(r: &T) {
+    prefetch_bytes(r, 1);
+}
+
+/// Hints the cache to fetch every 64-byte line of `r` (for a line-aligned `T`).
+#[inline(always)]
+pub(crate) fn prefetch_all<T>(r: &T) {
+    prefetch_bytes(r, std::mem::size_of::<T>());
+}
+
+/// Prefetches the lines at `r`, `r + 64`, ... below `r + bytes`.
+#[inline(always)]
+fn prefetch_bytes<T>(r: &T, bytes: usize) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch has no architectural effect and never faults; the address is that of
-    // a live reference.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-            r as *const T as *const i8,
-        );
+    {
+        let p = r as *const T as *const i8;
+        for offset in (0..bytes.max(1)).step_by(64) {
+            // SAFETY: a prefetch has no architectural effect and never faults; `p + offset`
+            // lies inside `*r` (`offset < size_of::<T>()`, or 0).
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    p.wrapping_add(offset),
+                );
+            }
+        }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (r, bytes);
 }
 
 /// Why a build was refused.

@@ -334,15 +334,8 @@ impl PhotonBlocks {
     /// Hints the cache to fetch the block of `slot`.
     #[inline(always)]
     pub fn prefetch(&self, slot: usize) {
-        #[cfg(target_arch = "x86_64")]
         if let Some(b) = self.blocks.get(slot / LANES) {
-            let p = b as *const PhotonBlock as *const i8;
-            // SAFETY: a prefetch has no architectural effect and never faults; both addresses
-            // lie inside the 128-byte block `b`.
-            unsafe {
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p);
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(64));
-            }
+            super::prefetch_all(b);
         }
     }
 
@@ -360,14 +353,8 @@ impl PhotonBlocks {
 
     #[inline(always)]
     fn prefetch_ids(&self, slot: usize) {
-        #[cfg(target_arch = "x86_64")]
         if let Some(ids) = self.ids.get(slot / LANES) {
-            // SAFETY: a prefetch has no architectural effect and never faults.
-            unsafe {
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                    ids.as_ptr() as *const i8
-                );
-            }
+            super::prefetch_line(ids);
         }
     }
 

@@ -480,15 +480,8 @@ pub fn query(
 
 #[inline(always)]
 fn prefetch_node(nodes: &[WideNode], i: u32) {
-    #[cfg(target_arch = "x86_64")]
     if let Some(n) = nodes.get(i as usize) {
-        let p = n as *const WideNode as *const i8;
-        // SAFETY: a prefetch has no architectural effect and never faults; both addresses lie
-        // inside the 128-byte node `n`.
-        unsafe {
-            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p);
-            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(64));
-        }
+        crate::store::prefetch_all(n);
     }
 }
 
