@@ -15,7 +15,11 @@ fn main() {
     let kind = StoreKind::from_name(a.get(2).expect(usage)).expect("a store kind");
     let segments = a.get(3).map(|s| s == "segment").unwrap_or(false);
     let reps: usize = a.get(4).map(|s| s.parse().unwrap()).unwrap_or(10);
-    let store = build_store(&cap.centers, &cap.radii, &StoreParams::new(kind)).unwrap();
+    let mut params = StoreParams::new(kind);
+    if let Ok(l) = std::env::var("LEAF") {
+        params.leaf_size = l.parse().unwrap();
+    }
+    let store = build_store(&cap.centers, &cap.radii, &params).unwrap();
     let (mut ids, mut hits) = (Vec::new(), Vec::new());
     let mut best = f64::INFINITY;
     let mut found = 0;

@@ -142,6 +142,22 @@ fn query_segments(ph: &Photons, rng: &mut Rng, count: usize) -> Vec<Segment> {
             1.0,
         ));
     }
+    // Along an axis, touching a sphere from the side (offset by the radius in one or two other
+    // axes, rounded either way): the stores' boxes end about where the segment runs.
+    for k in 0..count.min(n) / 8 {
+        let i = rng.below(n);
+        let (c, r) = (Vec3::from(ph.centers[i]), ph.radii[i]);
+        let along = k % 3;
+        let mut o = c;
+        o[(along + 1) % 3] += if k % 2 == 0 { r } else { -r };
+        if k % 4 >= 2 {
+            o[(along + 2) % 3] += r * std::f32::consts::FRAC_1_SQRT_2;
+        }
+        let mut d = Vec3::ZERO;
+        d[along] = if k % 5 == 0 { -1.0 } else { 1.0 };
+        segs.push(Segment::new(o - d * (4.0 * r), d, 0.0, 8.0 * r));
+        segs.push(Segment::new(o, d, 0.0, 0.0));
+    }
     segs
 }
 

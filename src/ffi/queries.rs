@@ -276,6 +276,24 @@ impl Queries for Segments {
         store.query_segment(&unsafe { self.segment(k) }?, hits);
         Ok(())
     }
+    unsafe fn answer_many(
+        &self,
+        store: &dyn PhotonStore,
+        range: std::ops::Range<usize>,
+        hits: &mut Vec<SegmentHit>,
+        ends: &mut Vec<usize>,
+    ) -> FfiResult<()> {
+        let mut segments = [Segment::new(Vec3::ZERO, Vec3::ZERO, 0.0, 0.0); BATCH];
+        for first in range.clone().step_by(BATCH) {
+            let count = (range.end - first).min(BATCH);
+            for (slot, k) in segments.iter_mut().zip(first..first + count) {
+                // SAFETY: `k < n` and the array was checked.
+                *slot = unsafe { self.segment(k) }?;
+            }
+            store.query_segments(&segments[..count], hits, ends);
+        }
+        Ok(())
+    }
 }
 
 /// Where the hits of a single or batch call go: `capacity` ids, and their entry parameters

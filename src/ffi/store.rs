@@ -227,12 +227,12 @@ impl BpmSegment {
             Some(k) => format!("segment {k}"),
             None => "the segment".to_owned(),
         };
-        let finite = self
-            .origin
+        let [o0, o1, o2] = self.origin;
+        let [d0, d1, d2] = self.dir;
+        // Without short cuts: eight tests and no branch but the last.
+        let finite = [o0, o1, o2, d0, d1, d2, self.tmin, self.tmax]
             .iter()
-            .chain(&self.dir)
-            .chain([&self.tmin, &self.tmax])
-            .all(|v| v.is_finite());
+            .fold(true, |all, v| all & v.is_finite());
         if !finite {
             return Err(fail(
                 BpmStatus::BPM_ERROR_NON_FINITE,

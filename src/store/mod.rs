@@ -11,7 +11,7 @@ mod dda;
 pub mod hash_tree;
 pub mod hashed_grid;
 pub mod kd_tree;
-mod photons;
+pub(crate) mod photons;
 mod scratch;
 
 use crate::geom::{Aabb, Segment, SegmentHit, PRUNE_MARGIN_REL};
@@ -178,6 +178,19 @@ pub trait PhotonStore: Send + Sync {
     fn query_points(&self, points: &[Vec3], out: &mut Vec<u32>, ends: &mut Vec<usize>) {
         for &p in points {
             self.query_point(p, out);
+            ends.push(out.len());
+        }
+    }
+    /// [`PhotonStore::query_segment`] for every segment in turn: appends the hits of segment
+    /// `k` and then pushes `out.len()` onto `ends`.
+    fn query_segments(
+        &self,
+        segments: &[Segment],
+        out: &mut Vec<SegmentHit>,
+        ends: &mut Vec<usize>,
+    ) {
+        for s in segments {
+            self.query_segment(s, out);
             ends.push(out.len());
         }
     }

@@ -150,6 +150,36 @@ impl PhotonSoa {
     }
 }
 
+/// The `k` of the reach bound in [`PhotonBlocks::collect_segment_lanes`].
+const REACH_K: f32 = 1.0 / 1024.0;
+
+/// A [`LocalSegment`] in eight lanes, for the photon tests of one query.
+#[derive(Clone, Copy, Debug)]
+pub struct SegmentLanes {
+    origin: [f32x8; 3],
+    start: [f32x8; 3],
+    dir: [f32x8; 3],
+    inv_len2: f32x8,
+    t_end: f32x8,
+    /// `eps^2 (1 + 1/k)`.
+    eps2: f32x8,
+}
+
+impl SegmentLanes {
+    #[inline(always)]
+    pub fn new(l: &LocalSegment) -> SegmentLanes {
+        let splat = |v: Vec3| v.to_array().map(f32x8::splat);
+        SegmentLanes {
+            origin: splat(l.origin),
+            start: splat(l.start),
+            dir: splat(l.dir),
+            inv_len2: f32x8::splat(l.inv_len2),
+            t_end: f32x8::splat(l.t_end),
+            eps2: f32x8::splat(l.eps * l.eps * (1.0 + 1.0 / REACH_K)),
+        }
+    }
+}
+
 #[inline(always)]
 fn load8(v: &[f32], s: usize) -> f32x8 {
     let a: [f32; LANES] = v[s..s + LANES].try_into().expect("padded array");
@@ -405,41 +435,38 @@ impl PhotonBlocks {
         local: &LocalSegment,
         out: &mut Vec<SegmentHit>,
     ) {
-        let (ox, oy, oz) = (
-            f32x8::splat(local.origin.x),
-            f32x8::splat(local.origin.y),
-            f32x8::splat(local.origin.z),
-        );
-        let (sx, sy, sz) = (
-            f32x8::splat(local.start.x),
-            f32x8::splat(local.start.y),
-            f32x8::splat(local.start.z),
-        );
-        let (dx, dy, dz) = (
-            f32x8::splat(local.dir.x),
-            f32x8::splat(local.dir.y),
-            f32x8::splat(local.dir.z),
-        );
-        let inv_len2 = f32x8::splat(local.inv_len2);
-        let t_end = f32x8::splat(local.t_end);
-        let eps = f32x8::splat(local.eps);
+        self.collect_segment_lanes(slot, len, seg, &SegmentLanes::new(local), out);
+    }
+
+    /// [`PhotonBlocks::collect_segment`] with the segment's lanes made once per query.
+    #[inline(always)]
+    pub fn collect_segment_lanes(
+        &self,
+        slot: usize,
+        len: usize,
+        seg: &SegmentF64,
+        l: &SegmentLanes,
+        out: &mut Vec<SegmentHit>,
+    ) {
         Self::for_blocks(slot, len, |bi, lanes| {
             let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
             // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
-            let cx = (f32x8::from(b.x) - ox) - sx;
-            let cy = (f32x8::from(b.y) - oy) - sy;
-            let cz = (f32x8::from(b.z) - oz) - sz;
+            let cx = (f32x8::from(b.x) - l.origin[0]) - l.start[0];
+            let cy = (f32x8::from(b.y) - l.origin[1]) - l.start[1];
+            let cz = (f32x8::from(b.z) - l.origin[2]) - l.start[2];
+            let [dx, dy, dz] = l.dir;
             // Closest point of the segment to each centre.
-            let t = ((cx * dx + cy * dy + cz * dz) * inv_len2)
+            let t = ((cx * dx + cy * dy + cz * dz) * l.inv_len2)
                 .max(f32x8::ZERO)
-                .min(t_end);
+                .min(l.t_end);
             let qx = cx - t * dx;
             let qy = cy - t * dy;
             let qz = cz - t * dz;
             let d2 = qx * qx + qy * qy + qz * qz;
-            // Unused lanes have r2 = -1: sqrt is NaN and the comparison fails.
-            let reach = f32x8::from(b.r2).sqrt() + eps;
-            let mut mask = d2.cmp_le(reach * reach).move_mask() as u32 & lanes;
+            // `(r + eps)^2 <= r^2 (1 + k) + eps^2 (1 + 1/k)` for any k > 0: the reach without a
+            // square root, wider by a 2^-11 of the radius at most.
+            let reach2 = f32x8::from(b.r2) * f32x8::splat(1.0 + REACH_K) + l.eps2;
+            let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
             while mask != 0 {
                 let lane = mask.trailing_zeros() as usize;
                 mask &= mask - 1;

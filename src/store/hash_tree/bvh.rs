@@ -16,10 +16,11 @@
 
 use super::refs::unpack;
 use crate::geom::{Aabb, LocalSegment, SegmentF64, SegmentHit};
+use crate::store::photons::SegmentLanes;
 use crate::store::PhotonBlocks;
 use glam::Vec3;
 use rayon::prelude::*;
-use wide::{f32x8, i16x8, i32x8, u8x16, CmpGe, CmpLe};
+use wide::{f32x8, i16x8, i32x8, u8x16, CmpLe};
 
 pub const WIDTH: usize = 8;
 /// Subtrees of at least this many chunks are built as parallel tasks.
@@ -37,12 +38,14 @@ pub struct WideNode {
     /// Bit `k` set: child `k` is a chunk (a packed photon reference), else a node.
     leaf_mask: u32,
     count: u32,
-    lo: [[u8; WIDTH]; 3],
-    hi: [[u8; WIDTH]; 3],
+    /// Quantised child bounds: `q[LOW][axis]` and `q[HIGH][axis]`, a lane per child.
+    q: [[[u8; WIDTH]; 3]; 2],
     child: [u32; WIDTH],
 }
 
 const STEPS: f32 = 255.0;
+const LOW: usize = 0;
+const HIGH: usize = 1;
 
 impl WideNode {
     fn new(children: &[(Aabb, u32, bool)]) -> WideNode {
@@ -66,8 +69,7 @@ impl WideNode {
             step: step.to_array(),
             leaf_mask: 0,
             count: children.len() as u32,
-            lo: [[255; WIDTH]; 3],
-            hi: [[0; WIDTH]; 3],
+            q: [[[255; WIDTH]; 3], [[0; WIDTH]; 3]],
             child: [NO_CHILD; WIDTH],
         };
         for a in 0..3 {
@@ -78,8 +80,10 @@ impl WideNode {
                 hi[k] = c.0.max[a];
             }
             let count = children.len();
-            node.lo[a][..count].copy_from_slice(&quantise(lo, b.min[a], step[a], false)[..count]);
-            node.hi[a][..count].copy_from_slice(&quantise(hi, b.min[a], step[a], true)[..count]);
+            node.q[LOW][a][..count]
+                .copy_from_slice(&quantise(lo, b.min[a], step[a], false)[..count]);
+            node.q[HIGH][a][..count]
+                .copy_from_slice(&quantise(hi, b.min[a], step[a], true)[..count]);
         }
         for (k, &(_, child, leaf)) in children.iter().enumerate() {
             node.child[k] = child;
@@ -102,11 +106,7 @@ impl WideNode {
 
     /// Words that identify the node: its children and their quantised bounds (for digests).
     pub fn words(&self) -> impl Iterator<Item = u64> + '_ {
-        let bounds = self
-            .lo
-            .iter()
-            .chain(&self.hi)
-            .map(|q| u64::from_le_bytes(*q));
+        let bounds = self.q.iter().flatten().map(|q| u64::from_le_bytes(*q));
         self.child
             .iter()
             .map(|&c| c as u64)
@@ -119,8 +119,8 @@ impl WideNode {
     fn child_bounds(&self, k: usize) -> [[f64; 3]; 2] {
         let f = |q: u8, a: usize| self.base[a] as f64 + q as f64 * self.step[a] as f64;
         [
-            [0, 1, 2].map(|a| f(self.lo[a][k], a)),
-            [0, 1, 2].map(|a| f(self.hi[a][k], a)),
+            [0, 1, 2].map(|a| f(self.q[LOW][a][k], a)),
+            [0, 1, 2].map(|a| f(self.q[HIGH][a][k], a)),
         ]
     }
 }
@@ -391,20 +391,29 @@ pub fn query(
     // Per axis and node, the slab parameters come from the quantised steps by one multiply
     // and one add: `t = q * (step / d) + (base - origin - start -+ eps) / d`. The node's base
     // is taken relative to the frame first (ulps of the extent); the other roundings are a few
-    // ulps of `t`, far inside `eps`. The near plane is chosen by the sign of the direction, so
-    // no lane-wise min/max is needed; a zero component becomes an inside test.
+    // ulps of `t`, far inside `eps`. Nothing in a node's test branches on the segment: the
+    // near side per axis (low for a positive direction) is an index chosen once here, and an
+    // axis the segment does not move along gets a huge inverse instead of an inside test (a
+    // point in the grown slab gives `t` of both signs, which do not cut the range; outside it,
+    // both beyond the segment's ends). `big` keeps every `t` finite: its factors stay within
+    // a few extents, which are `eps / 8e-6`.
     let eps = s.eps;
+    let big = (8e31 / eps).min(1e37);
+    let inv = [0, 1, 2].map(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
+    let near = inv.map(|i| if i < 0.0 { HIGH } else { LOW });
+    // The grown slab's near and far planes: `-eps` on the low side, `+eps` on the high.
+    let grow = |side: usize| if side == LOW { -eps } else { eps };
     let t_end = f32x8::splat(s.t_end);
-    let flat = s.dir.to_array().map(|d| d == 0.0);
-    let neg = s.inv_dir.to_array().map(|i| i < 0.0);
     // The frame's origin relative to `min`: a difference of nearby f32 values (ulps of the
     // extent).
     let o_local = s.origin - min;
-    let mut stack = [(0u32, 0u32); STACK];
+    let mut stack_node = [0u32; STACK];
+    let mut stack_waiting = [0u8; STACK];
     let mut sp = 0;
     let mut next = Some(0u32);
     let mut pending = [0u32; PENDING];
     let mut queued = 0;
+    let lanes = SegmentLanes::new(s);
     loop {
         // The node to test: the root first, then the last waiting child of the deepest
         // node with children left (the order of a stack of single children).
@@ -412,10 +421,10 @@ pub fn query(
             Some(id) => id,
             None if sp == 0 => break,
             None => {
-                let (parent, waiting) = &mut stack[sp - 1];
-                let k = 31 - waiting.leading_zeros();
+                let waiting = &mut stack_waiting[sp - 1];
+                let k = 7 - waiting.leading_zeros();
                 *waiting &= !(1 << k);
-                let child = nodes[*parent as usize].child[k as usize];
+                let child = nodes[stack_node[sp - 1] as usize].child[k as usize];
                 if *waiting == 0 {
                     sp -= 1;
                 }
@@ -425,32 +434,22 @@ pub fn query(
         let node = &nodes[id as usize];
         let mut t0 = f32x8::ZERO;
         let mut t1 = t_end;
-        let mut ok = f32x8::ZERO.cmp_le(f32x8::ZERO);
         for a in 0..3 {
-            let ql = steps(&node.lo[a]);
-            let qh = steps(&node.hi[a]);
+            let (n, f) = (near[a], 1 - near[a]);
             let c = (node.base[a] - o_local[a]) - s.start[a];
-            if flat[a] {
-                let step = f32x8::splat(node.step[a]);
-                ok = ok
-                    & (ql * step + f32x8::splat(c - eps)).cmp_le(f32x8::ZERO)
-                    & (qh * step + f32x8::splat(c + eps)).cmp_ge(f32x8::ZERO);
-            } else {
-                let inv = s.inv_dir[a];
-                let k = f32x8::splat(node.step[a] * inv);
-                let tl = ql * k + f32x8::splat((c - eps) * inv);
-                let th = qh * k + f32x8::splat((c + eps) * inv);
-                let (near, far) = if neg[a] { (th, tl) } else { (tl, th) };
-                t0 = t0.fast_max(near);
-                t1 = t1.fast_min(far);
-            }
+            let k = f32x8::splat(node.step[a] * inv[a]);
+            let tn = steps(&node.q[n][a]) * k + f32x8::splat((c + grow(n)) * inv[a]);
+            let tf = steps(&node.q[f][a]) * k + f32x8::splat((c + grow(f)) * inv[a]);
+            t0 = t0.fast_max(tn);
+            t1 = t1.fast_min(tf);
         }
         let live = (1u32 << node.count) - 1;
-        let mut mask = (ok & t0.cmp_le(t1)).move_mask() as u32 & live;
+        let mut mask = t0.cmp_le(t1).move_mask() as u32 & live;
         let leaves = mask & node.leaf_mask;
         mask &= !node.leaf_mask;
         if mask != 0 {
-            stack[sp] = (id, mask);
+            stack_node[sp] = id;
+            stack_waiting[sp] = mask as u8;
             sp += 1;
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
@@ -470,12 +469,12 @@ pub fn query(
             pending[queued] = r;
             queued += 1;
             if queued == PENDING {
-                open_chunks(&pending, photons, exact, s, out);
+                open_chunks(&pending, photons, exact, &lanes, out);
                 queued = 0;
             }
         }
     }
-    open_chunks(&pending[..queued], photons, exact, s, out);
+    open_chunks(&pending[..queued], photons, exact, &lanes, out);
 }
 
 #[inline(always)]
@@ -493,12 +492,12 @@ fn open_chunks(
     refs: &[u32],
     photons: &PhotonBlocks,
     exact: &SegmentF64,
-    s: &LocalSegment,
+    lanes: &SegmentLanes,
     out: &mut Vec<SegmentHit>,
 ) {
     for &r in refs {
         let (slot, len) = unpack(r);
-        photons.collect_segment(slot, len, exact, s, out);
+        photons.collect_segment_lanes(slot, len, exact, lanes, out);
     }
 }
 
