@@ -15,7 +15,7 @@
 //! 128 bytes (two cache lines) instead of 224.
 
 use super::refs::unpack;
-use crate::geom::{Aabb, LocalSegment, SegmentF64, SegmentHit};
+use crate::geom::{per_axis, Aabb, LocalSegment, SegmentF64, SegmentHit};
 use crate::store::photons::SegmentLanes;
 use crate::store::PhotonBlocks;
 use glam::Vec3;
@@ -375,6 +375,71 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
 /// segment's query 5%.)
 const STACK: usize = 64 + 1;
 
+/// A segment as the wide nodes' slab tests read it, set up once per query.
+///
+/// Per axis and node, the slab parameters come from the quantised steps by one multiply and
+/// one add: `t = q * (step / d) + (base - origin - start -+ eps) / d`. The node's base is taken
+/// relative to the frame first (ulps of the extent); the other roundings are a few ulps of
+/// `t`, far inside `eps`. Nothing in a node's test branches on the segment: the near side per
+/// axis (low for a positive direction) is an index chosen here, and an axis the segment does
+/// not move along gets a huge inverse instead of an inside test (a point in the grown slab
+/// gives `t` of both signs, which do not cut the range; outside it, both beyond the segment's
+/// ends). `big` keeps every `t` finite: its factors stay within a few extents, which are
+/// `eps / 8e-6`.
+#[derive(Clone, Copy)]
+struct Slabs {
+    inv: [f32; 3],
+    near: [usize; 3],
+    /// Per axis, how the near and the far plane are grown: `-eps` on the low side, `+eps` on
+    /// the high.
+    grow_near: [f32; 3],
+    grow_far: [f32; 3],
+    /// The frame's origin relative to the root cell's corner, and the segment's start in it.
+    o_local: Vec3,
+    start: Vec3,
+    t_end: f32,
+}
+
+impl Slabs {
+    #[inline(always)]
+    fn new(s: &LocalSegment, min: Vec3) -> Slabs {
+        let eps = s.eps;
+        let big = (8e31 / eps).min(1e37);
+        let inv = per_axis(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
+        let near = per_axis(|a| if inv[a] < 0.0 { HIGH } else { LOW });
+        let grow = |side: usize| if side == LOW { -eps } else { eps };
+        Slabs {
+            inv,
+            near,
+            grow_near: per_axis(|a| grow(near[a])),
+            grow_far: per_axis(|a| grow(1 - near[a])),
+            // A difference of nearby f32 values (ulps of the extent).
+            o_local: s.origin - min,
+            start: s.start,
+            t_end: s.t_end,
+        }
+    }
+
+    /// The children of `node` whose bounds the segment meets, as a bit mask.
+    #[inline(always)]
+    fn children_met(&self, node: &WideNode) -> u32 {
+        let mut t0 = f32x8::ZERO;
+        let mut t1 = f32x8::splat(self.t_end);
+        for a in 0..3 {
+            let (n, f) = (self.near[a], 1 - self.near[a]);
+            let inv = self.inv[a];
+            let c = (node.base[a] - self.o_local[a]) - self.start[a];
+            let k = f32x8::splat(node.step[a] * inv);
+            let tn = steps(&node.q[n][a]) * k + f32x8::splat((c + self.grow_near[a]) * inv);
+            let tf = steps(&node.q[f][a]) * k + f32x8::splat((c + self.grow_far[a]) * inv);
+            t0 = t0.fast_max(tn);
+            t1 = t1.fast_min(tf);
+        }
+        let live = (1u32 << node.count) - 1;
+        t0.cmp_le(t1).move_mask() as u32 & live
+    }
+}
+
 /// Appends the hits of every chunk under node 0 whose bounds the segment meets. Bounds are
 /// relative to `min` (the root cell's corner).
 pub fn query(
@@ -388,25 +453,7 @@ pub fn query(
     if nodes.is_empty() {
         return;
     }
-    // Per axis and node, the slab parameters come from the quantised steps by one multiply
-    // and one add: `t = q * (step / d) + (base - origin - start -+ eps) / d`. The node's base
-    // is taken relative to the frame first (ulps of the extent); the other roundings are a few
-    // ulps of `t`, far inside `eps`. Nothing in a node's test branches on the segment: the
-    // near side per axis (low for a positive direction) is an index chosen once here, and an
-    // axis the segment does not move along gets a huge inverse instead of an inside test (a
-    // point in the grown slab gives `t` of both signs, which do not cut the range; outside it,
-    // both beyond the segment's ends). `big` keeps every `t` finite: its factors stay within
-    // a few extents, which are `eps / 8e-6`.
-    let eps = s.eps;
-    let big = (8e31 / eps).min(1e37);
-    let inv = [0, 1, 2].map(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
-    let near = inv.map(|i| if i < 0.0 { HIGH } else { LOW });
-    // The grown slab's near and far planes: `-eps` on the low side, `+eps` on the high.
-    let grow = |side: usize| if side == LOW { -eps } else { eps };
-    let t_end = f32x8::splat(s.t_end);
-    // The frame's origin relative to `min`: a difference of nearby f32 values (ulps of the
-    // extent).
-    let o_local = s.origin - min;
+    let slabs = Slabs::new(s, min);
     let mut stack_node = [0u32; STACK];
     let mut stack_waiting = [0u8; STACK];
     let mut sp = 0;
@@ -432,19 +479,7 @@ pub fn query(
             }
         };
         let node = &nodes[id as usize];
-        let mut t0 = f32x8::ZERO;
-        let mut t1 = t_end;
-        for a in 0..3 {
-            let (n, f) = (near[a], 1 - near[a]);
-            let c = (node.base[a] - o_local[a]) - s.start[a];
-            let k = f32x8::splat(node.step[a] * inv[a]);
-            let tn = steps(&node.q[n][a]) * k + f32x8::splat((c + grow(n)) * inv[a]);
-            let tf = steps(&node.q[f][a]) * k + f32x8::splat((c + grow(f)) * inv[a]);
-            t0 = t0.fast_max(tn);
-            t1 = t1.fast_min(tf);
-        }
-        let live = (1u32 << node.count) - 1;
-        let mut mask = t0.cmp_le(t1).move_mask() as u32 & live;
+        let mut mask = slabs.children_met(node);
         let leaves = mask & node.leaf_mask;
         mask &= !node.leaf_mask;
         if mask != 0 {
