@@ -244,6 +244,17 @@ impl Segments {
         let s: BpmSegment = unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) };
         s.to_segment((!self.single).then_some(k))
     }
+
+    /// Reads segment `k`, which `check` has accepted, without checking it again (a store
+    /// answers nothing for an invalid segment in any case).
+    ///
+    /// # Safety
+    /// As for [`Segments::segment`].
+    unsafe fn checked_segment(&self, k: usize) -> Segment {
+        // SAFETY: forwarded to the caller; the array was checked to fit the address space.
+        let s: BpmSegment = unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) };
+        Segment::new(s.origin.into(), s.dir.into(), s.tmin, s.tmax)
+    }
 }
 
 impl Queries for Segments {
@@ -288,7 +299,7 @@ impl Queries for Segments {
             let count = (range.end - first).min(BATCH);
             for (slot, k) in segments.iter_mut().zip(first..first + count) {
                 // SAFETY: `k < n` and the array was checked.
-                *slot = unsafe { self.segment(k) }?;
+                *slot = unsafe { self.checked_segment(k) };
             }
             store.query_segments(&segments[..count], hits, ends);
         }
