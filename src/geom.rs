@@ -82,6 +82,14 @@ impl Aabb {
     /// Parameter range `[t0, t1]` where `o + t d` lies in the box, clipped to `[tmin, tmax]`;
     /// `None` if the segment misses. The box is grown by `margin` to stay conservative.
     pub fn clip_segment(&self, seg: &SegmentF64, margin: f64) -> Option<(f64, f64)> {
+        if seg.d.cmpne(DVec3::ZERO).all() {
+            return self.clip_moving(seg, seg.d.recip(), margin);
+        }
+        self.clip_per_axis(seg, margin)
+    }
+
+    /// [`Aabb::clip_segment`] one axis at a time, for any direction.
+    fn clip_per_axis(&self, seg: &SegmentF64, margin: f64) -> Option<(f64, f64)> {
         let mut t0 = seg.tmin;
         let mut t1 = seg.tmax;
         for a in 0..3 {
@@ -108,6 +116,20 @@ impl Aabb {
         }
         Some((t0, t1))
     }
+
+    /// [`Aabb::clip_segment`] for a segment that moves along every axis, given `inv = 1 / d`:
+    /// the same values, without a branch per axis (nothing here is NaN: `d` is an f32 value,
+    /// so `1 / d` is finite).
+    #[inline(always)]
+    fn clip_moving(&self, seg: &SegmentF64, inv: DVec3, margin: f64) -> Option<(f64, f64)> {
+        let lo = self.min.as_dvec3() - margin;
+        let hi = self.max.as_dvec3() + margin;
+        let ta = (lo - seg.o) * inv;
+        let tb = (hi - seg.o) * inv;
+        let t0 = seg.tmin.max(ta.min(tb).max_element());
+        let t1 = seg.tmax.min(ta.max(tb).min_element());
+        (t0 <= t1).then_some((t0, t1))
+    }
 }
 
 /// A query segment `o + t d`, `t` in `[tmin, tmax]`, as given by the caller.
@@ -131,11 +153,12 @@ impl Segment {
 
     /// True when every component is finite and `tmin <= tmax`.
     pub fn is_valid(&self) -> bool {
+        // Without short cuts: one branch instead of five.
         self.origin.is_finite()
-            && self.dir.is_finite()
-            && self.tmin.is_finite()
-            && self.tmax.is_finite()
-            && self.tmin <= self.tmax
+            & self.dir.is_finite()
+            & self.tmin.is_finite()
+            & self.tmax.is_finite()
+            & (self.tmin <= self.tmax)
     }
 
     pub fn to_f64(&self) -> SegmentF64 {
@@ -263,6 +286,41 @@ impl LocalSegment {
     /// `s` restricted to `[t0, t1]`, seen from `s.at(t0)`, for a store whose bounds are `b`.
     pub fn new(s: &SegmentF64, t0: f64, t1: f64, b: &Aabb) -> LocalSegment {
         let len = s.d.length();
+        let inv_dir = |dir: Vec3| dir.recip();
+        Self::from_parts(s, t0, t1, b, len, inv_dir)
+    }
+
+    /// `s` clipped to the box `b` (as [`Aabb::clip_segment`] with no margin) and seen from
+    /// where it enters; `None` when it misses. The same segment as `clip_segment` and then
+    /// [`LocalSegment::new`] give (up to an ulp of the inverse direction, which the tests'
+    /// `eps` covers), with fewer divisions and branches: the clip's `1 / d` gives the inverse
+    /// direction too.
+    #[inline(always)]
+    pub fn clip(s: &SegmentF64, b: &Aabb) -> Option<LocalSegment> {
+        if !s.d.cmpne(DVec3::ZERO).all() {
+            let (t0, t1) = b.clip_segment(s, 0.0)?;
+            return Some(Self::new(s, t0, t1, b));
+        }
+        let inv = s.d.recip();
+        let (t0, t1) = b.clip_moving(s, inv, 0.0)?;
+        let len = s.d.length();
+        // A zeroed component's inverse is infinite, as `recip` gives.
+        let inv_dir = |dir: Vec3| {
+            let i = (inv * len).as_vec3();
+            Vec3::select(dir.cmpeq(Vec3::ZERO), Vec3::INFINITY, i)
+        };
+        Some(Self::from_parts(s, t0, t1, b, len, inv_dir))
+    }
+
+    #[inline(always)]
+    fn from_parts(
+        s: &SegmentF64,
+        t0: f64,
+        t1: f64,
+        b: &Aabb,
+        len: f64,
+        inv_dir: impl Fn(Vec3) -> Vec3,
+    ) -> LocalSegment {
         let extent = b.extent().max_element().max(f32::MIN_POSITIVE);
         let eps = 8e-6 * extent;
         let t_end = ((t1 - t0) * len) as f32;
@@ -270,20 +328,18 @@ impl LocalSegment {
         let origin = entry.as_vec3();
         let start = (entry - origin.as_dvec3()).as_vec3();
         let (mut dir, inv_len2) = if len > 0.0 {
-            ((s.d / len).as_vec3(), 1.0)
+            ((s.d * (1.0 / len)).as_vec3(), 1.0)
         } else {
             (Vec3::ZERO, 0.0)
         };
-        for a in 0..3 {
-            if dir[a].abs() * (t_end + extent) <= eps * 1e-3 {
-                dir[a] = 0.0;
-            }
-        }
+        // Components too small to move the segment by a thousandth of `eps` are zero.
+        let tiny = dir.abs() * (t_end + extent);
+        dir = Vec3::select(tiny.cmple(Vec3::splat(eps * 1e-3)), Vec3::ZERO, dir);
         LocalSegment {
             origin,
             start,
             dir,
-            inv_dir: dir.recip(),
+            inv_dir: inv_dir(dir),
             inv_len2: if dir == Vec3::ZERO { 0.0 } else { inv_len2 },
             t_end,
             eps,
@@ -309,5 +365,84 @@ impl LocalSegment {
             }
         }
         t0 <= t1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Segments against a box, from inside, outside, along its faces and far away, with
+    /// directions of every sign and size.
+    fn segments(count: usize) -> Vec<SegmentF64> {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut out = Vec::new();
+        for k in 0..count {
+            let pick = |v: f64, k: usize| match k % 4 {
+                0 => v * 6.0 - 3.0,
+                1 => [-1.0, 2.0][(v * 2.0) as usize],
+                2 => (v * 8.0).floor() / 4.0 - 0.5,
+                _ => (v * 1e6 - 5e5) * 1e3,
+            };
+            let o = DVec3::new(pick(next(), k), pick(next(), k / 4), pick(next(), k / 16));
+            let d = DVec3::new(next() - 0.5, next() - 0.5, next() - 0.5)
+                * [1.0, 1e-30, 1e20][k % 3]
+                * if k % 5 == 0 { 1e-3 } else { 1.0 };
+            let to_f32 = |v: DVec3| v.as_vec3().as_dvec3();
+            let (t0, t1) = (next() * 4.0 - 2.0, next() * 8.0);
+            out.push(SegmentF64 {
+                o: to_f32(o),
+                d: to_f32(d),
+                tmin: t0.min(t1) as f32 as f64,
+                tmax: t0.max(t1) as f32 as f64,
+            });
+        }
+        out
+    }
+
+    #[test]
+    fn clipping_without_branches_gives_the_per_axis_values() {
+        let b = Aabb {
+            min: Vec3::new(-1.0, -0.5, 0.0),
+            max: Vec3::new(2.0, 0.5, 0.25),
+        };
+        let mut met = 0;
+        for s in segments(20_000) {
+            if s.d.cmpeq(DVec3::ZERO).any() {
+                continue;
+            }
+            for margin in [0.0, 1e-3] {
+                let fast = b.clip_moving(&s, s.d.recip(), margin);
+                assert_eq!(fast, b.clip_per_axis(&s, margin), "{s:?}");
+                met += fast.is_some() as usize;
+            }
+            // The fused local frame is the frame of `clip_segment` and `new`.
+            let Some((t0, t1)) = b.clip_segment(&s, 0.0) else {
+                assert!(LocalSegment::clip(&s, &b).is_none());
+                continue;
+            };
+            let (a, c) = (
+                LocalSegment::clip(&s, &b).expect("meets"),
+                LocalSegment::new(&s, t0, t1, &b),
+            );
+            assert_eq!(
+                (a.origin, a.start, a.t_end, a.eps),
+                (c.origin, c.start, c.t_end, c.eps)
+            );
+            assert_eq!(a.inv_len2, c.inv_len2);
+            for k in 0..3 {
+                let close =
+                    |x: f32, y: f32| x == y || (x - y).abs() <= 4.0 * f32::EPSILON * y.abs();
+                assert!(close(a.dir[k], c.dir[k]), "{a:?} {c:?}");
+                assert!(close(a.inv_dir[k], c.inv_dir[k]), "{a:?} {c:?}");
+            }
+        }
+        assert!(met > 500, "only {met} segments met the box");
     }
 }

@@ -214,10 +214,9 @@ impl PhotonStore for KdTree {
         if self.guard.exceeded(&s) {
             return self.photons.collect_segment_all(&s, out);
         }
-        let Some((t0, t1)) = root.clip_segment(&s, 0.0) else {
+        let Some(local) = LocalSegment::clip(&s, &root) else {
             return;
         };
-        let local = LocalSegment::new(&s, t0, t1, &root);
         self.walk(
             |n| local.may_meet(&n.bounds()),
             |start, len| self.photons.collect_segment(start, len, &s, &local, out),

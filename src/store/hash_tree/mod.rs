@@ -336,10 +336,9 @@ impl PhotonStore for HashTree {
         if self.guard.exceeded(&s) {
             return self.photons.collect_segment_all(&s, out);
         }
-        let Some((t0, t1)) = self.bounds.clip_segment(&s, 0.0) else {
+        let Some(local) = LocalSegment::clip(&s, &self.bounds) else {
             return;
         };
-        let local = LocalSegment::new(&s, t0, t1, &self.bounds);
         bvh::query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
     }
 
