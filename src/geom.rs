@@ -133,7 +133,7 @@ impl Aabb {
 }
 
 /// A query segment `o + t d`, `t` in `[tmin, tmax]`, as given by the caller.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Segment {
     pub origin: Vec3,
     pub dir: Vec3,
@@ -298,7 +298,7 @@ impl LocalSegment {
     #[inline(always)]
     pub fn clip(s: &SegmentF64, b: &Aabb) -> Option<LocalSegment> {
         if !s.d.cmpne(DVec3::ZERO).all() {
-            let (t0, t1) = b.clip_segment(s, 0.0)?;
+            let (t0, t1) = b.clip_per_axis(s, 0.0)?;
             return Some(Self::new(s, t0, t1, b));
         }
         let inv = s.d.recip();

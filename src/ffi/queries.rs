@@ -132,8 +132,22 @@ pub(super) trait Queries {
         k: usize,
         hits: &mut Vec<Self::Hit>,
     ) -> FfiResult<()>;
+    /// One query as the store takes it.
+    type Query: Copy + Default;
+    /// Reads query `k` (`k < len`) for a batch.
+    ///
+    /// # Safety
+    /// As for `check`, which has accepted the array.
+    unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Self::Query>;
+    /// The store's batch query of this kind: the hits of each query in turn, then its end.
+    fn ask_many(
+        store: &dyn PhotonStore,
+        queries: &[Self::Query],
+        hits: &mut Vec<Self::Hit>,
+        ends: &mut Vec<usize>,
+    );
     /// Answers queries `range` in order into `hits`, pushing `hits.len()` onto `ends` after
-    /// each (a store may overlap their memory accesses).
+    /// each: [`BATCH`] at a time to the store, which may overlap their memory accesses.
     ///
     /// # Safety
     /// As for `answer`.
@@ -144,10 +158,14 @@ pub(super) trait Queries {
         hits: &mut Vec<Self::Hit>,
         ends: &mut Vec<usize>,
     ) -> FfiResult<()> {
-        for k in range {
-            // SAFETY: forwarded to the caller.
-            unsafe { self.answer(store, k, hits) }?;
-            ends.push(hits.len());
+        let mut batch = [Self::Query::default(); BATCH];
+        for first in range.clone().step_by(BATCH) {
+            let count = (range.end - first).min(BATCH);
+            for (slot, k) in batch.iter_mut().zip(first..first + count) {
+                // SAFETY: `k` lies in `range`; forwarded to the caller.
+                *slot = unsafe { self.read_for_batch(k) }?;
+            }
+            Self::ask_many(store, &batch[..count], hits, ends);
         }
         Ok(())
     }
@@ -207,23 +225,18 @@ impl Queries for Points {
         store.query_point(unsafe { self.point(k) }?, hits);
         Ok(())
     }
-    unsafe fn answer_many(
-        &self,
+    type Query = Vec3;
+    unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Vec3> {
+        // SAFETY: `k < n` and the array was checked.
+        unsafe { self.point(k) }
+    }
+    fn ask_many(
         store: &dyn PhotonStore,
-        range: std::ops::Range<usize>,
+        points: &[Vec3],
         hits: &mut Vec<u32>,
         ends: &mut Vec<usize>,
-    ) -> FfiResult<()> {
-        let mut points = [Vec3::ZERO; BATCH];
-        for first in range.clone().step_by(BATCH) {
-            let count = (range.end - first).min(BATCH);
-            for (slot, k) in points.iter_mut().zip(first..first + count) {
-                // SAFETY: `k < n` and the array was checked.
-                *slot = unsafe { self.point(k) }?;
-            }
-            store.query_points(&points[..count], hits, ends);
-        }
-        Ok(())
+    ) {
+        store.query_points(points, hits, ends);
     }
 }
 
@@ -240,9 +253,8 @@ impl Segments {
     /// # Safety
     /// The array is readable for more than `k` segments.
     unsafe fn segment(&self, k: usize) -> FfiResult<Segment> {
-        // SAFETY: forwarded to the caller; the array was checked to fit the address space.
-        let s: BpmSegment = unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) };
-        s.to_segment((!self.single).then_some(k))
+        // SAFETY: forwarded to the caller.
+        unsafe { self.raw(k) }.to_segment((!self.single).then_some(k))
     }
 
     /// Reads segment `k`, which `check` has accepted, without checking it again (a store
@@ -251,9 +263,18 @@ impl Segments {
     /// # Safety
     /// As for [`Segments::segment`].
     unsafe fn checked_segment(&self, k: usize) -> Segment {
-        // SAFETY: forwarded to the caller; the array was checked to fit the address space.
-        let s: BpmSegment = unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) };
+        // SAFETY: forwarded to the caller.
+        let s = unsafe { self.raw(k) };
         Segment::new(s.origin.into(), s.dir.into(), s.tmin, s.tmax)
+    }
+
+    /// Segment `k` as the caller wrote it.
+    ///
+    /// # Safety
+    /// As for [`Segments::segment`].
+    unsafe fn raw(&self, k: usize) -> BpmSegment {
+        // SAFETY: forwarded to the caller; the array was checked to fit the address space.
+        unsafe { read_at(self.segments.cast(), k * size_of::<BpmSegment>()) }
     }
 }
 
@@ -287,23 +308,18 @@ impl Queries for Segments {
         store.query_segment(&unsafe { self.segment(k) }?, hits);
         Ok(())
     }
-    unsafe fn answer_many(
-        &self,
+    type Query = Segment;
+    unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Segment> {
+        // SAFETY: `k < n` and the array was checked.
+        Ok(unsafe { self.checked_segment(k) })
+    }
+    fn ask_many(
         store: &dyn PhotonStore,
-        range: std::ops::Range<usize>,
+        segments: &[Segment],
         hits: &mut Vec<SegmentHit>,
         ends: &mut Vec<usize>,
-    ) -> FfiResult<()> {
-        let mut segments = [Segment::new(Vec3::ZERO, Vec3::ZERO, 0.0, 0.0); BATCH];
-        for first in range.clone().step_by(BATCH) {
-            let count = (range.end - first).min(BATCH);
-            for (slot, k) in segments.iter_mut().zip(first..first + count) {
-                // SAFETY: `k < n` and the array was checked.
-                *slot = unsafe { self.checked_segment(k) };
-            }
-            store.query_segments(&segments[..count], hits, ends);
-        }
-        Ok(())
+    ) {
+        store.query_segments(segments, hits, ends);
     }
 }
 
