@@ -5,7 +5,7 @@
 //! is conservative by [`Aabb::inflated_sphere_bounds`], whose margin is far larger than the
 //! rounding error of the predicates.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec3, Vec3A};
 
 /// An axis-aligned box. `min > max` on some axis means empty.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,15 +64,20 @@ impl Aabb {
         balls: impl Iterator<Item = (Vec3, f32)>,
         margin: f32,
     ) -> Aabb {
-        let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+        // In four lanes (one SIMD min and max a ball); the same values as per axis.
+        let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
         for (c, r) in balls {
-            let grow = Vec3::splat(r * (1.0 + 16.0 * f32::EPSILON) + margin);
+            let (c, grow) = (
+                Vec3A::from(c),
+                Vec3A::splat(r * (1.0 + 16.0 * f32::EPSILON) + margin),
+            );
             lo = lo.min(c - grow);
             hi = hi.max(c + grow);
         }
         if lo.x > hi.x {
             return Aabb::EMPTY;
         }
+        let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
         Aabb {
             min: lo.to_array().map(f32::next_down).into(),
             max: hi.to_array().map(f32::next_up).into(),

@@ -39,7 +39,7 @@
 //! renderer's next phase finds their pages already in memory.
 
 use super::bvh;
-use super::kd::{subtree_bounds, Kd, NONE, PARALLEL_SPLIT};
+use super::kd::{self, subtree_bounds, Kd, NONE};
 use super::kept::SCRATCH;
 use super::levels::Levels;
 use super::planner::{covered_range, DeepBox, Plan, Planner};
@@ -67,8 +67,8 @@ fn fill_blocks(
     }
 }
 
-/// Where one leaf goes: cell entries `(table << 32 | key, leaf)` and overflow entries
-/// `(table, leaf)`.
+/// Where one leaf goes: cell entries `(rank, leaf)` (see [`Filler::first_cell`]) and overflow
+/// entries `(table, leaf)`.
 #[derive(Default)]
 struct Placement {
     cells: Vec<(u64, u32)>,
@@ -80,6 +80,10 @@ struct Filler<'a> {
     plans: &'a [Plan],
     levels: &'a Levels,
     overflow_cells: u64,
+    /// Cells of all tables before table `t`'s: a cell's rank, `first_cell[t] + key`, orders
+    /// cells by (table, key), and spreads a radix sort's leading digit over the root table's
+    /// cells too.
+    first_cell: Vec<u64>,
 }
 
 impl Filler<'_> {
@@ -102,7 +106,9 @@ impl Filler<'_> {
                     let key = plan.key([x, y, z]);
                     match plan.subs.binary_search_by_key(&key, |s| s.0) {
                         Ok(i) => self.place(plan.subs[i].1, b, leaf, out),
-                        Err(_) => out.cells.push(((t as u64) << 32 | key as u64, leaf)),
+                        Err(_) => out
+                            .cells
+                            .push((self.first_cell[t as usize] + key as u64, leaf)),
                     }
                 }
             }
@@ -148,14 +154,14 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // A node of at most min(leaf size, 8) photons is one chunk of one leaf: the order inside
     // it is never read, so the sort leaves such groups as they come.
     let small = (params.leaf_size as usize).min(8);
-    sort::sort_pairs_but_small_classes(&mut keyed, |k| k, small);
+    sort::sort_pairs_but_small_classes(&mut keyed, small);
     let mut kd = Kd {
         sorted: &keyed,
         leaf_size: params.leaf_size as usize,
         nodes: Vec::new(),
         leaves: Vec::new(),
         max_depth: 0,
-        parallel_split: PARALLEL_SPLIT,
+        parallel_split: kd::parallel_split(n),
     };
     kd.split(0, n, 0);
     // The photons in split-path order, gathered once in parallel: every later pass over them
@@ -275,10 +281,17 @@ impl Tables {
         let plans = planner.plans;
 
         // 5. Every leaf into every cell its sphere bounds overlap.
+        let mut first_cell = Vec::with_capacity(plans.len());
+        let mut cells_before = 0u64;
+        for p in &plans {
+            first_cell.push(cells_before);
+            cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
+        }
         let filler = Filler {
             plans: &plans,
             levels,
             overflow_cells: params.overflow_cells as u64,
+            first_cell,
         };
         let placements: Vec<Placement> = leaf_cells
             .par_chunks(1024)
@@ -293,7 +306,7 @@ impl Tables {
             .collect();
         // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
         let total = placements.iter().map(|p| p.cells.len()).sum();
-        let mut cells = SCRATCH.take_zeroed(total);
+        let mut cells = SCRATCH.take_any(total);
         sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
             .into_par_iter()
             .zip(&placements)
@@ -303,18 +316,8 @@ impl Tables {
             .flat_map(|p| p.overflow.iter().copied())
             .collect();
         drop(placements);
-        // By (table, key), stably: a cell's leaves stay in leaf order. Ranked by the position of
-        // the cell among all tables' cells, so that the leading digit spreads over the root
-        // table's cells too.
-        let mut first_cell = Vec::with_capacity(plans.len());
-        let mut cells_before = 0u64;
-        for p in &plans {
-            first_cell.push(cells_before);
-            cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
-        }
-        sort::sort_pairs(&mut cells, |k| {
-            first_cell[(k >> 32) as usize] + (k & 0xffff_ffff)
-        });
+        // By (table, key), stably: a cell's leaves stay in leaf order.
+        sort::sort_pairs(&mut cells);
         overflow.sort_unstable();
 
         // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
@@ -327,6 +330,16 @@ impl Tables {
         let run_starts: Vec<usize> = (0..cells.len())
             .into_par_iter()
             .filter(|&k| k == 0 || cells[k].0 != cells[k - 1].0)
+            .collect();
+        // Each run's (table, key), from its rank.
+        let first_cell = &filler.first_cell;
+        let run_cells: Vec<(usize, u32)> = run_starts
+            .par_iter()
+            .map(|&k| {
+                let rank = cells[k].0;
+                let t = first_cell.partition_point(|&f| f <= rank) - 1;
+                (t, (rank - first_cell[t]) as u32)
+            })
             .collect();
         let run_end = |r: usize| run_starts.get(r + 1).copied().unwrap_or(cells.len());
         let mut first_block = Vec::with_capacity(run_starts.len() + 1);
@@ -356,8 +369,8 @@ impl Tables {
             .map(|_| RefBlock::EMPTY)
             .collect();
         let fill_run = |r: usize, out: &mut [RefBlock]| {
-            let cell = cells[run_starts[r]].0;
-            let frame = plans[(cell >> 32) as usize].cell_frame(levels, cell as u32);
+            let (t, key) = run_cells[r];
+            let frame = plans[t].cell_frame(levels, key);
             let leaves = cells[run_starts[r]..run_end(r)].iter().map(|c| c.1);
             fill_blocks(out, &frame, &leaf_u, packed, leaves);
         };
@@ -372,13 +385,9 @@ impl Tables {
             }
         });
         let mut long_lists = Vec::new();
-        for (r, &k) in run_starts.iter().enumerate() {
-            let cell = cells[k].0;
+        for (r, &(t, key)) in run_cells.iter().enumerate() {
             let (first, end) = (first_block[r], first_block[r + 1]);
-            entries[(cell >> 32) as usize].push((
-                cell as u32,
-                table::cell_value(first, end - first, &mut long_lists),
-            ));
+            entries[t].push((key, table::cell_value(first, end - first, &mut long_lists)));
         }
         for (t, plan) in plans.iter().enumerate() {
             let (first, end) = (overflow_first[t] as usize, overflow_first[t + 1] as usize);

@@ -11,8 +11,19 @@ use crate::geom::Aabb;
 /// No child, or no leaf (an inner node).
 pub(super) const NONE: u32 = u32::MAX;
 
-/// Kd nodes of at least this many photons split their halves as parallel tasks.
-pub(super) const PARALLEL_SPLIT: usize = 1 << 16;
+/// Kd nodes of at least this many photons may split their halves as parallel tasks.
+const PARALLEL_SPLIT: usize = 1 << 16;
+
+/// The smallest node that splits its halves as parallel tasks, for `photons` on the current
+/// thread pool. A task's subtree is copied into its parent's lists once per parallel level
+/// above it, so there are only as many levels as keep the threads busy (about eight tasks a
+/// thread), and none on one thread.
+pub(super) fn parallel_split(photons: usize) -> usize {
+    match rayon::current_num_threads() {
+        1 => usize::MAX,
+        t => PARALLEL_SPLIT.max(photons / (8 * t)),
+    }
+}
 
 #[cfg_attr(test, derive(Debug, PartialEq))]
 pub(super) struct KdNode {

@@ -38,6 +38,13 @@ impl Kept {
 
     /// An empty array with room for at least `len` pairs: a kept one when one is large enough.
     pub fn take(&self, len: usize) -> Vec<Pair> {
+        let mut v = self.take_kept(len);
+        v.clear();
+        v
+    }
+
+    /// A kept array with room for `len` pairs, contents as they were, or a new empty one.
+    fn take_kept(&self, len: usize) -> Vec<Pair> {
         if len >= SHORTEST {
             let mut kept = self.arrays();
             // The smallest kept array that fits.
@@ -46,16 +53,17 @@ impl Kept {
                 .min_by_key(|&k| kept[k].capacity());
             if let Some(k) = fit {
                 let mut v = kept.swap_remove(k);
-                v.clear();
+                v.truncate(len);
                 return v;
             }
         }
         Vec::with_capacity(len)
     }
 
-    /// An array of `len` zero pairs (see [`Kept::take`]).
-    pub fn take_zeroed(&self, len: usize) -> Vec<Pair> {
-        let mut v = self.take(len);
+    /// An array of `len` pairs whose values are left over from earlier use (zero where it
+    /// grew), for callers that overwrite every pair: a kept array is not cleared first.
+    pub fn take_any(&self, len: usize) -> Vec<Pair> {
+        let mut v = self.take_kept(len);
         v.resize(len, (0, 0));
         v
     }
@@ -111,7 +119,16 @@ mod tests {
             kept.take(SHORTEST * 10).capacity() >= SHORTEST * 10,
             "a new one"
         );
-        assert_eq!(kept.take_zeroed(SHORTEST + 3), vec![(0, 0); SHORTEST + 3]);
+        let any = kept.take_any(SHORTEST + 3);
+        assert_eq!(any.len(), SHORTEST + 3);
+        kept.give(any);
+        let mut used = kept.take(SHORTEST * 5);
+        used.resize(SHORTEST * 5, (7, 7));
+        kept.give(used);
+        // Taken as it is: what was written stays, and only the growth is zero.
+        let any = kept.take_any(SHORTEST * 5 + 1);
+        assert!(any[..SHORTEST * 5].iter().all(|&p| p == (7, 7)));
+        assert_eq!(any[SHORTEST * 5], (0, 0));
         kept.release();
         assert_eq!(kept.bytes(), 0);
     }

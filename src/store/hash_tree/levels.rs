@@ -28,6 +28,11 @@ pub struct Levels {
     /// `spread[a][k][v]`: the split-path bits set by byte `k` = `v` of axis `a`'s deepest cell
     /// coordinate, so that a key is nine table lookups instead of a walk over 60 depths.
     spread: Box<[[[u64; 256]; 3]; 3]>,
+    /// `min`, `inv_ext * 2^bits` and `2^bits - 1` at the deepest level, in f64 and i64: the
+    /// centre's deepest cell is `clamp((c - min) * scale, 0, max)` with no per-axis lookups.
+    deep_min: [f64; 3],
+    deep_scale: [f64; 3],
+    deep_max: [i64; 3],
 }
 
 impl Levels {
@@ -39,6 +44,9 @@ impl Levels {
             axis: [3; MAX_DEPTH],
             bits: [[0; 3]; MAX_DEPTH + 1],
             spread: Box::new([[[0; 256]; 3]; 3]),
+            deep_min: [0.0; 3],
+            deep_scale: [0.0; 3],
+            deep_max: [0; 3],
         };
         let mut cell = ext.as_dvec3();
         for d in 0..MAX_DEPTH {
@@ -59,6 +67,10 @@ impl Levels {
         // Bit j (from the bottom) of axis a's deepest coordinate is the split at the depth where
         // that axis gets its (full - j)-th bit; it lands on key bit 63 - depth.
         let full = lv.bits[MAX_DEPTH];
+        // Scaling by a power of two is exact: `(c - min) * scale` is `u * 2^bits` bit for bit.
+        lv.deep_min = lv.min.as_dvec3().to_array();
+        lv.deep_scale = per_axis(|a| lv.inv_ext[a] as f64 * (1u64 << full[a]) as f64);
+        lv.deep_max = per_axis(|a| (1i64 << full[a]) - 1);
         let mut key_bit = [[0u64; MAX_AXIS_BITS as usize]; 3];
         for d in 0..MAX_DEPTH {
             let a = lv.axis[d] as usize;
@@ -123,6 +135,7 @@ impl Levels {
 
     /// The photon's split path: bit `63 - d` says on which side of the split at depth `d` the
     /// centre lies. Computed in f64; only the tree's shape depends on it, never a query's answer.
+    #[inline]
     pub fn path_key(&self, c: Vec3) -> u64 {
         let q = self.deepest_cell(c);
         let mut key = 0u64;
@@ -136,14 +149,13 @@ impl Levels {
 
     /// The centre's cell at the deepest level, per axis (f64, so only the tree's shape depends
     /// on it).
+    #[inline(always)]
     fn deepest_cell(&self, c: Vec3) -> [u64; 3] {
-        let u = (c.as_dvec3() - self.min.as_dvec3()) * self.inv_ext.as_dvec3();
-        let full = self.bits[MAX_DEPTH];
         // Through i64 (one conversion instruction; u64 takes a branch): cells stay below 2^24,
-        // and negative, NaN and huge values clamp as before.
+        // and negative, NaN and huge values clamp.
         per_axis(|a| {
-            let n = 1i64 << full[a];
-            ((u[a] * n as f64) as i64).clamp(0, n - 1) as u64
+            let g = (c[a] as f64 - self.deep_min[a]) * self.deep_scale[a];
+            (g as i64).clamp(0, self.deep_max[a]) as u64
         })
     }
 

@@ -20,76 +20,65 @@ const GROUP: usize = 1 << 14;
 /// Below this many pairs an insertion sort beats counting.
 const INSERTION: usize = 24;
 
-/// Sorts `v` stably by the key's `rank` (a number strictly increasing in the key), most
-/// significant digits first.
-pub fn sort_pairs(v: &mut [Pair], rank: impl Fn(u64) -> u64 + Sync) {
-    sort_pairs_but_small_classes(v, rank, 1);
+/// Sorts `v` stably by key, most significant digits first.
+pub fn sort_pairs(v: &mut [Pair]) {
+    sort_pairs_but_small_classes(v, 1);
 }
 
-/// [`sort_pairs`], except that a class of pairs whose ranks share a prefix, holding at most
+/// [`sort_pairs`], except that a class of pairs whose keys share a prefix, holding at most
 /// `small` pairs (and inside no larger such class), is left in input order: contiguous and in
 /// its place, but not sorted within. The kd split needs no more where a node of `small`
 /// photons is always a leaf, and small classes are most of a radix sort's calls.
-pub fn sort_pairs_but_small_classes(
-    v: &mut [Pair],
-    rank: impl Fn(u64) -> u64 + Sync,
-    small: usize,
-) {
+pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) {
     let small = small.max(1);
     if v.len() <= small {
         return;
     }
     let (lo, hi) = v
         .par_iter()
-        .map(|p| rank(p.0))
-        .fold(|| (u64::MAX, 0), |(a, b), r| (a.min(r), b.max(r)))
+        .map(|p| p.0)
+        .fold(|| (u64::MAX, 0), |(a, b), k| (a.min(k), b.max(k)))
         .reduce(|| (u64::MAX, 0), |(a, b), (c, d)| (a.min(c), b.max(d)));
-    // Digits are bits of the rank itself below the common prefix, so that every bucket is a
-    // class of ranks sharing a prefix (with `rank` the identity: a kd node's photons).
+    // Digits are bits of the key below the common prefix, so that every bucket is a class of
+    // keys sharing a prefix (for split paths: a kd node's photons).
     let top = 64 - (lo ^ hi).leading_zeros();
-    let digit = |p: &Pair, shift: u32, mask: u64| ((rank(p.0) >> shift) & mask) as usize;
     if top == 0 {
         return;
     }
     let bits = top.min(MAX_BITS).min(v.len().ilog2().max(1));
     let shift = top - bits;
     let buckets = 1usize << bits;
-    let mask = buckets as u64 - 1;
 
     // Each chunk (one per thread: more would cut every bucket into shorter runs to copy)
-    // scatters itself by leading digit into a local buffer.
+    // scatters itself by leading digit into a local buffer. The buffers' old contents are
+    // overwritten, so kept ones are taken as they are.
     let chunk = v.len().div_ceil(rayon::current_num_threads());
     let local: Vec<(Vec<Pair>, Vec<u32>)> = v
         .par_chunks(chunk)
         .map(|c| {
-            let mut out = SCRATCH.take_zeroed(c.len());
-            let starts = scatter(c, &mut out, buckets, |p| digit(p, shift, mask));
-            (out, starts)
+            let mut out = SCRATCH.take_any(c.len());
+            let mut ends = vec![0u32; buckets];
+            scatter(c, &mut out, shift, &mut ends);
+            (out, ends)
         })
         .collect();
+    let start = |ends: &[u32], b: usize| if b == 0 { 0 } else { ends[b - 1] as usize };
 
     // Bucket b of the result is bucket b of every chunk in turn. Buckets go out in groups of
     // about GROUP pairs, each a disjoint slice of `v`, and each is refined there.
-    let size = |b: usize| -> usize { local.iter().map(|(_, s)| (s[b + 1] - s[b]) as usize).sum() };
+    let size = |b: usize| -> usize { local.iter().map(|(_, e)| e[b] as usize - start(e, b)).sum() };
     split_groups(v, buckets, size, GROUP)
         .into_par_iter()
         .for_each(|(first, end, group)| {
             let mut tmp = Vec::new();
             let mut at = 0;
             for b in first..end {
-                let start = at;
-                for (pairs, s) in &local {
-                    let piece = &pairs[s[b] as usize..s[b + 1] as usize];
-                    group[at..at + piece.len()].copy_from_slice(piece);
-                    at += piece.len();
-                }
-                refine(
-                    &mut group[start..at],
-                    &mut tmp,
-                    shift,
-                    small,
-                    &|p, sh, m| digit(p, sh, m),
-                );
+                let pieces = local
+                    .iter()
+                    .map(|(pairs, e)| &pairs[start(e, b)..e[b] as usize]);
+                let len = pieces.clone().map(|p| p.len()).sum::<usize>();
+                refine_from(pieces, &mut group[at..at + len], &mut tmp, shift, small);
+                at += len;
             }
         });
     local.into_iter().for_each(|(pairs, _)| SCRATCH.give(pairs));
@@ -138,43 +127,87 @@ pub fn split_lengths<T>(v: &mut [T], lengths: impl IntoIterator<Item = usize>) -
         .collect()
 }
 
-/// Counting sort of `from` into `to` by `digit` (stable); returns the bucket starts.
-fn scatter(
-    from: &[Pair],
-    to: &mut [Pair],
-    buckets: usize,
-    digit: impl Fn(&Pair) -> usize,
-) -> Vec<u32> {
-    let mut count = vec![0u32; buckets + 1];
-    for p in from {
-        count[digit(p) + 1] += 1;
-    }
-    for b in 0..buckets {
-        count[b + 1] += count[b];
-    }
-    let starts = count.clone();
-    for p in from {
-        let d = digit(p);
-        to[count[d] as usize] = *p;
-        count[d] += 1;
-    }
-    starts
+/// The digit of `key` at `shift`, `1 << bits` buckets (`mask = buckets - 1`).
+#[inline(always)]
+fn digit(key: u64, shift: u32, mask: usize) -> usize {
+    (key >> shift) as usize & mask
 }
 
-/// Orders a bucket whose pairs share the rank bits above `shift` (all pairs with those bits),
-/// one thread; buckets of at most `small` pairs stay as they are.
-fn refine(
-    a: &mut [Pair],
+/// Counting sort of `from` into `to` by the digit at `shift` (stable), one bucket per entry
+/// of `ends` (a power of two, all zero); leaves there where each bucket ends.
+fn scatter(from: &[Pair], to: &mut [Pair], shift: u32, ends: &mut [u32]) {
+    let mask = ends.len() - 1;
+    for p in from {
+        ends[digit(p.0, shift, mask)] += 1;
+    }
+    // Exclusive prefix sums: each bucket's first slot, advanced past it by the scatter.
+    let mut sum = 0;
+    for e in ends.iter_mut() {
+        (*e, sum) = (sum, sum + *e);
+    }
+    for p in from {
+        let d = digit(p.0, shift, mask);
+        to[ends[d] as usize] = *p;
+        ends[d] += 1;
+    }
+}
+
+/// [`refine`] of the bucket made of `pieces` in turn, into `to` (as long as they are together):
+/// the first digit below `shift` scatters straight from the pieces, without a copy first.
+fn refine_from<'a>(
+    pieces: impl Iterator<Item = &'a [Pair]> + Clone,
+    to: &mut [Pair],
     tmp: &mut Vec<Pair>,
     shift: u32,
     small: usize,
-    digit: &impl Fn(&Pair, u32, u64) -> usize,
 ) {
+    let n = to.len();
+    if n <= INSERTION || shift == 0 {
+        let mut at = 0;
+        for piece in pieces {
+            to[at..at + piece.len()].copy_from_slice(piece);
+            at += piece.len();
+        }
+        refine(to, tmp, shift, small);
+        return;
+    }
+    let bits = shift.min(MAX_BITS).min(n.ilog2().saturating_sub(1).max(1));
+    let sh = shift - bits;
+    let mut ends = vec![0u32; 1 << bits];
+    let mask = ends.len() - 1;
+    for piece in pieces.clone() {
+        for p in piece {
+            ends[digit(p.0, sh, mask)] += 1;
+        }
+    }
+    let mut sum = 0;
+    for e in ends.iter_mut() {
+        (*e, sum) = (sum, sum + *e);
+    }
+    for piece in pieces {
+        for p in piece {
+            let d = digit(p.0, sh, mask);
+            to[ends[d] as usize] = *p;
+            ends[d] += 1;
+        }
+    }
+    let mut s = 0;
+    for &e in ends.iter() {
+        let e = e as usize;
+        if e - s > small {
+            refine(&mut to[s..e], tmp, sh, small);
+        }
+        s = e;
+    }
+}
+
+/// Orders a bucket whose pairs share the key bits above `shift` (all pairs with those bits),
+/// one thread; buckets of at most `small` pairs stay as they are.
+fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
     if a.len() <= small || shift == 0 {
         return;
     }
     if a.len() <= INSERTION {
-        // The rank grows with the key, so the keys compare as the ranks do.
         a.sort_by_key(|p| p.0);
         return;
     }
@@ -182,16 +215,24 @@ fn refine(
         .min(MAX_BITS)
         .min(a.len().ilog2().saturating_sub(1).max(1));
     let sh = shift - bits;
-    let buckets = 1usize << bits;
-    let mask = buckets as u64 - 1;
-    tmp.resize(a.len(), (0, 0));
-    let starts = scatter(a, &mut tmp[..a.len()], buckets, |p| digit(p, sh, mask));
+    // Bucket ends on the stack for the many small buckets, on the heap for the rare wide ones.
+    let (mut narrow, mut wide) = ([0u32; 64], Vec::new());
+    let ends = if bits <= 6 {
+        &mut narrow[..1 << bits]
+    } else {
+        wide.resize(1 << bits, 0);
+        &mut wide[..]
+    };
+    tmp.resize(tmp.len().max(a.len()), (0, 0));
+    scatter(a, &mut tmp[..a.len()], sh, ends);
     a.copy_from_slice(&tmp[..a.len()]);
-    for b in 0..buckets {
-        let (s, e) = (starts[b] as usize, starts[b + 1] as usize);
+    let mut s = 0;
+    for &e in ends.iter() {
+        let e = e as usize;
         if e - s > small {
-            refine(&mut a[s..e], tmp, sh, small, digit);
+            refine(&mut a[s..e], tmp, sh, small);
         }
+        s = e;
     }
 }
 
@@ -210,11 +251,11 @@ mod tests {
     }
 
     /// The result is a stable sort by key.
-    fn check_sorted(v: Vec<Pair>, rank: impl Fn(u64) -> u64 + Sync) {
+    fn check_sorted(v: Vec<Pair>) {
         let mut want = v.clone();
         want.sort_by_key(|p| p.0);
         let mut got = v;
-        sort_pairs(&mut got, rank);
+        sort_pairs(&mut got);
         assert_eq!(got, want);
     }
 
@@ -225,7 +266,7 @@ mod tests {
         let mut want = v.clone();
         want.sort_by_key(|p| p.0);
         let mut got = v;
-        sort_pairs_but_small_classes(&mut got, |k| k, small);
+        sort_pairs_but_small_classes(&mut got, small);
         let mut as_set = got.clone();
         as_set.sort_by_key(|p| p.0);
         assert_eq!(as_set, want, "a permutation");
@@ -268,17 +309,32 @@ mod tests {
         }
     }
 
+    /// With several threads the leading digit's buckets are pieces of several buffers, which
+    /// the next digit scatters from in turn: still a stable sort.
+    #[test]
+    fn sorts_stably_from_the_pieces_of_any_thread_count() {
+        let mut next = keys(0x1234_5678_9abc_def1);
+        for threads in [1, 3, 5] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for n in [30, 1_000, 70_000] {
+                let v: Vec<Pair> = (0..n).map(|i| (next() % 5_000, i as u32)).collect();
+                pool.install(|| check_sorted(v.clone()));
+                pool.install(|| check_classes(v, 8));
+            }
+        }
+    }
+
     #[test]
     fn sorts_stably_for_any_spread_of_keys() {
         let mut next = keys(0x9e37_79b9_7f4a_7c15);
         for n in [0, 1, 2, 100, 5_000, 200_000] {
-            check_sorted((0..n).map(|i| (next(), i as u32)).collect(), |k| k);
+            check_sorted((0..n).map(|i| (next(), i as u32)).collect());
             // Few distinct keys: stability decides the payload order.
-            check_sorted(
-                (0..n).map(|i| (next() % 3, (n - i) as u32)).collect(),
-                |k| k,
-            );
-            check_sorted((0..n).map(|i| (42, (i * 7 % 13) as u32)).collect(), |k| k);
+            check_sorted((0..n).map(|i| (next() % 3, (n - i) as u32)).collect());
+            check_sorted((0..n).map(|i| (42, (i * 7 % 13) as u32)).collect());
             // A dense cluster with outliers at both ends of the range.
             check_sorted(
                 (0..n)
@@ -288,10 +344,9 @@ mod tests {
                         _ => ((1 << 40) + next() % 1000, i as u32),
                     })
                     .collect(),
-                |k| k,
             );
             // Keys in the low bits only.
-            check_sorted((0..n).map(|i| (next() >> 50, i as u32)).collect(), |k| k);
+            check_sorted((0..n).map(|i| (next() >> 50, i as u32)).collect());
         }
     }
 }
