@@ -316,7 +316,12 @@ fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
     // Large subtrees are built in parallel, each into its own list, then appended. Which
     // subtrees those are depends on their size only, so the tree is the same for any thread
     // count.
-    if large.len > 0 {
+    if large.len > 0 && rayon::current_num_threads() == 1 {
+        // One thread: the same nodes, written in place instead of copied.
+        for &(slot, it) in large.as_slice() {
+            children.items[slot].1 = emit(view, it, nodes);
+        }
+    } else if large.len > 0 {
         let built: Vec<Vec<WideNode>> = large
             .as_slice()
             .par_iter()
