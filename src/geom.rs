@@ -24,10 +24,23 @@ impl Aabb {
         self.min.x > self.max.x || self.min.y > self.max.y || self.min.z > self.max.z
     }
 
+    /// The box around both (bounds are never NaN, so a plain comparison per axis does: one
+    /// instruction each, where `f32::min` also checks for NaN).
+    #[inline]
     pub fn union(&self, o: &Aabb) -> Aabb {
+        let lo = |a: f32, b: f32| if b < a { b } else { a };
+        let hi = |a: f32, b: f32| if b > a { b } else { a };
         Aabb {
-            min: self.min.min(o.min),
-            max: self.max.max(o.max),
+            min: Vec3::new(
+                lo(self.min.x, o.min.x),
+                lo(self.min.y, o.min.y),
+                lo(self.min.z, o.min.z),
+            ),
+            max: Vec3::new(
+                hi(self.max.x, o.max.x),
+                hi(self.max.y, o.max.y),
+                hi(self.max.z, o.max.z),
+            ),
         }
     }
 

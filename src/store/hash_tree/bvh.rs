@@ -171,11 +171,11 @@ impl<T: Copy> Few<T> {
 }
 
 /// The kd-tree as the wide builder sees it.
-pub struct KdView<'a> {
+pub struct KdView<'a, C, K> {
     /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of any
     /// node's subtree: a subtree's chunks are consecutive.
-    pub children: &'a (dyn Fn(u32) -> Option<[Option<u32>; 2]> + Sync),
-    pub chunks: &'a (dyn Fn(u32) -> (u32, u32) + Sync),
+    pub children: &'a C,
+    pub chunks: &'a K,
     /// Sphere bounds of every kd node and every chunk.
     pub node_bounds: &'a [Aabb],
     pub chunk_bounds: &'a [Aabb],
@@ -188,7 +188,13 @@ fn area(b: &Aabb) -> f32 {
     e.x * e.y + e.y * e.z + e.z * e.x
 }
 
-impl KdView<'_> {
+/// What the builder asks of a kd node (closures, so that they inline).
+pub trait Children: Fn(u32) -> Option<[Option<u32>; 2]> + Sync {}
+impl<F: Fn(u32) -> Option<[Option<u32>; 2]> + Sync> Children for F {}
+pub trait ChunkRange: Fn(u32) -> (u32, u32) + Sync {}
+impl<F: Fn(u32) -> (u32, u32) + Sync> ChunkRange for F {}
+
+impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
     fn bounds(&self, it: Item) -> Aabb {
         match it {
             Item::Node(i) => self.node_bounds[i as usize],
@@ -247,7 +253,7 @@ impl KdView<'_> {
 }
 
 /// Collapses the kd-tree under `root` into wide nodes (node 0 is the root).
-pub fn build(view: &KdView, root: u32) -> Vec<WideNode> {
+pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> Vec<WideNode> {
     let mut nodes = Vec::new();
     let mut it = Item::Node(root);
     // A root that is one chunk, or a chain of single children, still gets a node.
@@ -262,37 +268,42 @@ pub fn build(view: &KdView, root: u32) -> Vec<WideNode> {
     nodes
 }
 
-fn emit(view: &KdView, top: Item, nodes: &mut Vec<WideNode>) -> u32 {
+fn emit<C: Children, K: ChunkRange>(
+    view: &KdView<C, K>,
+    top: Item,
+    nodes: &mut Vec<WideNode>,
+) -> u32 {
     let id = nodes.len() as u32;
     nodes.push(WideNode::new(&[]));
-    // Open the item with the largest bounds until eight children (or nothing opens).
-    let mut items = Few::new((Item::Chunks(0, 0), Aabb::EMPTY));
+    // Open the item with the largest bounds until eight children (or nothing opens). Each
+    // item keeps its bounds, their area and how many items it opens into (0: it does not).
+    let mut candidates = Few::new((Item::Chunks(0, 0), Aabb::EMPTY, 0.0f32, 0usize));
+    let add = |c: &mut Few<_>, i: Item| {
+        let b = view.bounds(i);
+        c.push((i, b, area(&b), view.opens_into(i).unwrap_or(0)));
+    };
     match view.open(top) {
-        Some(o) => o
-            .as_slice()
-            .iter()
-            .for_each(|&i| items.push((i, view.bounds(i)))),
-        None => items.push((top, view.bounds(top))),
+        Some(o) => o.as_slice().iter().for_each(|&i| add(&mut candidates, i)),
+        None => add(&mut candidates, top),
     }
     loop {
+        let room = WIDTH + 1 - candidates.len;
         let mut best: Option<(usize, f32)> = None;
-        for (k, (it, b)) in items.as_slice().iter().enumerate() {
-            if best.is_some_and(|x| x.1 >= area(b)) {
-                continue;
-            }
-            if view
-                .opens_into(*it)
-                .is_some_and(|n| items.len - 1 + n <= WIDTH)
-            {
-                best = Some((k, area(b)));
+        for (k, &(_, _, a, opens)) in candidates.as_slice().iter().enumerate() {
+            if opens > 0 && opens <= room && best.is_none_or(|x| a > x.1) {
+                best = Some((k, a));
             }
         }
         let Some((k, _)) = best else { break };
-        let (it, _) = items.swap_remove(k);
+        let (it, ..) = candidates.swap_remove(k);
         let opened = view.open(it).expect("it opens");
         for &i in opened.as_slice() {
-            items.push((i, view.bounds(i)));
+            add(&mut candidates, i);
         }
+    }
+    let mut items = Few::new((Item::Chunks(0, 0), Aabb::EMPTY));
+    for &(i, b, ..) in candidates.as_slice() {
+        items.push((i, b));
     }
     // Runs of at most eight chunks that did not open share leaf-only nodes, packed first fit
     // by decreasing length: fewer, fuller nodes.
@@ -555,8 +566,10 @@ fn quantise(v: [f32; WIDTH], base: f32, step: f32, up: bool) -> [u8; WIDTH] {
     } else {
         (x - f32x8::splat(SLACK)).floor()
     };
+    // Whole numbers in 0..=255 after the clamp: the fast conversion is exact.
     q.fast_max(f32x8::ZERO)
         .fast_min(f32x8::splat(STEPS))
+        .fast_trunc_int()
         .to_array()
         .map(|q| q as u8)
 }
