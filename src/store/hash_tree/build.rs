@@ -67,6 +67,9 @@ fn fill_blocks(
     }
 }
 
+/// Largest table whose next-level cells are marked in a bit set for the fill (128 KB).
+const BITSET_CELLS: usize = 1 << 20;
+
 /// Where one leaf goes: cell entries `(rank, leaf)` (see [`Filler::first_cell`]) and overflow
 /// entries `(table, leaf)`.
 #[derive(Default)]
@@ -84,6 +87,10 @@ struct Filler<'a> {
     /// cells by (table, key), and spreads a radix sort's leading digit over the root table's
     /// cells too.
     first_cell: Vec<u64>,
+    /// Per table with next-level tables and at most `BITSET_CELLS` cells, a bit per cell that
+    /// is one (empty otherwise): most cells are not, and a bit says so faster than a search of
+    /// the table's list.
+    sub_cells: Vec<Vec<u64>>,
 }
 
 impl Filler<'_> {
@@ -104,9 +111,15 @@ impl Filler<'_> {
             for y in range[1].0..=range[1].1 {
                 for x in range[0].0..=range[0].1 {
                     let key = plan.key([x, y, z]);
-                    match plan.subs.binary_search_by_key(&key, |s| s.0) {
-                        Ok(i) => self.place(plan.subs[i].1, b, leaf, out),
-                        Err(_) => out
+                    let bits = &self.sub_cells[t as usize];
+                    let sub = match bits.is_empty() {
+                        false if bits[key as usize / 64] >> (key % 64) & 1 == 0 => None,
+                        false => Some(plan.subs.partition_point(|s| s.0 < key)),
+                        true => plan.subs.binary_search_by_key(&key, |s| s.0).ok(),
+                    };
+                    match sub {
+                        Some(i) => self.place(plan.subs[i].1, b, leaf, out),
+                        None => out
                             .cells
                             .push((self.first_cell[t as usize] + key as u64, leaf)),
                     }
@@ -287,11 +300,26 @@ impl Tables {
             first_cell.push(cells_before);
             cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
         }
+        let sub_cells = plans
+            .iter()
+            .map(|p| {
+                let mut bits = Vec::new();
+                let cells = 1usize << p.delta.iter().map(|&d| d as u32).sum::<u32>();
+                if !p.subs.is_empty() && cells <= BITSET_CELLS {
+                    bits.resize(cells.div_ceil(64), 0u64);
+                    for &(key, _) in &p.subs {
+                        bits[key as usize / 64] |= 1 << (key % 64);
+                    }
+                }
+                bits
+            })
+            .collect();
         let filler = Filler {
             plans: &plans,
             levels,
             overflow_cells: params.overflow_cells as u64,
             first_cell,
+            sub_cells,
         };
         let placements: Vec<Placement> = leaf_cells
             .par_chunks(1024)

@@ -151,43 +151,31 @@ impl Planner<'_> {
         let origin_cell = self.levels.node_cell(self.kd.key(top.start), dn);
         // Cell references the subtree's leaves would need `rel` levels down, and how many of
         // them would go to the overflow list instead.
-        let refs_at = |rel: usize, chunks: &[u32]| -> (u64, u64) {
-            let delta = self.levels.delta(dn, dn + rel);
-            let origin = per_axis(|a| origin_cell[a] << delta[a]);
-            chunks
-                .iter()
-                .map(|&l| {
-                    let c = covered_range(
-                        self.levels,
-                        self.leaf_cells[l as usize],
-                        dn + rel,
-                        origin,
-                        delta,
-                    )
-                    .map_or(0, |r| r.1);
-                    if c > self.params.overflow_cells as u64 {
-                        (0, 1)
-                    } else {
-                        (c, 0)
-                    }
-                })
-                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        let refs_at = |chunks: &[u32]| {
+            refs_by_depth(
+                self.levels,
+                chunks.iter().map(|&l| self.leaf_cells[l as usize]),
+                (dn, max_rel),
+                origin_cell,
+                self.params.overflow_cells as u64,
+            )
         };
         let best = match self.params.level_rule {
             LevelRule::Paper => {
                 let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
                 let all: Vec<u32> = subtree_leaves.collect();
+                let refs = refs_at(&all);
                 levels::paper_rule(&leaves_at, max_rel, |rel| {
-                    let (r, o) = refs_at(rel, &all);
+                    let (r, o) = refs[rel];
                     (r + o) as f64 <= budget
                 })
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
                 let stride = (subtree_leaves.len() / 1024).max(1);
-                let chunks = sample(stride);
+                let refs = refs_at(&sample(stride));
                 let counters = |rel: usize| {
-                    let (r, o) = refs_at(rel, &chunks);
+                    let (r, o) = refs[rel];
                     levels::DepthCounters {
                         nodes: nodes_at[rel],
                         leaf_nodes: leaf_nodes_at[rel],
@@ -259,6 +247,58 @@ impl Planner<'_> {
     }
 }
 
+/// For `rel` in `1..=max_rel` (the index), the cell references that boxes would need in a table
+/// `rel` levels below a kd node at depth `dn` with cell `origin_cell`, and how many boxes would
+/// go to its overflow list instead (covering more than `overflow_cells` cells): the counts of
+/// [`covered_range`], found one axis at a time, since one depth further down only the axis
+/// split there changes.
+pub(super) fn refs_by_depth(
+    levels: &Levels,
+    boxes: impl Iterator<Item = DeepBox>,
+    (dn, max_rel): (usize, usize),
+    origin_cell: [u32; 3],
+    overflow_cells: u64,
+) -> Vec<(u64, u64)> {
+    let full = levels.bits[MAX_DEPTH];
+    let mut out = vec![(0u64, 0u64); max_rel + 1];
+    // Cells of `b` along axis `a` at depth `d`, within the node's region there.
+    let cells_along = |b: &DeepBox, a: usize, d: usize| -> u64 {
+        let bits = levels.bits[d][a] as u32;
+        let (shift, last_cell) = (full[a] as u32 - bits, (1u64 << bits) - 1);
+        let delta = bits - levels.bits[dn][a] as u32;
+        let first = (origin_cell[a] as u64) << delta;
+        let lo = (b.0[a] >> shift).min(last_cell).max(first);
+        let hi = (b.1[a] >> shift)
+            .min(last_cell)
+            .min(first + (1u64 << delta) - 1);
+        if lo > hi {
+            0
+        } else {
+            hi - lo + 1
+        }
+    };
+    if max_rel == 0 {
+        return out;
+    }
+    for b in boxes {
+        let mut along = per_axis(|a| cells_along(&b, a, dn + 1));
+        for (rel, slot) in out.iter_mut().enumerate().skip(1) {
+            let d = dn + rel;
+            let a = levels.axis[d - 1] as usize;
+            if rel > 1 && a < 3 {
+                along[a] = cells_along(&b, a, d);
+            }
+            let count = along[0] * along[1] * along[2];
+            if count > overflow_cells {
+                slot.1 += 1;
+            } else {
+                slot.0 += count;
+            }
+        }
+    }
+    out
+}
+
 /// A box as the cells of its corners at the deepest level ([`Levels::deep_cell`]): the cells
 /// at every depth the planning and the fill ask for are shifts of them.
 pub(super) type DeepBox = ([u64; 3], [u64; 3]);
@@ -286,4 +326,72 @@ pub(super) fn covered_range(
         count *= (last - first + 1) as u64;
     }
     Some((range, count))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::Aabb;
+    use glam::Vec3;
+
+    /// The counts found one axis at a time are [`covered_range`]'s at every depth, for nodes
+    /// at any depth and boxes inside, across and outside their region, small and huge.
+    #[test]
+    fn references_by_depth_are_the_covered_ranges() {
+        let levels = Levels::new(&Aabb {
+            min: Vec3::new(-3.0, 0.0, 10.0),
+            max: Vec3::new(5.0, 0.5, 12.0),
+        });
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let full = levels.bits[MAX_DEPTH];
+        for _ in 0..200 {
+            let dn = (next() % 20) as usize;
+            let max_rel = ((next() % 24) as usize).min(MAX_DEPTH - dn);
+            let mut inside = [0u64; 3];
+            for a in 0..3 {
+                inside[a] = next() % (1u64 << full[a]);
+            }
+            let origin_cell = levels.cell_of_deep(inside, dn);
+            let boxes: Vec<DeepBox> = (0..50)
+                .map(|_| {
+                    let (mut lo, mut hi) = ([0u64; 3], [0u64; 3]);
+                    for a in 0..3 {
+                        let spread = 1u64 << (next() % (full[a] as u64 + 1));
+                        lo[a] = inside[a].saturating_sub(next() % spread);
+                        let spread = 1u64 << (next() % (full[a] as u64 + 1));
+                        hi[a] = (lo[a] + next() % spread).min((1u64 << full[a]) - 1);
+                    }
+                    (lo, hi)
+                })
+                .collect();
+            let overflow = next() % 64;
+            let got = refs_by_depth(
+                &levels,
+                boxes.iter().copied(),
+                (dn, max_rel),
+                origin_cell,
+                overflow,
+            );
+            for (rel, &got) in got.iter().enumerate().skip(1) {
+                let delta = levels.delta(dn, dn + rel);
+                let origin = per_axis(|a| origin_cell[a] << delta[a]);
+                let mut want = (0, 0);
+                for &b in &boxes {
+                    let c = covered_range(&levels, b, dn + rel, origin, delta).map_or(0, |r| r.1);
+                    if c > overflow {
+                        want.1 += 1;
+                    } else {
+                        want.0 += c;
+                    }
+                }
+                assert_eq!(got, want, "node depth {dn}, {rel} below");
+            }
+        }
+    }
 }
