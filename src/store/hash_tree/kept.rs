@@ -36,13 +36,6 @@ impl Kept {
         self.arrays.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// An empty array with room for at least `len` pairs: a kept one when one is large enough.
-    pub fn take(&self, len: usize) -> Vec<Pair> {
-        let mut v = self.take_kept(len);
-        v.clear();
-        v
-    }
-
     /// A kept array with room for `len` pairs, contents as they were, or a new empty one.
     fn take_kept(&self, len: usize) -> Vec<Pair> {
         if len >= SHORTEST {
@@ -112,18 +105,18 @@ mod tests {
         // The four largest are kept; a request takes the smallest that fits.
         let bytes = |ns: &[usize]| ns.iter().sum::<usize>() * std::mem::size_of::<Pair>();
         assert!(kept.bytes() >= bytes(&sizes[1..]) && kept.bytes() < bytes(&sizes));
-        let v = kept.take(SHORTEST * 4);
+        let v = kept.take_any(SHORTEST * 4);
         assert!(v.capacity() >= SHORTEST * 5 && v.capacity() < SHORTEST * 7);
-        assert!(v.is_empty());
+        assert_eq!(v.len(), SHORTEST * 4);
         assert!(
-            kept.take(SHORTEST * 10).capacity() >= SHORTEST * 10,
+            kept.take_any(SHORTEST * 10).capacity() >= SHORTEST * 10,
             "a new one"
         );
         let any = kept.take_any(SHORTEST + 3);
         assert_eq!(any.len(), SHORTEST + 3);
         kept.give(any);
-        let mut used = kept.take(SHORTEST * 5);
-        used.resize(SHORTEST * 5, (7, 7));
+        let mut used = kept.take_any(SHORTEST * 5);
+        used.fill((7, 7));
         kept.give(used);
         // Taken as it is: what was written stays, and only the growth is zero.
         let any = kept.take_any(SHORTEST * 5 + 1);
