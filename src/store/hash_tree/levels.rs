@@ -271,7 +271,7 @@ const TOLERANCE: f64 = 0.03;
 /// little. Depths are visited from the top; once the cost has stayed above twice the least
 /// for three depths in a row (memory only grows further down), the rest are not counted.
 pub fn cost_model(
-    counters: impl Fn(usize) -> DepthCounters,
+    mut counters: impl FnMut(usize) -> DepthCounters,
     photons: u64,
     max_rel: usize,
 ) -> usize {

@@ -9,6 +9,8 @@ use super::refs::Frame;
 use crate::geom::per_axis;
 use crate::store::{LevelRule, StoreParams};
 use rayon::prelude::*;
+use std::ops::RangeInclusive;
+use wide::u32x8;
 
 /// A kd node at a table's depth gets a next-level table only if its subtree has at least this
 /// many leaves; smaller ones are cheaper listed in their cell than probed a second time.
@@ -151,11 +153,11 @@ impl Planner<'_> {
         let origin_cell = self.levels.node_cell(self.kd.key(top.start), dn);
         // Cell references the subtree's leaves would need `rel` levels down, and how many of
         // them would go to the overflow list instead.
-        let refs_at = |chunks: &[u32]| {
+        let refs_at = |chunks: &[u32], rels: RangeInclusive<usize>| {
             refs_by_depth(
                 self.levels,
                 chunks.iter().map(|&l| self.leaf_cells[l as usize]),
-                (dn, max_rel),
+                (dn, rels),
                 origin_cell,
                 self.params.overflow_cells as u64,
             )
@@ -164,18 +166,24 @@ impl Planner<'_> {
             LevelRule::Paper => {
                 let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
                 let all: Vec<u32> = subtree_leaves.collect();
-                let refs = refs_at(&all);
+                let refs = refs_at(&all, 1..=max_rel);
                 levels::paper_rule(&leaves_at, max_rel, |rel| {
-                    let (r, o) = refs[rel];
+                    let (r, o) = refs[rel - 1];
                     (r + o) as f64 <= budget
                 })
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
                 let stride = (subtree_leaves.len() / 1024).max(1);
-                let refs = refs_at(&sample(stride));
+                // Counted a few depths at a time, as far as the model looks.
+                let chunks = sample(stride);
+                let mut refs = Vec::with_capacity(max_rel);
                 let counters = |rel: usize| {
-                    let (r, o) = refs[rel];
+                    if refs.len() < rel {
+                        let next = refs.len() + 1;
+                        refs.extend(refs_at(&chunks, next..=(next + 5).min(max_rel)));
+                    }
+                    let (r, o) = refs[rel - 1];
                     levels::DepthCounters {
                         nodes: nodes_at[rel],
                         leaf_nodes: leaf_nodes_at[rel],
@@ -247,53 +255,77 @@ impl Planner<'_> {
     }
 }
 
-/// For `rel` in `1..=max_rel` (the index), the cell references that boxes would need in a table
+/// For each `rel` in `rels` (in order), the cell references that boxes would need in a table
 /// `rel` levels below a kd node at depth `dn` with cell `origin_cell`, and how many boxes would
 /// go to its overflow list instead (covering more than `overflow_cells` cells): the counts of
 /// [`covered_range`], found one axis at a time, since one depth further down only the axis
-/// split there changes.
+/// split there changes. Eight boxes at a time (cells fit in 24 bits).
 pub(super) fn refs_by_depth(
     levels: &Levels,
     boxes: impl Iterator<Item = DeepBox>,
-    (dn, max_rel): (usize, usize),
+    (dn, rels): (usize, RangeInclusive<usize>),
     origin_cell: [u32; 3],
     overflow_cells: u64,
 ) -> Vec<(u64, u64)> {
     let full = levels.bits[MAX_DEPTH];
-    let mut out = vec![(0u64, 0u64); max_rel + 1];
-    // Cells of `b` along axis `a` at depth `d`, within the node's region there.
-    let cells_along = |b: &DeepBox, a: usize, d: usize| -> u64 {
-        let bits = levels.bits[d][a] as u32;
-        let (shift, last_cell) = (full[a] as u32 - bits, (1u64 << bits) - 1);
-        let delta = bits - levels.bits[dn][a] as u32;
-        let first = (origin_cell[a] as u64) << delta;
-        let lo = (b.0[a] >> shift).min(last_cell).max(first);
-        let hi = (b.1[a] >> shift)
-            .min(last_cell)
-            .min(first + (1u64 << delta) - 1);
-        if lo > hi {
-            0
-        } else {
-            hi - lo + 1
-        }
-    };
-    if max_rel == 0 {
+    let (first, last) = (*rels.start(), *rels.end());
+    let depths = (last + 1).saturating_sub(first);
+    let mut out = vec![(0u64, 0u64); depths];
+    if depths == 0 {
         return out;
     }
-    for b in boxes {
-        let mut along = per_axis(|a| cells_along(&b, a, dn + 1));
-        for (rel, slot) in out.iter_mut().enumerate().skip(1) {
-            let d = dn + rel;
+    // Per depth and axis: the shift from the deepest cells to the depth's, its last cell, and
+    // the node's region there (first and last cell).
+    let frame = |a: usize, d: usize| -> [u32; 4] {
+        let bits = levels.bits[d][a] as u32;
+        let delta = bits - levels.bits[dn][a] as u32;
+        let region = origin_cell[a] << delta;
+        [
+            full[a] as u32 - bits,
+            (1 << bits) - 1,
+            region,
+            region + (1 << delta) - 1,
+        ]
+    };
+    // A count is at most the table's cells, 2^rel with rel <= 30: it fits in 32 bits.
+    debug_assert!(last <= 30);
+    let ovf = u32x8::splat(overflow_cells.min(u32::MAX as u64) as u32);
+    let cells_along = |lo: u32x8, hi: u32x8, [shift, last_cell, region, region_end]: [u32; 4]| {
+        let lo = (lo >> shift)
+            .min(u32x8::splat(last_cell))
+            .max(u32x8::splat(region));
+        let hi = (hi >> shift)
+            .min(u32x8::splat(last_cell))
+            .min(u32x8::splat(region_end));
+        lo.cmp_gt(hi).blend(u32x8::ZERO, hi - lo + u32x8::ONE)
+    };
+    let frames: Vec<[[u32; 4]; 3]> = (first..=last)
+        .map(|rel| per_axis(|a| frame(a, dn + rel)))
+        .collect();
+    let mut boxes = boxes.peekable();
+    while boxes.peek().is_some() {
+        let (mut lo, mut hi) = ([[0u32; 8]; 3], [[0u32; 8]; 3]);
+        let mut used = [0u32; 8];
+        for (k, b) in boxes.by_ref().take(8).enumerate() {
+            for a in 0..3 {
+                lo[a][k] = b.0[a] as u32;
+                hi[a][k] = b.1[a] as u32;
+            }
+            used[k] = u32::MAX;
+        }
+        let (lo, hi, used) = (lo.map(u32x8::from), hi.map(u32x8::from), u32x8::from(used));
+        let mut along = per_axis(|a| cells_along(lo[a], hi[a], frames[0][a]));
+        for (i, slot) in out.iter_mut().enumerate() {
+            let d = dn + first + i;
             let a = levels.axis[d - 1] as usize;
-            if rel > 1 && a < 3 {
-                along[a] = cells_along(&b, a, d);
+            if i > 0 && a < 3 {
+                along[a] = cells_along(lo[a], hi[a], frames[i][a]);
             }
             let count = along[0] * along[1] * along[2];
-            if count > overflow_cells {
-                slot.1 += 1;
-            } else {
-                slot.0 += count;
-            }
+            let over = count.cmp_gt(ovf) & used;
+            let listed = count & !over & used;
+            slot.0 += listed.to_array().iter().map(|&c| c as u64).sum::<u64>();
+            slot.1 += over.to_array().iter().filter(|&&o| o != 0).count() as u64;
         }
     }
     out
@@ -370,15 +402,21 @@ mod tests {
                     (lo, hi)
                 })
                 .collect();
-            let overflow = next() % 64;
+            let overflow = match next() % 4 {
+                0 => u32::MAX as u64,
+                _ => next() % 64,
+            };
+            // All depths at once, or from a depth on.
+            let from = 1 + (next() as usize % max_rel.max(1));
             let got = refs_by_depth(
                 &levels,
                 boxes.iter().copied(),
-                (dn, max_rel),
+                (dn, from..=max_rel),
                 origin_cell,
                 overflow,
             );
-            for (rel, &got) in got.iter().enumerate().skip(1) {
+            assert_eq!(got.len(), (max_rel + 1).saturating_sub(from));
+            for (rel, &got) in (from..).zip(&got) {
                 let delta = levels.delta(dn, dn + rel);
                 let origin = per_axis(|a| origin_cell[a] << delta[a]);
                 let mut want = (0, 0);
