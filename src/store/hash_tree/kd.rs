@@ -88,16 +88,17 @@ impl<'a> Kd<'a> {
         let bit = 1u64 << (63 - depth);
         let mid = start + self.sorted[start..end].partition_point(|k| k.0 & bit == 0);
         let before = self.leaves.len();
-        if len >= self.parallel_split && mid > start && end > mid {
-            // Both halves as parallel tasks, appended in the order the serial recursion
-            // would have made them: the same tree for any thread count.
-            let sub = |s: usize, e: usize| {
-                let mut kd = self.empty();
-                kd.split(s, e, depth + 1);
-                kd
-            };
-            let (low, high) = rayon::join(|| sub(start, mid), || sub(mid, end));
-            self.nodes[id as usize].children = [self.append(low), self.append(high)];
+        // Both halves as parallel tasks when both are large (a lopsided split would copy the
+        // large half for little gain): the low half in place, the high one apart and then
+        // appended, in the order the serial recursion makes them (the same tree for any
+        // thread count).
+        if len >= self.parallel_split && (mid - start).min(end - mid) >= self.parallel_split / 4 {
+            let mut high = self.empty();
+            let (low_root, _) = rayon::join(
+                || self.split(start, mid, depth + 1),
+                || high.split(mid, end, depth + 1),
+            );
+            self.nodes[id as usize].children = [low_root, self.append(high)];
         } else {
             if mid > start {
                 let c = self.split(start, mid, depth + 1);
