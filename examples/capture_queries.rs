@@ -1,6 +1,8 @@
 //! Point or segment queries of a captured phase on one store kind, for profilers:
 //! `cargo run --release --example capture_queries -- CAPTURE KIND point|segment [REPS [BATCH]]`
 //! (BATCH > 0: the queries go to the store BATCH at a time, through its batch query).
+//! `LEAF`, `LEVELS` and `DEPTH` in the environment set the leaf size, the most table levels
+//! and the deepest table depth.
 use bpm::render::capture::PhaseCapture;
 use bpm::*;
 use glam::Vec3;
@@ -21,6 +23,12 @@ fn main() {
     let mut params = StoreParams::new(kind);
     if let Ok(l) = std::env::var("LEAF") {
         params.leaf_size = l.parse().unwrap();
+    }
+    if let Ok(l) = std::env::var("LEVELS") {
+        params.max_table_levels = l.parse().unwrap();
+    }
+    if let Ok(d) = std::env::var("DEPTH") {
+        params.max_table_depth = d.parse().unwrap();
     }
     let store = build_store(&cap.centers, &cap.radii, &params).unwrap();
     let (mut ids, mut hits, mut ends) = (Vec::new(), Vec::new(), Vec::new());
