@@ -458,7 +458,10 @@ impl Tables {
             let bits = levels.bits[plan.depth];
             tables.push(Table {
                 scale: bits.map(|b| (1u32 << b) as f32),
-                max_cell: bits.map(|b| (1u32 << b) - 1),
+                cell_lanes: (
+                    [0, 1, 2, 3].map(|a| bits.get(a).map_or(0.0, |&b| (1u32 << b) as f32)),
+                    [0, 1, 2, 3].map(|a| bits.get(a).map_or(0.0, |&b| ((1u32 << b) - 1) as f32)),
+                ),
                 origin: plan.origin,
                 span: plan.delta.map(|d| (1u32 << d) - 1),
                 shift_y: plan.delta[0] as u32,

@@ -49,15 +49,16 @@ use glam::Vec3;
 use levels::Levels;
 use refs::{unpack, Frame, RefBlock, NO_LEAF};
 use table::{Bucket, Value};
-use wide::u8x16;
+use wide::{f32x4, u8x16};
 
 /// One table of the tree, as queries read it.
 #[derive(Clone, Copy, Debug)]
 struct Table {
     /// `2^bits` per axis at this table's depth: cell = floor(u * scale).
     scale: [f32; 3],
-    /// Largest cell coordinate per axis at this depth.
-    max_cell: [u32; 3],
+    /// `scale` and the largest cell coordinate per axis at this depth (in f32), in four lanes
+    /// (the fourth unused), for a point's cell.
+    cell_lanes: ([f32; 4], [f32; 4]),
     /// Global coordinates of this table's local cell (0, 0, 0).
     origin: [u32; 3],
     /// Cells per axis of this table (`2^delta`), minus one.
@@ -251,7 +252,14 @@ impl HashTree {
 
     #[inline(always)]
     fn cell_of(&self, tab: &Table, u: Vec3) -> [u32; 3] {
-        per_axis(|a| ((u[a] * tab.scale[a]).max(0.0) as u32).min(tab.max_cell[a]))
+        // `u` lies in the store's bounds (the caller tested them), so it is finite: clamped in
+        // f32 (cell numbers below 2^24 are exact) and truncated, four lanes at once, it is
+        // `floor(u * scale)` within the table, as the per-axis float-to-int casts gave it.
+        let (scale, last) = tab.cell_lanes;
+        let g = f32x4::from([u.x, u.y, u.z, 0.0]) * f32x4::from(scale);
+        let c = g.fast_max(f32x4::ZERO).fast_min(f32x4::from(last));
+        let c = c.fast_trunc_int().to_array();
+        [c[0] as u32, c[1] as u32, c[2] as u32]
     }
 
     #[inline(always)]

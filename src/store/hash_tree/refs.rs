@@ -8,9 +8,8 @@
 //! 8 bits per axis in the cell's frame, rounded outwards: 10 bytes a reference instead of 28
 //! for f32 bounds, and sixteen are tested with one 16-lane byte comparison per bound.
 
-use crate::geom::per_axis;
 use glam::Vec3;
-use wide::u8x16;
+use wide::{f32x4, u8x16};
 
 pub const NO_LEAF: u32 = u32::MAX;
 /// Longest leaf a reference can describe; longer kd leaves are cut into chunks.
@@ -53,11 +52,19 @@ impl Frame {
     /// `q(a) <= q(b)`; a point inside the frame is never clamped.
     #[inline(always)]
     pub fn quantise(&self, u: Vec3) -> [u8; 3] {
-        per_axis(|a| {
-            (((u[a] * self.scale[a] - self.origin[a]) * self.inv_cells[a]) * STEPS)
-                .floor()
-                .clamp(0.0, STEPS - 1.0) as u8
-        })
+        // The same operations per axis, four lanes at once (the fourth unused); `u` is finite
+        // (points and bounds inside the store's box), so the fast clamp and truncation are exact.
+        let lanes = |v: [f32; 3]| f32x4::from([v[0], v[1], v[2], 0.0]);
+        let x = (lanes(u.to_array()) * lanes(self.scale) - lanes(self.origin))
+            * lanes(self.inv_cells)
+            * f32x4::splat(STEPS);
+        let q = x
+            .floor()
+            .fast_max(f32x4::ZERO)
+            .fast_min(f32x4::splat(STEPS - 1.0))
+            .fast_trunc_int()
+            .to_array();
+        [q[0] as u8, q[1] as u8, q[2] as u8]
     }
 }
 
