@@ -2,9 +2,10 @@
 //!
 //! The build sorts two lists of about a million pairs: photons by split path, and cell
 //! entries by (table, cell). A comparison sort moves every pair about log2(n) times. Here the
-//! leading digit is counted and scattered in parallel, then every bucket is split further by
-//! its next digits until its pairs share their key; each pass moves a pair twice, and a
-//! million uniform keys need two or three passes. Digits come from the bits below the keys'
+//! leading digit is counted and scattered in parallel into per-thread buffers, and the next
+//! digit scatters every bucket from those straight back into place; deeper digits (in small
+//! buckets, in cache) go through a buffer and back. A million uniform keys need two or three
+//! passes. Digits come from the bits below the keys'
 //! common prefix, so clustered keys spread too.
 //!
 //! The sort is stable, so pairs made in payload order (photon index, leaf index) come out as a
@@ -58,7 +59,7 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) {
         .map(|c| {
             let mut out = SCRATCH.take_any(c.len());
             let mut ends = vec![0u32; buckets];
-            scatter(c, &mut out, shift, &mut ends);
+            scatter(std::iter::once(c), &mut out, shift, &mut ends);
             (out, ends)
         })
         .collect();
@@ -133,22 +134,45 @@ fn digit(key: u64, shift: u32, mask: usize) -> usize {
     (key >> shift) as usize & mask
 }
 
-/// Counting sort of `from` into `to` by the digit at `shift` (stable), one bucket per entry
-/// of `ends` (a power of two, all zero); leaves there where each bucket ends.
-fn scatter(from: &[Pair], to: &mut [Pair], shift: u32, ends: &mut [u32]) {
+/// Counting sort of the pairs of `pieces`, in turn, into `to` by the digit at `shift`
+/// (stable), one bucket per entry of `ends` (a power of two, all zero); leaves there where
+/// each bucket ends.
+fn scatter<'a>(
+    pieces: impl Iterator<Item = &'a [Pair]> + Clone,
+    to: &mut [Pair],
+    shift: u32,
+    ends: &mut [u32],
+) {
     let mask = ends.len() - 1;
-    for p in from {
-        ends[digit(p.0, shift, mask)] += 1;
+    // Piece by piece (a flattened iterator costs a third more instructions here).
+    for piece in pieces.clone() {
+        for p in piece {
+            ends[digit(p.0, shift, mask)] += 1;
+        }
     }
     // Exclusive prefix sums: each bucket's first slot, advanced past it by the scatter.
     let mut sum = 0;
     for e in ends.iter_mut() {
         (*e, sum) = (sum, sum + *e);
     }
-    for p in from {
-        let d = digit(p.0, shift, mask);
-        to[ends[d] as usize] = *p;
-        ends[d] += 1;
+    for piece in pieces {
+        for p in piece {
+            let d = digit(p.0, shift, mask);
+            to[ends[d] as usize] = *p;
+            ends[d] += 1;
+        }
+    }
+}
+
+/// Refines every bucket of `a` (ending at `ends`, in order) of more than `small` pairs.
+fn refine_buckets(a: &mut [Pair], ends: &[u32], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
+    let mut s = 0;
+    for &e in ends {
+        let e = e as usize;
+        if e - s > small {
+            refine(&mut a[s..e], tmp, shift, small);
+        }
+        s = e;
     }
 }
 
@@ -174,31 +198,8 @@ fn refine_from<'a>(
     let bits = shift.min(MAX_BITS).min(n.ilog2().saturating_sub(1).max(1));
     let sh = shift - bits;
     let mut ends = vec![0u32; 1 << bits];
-    let mask = ends.len() - 1;
-    for piece in pieces.clone() {
-        for p in piece {
-            ends[digit(p.0, sh, mask)] += 1;
-        }
-    }
-    let mut sum = 0;
-    for e in ends.iter_mut() {
-        (*e, sum) = (sum, sum + *e);
-    }
-    for piece in pieces {
-        for p in piece {
-            let d = digit(p.0, sh, mask);
-            to[ends[d] as usize] = *p;
-            ends[d] += 1;
-        }
-    }
-    let mut s = 0;
-    for &e in ends.iter() {
-        let e = e as usize;
-        if e - s > small {
-            refine(&mut to[s..e], tmp, sh, small);
-        }
-        s = e;
-    }
+    scatter(pieces, to, sh, &mut ends);
+    refine_buckets(to, &ends, tmp, sh, small);
 }
 
 /// Orders a bucket whose pairs share the key bits above `shift` (all pairs with those bits),
@@ -224,16 +225,9 @@ fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
         &mut wide[..]
     };
     tmp.resize(tmp.len().max(a.len()), (0, 0));
-    scatter(a, &mut tmp[..a.len()], sh, ends);
+    scatter(std::iter::once(&a[..]), &mut tmp[..a.len()], sh, ends);
     a.copy_from_slice(&tmp[..a.len()]);
-    let mut s = 0;
-    for &e in ends.iter() {
-        let e = e as usize;
-        if e - s > small {
-            refine(&mut a[s..e], tmp, sh, small);
-        }
-        s = e;
-    }
+    refine_buckets(a, ends, tmp, sh, small);
 }
 
 #[cfg(test)]
