@@ -393,13 +393,8 @@ mod tests {
     /// Segments against a box, from inside, outside, along its faces and far away, with
     /// directions of every sign and size.
     fn segments(count: usize) -> Vec<SegmentF64> {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_rng::xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || (rng() >> 11) as f64 / (1u64 << 53) as f64;
         let mut out = Vec::new();
         for k in 0..count {
             let pick = |v: f64, k: usize| match k % 4 {

@@ -16,6 +16,8 @@ pub mod ffi;
 pub mod geom;
 pub mod render;
 pub mod store;
+#[cfg(test)]
+mod test_rng;
 
 pub use geom::{Segment, SegmentHit};
 pub use store::{build_store, BuildError, PhotonStore, StoreKind, StoreParams, StoreStats};

@@ -8,7 +8,7 @@
 use super::{
     digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
-use crate::geom::{Aabb, LocalSegment, Segment, SegmentHit};
+use crate::geom::{Aabb, Segment, SegmentHit};
 use glam::Vec3;
 
 #[derive(Clone, Copy, Debug)]
@@ -206,15 +206,11 @@ impl PhotonStore for KdTree {
     }
 
     fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>) {
-        if self.nodes.is_empty() || !seg.is_valid() {
+        if self.nodes.is_empty() {
             return;
         }
-        let s = seg.to_f64();
         let root = self.nodes[0].bounds();
-        if self.guard.exceeded(&s) {
-            return self.photons.collect_segment_all(&s, out);
-        }
-        let Some(local) = LocalSegment::clip(&s, &root) else {
+        let Some((s, local)) = self.guard.open_segment(seg, &root, &self.photons, out) else {
             return;
         };
         self.walk(

@@ -410,6 +410,29 @@ impl SegmentGuard {
         }
     }
 
+    /// The opening of a tree store's segment query: the segment in f64 and in the local frame
+    /// of `bounds`, or `None` when there is nothing left to walk (an invalid segment; one this
+    /// guard exceeds, whose photons are collected here from all of `photons`; one that misses
+    /// `bounds`).
+    #[inline(always)]
+    pub fn open_segment(
+        &self,
+        seg: &Segment,
+        bounds: &Aabb,
+        photons: &PhotonBlocks,
+        out: &mut Vec<SegmentHit>,
+    ) -> Option<(crate::geom::SegmentF64, crate::geom::LocalSegment)> {
+        if !seg.is_valid() {
+            return None;
+        }
+        let s = seg.to_f64();
+        if self.exceeded(&s) {
+            photons.collect_segment_all(&s, out);
+            return None;
+        }
+        crate::geom::LocalSegment::clip(&s, bounds).map(|local| (s, local))
+    }
+
     #[inline(always)]
     pub fn exceeded(&self, s: &crate::geom::SegmentF64) -> bool {
         let reach = s.rounding_reach(self.magnitude);

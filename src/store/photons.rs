@@ -506,13 +506,8 @@ mod tests {
 
     #[test]
     fn runs_are_placed_whole_without_overlap_and_with_little_room_left() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move |n: u32| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state % n as u64) as u32 + 1
-        };
+        let mut rng = crate::test_rng::xorshift(0x2545_f491_4f6c_dd1d);
+        let mut next = move |n: u32| (rng() % n as u64) as u32 + 1;
         // Mostly short runs of any length, some longer than a block.
         let mut runs = Vec::new();
         let mut start = 0;

@@ -71,7 +71,7 @@ fn fill_blocks(
 const KEY_BLOCK: usize = 1 << 14;
 
 /// Largest table whose next-level cells are marked in a bit set for the fill (128 KB).
-const BITSET_CELLS: usize = 1 << 20;
+const BITSET_CELLS: u64 = 1 << 20;
 
 /// Where one leaf goes: cell entries `(rank, leaf)` (see [`Filler::first_cell`]) and overflow
 /// entries `(table, leaf)`.
@@ -114,15 +114,13 @@ impl Filler<'_> {
             for y in range[1].0..=range[1].1 {
                 for x in range[0].0..=range[0].1 {
                     let key = plan.key([x, y, z]);
+                    // Only a cell whose bit is set (or any, without a bit set) is searched for.
                     let bits = &self.sub_cells[t as usize];
-                    let sub = match bits.is_empty() {
-                        false if bits[key as usize / 64] >> (key % 64) & 1 == 0 => None,
-                        false => Some(plan.subs.partition_point(|s| s.0 < key)),
-                        true => plan.subs.binary_search_by_key(&key, |s| s.0).ok(),
-                    };
-                    match sub {
-                        Some(i) => self.place(plan.subs[i].1, b, leaf, out),
-                        None => out
+                    let maybe_sub =
+                        bits.is_empty() || bits[key as usize / 64] >> (key % 64) & 1 == 1;
+                    match maybe_sub.then(|| plan.subs.binary_search_by_key(&key, |s| s.0)) {
+                        Some(Ok(i)) => self.place(plan.subs[i].1, b, leaf, out),
+                        _ => out
                             .cells
                             .push((self.first_cell[t as usize] + key as u64, leaf)),
                     }
@@ -306,15 +304,14 @@ impl Tables {
         let mut cells_before = 0u64;
         for p in &plans {
             first_cell.push(cells_before);
-            cells_before += 1u64 << p.delta.iter().map(|&d| d as u32).sum::<u32>();
+            cells_before += p.cells();
         }
         let sub_cells = plans
             .iter()
             .map(|p| {
                 let mut bits = Vec::new();
-                let cells = 1usize << p.delta.iter().map(|&d| d as u32).sum::<u32>();
-                if !p.subs.is_empty() && cells <= BITSET_CELLS {
-                    bits.resize(cells.div_ceil(64), 0u64);
+                if !p.subs.is_empty() && p.cells() <= BITSET_CELLS {
+                    bits.resize(p.cells().div_ceil(64) as usize, 0u64);
                     for &(key, _) in &p.subs {
                         bits[key as usize / 64] |= 1 << (key % 64);
                     }
@@ -458,10 +455,7 @@ impl Tables {
             let bits = levels.bits[plan.depth];
             tables.push(Table {
                 scale: bits.map(|b| (1u32 << b) as f32),
-                cell_lanes: (
-                    [0, 1, 2, 3].map(|a| bits.get(a).map_or(0.0, |&b| (1u32 << b) as f32)),
-                    [0, 1, 2, 3].map(|a| bits.get(a).map_or(0.0, |&b| ((1u32 << b) - 1) as f32)),
-                ),
+                last_cell: bits.map(|b| ((1u32 << b) - 1) as f32),
                 origin: plan.origin,
                 span: plan.delta.map(|d| (1u32 << d) - 1),
                 shift_y: plan.delta[0] as u32,

@@ -588,13 +588,8 @@ mod tests {
 
     #[test]
     fn quantised_bounds_contain_the_children() {
-        let mut state = 0x1234_5678_9abc_def0u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::test_rng::xorshift(0x1234_5678_9abc_def0);
+        let mut next = || (rng() >> 40) as f32 / (1u64 << 24) as f32;
         for (scale, far) in [1e-6f32, 1.0, 3e4, 1e12]
             .into_iter()
             .flat_map(|s| [(s, 0.0), (s, 1.0)])

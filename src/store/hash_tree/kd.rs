@@ -197,12 +197,10 @@ mod tests {
     /// Split in parallel, the kd-tree is node for node the serial recursion's.
     #[test]
     fn the_parallel_split_builds_the_serial_tree() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut rng = crate::test_rng::xorshift(0x2545_f491_4f6c_dd1d);
         let mut keys: Vec<u64> = (0..300_000)
             .map(|i| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
+                let state = rng();
                 // Clusters, duplicates and a spread: uneven halves at every depth.
                 match i % 5 {
                     0 => state & !0xffff_ffff,

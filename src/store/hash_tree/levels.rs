@@ -271,7 +271,7 @@ const TOLERANCE: f64 = 0.03;
 /// little. Depths are visited from the top; once the cost has stayed above twice the least
 /// for three depths in a row (memory only grows further down), the rest are not counted.
 pub fn cost_model(
-    mut counters: impl FnMut(usize) -> DepthCounters,
+    counters: impl Fn(usize) -> DepthCounters,
     photons: u64,
     max_rel: usize,
 ) -> usize {
@@ -309,11 +309,9 @@ mod tests {
             min: Vec3::new(-5.0, 0.0, 1.0),
             max: Vec3::new(300.0, 0.01, 2.0),
         });
-        let mut state = 0x853c_49e6_748f_ea9bu64;
+        let mut rng = crate::test_rng::xorshift(0x853c_49e6_748f_ea9b);
         let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
+            let state = rng();
             // Inside [0, 1], with the ends and a little beyond them now and then.
             match state % 50 {
                 0 => 0.0,
@@ -353,13 +351,8 @@ mod tests {
                 max: Vec3::new(1e5, -99_999.0, 1e5),
             },
         ];
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::test_rng::xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut next = || (rng() >> 40) as f32 / (1u64 << 24) as f32;
         for b in &boxes {
             let lv = Levels::new(b);
             let e = b.extent();

@@ -29,7 +29,7 @@
 //! use a second index over the same leaf chunks, the kd-tree collapsed into eight-wide nodes
 //! ([`bvh`]), which tests eight child bounds per step and prunes whole subtrees; it wins even on
 //! segments shorter than a cell. A segment is clipped to the bounds and pruned in a local f32
-//! frame ([`LocalSegment`]) before the exact f64 predicate decides.
+//! frame ([`crate::geom::LocalSegment`]) before the exact f64 predicate decides.
 
 mod build;
 mod bvh;
@@ -44,10 +44,10 @@ mod table;
 use super::{
     digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
-use crate::geom::{per_axis, Aabb, LocalSegment, Segment, SegmentHit};
+use crate::geom::{per_axis, Aabb, Segment, SegmentHit};
 use glam::Vec3;
 use levels::Levels;
-use refs::{unpack, Frame, RefBlock, NO_LEAF};
+use refs::{lanes, unpack, Frame, RefBlock, NO_LEAF};
 use table::{Bucket, Value};
 use wide::{f32x4, u8x16};
 
@@ -56,9 +56,8 @@ use wide::{f32x4, u8x16};
 struct Table {
     /// `2^bits` per axis at this table's depth: cell = floor(u * scale).
     scale: [f32; 3],
-    /// `scale` and the largest cell coordinate per axis at this depth (in f32), in four lanes
-    /// (the fourth unused), for a point's cell.
-    cell_lanes: ([f32; 4], [f32; 4]),
+    /// Largest cell coordinate per axis at this depth (in f32: below 2^24, so exact).
+    last_cell: [f32; 3],
     /// Global coordinates of this table's local cell (0, 0, 0).
     origin: [u32; 3],
     /// Cells per axis of this table (`2^delta`), minus one.
@@ -255,9 +254,8 @@ impl HashTree {
         // `u` lies in the store's bounds (the caller tested them), so it is finite: clamped in
         // f32 (cell numbers below 2^24 are exact) and truncated, four lanes at once, it is
         // `floor(u * scale)` within the table, as the per-axis float-to-int casts gave it.
-        let (scale, last) = tab.cell_lanes;
-        let g = f32x4::from([u.x, u.y, u.z, 0.0]) * f32x4::from(scale);
-        let c = g.fast_max(f32x4::ZERO).fast_min(f32x4::from(last));
+        let g = lanes(u.to_array()) * lanes(tab.scale);
+        let c = g.fast_max(f32x4::ZERO).fast_min(lanes(tab.last_cell));
         let c = c.fast_trunc_int().to_array();
         [c[0] as u32, c[1] as u32, c[2] as u32]
     }
@@ -337,14 +335,13 @@ impl PhotonStore for HashTree {
     }
 
     fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>) {
-        if self.tables.is_empty() || !seg.is_valid() {
+        if self.tables.is_empty() {
             return;
         }
-        let s = seg.to_f64();
-        if self.guard.exceeded(&s) {
-            return self.photons.collect_segment_all(&s, out);
-        }
-        let Some(local) = LocalSegment::clip(&s, &self.bounds) else {
+        let Some((s, local)) = self
+            .guard
+            .open_segment(seg, &self.bounds, &self.photons, out)
+        else {
             return;
         };
         bvh::query(&self.wide, self.levels.min, &self.photons, &s, &local, out);

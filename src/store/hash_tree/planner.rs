@@ -9,7 +9,6 @@ use super::refs::Frame;
 use crate::geom::per_axis;
 use crate::store::{LevelRule, StoreParams};
 use rayon::prelude::*;
-use std::ops::RangeInclusive;
 use wide::u32x8;
 
 /// A kd node at a table's depth gets a next-level table only if its subtree has at least this
@@ -98,6 +97,11 @@ impl Plan {
         }
     }
 
+    /// Cells of the table (`2^delta` per axis).
+    pub(super) fn cells(&self) -> u64 {
+        1 << self.delta.iter().map(|&d| d as u32).sum::<u32>()
+    }
+
     pub(super) fn key(&self, cell: [u32; 3]) -> u32 {
         let l = per_axis(|a| cell[a] - self.origin[a]);
         l[0] | l[1] << self.delta[0] | l[2] << (self.delta[0] + self.delta[1])
@@ -153,11 +157,11 @@ impl Planner<'_> {
         let origin_cell = self.levels.node_cell(self.kd.key(top.start), dn);
         // Cell references the subtree's leaves would need `rel` levels down, and how many of
         // them would go to the overflow list instead.
-        let refs_at = |chunks: &[u32], rels: RangeInclusive<usize>| {
+        let refs_at = |chunks: &[u32]| {
             refs_by_depth(
                 self.levels,
                 chunks.iter().map(|&l| self.leaf_cells[l as usize]),
-                (dn, rels),
+                (dn, max_rel),
                 origin_cell,
                 self.params.overflow_cells as u64,
             )
@@ -166,7 +170,7 @@ impl Planner<'_> {
             LevelRule::Paper => {
                 let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
                 let all: Vec<u32> = subtree_leaves.collect();
-                let refs = refs_at(&all, 1..=max_rel);
+                let refs = refs_at(&all);
                 levels::paper_rule(&leaves_at, max_rel, |rel| {
                     let (r, o) = refs[rel - 1];
                     (r + o) as f64 <= budget
@@ -175,14 +179,8 @@ impl Planner<'_> {
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
                 let stride = (subtree_leaves.len() / 1024).max(1);
-                // Counted a few depths at a time, as far as the model looks.
-                let chunks = sample(stride);
-                let mut refs = Vec::with_capacity(max_rel);
+                let refs = refs_at(&sample(stride));
                 let counters = |rel: usize| {
-                    if refs.len() < rel {
-                        let next = refs.len() + 1;
-                        refs.extend(refs_at(&chunks, next..=(next + 5).min(max_rel)));
-                    }
                     let (r, o) = refs[rel - 1];
                     levels::DepthCounters {
                         nodes: nodes_at[rel],
@@ -255,7 +253,7 @@ impl Planner<'_> {
     }
 }
 
-/// For each `rel` in `rels` (in order), the cell references that boxes would need in a table
+/// For each `rel` in `1..=max_rel` (at index `rel - 1`), the cell references that boxes would need in a table
 /// `rel` levels below a kd node at depth `dn` with cell `origin_cell`, and how many boxes would
 /// go to its overflow list instead (covering more than `overflow_cells` cells): the counts of
 /// [`covered_range`], found one axis at a time, since one depth further down only the axis
@@ -263,15 +261,13 @@ impl Planner<'_> {
 pub(super) fn refs_by_depth(
     levels: &Levels,
     boxes: impl Iterator<Item = DeepBox>,
-    (dn, rels): (usize, RangeInclusive<usize>),
+    (dn, max_rel): (usize, usize),
     origin_cell: [u32; 3],
     overflow_cells: u64,
 ) -> Vec<(u64, u64)> {
     let full = levels.bits[MAX_DEPTH];
-    let (first, last) = (*rels.start(), *rels.end());
-    let depths = (last + 1).saturating_sub(first);
-    let mut out = vec![(0u64, 0u64); depths];
-    if depths == 0 {
+    let mut out = vec![(0u64, 0u64); max_rel];
+    if max_rel == 0 {
         return out;
     }
     // Per depth and axis: the shift from the deepest cells to the depth's, its last cell, and
@@ -288,7 +284,7 @@ pub(super) fn refs_by_depth(
         ]
     };
     // A count is at most the table's cells, 2^rel with rel <= 30: it fits in 32 bits.
-    debug_assert!(last <= 30);
+    debug_assert!(max_rel <= 30);
     let ovf = u32x8::splat(overflow_cells.min(u32::MAX as u64) as u32);
     let cells_along = |lo: u32x8, hi: u32x8, [shift, last_cell, region, region_end]: [u32; 4]| {
         let lo = (lo >> shift)
@@ -299,7 +295,7 @@ pub(super) fn refs_by_depth(
             .min(u32x8::splat(region_end));
         lo.cmp_gt(hi).blend(u32x8::ZERO, hi - lo + u32x8::ONE)
     };
-    let frames: Vec<[[u32; 4]; 3]> = (first..=last)
+    let frames: Vec<[[u32; 4]; 3]> = (1..=max_rel)
         .map(|rel| per_axis(|a| frame(a, dn + rel)))
         .collect();
     let mut boxes = boxes.peekable();
@@ -316,7 +312,7 @@ pub(super) fn refs_by_depth(
         let (lo, hi, used) = (lo.map(u32x8::from), hi.map(u32x8::from), u32x8::from(used));
         let mut along = per_axis(|a| cells_along(lo[a], hi[a], frames[0][a]));
         for (i, slot) in out.iter_mut().enumerate() {
-            let d = dn + first + i;
+            let d = dn + 1 + i;
             let a = levels.axis[d - 1] as usize;
             if i > 0 && a < 3 {
                 along[a] = cells_along(lo[a], hi[a], frames[i][a]);
@@ -374,13 +370,7 @@ mod tests {
             min: Vec3::new(-3.0, 0.0, 10.0),
             max: Vec3::new(5.0, 0.5, 12.0),
         });
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = crate::test_rng::xorshift(0x9e37_79b9_7f4a_7c15);
         let full = levels.bits[MAX_DEPTH];
         for _ in 0..200 {
             let dn = (next() % 20) as usize;
@@ -406,17 +396,15 @@ mod tests {
                 0 => u32::MAX as u64,
                 _ => next() % 64,
             };
-            // All depths at once, or from a depth on.
-            let from = 1 + (next() as usize % max_rel.max(1));
             let got = refs_by_depth(
                 &levels,
                 boxes.iter().copied(),
-                (dn, from..=max_rel),
+                (dn, max_rel),
                 origin_cell,
                 overflow,
             );
-            assert_eq!(got.len(), (max_rel + 1).saturating_sub(from));
-            for (rel, &got) in (from..).zip(&got) {
+            assert_eq!(got.len(), max_rel);
+            for (rel, &got) in (1..).zip(&got) {
                 let delta = levels.delta(dn, dn + rel);
                 let origin = per_axis(|a| origin_cell[a] << delta[a]);
                 let mut want = (0, 0);

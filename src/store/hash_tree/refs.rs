@@ -33,6 +33,12 @@ pub const REFS: usize = 16;
 /// Quantisation steps per frame side (8 bits).
 pub const STEPS: f32 = 256.0;
 
+/// Three values in four lanes (the fourth zero).
+#[inline(always)]
+pub fn lanes(v: [f32; 3]) -> f32x4 {
+    f32x4::from([v[0], v[1], v[2], 0.0])
+}
+
 /// The box a block's bounds are quantised in: whole cells of one table, in the normalised
 /// coordinates of [`super::levels::Levels`]. A cell list uses its own cell; an overflow list the
 /// whole table.
@@ -54,7 +60,6 @@ impl Frame {
     pub fn quantise(&self, u: Vec3) -> [u8; 3] {
         // The same operations per axis, four lanes at once (the fourth unused); `u` is finite
         // (points and bounds inside the store's box), so the fast clamp and truncation are exact.
-        let lanes = |v: [f32; 3]| f32x4::from([v[0], v[1], v[2], 0.0]);
         let x = (lanes(u.to_array()) * lanes(self.scale) - lanes(self.origin))
             * lanes(self.inv_cells)
             * f32x4::splat(STEPS);

@@ -234,15 +234,7 @@ fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
 mod tests {
     use super::*;
 
-    fn keys(seed: u64) -> impl FnMut() -> u64 {
-        let mut state = seed;
-        move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        }
-    }
+    use crate::test_rng::xorshift as keys;
 
     /// The result is a stable sort by key.
     fn check_sorted(v: Vec<Pair>) {

@@ -1,0 +1,13 @@
+//! The xorshift64 stream the unit tests draw their inputs from: reproducible, and the same
+//! numbers for a seed wherever a test takes them.
+
+/// The values after `seed`, one per call (a nonzero seed never yields zero).
+pub fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    }
+}
