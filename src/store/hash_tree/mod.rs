@@ -175,6 +175,7 @@ impl HashTree {
         for group in points.chunks(GROUP) {
             let mut state = [Staged::Done; GROUP];
             let mut u = [Vec3::ZERO; GROUP];
+            let mut root_cell = [[0u32; 3]; GROUP];
             // 1. Root buckets.
             for (k, &p) in group.iter().enumerate() {
                 if self.tables.is_empty() || !self.bounds.contains(p) {
@@ -182,10 +183,8 @@ impl HashTree {
                 }
                 u[k] = self.levels.normalise(p);
                 let tab = &self.tables[0];
-                let b = table::home(
-                    self.local_key(tab, self.cell_of(tab, u[k])),
-                    tab.bucket_count - 1,
-                );
+                root_cell[k] = self.cell_of(tab, u[k]);
+                let b = table::home(self.local_key(tab, root_cell[k]), tab.bucket_count - 1);
                 crate::store::prefetch_line(&self.buckets[(tab.bucket_start + b) as usize]);
                 state[k] = Staged::Walk;
             }
@@ -200,7 +199,12 @@ impl HashTree {
                     if tab.overflow.0 != tab.overflow.1 {
                         break Staged::Plain;
                     }
-                    let cell = self.cell_of(tab, u[k]);
+                    // The root's cell is the one stage 1 found.
+                    let cell = if t == 0 {
+                        root_cell[k]
+                    } else {
+                        self.cell_of(tab, u[k])
+                    };
                     match self.lookup(tab, self.local_key(tab, cell)) {
                         None => break Staged::Done,
                         Some(Value::Blocks(first, end)) => {
