@@ -72,11 +72,12 @@ fn main() {
         best = best.min(t.elapsed().as_secs_f64());
     }
     println!(
-        "{} {}: {} queries, {} found, {:.0} q/s (best of {reps}, batch {batch})",
+        "{} {}: {} queries, {} found, {:.0} q/s (best of {reps}, batch {batch}), {:.1} bytes a photon",
         kind.name(),
         if segments { "segment" } else { "point" },
         n,
         found,
-        n as f64 / best
+        n as f64 / best,
+        store.stats().bytes as f64 / cap.centers.len().max(1) as f64
     );
 }

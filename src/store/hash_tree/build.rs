@@ -147,7 +147,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         buckets: Vec::new(),
         long_lists: Vec::new(),
         blocks: Vec::new(),
-        wide: Vec::new(),
+        wide: bvh::WideTree::default(),
         guard: crate::store::SegmentGuard::new(&input.bounds),
         leaves: 0,
         photons: PhotonBlocks::default(),
@@ -239,7 +239,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
 /// 3b. The segment index: the kd nodes' sphere bounds (children come after their parent), and
 /// the kd-tree collapsed into eight-wide nodes over the chunks (`leaves`: their bounds,
 /// `packed`: their photon references).
-fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> Vec<bvh::WideNode> {
+fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> bvh::WideTree {
     let mut node_bounds = vec![Aabb::EMPTY; kd.nodes.len()];
     subtree_bounds(&kd.nodes, 0, leaves, &mut node_bounds);
     let children = |i: u32| {

@@ -11,8 +11,12 @@
 //! leaf slot (no mailbox). Runs of chunks too small to fill a node on their own share leaf-only
 //! nodes (first fit), so nodes hold 6.2-6.4 children on average.
 //!
-//! Bounds are quantised to 8 bits per axis in the node's own box, rounded outwards, so a node is
-//! 128 bytes (two cache lines) instead of 224.
+//! Two kinds of node. The bottom level, nodes whose children are all chunks (about 70% of
+//! the nodes), has its bounds quantised to 8 bits per axis in the node's own box, rounded
+//! outwards: 128 bytes (two cache lines) instead of 256. The nodes above it are fewer, but
+//! they are most of a walk's tests (66-84% on the captures), so they keep f32 bounds, whose
+//! slab test is two vector operations per plane instead of a conversion, a multiply and an add
+//! on scalars worked out per node.
 
 use super::refs::unpack;
 use crate::geom::{per_axis, Aabb, LocalSegment, SegmentF64, SegmentHit};
@@ -94,16 +98,6 @@ impl WideNode {
         node
     }
 
-    /// The node with its node children's indices moved by `offset`.
-    fn moved_by(mut self, offset: u32) -> WideNode {
-        for k in 0..self.count as usize {
-            if self.leaf_mask & (1 << k) == 0 {
-                self.child[k] += offset;
-            }
-        }
-        self
-    }
-
     /// Words that identify the node: its children and their quantised bounds (for digests).
     pub fn words(&self) -> impl Iterator<Item = u64> + '_ {
         let bounds = self.q.iter().flatten().map(|q| u64::from_le_bytes(*q));
@@ -122,6 +116,104 @@ impl WideNode {
             [0, 1, 2].map(|a| f(self.q[LOW][a][k], a)),
             [0, 1, 2].map(|a| f(self.q[HIGH][a][k], a)),
         ]
+    }
+}
+
+/// Eight children above the bottom level: f32 bounds (relative to the store's corner, as all
+/// bounds here), and a node index (upper or bottom) or a packed chunk reference each.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct UpperNode {
+    /// `b[LOW][axis]` and `b[HIGH][axis]`, a lane per child; unused lanes hold an empty box
+    /// (low above high), which no segment meets.
+    b: [[[f32; WIDTH]; 3]; 2],
+    child: [u32; WIDTH],
+    /// Bit `k` set: child `k` is a chunk.
+    leaf_mask: u32,
+    /// Bit `k` set: child `k` is a bottom node.
+    bottom_mask: u32,
+}
+
+/// What a child of an upper node is.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Chunk,
+    Upper,
+    Bottom,
+}
+
+impl UpperNode {
+    const EMPTY: UpperNode = UpperNode {
+        b: [[[f32::MAX; WIDTH]; 3], [[f32::MIN; WIDTH]; 3]],
+        child: [NO_CHILD; WIDTH],
+        leaf_mask: 0,
+        bottom_mask: 0,
+    };
+
+    fn new(children: &[(Aabb, u32, Kind)]) -> UpperNode {
+        let mut node = UpperNode::EMPTY;
+        for (k, &(b, child, kind)) in children.iter().enumerate() {
+            for a in 0..3 {
+                node.b[LOW][a][k] = b.min[a];
+                node.b[HIGH][a][k] = b.max[a];
+            }
+            node.child[k] = child;
+            match kind {
+                Kind::Chunk => node.leaf_mask |= 1 << k,
+                Kind::Bottom => node.bottom_mask |= 1 << k,
+                Kind::Upper => {}
+            }
+        }
+        node
+    }
+
+    /// The node with its node children's indices moved by `upper` and `bottom`.
+    fn moved_by(mut self, upper: u32, bottom: u32) -> UpperNode {
+        for k in 0..WIDTH {
+            if self.child[k] == NO_CHILD || self.leaf_mask & (1 << k) != 0 {
+                continue;
+            }
+            self.child[k] += if self.bottom_mask & (1 << k) != 0 {
+                bottom
+            } else {
+                upper
+            };
+        }
+        self
+    }
+
+    /// Words that identify the node: its children and their bounds (for digests).
+    fn words(&self) -> impl Iterator<Item = u64> + '_ {
+        let bounds = self
+            .b
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|v| v.to_bits() as u64);
+        self.child
+            .iter()
+            .map(|&c| c as u64)
+            .chain(bounds)
+            .chain([self.leaf_mask as u64, self.bottom_mask as u64])
+    }
+}
+
+/// The segment index: upper nodes (node 0 is the root) and bottom nodes.
+#[derive(Default)]
+pub struct WideTree {
+    upper: Vec<UpperNode>,
+    bottom: Vec<WideNode>,
+}
+
+impl WideTree {
+    pub fn bytes(&self) -> usize {
+        crate::store::vec_bytes(&self.upper) + crate::store::vec_bytes(&self.bottom)
+    }
+
+    /// Words that identify the tree (for digests).
+    pub fn words(&self) -> impl Iterator<Item = u64> + '_ {
+        let upper = self.upper.iter().flat_map(|n| n.words());
+        upper.chain(self.bottom.iter().flat_map(|n| n.words()))
     }
 }
 
@@ -252,9 +344,9 @@ impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
     }
 }
 
-/// Collapses the kd-tree under `root` into wide nodes (node 0 is the root).
-pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> Vec<WideNode> {
-    let mut nodes = Vec::new();
+/// Collapses the kd-tree under `root` into wide nodes (upper node 0 is the root).
+pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> WideTree {
+    let mut tree = WideTree::default();
     let mut it = Item::Node(root);
     // A root that is one chunk, or a chain of single children, still gets a node.
     while let Some(o) = view.open(it) {
@@ -263,18 +355,20 @@ pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> Vec<
         }
         it = o.items[0];
     }
-    emit(view, it, &mut nodes);
-    nodes.shrink_to_fit();
-    nodes
+    emit(view, it, &mut tree, true);
+    tree.upper.shrink_to_fit();
+    tree.bottom.shrink_to_fit();
+    tree
 }
 
+/// Emits the node for `top` (an upper one for the root) and what it holds; returns its index
+/// and kind.
 fn emit<C: Children, K: ChunkRange>(
     view: &KdView<C, K>,
     top: Item,
-    nodes: &mut Vec<WideNode>,
-) -> u32 {
-    let id = nodes.len() as u32;
-    nodes.push(WideNode::new(&[]));
+    tree: &mut WideTree,
+    root: bool,
+) -> (u32, Kind) {
     // Open the item with the largest bounds until eight children (or nothing opens). Each
     // item keeps its bounds, their area and how many items it opens into (0: it does not).
     let mut candidates = Few::new((Item::Chunks(0, 0), Aabb::EMPTY, 0.0f32, 0usize));
@@ -305,47 +399,71 @@ fn emit<C: Children, K: ChunkRange>(
     for &(i, b, ..) in candidates.as_slice() {
         items.push((i, b));
     }
-    // Runs of at most eight chunks that did not open share leaf-only nodes, packed first fit
+    // Only chunks: a bottom node.
+    if !root
+        && items
+            .as_slice()
+            .iter()
+            .all(|(i, _)| matches!(i, Item::Chunks(_, 1)))
+    {
+        let mut leaves = Few::new((Aabb::EMPTY, 0, true));
+        for &(it, b) in items.as_slice() {
+            if let Item::Chunks(c, _) = it {
+                leaves.push((b, view.chunk_refs[c as usize], true));
+            }
+        }
+        tree.bottom.push(WideNode::new(leaves.as_slice()));
+        return (tree.bottom.len() as u32 - 1, Kind::Bottom);
+    }
+    let id = tree.upper.len() as u32;
+    tree.upper.push(UpperNode::EMPTY);
+    // Runs of at most eight chunks that did not open share bottom nodes, packed first fit
     // by decreasing length: fewer, fuller nodes.
-    let mut children = Few::new((Aabb::EMPTY, NO_CHILD, false));
+    let mut children = Few::new((Aabb::EMPTY, NO_CHILD, Kind::Chunk));
     let mut runs = Few::new((0u32, 0u32));
     let mut large = Few::new((0usize, Item::Chunks(0, 0)));
     for &(it, b) in items.as_slice() {
         match it {
-            Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], true)),
+            Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], Kind::Chunk)),
             Item::Chunks(f, n) if n as usize <= WIDTH => runs.push((f, n)),
             Item::Node(i) if (view.chunks)(i).1 >= PARALLEL_CHUNKS => {
                 large.push((children.len, it));
-                children.push((b, NO_CHILD, false));
+                children.push((b, NO_CHILD, Kind::Upper));
             }
             _ => {
-                let child = emit(view, it, nodes);
-                children.push((b, child, false));
+                let (child, kind) = emit(view, it, tree, false);
+                children.push((b, child, kind));
             }
         }
     }
-    // Large subtrees are built in parallel, each into its own list, then appended. Which
+    // Large subtrees are built in parallel, each into its own lists, then appended. Which
     // subtrees those are depends on their size only, so the tree is the same for any thread
     // count.
     if large.len > 0 && rayon::current_num_threads() == 1 {
         // One thread: the same nodes, written in place instead of copied.
         for &(slot, it) in large.as_slice() {
-            children.items[slot].1 = emit(view, it, nodes);
+            let (child, kind) = emit(view, it, tree, false);
+            children.items[slot].1 = child;
+            children.items[slot].2 = kind;
         }
     } else if large.len > 0 {
-        let built: Vec<Vec<WideNode>> = large
+        let built: Vec<(WideTree, (u32, Kind))> = large
             .as_slice()
             .par_iter()
             .map(|&(_, it)| {
-                let mut sub = Vec::new();
-                emit(view, it, &mut sub);
-                sub
+                let mut sub = WideTree::default();
+                let top = emit(view, it, &mut sub, false);
+                (sub, top)
             })
             .collect();
-        for (&(slot, _), sub) in large.as_slice().iter().zip(built) {
-            let offset = nodes.len() as u32;
-            children.items[slot].1 = offset;
-            nodes.extend(sub.into_iter().map(|n| n.moved_by(offset)));
+        for (&(slot, _), (sub, (child, kind))) in large.as_slice().iter().zip(built) {
+            let (upper, bottom) = (tree.upper.len() as u32, tree.bottom.len() as u32);
+            let offset = if kind == Kind::Bottom { bottom } else { upper };
+            children.items[slot].1 = child + offset;
+            children.items[slot].2 = kind;
+            tree.upper
+                .extend(sub.upper.into_iter().map(|n| n.moved_by(upper, bottom)));
+            tree.bottom.extend(sub.bottom);
         }
     }
     runs.as_mut_slice().sort_by_key(|r| std::cmp::Reverse(r.1));
@@ -373,16 +491,15 @@ fn emit<C: Children, K: ChunkRange>(
                 true,
             ));
         }
-        let node = WideNode::new(leaves.as_slice());
         let b = leaves
             .as_slice()
             .iter()
             .fold(Aabb::EMPTY, |a, l| a.union(&l.0));
-        children.push((b, nodes.len() as u32, false));
-        nodes.push(node);
+        children.push((b, tree.bottom.len() as u32, Kind::Bottom));
+        tree.bottom.push(WideNode::new(leaves.as_slice()));
     }
-    nodes[id as usize] = WideNode::new(children.as_slice());
-    id
+    tree.upper[id as usize] = UpperNode::new(children.as_slice());
+    (id, Kind::Upper)
 }
 
 /// Stack entries of a traversal, one per level of a tree at most 64 levels deep (60 kd levels
@@ -456,30 +573,129 @@ impl Slabs {
     }
 }
 
-/// Appends the hits of every chunk under node 0 whose bounds the segment meets. Bounds are
+/// The segment as the upper nodes' slab tests read it, set up once per query: per axis the
+/// inverse direction (as in [`Slabs`]) and where the segment starts relative to the corner,
+/// moved by `-eps` for a low plane and `+eps` for a high one, in eight lanes. A child's plane
+/// is then `t = (b - from) * inv`: `o - corner` is a difference of nearby f32 values (ulps of
+/// the extent), and adding the start's residual and `eps` rounds by ulps of the extent too,
+/// far inside `eps`.
+#[derive(Clone, Copy)]
+struct Planes {
+    inv: [f32x8; 3],
+    near: [usize; 3],
+    from_near: [f32x8; 3],
+    from_far: [f32x8; 3],
+    t_end: f32x8,
+}
+
+impl Planes {
+    #[inline(always)]
+    fn new(s: &LocalSegment, corner: Vec3, slabs: &Slabs) -> Planes {
+        let grow = |side: usize| if side == LOW { -s.eps } else { s.eps };
+        let o = s.origin - corner;
+        let from = |a: usize, side: usize| f32x8::splat((o[a] + s.start[a]) - grow(side));
+        let near = slabs.near;
+        Planes {
+            inv: slabs.inv.map(f32x8::splat),
+            near,
+            from_near: per_axis(|a| from(a, near[a])),
+            from_far: per_axis(|a| from(a, 1 - near[a])),
+            t_end: f32x8::splat(s.t_end),
+        }
+    }
+
+    /// The children of `node` whose bounds the segment meets, as a bit mask (unused lanes'
+    /// empty boxes give `t` of opposite infinities, never met).
+    #[inline(always)]
+    fn children_met(&self, node: &UpperNode) -> u32 {
+        let mut t0 = f32x8::ZERO;
+        let mut t1 = self.t_end;
+        for a in 0..3 {
+            let (n, f) = (self.near[a], 1 - self.near[a]);
+            let tn = (f32x8::from(node.b[n][a]) - self.from_near[a]) * self.inv[a];
+            let tf = (f32x8::from(node.b[f][a]) - self.from_far[a]) * self.inv[a];
+            t0 = t0.fast_max(tn);
+            t1 = t1.fast_min(tf);
+        }
+        t0.cmp_le(t1).move_mask() as u32
+    }
+}
+
+/// Chunks that wait with their photons prefetched, so that their cache misses overlap with
+/// the rest of the walk instead of queueing one after another.
+struct Pending<'a> {
+    refs: [u32; PENDING],
+    len: usize,
+    photons: &'a PhotonBlocks,
+    exact: &'a SegmentF64,
+    lanes: SegmentLanes,
+}
+
+impl Pending<'_> {
+    #[inline(always)]
+    fn push(&mut self, r: u32, out: &mut Vec<SegmentHit>) {
+        let (slot, len) = unpack(r);
+        self.photons.prefetch_run(slot, len);
+        self.refs[self.len] = r;
+        self.len += 1;
+        if self.len == PENDING {
+            self.open(out);
+        }
+    }
+
+    #[inline(always)]
+    fn open(&mut self, out: &mut Vec<SegmentHit>) {
+        for &r in &self.refs[..self.len] {
+            let (slot, len) = unpack(r);
+            self.photons
+                .collect_segment_lanes(slot, len, self.exact, &self.lanes, out);
+        }
+        self.len = 0;
+    }
+
+    /// Queues the chunks of `refs` whose bits are set in `mask`.
+    #[inline(always)]
+    fn push_masked(&mut self, mut mask: u32, refs: &[u32; WIDTH], out: &mut Vec<SegmentHit>) {
+        while mask != 0 {
+            let k = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            self.push(refs[k], out);
+        }
+    }
+}
+
+/// Appends the hits of every chunk in `tree` whose bounds the segment meets. Bounds are
 /// relative to `min` (the root cell's corner).
 pub fn query(
-    nodes: &[WideNode],
+    tree: &WideTree,
     min: Vec3,
     photons: &PhotonBlocks,
     exact: &SegmentF64,
     s: &LocalSegment,
     out: &mut Vec<SegmentHit>,
 ) {
-    if nodes.is_empty() {
+    if tree.upper.is_empty() {
         return;
     }
     let slabs = Slabs::new(s, min);
+    let planes = Planes::new(s, min, &slabs);
     let mut stack_node = [0u32; STACK];
     let mut stack_waiting = [0u8; STACK];
     let mut sp = 0;
     let mut next = Some(0u32);
-    let mut pending = [0u32; PENDING];
-    let mut queued = 0;
-    let lanes = SegmentLanes::new(s);
+    let mut pending = Pending {
+        refs: [0; PENDING],
+        len: 0,
+        photons,
+        exact,
+        lanes: SegmentLanes::new(s),
+    };
     loop {
-        // The node to test: the root first, then the last waiting child of the deepest
-        // node with children left (the order of a stack of single children).
+        // The upper node to test: the root first, then the last waiting child of the deepest
+        // node with children left (the order of a stack of single children). A waiting
+        // bottom node is tested where it comes up and queues its chunks; it waited, like the
+        // others, with its lines prefetched (tested at once instead, the 1M uniform set's
+        // long segments ran 0.9x as fast).
         let id = match next.take() {
             Some(id) => id,
             None if sp == 0 => break,
@@ -487,15 +703,21 @@ pub fn query(
                 let waiting = &mut stack_waiting[sp - 1];
                 let k = 7 - waiting.leading_zeros();
                 *waiting &= !(1 << k);
-                let child = nodes[stack_node[sp - 1] as usize].child[k as usize];
+                let parent = &tree.upper[stack_node[sp - 1] as usize];
+                let child = parent.child[k as usize];
                 if *waiting == 0 {
                     sp -= 1;
+                }
+                if parent.bottom_mask & (1 << k) != 0 {
+                    let node = &tree.bottom[child as usize];
+                    pending.push_masked(slabs.children_met(node), &node.child, out);
+                    continue;
                 }
                 child
             }
         };
-        let node = &nodes[id as usize];
-        let mut mask = slabs.children_met(node);
+        let node = &tree.upper[id as usize];
+        let mut mask = planes.children_met(node);
         let leaves = mask & node.leaf_mask;
         mask &= !node.leaf_mask;
         if mask != 0 {
@@ -505,31 +727,20 @@ pub fn query(
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                prefetch_node(nodes, node.child[k]);
+                if node.bottom_mask & (1 << k) != 0 {
+                    prefetch_node(&tree.bottom, node.child[k]);
+                } else {
+                    prefetch_node(&tree.upper, node.child[k]);
+                }
             }
         }
-        // Chunks wait in a small queue with their photons prefetched, so that their cache
-        // misses overlap with the rest of the walk instead of queueing one after another.
-        let mut leaves = leaves;
-        while leaves != 0 {
-            let k = leaves.trailing_zeros() as usize;
-            leaves &= leaves - 1;
-            let r = node.child[k];
-            let (slot, len) = unpack(r);
-            photons.prefetch_run(slot, len);
-            pending[queued] = r;
-            queued += 1;
-            if queued == PENDING {
-                open_chunks(&pending, photons, exact, &lanes, out);
-                queued = 0;
-            }
-        }
+        pending.push_masked(leaves, &node.child, out);
     }
-    open_chunks(&pending[..queued], photons, exact, &lanes, out);
+    pending.open(out);
 }
 
 #[inline(always)]
-fn prefetch_node(nodes: &[WideNode], i: u32) {
+fn prefetch_node<T>(nodes: &[T], i: u32) {
     if let Some(n) = nodes.get(i as usize) {
         crate::store::prefetch_all(n);
     }
@@ -537,20 +748,6 @@ fn prefetch_node(nodes: &[WideNode], i: u32) {
 
 /// Chunks that wait with their photons prefetched.
 const PENDING: usize = 16;
-
-#[inline(always)]
-fn open_chunks(
-    refs: &[u32],
-    photons: &PhotonBlocks,
-    exact: &SegmentF64,
-    lanes: &SegmentLanes,
-    out: &mut Vec<SegmentHit>,
-) {
-    for &r in refs {
-        let (slot, len) = unpack(r);
-        photons.collect_segment_lanes(slot, len, exact, lanes, out);
-    }
-}
 
 /// Eight values in steps of `step` from `base`, rounded outwards: down (`up = false`) or up,
 /// within `0..=255` (the caller's steps reach its values). The quotient is computed in f32
@@ -585,6 +782,166 @@ fn steps(v: &[u8; WIDTH]) -> f32x8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A kd-tree over `chunks` chunks as the builder sees it: a node is a range of chunks,
+    /// split at a random point until at most `leaf` remain; node `i` has `kids[i]`.
+    struct SyntheticKd {
+        ranges: Vec<(u32, u32)>,
+        kids: Vec<Option<[Option<u32>; 2]>>,
+        node_bounds: Vec<Aabb>,
+        chunk_bounds: Vec<Aabb>,
+        chunk_refs: Vec<u32>,
+    }
+
+    impl SyntheticKd {
+        fn new(chunks: u32, leaf: u32, seed: u64) -> SyntheticKd {
+            let mut rng = crate::test_rng::xorshift(seed);
+            let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+            let chunk_bounds: Vec<Aabb> = (0..chunks)
+                .map(|c| {
+                    // Chunks along a curve, so that subtrees are spatially coherent.
+                    let t = c as f32 / chunks as f32;
+                    let at = Vec3::new(t * 10.0, (t * 31.0).sin(), next() * 0.1);
+                    let e = Vec3::new(next(), next(), next()) * 0.05 + 0.001;
+                    Aabb {
+                        min: at - e,
+                        max: at + e,
+                    }
+                })
+                .collect();
+            let mut kd = SyntheticKd {
+                ranges: Vec::new(),
+                kids: Vec::new(),
+                node_bounds: Vec::new(),
+                chunk_refs: (0..chunks).map(|c| c * 8 + 7).collect(),
+                chunk_bounds,
+            };
+            let mut cut = move |n: u32| 1 + (next() * (n - 1) as f32) as u32 % (n - 1);
+            kd.split(0, chunks, leaf, &mut cut);
+            kd
+        }
+
+        fn split(&mut self, f: u32, n: u32, leaf: u32, cut: &mut impl FnMut(u32) -> u32) -> u32 {
+            let id = self.ranges.len() as u32;
+            self.ranges.push((f, n));
+            self.kids.push(None);
+            let b = self.chunk_bounds[f as usize..(f + n) as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |a, b| a.union(b));
+            self.node_bounds.push(b);
+            if n > leaf {
+                let h = cut(n);
+                let low = self.split(f, h, leaf, cut);
+                let high = self.split(f + h, n - h, leaf, cut);
+                self.kids[id as usize] = Some([Some(low), Some(high)]);
+            }
+            id
+        }
+
+        fn tree(&self) -> WideTree {
+            let children = |i: u32| self.kids[i as usize];
+            let chunks = |i: u32| self.ranges[i as usize];
+            build(
+                &KdView {
+                    children: &children,
+                    chunks: &chunks,
+                    node_bounds: &self.node_bounds,
+                    chunk_bounds: &self.chunk_bounds,
+                    chunk_refs: &self.chunk_refs,
+                },
+                0,
+            )
+        }
+    }
+
+    /// Every chunk is in exactly one slot of the tree; upper nodes hold their children's
+    /// bounds exactly, bottom nodes hold only chunks, within quantised bounds that contain
+    /// them; every node is reached once. The same tree on one thread and on three.
+    #[test]
+    fn the_mixed_tree_holds_every_chunk_once_within_its_bounds() {
+        for (chunks, leaf) in [(1, 4), (7, 4), (9, 3), (300, 5), (40_000, 20)] {
+            let kd = SyntheticKd::new(chunks, leaf, 0x5eed ^ chunks as u64);
+            let tree = kd.tree();
+            let index: std::collections::HashMap<u32, u32> = kd
+                .chunk_refs
+                .iter()
+                .enumerate()
+                .map(|(c, &r)| (r, c as u32))
+                .collect();
+            let mut seen = vec![0u32; chunks as usize];
+            let (mut upper_seen, mut bottom_seen) = (0, 0);
+            // The union of the chunk bounds under an upper node's child, checked against the
+            // child's stored bounds.
+            fn walk(
+                tree: &WideTree,
+                id: u32,
+                kd: &SyntheticKd,
+                index: &std::collections::HashMap<u32, u32>,
+                seen: &mut [u32],
+                counts: &mut (usize, usize),
+            ) -> Aabb {
+                counts.0 += 1;
+                let node = &tree.upper[id as usize];
+                let mut all = Aabb::EMPTY;
+                for k in 0..WIDTH {
+                    if node.child[k] == NO_CHILD {
+                        assert_eq!(node.b[LOW][0][k], f32::MAX, "unused lanes hold empty boxes");
+                        continue;
+                    }
+                    let b = if node.leaf_mask & (1 << k) != 0 {
+                        let c = index[&node.child[k]];
+                        seen[c as usize] += 1;
+                        kd.chunk_bounds[c as usize]
+                    } else if node.bottom_mask & (1 << k) != 0 {
+                        counts.1 += 1;
+                        let bottom = &tree.bottom[node.child[k] as usize];
+                        assert_eq!(bottom.leaf_mask, (1 << bottom.count) - 1, "only chunks");
+                        let mut b = Aabb::EMPTY;
+                        for j in 0..bottom.count as usize {
+                            let c = index[&bottom.child[j]];
+                            seen[c as usize] += 1;
+                            let q = bottom.child_bounds(j);
+                            let cb = kd.chunk_bounds[c as usize];
+                            let (lo, hi) = (cb.min.as_dvec3(), cb.max.as_dvec3());
+                            assert!(lo.cmpge(q[0].into()).all() && hi.cmple(q[1].into()).all());
+                            b = b.union(&cb);
+                        }
+                        b
+                    } else {
+                        walk(tree, node.child[k], kd, index, seen, counts)
+                    };
+                    for a in 0..3 {
+                        assert_eq!(node.b[LOW][a][k], b.min[a]);
+                        assert_eq!(node.b[HIGH][a][k], b.max[a]);
+                    }
+                    all = all.union(&b);
+                }
+                all
+            }
+            let mut counts = (0, 0);
+            walk(&tree, 0, &kd, &index, &mut seen, &mut counts);
+            (upper_seen, bottom_seen) = (upper_seen + counts.0, bottom_seen + counts.1);
+            assert!(seen.iter().all(|&s| s == 1), "{chunks} chunks: {seen:?}");
+            assert_eq!(
+                (upper_seen, bottom_seen),
+                (tree.upper.len(), tree.bottom.len())
+            );
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(3)
+                .build()
+                .unwrap();
+            let threaded = pool.install(|| kd.tree());
+            assert!(
+                threaded.words().eq(tree.words()),
+                "{chunks} chunks on three threads"
+            );
+            let one = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap();
+            assert!(one.install(|| kd.tree()).words().eq(tree.words()));
+        }
+    }
 
     #[test]
     fn quantised_bounds_contain_the_children() {

@@ -85,7 +85,7 @@ pub struct HashTree {
     blocks: Vec<RefBlock>,
     photons: PhotonBlocks,
     /// The segment index: the kd-tree collapsed into eight-wide nodes.
-    wide: Vec<bvh::WideNode>,
+    wide: bvh::WideTree,
     guard: super::SegmentGuard,
     leaves: usize,
     max_depth: u32,
@@ -379,7 +379,7 @@ impl PhotonStore for HashTree {
                 + vec_bytes(&self.buckets)
                 + vec_bytes(&self.long_lists)
                 + vec_bytes(&self.blocks)
-                + vec_bytes(&self.wide)
+                + self.wide.bytes()
                 + self.photons.bytes(),
             photons: n,
             leaves: self.leaves,
@@ -404,7 +404,7 @@ impl PhotonStore for HashTree {
                     .chain(self.buckets.iter().flat_map(|b| b.vals.map(u64::from)))
                     .chain(self.blocks.iter().flat_map(|b| b.leaf.map(|l| l as u64)))
                     .chain(self.photons.ids().map(u64::from))
-                    .chain(self.wide.iter().flat_map(|n| n.words())),
+                    .chain(self.wide.words()),
             ),
         }
     }
