@@ -32,7 +32,8 @@ const PARALLEL_CHUNKS: u32 = 2048;
 /// Child slot value of an unused lane.
 const NO_CHILD: u32 = u32::MAX;
 
-/// Eight children: quantised bounds, and either a node index or a packed chunk reference.
+/// Up to eight children with quantised bounds: the bottom level, where every child is a chunk
+/// (a packed photon reference; the layout also holds node indices, as `leaf_mask` tells).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct WideNode {
@@ -508,7 +509,7 @@ fn emit<C: Children, K: ChunkRange>(
 /// segment's query 5%.)
 const STACK: usize = 64 + 1;
 
-/// A segment as the wide nodes' slab tests read it, set up once per query.
+/// A segment as the bottom nodes' quantised slab tests read it, set up once per query.
 ///
 /// Per axis and node, the slab parameters come from the quantised steps by one multiply and
 /// one add: `t = q * (step / d) + (base - origin - start -+ eps) / d`. The node's base is taken
