@@ -696,7 +696,7 @@ pub fn query(
         // node with children left (the order of a stack of single children). A waiting
         // bottom node is tested where it comes up and queues its chunks; it waited, like the
         // others, with its lines prefetched (tested at once instead, the 1M uniform set's
-        // long segments ran 0.9x as fast).
+        // long segments ran 0.96x as fast).
         let id = match next.take() {
             Some(id) => id,
             None if sp == 0 => break,
