@@ -23,25 +23,25 @@ use crate::geom::{per_axis, Aabb, LocalSegment, SegmentF64, SegmentHit};
 use crate::store::photons::SegmentLanes;
 use crate::store::PhotonBlocks;
 use glam::Vec3;
-use rayon::prelude::*;
 use wide::{f32x8, i16x8, i32x8, u8x16, CmpLe};
 
+mod builder;
+
+pub use builder::{build, KdView};
+
 pub const WIDTH: usize = 8;
-/// Subtrees of at least this many chunks are built as parallel tasks.
-const PARALLEL_CHUNKS: u32 = 2048;
 /// Child slot value of an unused lane.
 const NO_CHILD: u32 = u32::MAX;
 
-/// Up to eight children with quantised bounds: the bottom level, where every child is a chunk
-/// (a packed photon reference; the layout also holds node indices, as `leaf_mask` tells).
+/// A node of the bottom level: up to eight chunks (packed photon references) with quantised
+/// bounds.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-pub struct WideNode {
-    /// World position of quantisation step 0 and the size of one step, per axis.
+pub struct BottomNode {
+    /// Position of quantisation step 0 (relative to the store's corner, as all bounds here)
+    /// and the size of one step, per axis.
     base: [f32; 3],
     step: [f32; 3],
-    /// Bit `k` set: child `k` is a chunk (a packed photon reference), else a node.
-    leaf_mask: u32,
     count: u32,
     /// Quantised child bounds: `q[LOW][axis]` and `q[HIGH][axis]`, a lane per child.
     q: [[[u8; WIDTH]; 3]; 2],
@@ -52,9 +52,10 @@ const STEPS: f32 = 255.0;
 const LOW: usize = 0;
 const HIGH: usize = 1;
 
-impl WideNode {
-    fn new(children: &[(Aabb, u32, bool)]) -> WideNode {
-        let b = children.iter().fold(Aabb::EMPTY, |acc, c| acc.union(&c.0));
+impl BottomNode {
+    /// A node over `chunks`: their bounds and packed references.
+    fn new(chunks: &[(Aabb, u32)]) -> BottomNode {
+        let b = chunks.iter().fold(Aabb::EMPTY, |acc, c| acc.union(&c.0));
         // One step is 1/255 of the box, grown until 255 steps reach its far side. The steps
         // are chosen by exact arithmetic (f64 holds every sum of an f32 and a small multiple
         // of an f32 step exactly enough); the query's f32 evaluation errs by ulps of the
@@ -62,51 +63,43 @@ impl WideNode {
         let mut step = ((b.max - b.min) * (1.0 / STEPS) * (1.0 + 4.0 * f32::EPSILON))
             .max(Vec3::splat(f32::MIN_POSITIVE));
         let at = |base: f32, q: f32, step: f32| base as f64 + q as f64 * step as f64;
-        if !children.is_empty() {
+        if !chunks.is_empty() {
             for a in 0..3 {
                 while at(b.min[a], STEPS, step[a]) < b.max[a] as f64 {
                     step[a] *= 1.0 + 1.0 / 1024.0;
                 }
             }
         }
-        let mut node = WideNode {
+        let mut node = BottomNode {
             base: b.min.to_array(),
             step: step.to_array(),
-            leaf_mask: 0,
-            count: children.len() as u32,
+            count: chunks.len() as u32,
             q: [[[255; WIDTH]; 3], [[0; WIDTH]; 3]],
             child: [NO_CHILD; WIDTH],
         };
         for a in 0..3 {
             // Unused lanes quantise the node's own corner (they are never tested).
             let (mut lo, mut hi) = ([b.min[a]; WIDTH], [b.min[a]; WIDTH]);
-            for (k, c) in children.iter().enumerate() {
+            for (k, c) in chunks.iter().enumerate() {
                 lo[k] = c.0.min[a];
                 hi[k] = c.0.max[a];
             }
-            let count = children.len();
+            let count = chunks.len();
             node.q[LOW][a][..count]
                 .copy_from_slice(&quantise(lo, b.min[a], step[a], false)[..count]);
             node.q[HIGH][a][..count]
                 .copy_from_slice(&quantise(hi, b.min[a], step[a], true)[..count]);
         }
-        for (k, &(_, child, leaf)) in children.iter().enumerate() {
-            node.child[k] = child;
-            if leaf {
-                node.leaf_mask |= 1 << k;
-            }
+        for (k, &(_, r)) in chunks.iter().enumerate() {
+            node.child[k] = r;
         }
         node
     }
 
-    /// Words that identify the node: its children and their quantised bounds (for digests).
-    pub fn words(&self) -> impl Iterator<Item = u64> + '_ {
+    /// Words that identify the node: its chunks and their quantised bounds (for digests).
+    fn words(&self) -> impl Iterator<Item = u64> + '_ {
         let bounds = self.q.iter().flatten().map(|q| u64::from_le_bytes(*q));
-        self.child
-            .iter()
-            .map(|&c| c as u64)
-            .chain(bounds)
-            .chain([self.leaf_mask as u64])
+        self.child.iter().map(|&c| c as u64).chain(bounds)
     }
 
     /// The dequantised bounds of child `k`, exactly (for checks).
@@ -203,7 +196,7 @@ impl UpperNode {
 #[derive(Default)]
 pub struct WideTree {
     upper: Vec<UpperNode>,
-    bottom: Vec<WideNode>,
+    bottom: Vec<BottomNode>,
 }
 
 impl WideTree {
@@ -216,291 +209,6 @@ impl WideTree {
         let upper = self.upper.iter().flat_map(|n| n.words());
         upper.chain(self.bottom.iter().flat_map(|n| n.words()))
     }
-}
-
-/// What the builder collapses: a kd node, or a run of chunks of one kd leaf.
-#[derive(Clone, Copy)]
-enum Item {
-    Node(u32),
-    Chunks(u32, u32),
-}
-
-/// A list of at most `WIDTH` items, kept inline: the builder makes several per node, and as
-/// heap lists they took a third of its time.
-#[derive(Clone, Copy)]
-struct Few<T: Copy> {
-    len: usize,
-    items: [T; WIDTH],
-}
-
-impl<T: Copy> Few<T> {
-    fn new(fill: T) -> Self {
-        Few {
-            len: 0,
-            items: [fill; WIDTH],
-        }
-    }
-
-    fn push(&mut self, t: T) {
-        self.items[self.len] = t;
-        self.len += 1;
-    }
-
-    /// Removes item `k`, putting the last one in its place (as `Vec::swap_remove`).
-    fn swap_remove(&mut self, k: usize) -> T {
-        let t = self.items[k];
-        self.len -= 1;
-        self.items[k] = self.items[self.len];
-        t
-    }
-
-    fn as_slice(&self) -> &[T] {
-        &self.items[..self.len]
-    }
-
-    fn as_mut_slice(&mut self) -> &mut [T] {
-        &mut self.items[..self.len]
-    }
-}
-
-/// The kd-tree as the wide builder sees it.
-pub struct KdView<'a, C, K> {
-    /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of any
-    /// node's subtree: a subtree's chunks are consecutive.
-    pub children: &'a C,
-    pub chunks: &'a K,
-    /// Sphere bounds of every kd node and every chunk.
-    pub node_bounds: &'a [Aabb],
-    pub chunk_bounds: &'a [Aabb],
-    /// Packed photon reference of every chunk.
-    pub chunk_refs: &'a [u32],
-}
-
-fn area(b: &Aabb) -> f32 {
-    let e = b.extent().max(Vec3::ZERO);
-    e.x * e.y + e.y * e.z + e.z * e.x
-}
-
-/// What the builder asks of a kd node (closures, so that they inline).
-pub trait Children: Fn(u32) -> Option<[Option<u32>; 2]> + Sync {}
-impl<F: Fn(u32) -> Option<[Option<u32>; 2]> + Sync> Children for F {}
-pub trait ChunkRange: Fn(u32) -> (u32, u32) + Sync {}
-impl<F: Fn(u32) -> (u32, u32) + Sync> ChunkRange for F {}
-
-impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
-    fn bounds(&self, it: Item) -> Aabb {
-        match it {
-            Item::Node(i) => self.node_bounds[i as usize],
-            Item::Chunks(f, n) => self.chunk_bounds[f as usize..(f + n) as usize]
-                .iter()
-                .fold(Aabb::EMPTY, |a, b| a.union(b)),
-        }
-    }
-
-    /// A subtree of at most eight chunks is seen as its run of chunks.
-    fn item(&self, i: u32) -> Item {
-        let (f, n) = (self.chunks)(i);
-        if n as usize <= WIDTH || (self.children)(i).is_none() {
-            Item::Chunks(f, n)
-        } else {
-            Item::Node(i)
-        }
-    }
-
-    /// How many items [`KdView::open`] would give, without building them.
-    fn opens_into(&self, it: Item) -> Option<usize> {
-        match it {
-            Item::Node(i) => Some(match (self.children)(i) {
-                Some(c) => c.iter().flatten().count(),
-                None => 1,
-            }),
-            Item::Chunks(_, 1) => None,
-            Item::Chunks(_, n) => Some(if n as usize <= WIDTH { n as usize } else { 2 }),
-        }
-    }
-
-    /// The items an item opens into; `None` for a single chunk.
-    fn open(&self, it: Item) -> Option<Few<Item>> {
-        let mut out = Few::new(Item::Chunks(0, 0));
-        match it {
-            Item::Node(i) => match (self.children)(i) {
-                Some(c) => c.iter().flatten().for_each(|&c| out.push(self.item(c))),
-                None => {
-                    let (f, n) = (self.chunks)(i);
-                    out.push(Item::Chunks(f, n));
-                }
-            },
-            Item::Chunks(_, 1) => return None,
-            Item::Chunks(f, n) => {
-                if n as usize <= WIDTH {
-                    (f..f + n).for_each(|c| out.push(Item::Chunks(c, 1)));
-                } else {
-                    let h = n / 2;
-                    out.push(Item::Chunks(f, h));
-                    out.push(Item::Chunks(f + h, n - h));
-                }
-            }
-        }
-        Some(out)
-    }
-}
-
-/// Collapses the kd-tree under `root` into wide nodes (upper node 0 is the root).
-pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> WideTree {
-    let mut tree = WideTree::default();
-    let mut it = Item::Node(root);
-    // A root that is one chunk, or a chain of single children, still gets a node.
-    while let Some(o) = view.open(it) {
-        if o.len != 1 {
-            break;
-        }
-        it = o.items[0];
-    }
-    emit(view, it, &mut tree, true);
-    tree.upper.shrink_to_fit();
-    tree.bottom.shrink_to_fit();
-    tree
-}
-
-/// Emits the node for `top` (an upper one for the root) and what it holds; returns its index
-/// and kind.
-fn emit<C: Children, K: ChunkRange>(
-    view: &KdView<C, K>,
-    top: Item,
-    tree: &mut WideTree,
-    root: bool,
-) -> (u32, Kind) {
-    // Open the item with the largest bounds until eight children (or nothing opens). Each
-    // item keeps its bounds, their area and how many items it opens into (0: it does not).
-    let mut candidates = Few::new((Item::Chunks(0, 0), Aabb::EMPTY, 0.0f32, 0usize));
-    let add = |c: &mut Few<_>, i: Item| {
-        let b = view.bounds(i);
-        c.push((i, b, area(&b), view.opens_into(i).unwrap_or(0)));
-    };
-    match view.open(top) {
-        Some(o) => o.as_slice().iter().for_each(|&i| add(&mut candidates, i)),
-        None => add(&mut candidates, top),
-    }
-    loop {
-        let room = WIDTH + 1 - candidates.len;
-        let mut best: Option<(usize, f32)> = None;
-        for (k, &(_, _, a, opens)) in candidates.as_slice().iter().enumerate() {
-            if opens > 0 && opens <= room && best.is_none_or(|x| a > x.1) {
-                best = Some((k, a));
-            }
-        }
-        let Some((k, _)) = best else { break };
-        let (it, ..) = candidates.swap_remove(k);
-        let opened = view.open(it).expect("it opens");
-        for &i in opened.as_slice() {
-            add(&mut candidates, i);
-        }
-    }
-    let mut items = Few::new((Item::Chunks(0, 0), Aabb::EMPTY));
-    for &(i, b, ..) in candidates.as_slice() {
-        items.push((i, b));
-    }
-    // Only chunks: a bottom node.
-    if !root
-        && items
-            .as_slice()
-            .iter()
-            .all(|(i, _)| matches!(i, Item::Chunks(_, 1)))
-    {
-        let mut leaves = Few::new((Aabb::EMPTY, 0, true));
-        for &(it, b) in items.as_slice() {
-            if let Item::Chunks(c, _) = it {
-                leaves.push((b, view.chunk_refs[c as usize], true));
-            }
-        }
-        tree.bottom.push(WideNode::new(leaves.as_slice()));
-        return (tree.bottom.len() as u32 - 1, Kind::Bottom);
-    }
-    let id = tree.upper.len() as u32;
-    tree.upper.push(UpperNode::EMPTY);
-    // Runs of at most eight chunks that did not open share bottom nodes, packed first fit
-    // by decreasing length: fewer, fuller nodes.
-    let mut children = Few::new((Aabb::EMPTY, NO_CHILD, Kind::Chunk));
-    let mut runs = Few::new((0u32, 0u32));
-    let mut large = Few::new((0usize, Item::Chunks(0, 0)));
-    for &(it, b) in items.as_slice() {
-        match it {
-            Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], Kind::Chunk)),
-            Item::Chunks(f, n) if n as usize <= WIDTH => runs.push((f, n)),
-            Item::Node(i) if (view.chunks)(i).1 >= PARALLEL_CHUNKS => {
-                large.push((children.len, it));
-                children.push((b, NO_CHILD, Kind::Upper));
-            }
-            _ => {
-                let (child, kind) = emit(view, it, tree, false);
-                children.push((b, child, kind));
-            }
-        }
-    }
-    // Large subtrees are built in parallel, each into its own lists, then appended. Which
-    // subtrees those are depends on their size only, so the tree is the same for any thread
-    // count.
-    if large.len > 0 && rayon::current_num_threads() == 1 {
-        // One thread: the same nodes, written in place instead of copied.
-        for &(slot, it) in large.as_slice() {
-            let (child, kind) = emit(view, it, tree, false);
-            children.items[slot].1 = child;
-            children.items[slot].2 = kind;
-        }
-    } else if large.len > 0 {
-        let built: Vec<(WideTree, (u32, Kind))> = large
-            .as_slice()
-            .par_iter()
-            .map(|&(_, it)| {
-                let mut sub = WideTree::default();
-                let top = emit(view, it, &mut sub, false);
-                (sub, top)
-            })
-            .collect();
-        for (&(slot, _), (sub, (child, kind))) in large.as_slice().iter().zip(built) {
-            let (upper, bottom) = (tree.upper.len() as u32, tree.bottom.len() as u32);
-            let offset = if kind == Kind::Bottom { bottom } else { upper };
-            children.items[slot].1 = child + offset;
-            children.items[slot].2 = kind;
-            tree.upper
-                .extend(sub.upper.into_iter().map(|n| n.moved_by(upper, bottom)));
-            tree.bottom.extend(sub.bottom);
-        }
-    }
-    runs.as_mut_slice().sort_by_key(|r| std::cmp::Reverse(r.1));
-    let mut bins = Few::new(Few::new(0u32));
-    for &(f, n) in runs.as_slice() {
-        let k = match bins
-            .as_slice()
-            .iter()
-            .position(|b| b.len + n as usize <= WIDTH)
-        {
-            Some(k) => k,
-            None => {
-                bins.push(Few::new(0));
-                bins.len - 1
-            }
-        };
-        (f..f + n).for_each(|c| bins.items[k].push(c));
-    }
-    for bin in bins.as_slice() {
-        let mut leaves = Few::new((Aabb::EMPTY, 0, true));
-        for &c in bin.as_slice() {
-            leaves.push((
-                view.chunk_bounds[c as usize],
-                view.chunk_refs[c as usize],
-                true,
-            ));
-        }
-        let b = leaves
-            .as_slice()
-            .iter()
-            .fold(Aabb::EMPTY, |a, l| a.union(&l.0));
-        children.push((b, tree.bottom.len() as u32, Kind::Bottom));
-        tree.bottom.push(WideNode::new(leaves.as_slice()));
-    }
-    tree.upper[id as usize] = UpperNode::new(children.as_slice());
-    (id, Kind::Upper)
 }
 
 /// Stack entries of a traversal, one per level of a tree at most 64 levels deep (60 kd levels
@@ -556,7 +264,7 @@ impl Slabs {
 
     /// The children of `node` whose bounds the segment meets, as a bit mask.
     #[inline(always)]
-    fn children_met(&self, node: &WideNode) -> u32 {
+    fn children_met(&self, node: &BottomNode) -> u32 {
         let mut t0 = f32x8::ZERO;
         let mut t1 = f32x8::splat(self.t_end);
         for a in 0..3 {
@@ -590,18 +298,16 @@ struct Planes {
 }
 
 impl Planes {
+    /// The same segment as `slabs`, whose origin, start, growth and inverse it reuses.
     #[inline(always)]
-    fn new(s: &LocalSegment, corner: Vec3, slabs: &Slabs) -> Planes {
-        let grow = |side: usize| if side == LOW { -s.eps } else { s.eps };
-        let o = s.origin - corner;
-        let from = |a: usize, side: usize| f32x8::splat((o[a] + s.start[a]) - grow(side));
-        let near = slabs.near;
+    fn new(slabs: &Slabs) -> Planes {
+        let from = |a: usize, grow: f32| f32x8::splat((slabs.o_local[a] + slabs.start[a]) - grow);
         Planes {
             inv: slabs.inv.map(f32x8::splat),
-            near,
-            from_near: per_axis(|a| from(a, near[a])),
-            from_far: per_axis(|a| from(a, 1 - near[a])),
-            t_end: f32x8::splat(s.t_end),
+            near: slabs.near,
+            from_near: per_axis(|a| from(a, slabs.grow_near[a])),
+            from_far: per_axis(|a| from(a, slabs.grow_far[a])),
+            t_end: f32x8::splat(slabs.t_end),
         }
     }
 
@@ -679,7 +385,7 @@ pub fn query(
         return;
     }
     let slabs = Slabs::new(s, min);
-    let planes = Planes::new(s, min, &slabs);
+    let planes = Planes::new(&slabs);
     let mut stack_node = [0u32; STACK];
     let mut stack_waiting = [0u8; STACK];
     let mut sp = 0;
@@ -896,7 +602,11 @@ mod tests {
                     } else if node.bottom_mask & (1 << k) != 0 {
                         counts.1 += 1;
                         let bottom = &tree.bottom[node.child[k] as usize];
-                        assert_eq!(bottom.leaf_mask, (1 << bottom.count) - 1, "only chunks");
+                        let chunks = &bottom.child[..bottom.count as usize];
+                        assert!(
+                            !chunks.is_empty() && chunks.iter().all(|r| index.contains_key(r)),
+                            "only chunks"
+                        );
                         let mut b = Aabb::EMPTY;
                         for j in 0..bottom.count as usize {
                             let c = index[&bottom.child[j]];
@@ -953,7 +663,7 @@ mod tests {
             .flat_map(|s| [(s, 0.0), (s, 1.0)])
         {
             let shift = Vec3::new(1e5, -3e4, 7e4) * scale * far;
-            let children: Vec<(Aabb, u32, bool)> = (0..8)
+            let children: Vec<(Aabb, u32)> = (0..8)
                 .map(|k| {
                     let c = shift + Vec3::new(next(), next(), next()) * scale;
                     let e = Vec3::new(next(), next(), next()) * scale * 0.1;
@@ -963,7 +673,6 @@ mod tests {
                             max: c + e,
                         },
                         k,
-                        k % 2 == 0,
                     )
                 })
                 .collect();
@@ -971,10 +680,10 @@ mod tests {
             // Children whose bounds lie on the node's step lattice, or up to two ulps off it:
             // their union is child 0, so the node has the steps of a node over child 0 alone.
             let whole = children[0].0.union(&children[1].0);
-            let lattice = WideNode::new(&[(whole, 0, true)]);
+            let lattice = BottomNode::new(&[(whole, 0)]);
             let (base, step) = (Vec3::from(lattice.base), Vec3::from(lattice.step));
             for round in 0..500 {
-                let mut on_lattice = vec![(whole, 0, true)];
+                let mut on_lattice = vec![(whole, 0)];
                 for k in 1..8u32 {
                     // The f32 nearest to step `q`, moved by `ulps`.
                     let at = |q: f32, ulps: i32| {
@@ -997,7 +706,6 @@ mod tests {
                             max: hi.max(lo),
                         },
                         k,
-                        true,
                     ));
                 }
                 check(&on_lattice);
@@ -1006,8 +714,8 @@ mod tests {
     }
 
     /// The node over `children` contains each of them.
-    fn check(children: &[(Aabb, u32, bool)]) {
-        let node = WideNode::new(children);
+    fn check(children: &[(Aabb, u32)]) {
+        let node = BottomNode::new(children);
         for (k, c) in children.iter().enumerate() {
             let q = node.child_bounds(k);
             for a in 0..3 {

@@ -1,0 +1,299 @@
+//! The segment tree's builder: the kd-tree collapsed into upper and bottom nodes.
+
+use super::{BottomNode, Kind, UpperNode, WideTree, NO_CHILD, WIDTH};
+use crate::geom::Aabb;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Subtrees of at least this many chunks are built as parallel tasks.
+const PARALLEL_CHUNKS: u32 = 2048;
+
+/// What the builder collapses: a kd node, or a run of chunks of one kd leaf.
+#[derive(Clone, Copy)]
+enum Item {
+    Node(u32),
+    Chunks(u32, u32),
+}
+
+/// A list of at most `WIDTH` items, kept inline: the builder makes several per node, and as
+/// heap lists they took a third of its time.
+#[derive(Clone, Copy)]
+struct Few<T: Copy> {
+    len: usize,
+    items: [T; WIDTH],
+}
+
+impl<T: Copy> Few<T> {
+    fn new(fill: T) -> Self {
+        Few {
+            len: 0,
+            items: [fill; WIDTH],
+        }
+    }
+
+    fn push(&mut self, t: T) {
+        self.items[self.len] = t;
+        self.len += 1;
+    }
+
+    /// Removes item `k`, putting the last one in its place (as `Vec::swap_remove`).
+    fn swap_remove(&mut self, k: usize) -> T {
+        let t = self.items[k];
+        self.len -= 1;
+        self.items[k] = self.items[self.len];
+        t
+    }
+
+    fn as_slice(&self) -> &[T] {
+        &self.items[..self.len]
+    }
+
+    fn as_mut_slice(&mut self) -> &mut [T] {
+        &mut self.items[..self.len]
+    }
+}
+
+/// The kd-tree as the wide builder sees it.
+pub struct KdView<'a, C, K> {
+    /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of any
+    /// node's subtree: a subtree's chunks are consecutive.
+    pub children: &'a C,
+    pub chunks: &'a K,
+    /// Sphere bounds of every kd node and every chunk.
+    pub node_bounds: &'a [Aabb],
+    pub chunk_bounds: &'a [Aabb],
+    /// Packed photon reference of every chunk.
+    pub chunk_refs: &'a [u32],
+}
+
+fn area(b: &Aabb) -> f32 {
+    let e = b.extent().max(Vec3::ZERO);
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
+
+/// What the builder asks of a kd node (closures, so that they inline).
+pub trait Children: Fn(u32) -> Option<[Option<u32>; 2]> + Sync {}
+impl<F: Fn(u32) -> Option<[Option<u32>; 2]> + Sync> Children for F {}
+pub trait ChunkRange: Fn(u32) -> (u32, u32) + Sync {}
+impl<F: Fn(u32) -> (u32, u32) + Sync> ChunkRange for F {}
+
+impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
+    fn bounds(&self, it: Item) -> Aabb {
+        match it {
+            Item::Node(i) => self.node_bounds[i as usize],
+            Item::Chunks(f, n) => self.chunk_bounds[f as usize..(f + n) as usize]
+                .iter()
+                .fold(Aabb::EMPTY, |a, b| a.union(b)),
+        }
+    }
+
+    /// A subtree of at most eight chunks is seen as its run of chunks.
+    fn item(&self, i: u32) -> Item {
+        let (f, n) = (self.chunks)(i);
+        if n as usize <= WIDTH || (self.children)(i).is_none() {
+            Item::Chunks(f, n)
+        } else {
+            Item::Node(i)
+        }
+    }
+
+    /// How many items [`KdView::open`] would give, without building them.
+    fn opens_into(&self, it: Item) -> Option<usize> {
+        match it {
+            Item::Node(i) => Some(match (self.children)(i) {
+                Some(c) => c.iter().flatten().count(),
+                None => 1,
+            }),
+            Item::Chunks(_, 1) => None,
+            Item::Chunks(_, n) => Some(if n as usize <= WIDTH { n as usize } else { 2 }),
+        }
+    }
+
+    /// The items an item opens into; `None` for a single chunk.
+    fn open(&self, it: Item) -> Option<Few<Item>> {
+        let mut out = Few::new(Item::Chunks(0, 0));
+        match it {
+            Item::Node(i) => match (self.children)(i) {
+                Some(c) => c.iter().flatten().for_each(|&c| out.push(self.item(c))),
+                None => {
+                    let (f, n) = (self.chunks)(i);
+                    out.push(Item::Chunks(f, n));
+                }
+            },
+            Item::Chunks(_, 1) => return None,
+            Item::Chunks(f, n) => {
+                if n as usize <= WIDTH {
+                    (f..f + n).for_each(|c| out.push(Item::Chunks(c, 1)));
+                } else {
+                    let h = n / 2;
+                    out.push(Item::Chunks(f, h));
+                    out.push(Item::Chunks(f + h, n - h));
+                }
+            }
+        }
+        Some(out)
+    }
+}
+
+/// Collapses the kd-tree under `root` into wide nodes (upper node 0 is the root).
+pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> WideTree {
+    let mut tree = WideTree::default();
+    let mut it = Item::Node(root);
+    // A root that is one chunk, or a chain of single children, still gets a node.
+    while let Some(o) = view.open(it) {
+        if o.len != 1 {
+            break;
+        }
+        it = o.items[0];
+    }
+    emit(view, it, &mut tree, true);
+    tree.upper.shrink_to_fit();
+    tree.bottom.shrink_to_fit();
+    tree
+}
+
+/// Emits the node for `top` (an upper one for the root) and what it holds; returns its index
+/// and kind.
+fn emit<C: Children, K: ChunkRange>(
+    view: &KdView<C, K>,
+    top: Item,
+    tree: &mut WideTree,
+    root: bool,
+) -> (u32, Kind) {
+    // Open the item with the largest bounds until eight children (or nothing opens). Each
+    // item keeps its bounds, their area and how many items it opens into (0: it does not).
+    let mut candidates = Few::new((Item::Chunks(0, 0), Aabb::EMPTY, 0.0f32, 0usize));
+    let add = |c: &mut Few<_>, i: Item| {
+        let b = view.bounds(i);
+        c.push((i, b, area(&b), view.opens_into(i).unwrap_or(0)));
+    };
+    match view.open(top) {
+        Some(o) => o.as_slice().iter().for_each(|&i| add(&mut candidates, i)),
+        None => add(&mut candidates, top),
+    }
+    loop {
+        let room = WIDTH + 1 - candidates.len;
+        let mut best: Option<(usize, f32)> = None;
+        for (k, &(_, _, a, opens)) in candidates.as_slice().iter().enumerate() {
+            if opens > 0 && opens <= room && best.is_none_or(|x| a > x.1) {
+                best = Some((k, a));
+            }
+        }
+        let Some((k, _)) = best else { break };
+        let (it, ..) = candidates.swap_remove(k);
+        let opened = view.open(it).expect("it opens");
+        for &i in opened.as_slice() {
+            add(&mut candidates, i);
+        }
+    }
+    let mut items = Few::new((Item::Chunks(0, 0), Aabb::EMPTY));
+    for &(i, b, ..) in candidates.as_slice() {
+        items.push((i, b));
+    }
+    // Only chunks: a bottom node.
+    if !root
+        && items
+            .as_slice()
+            .iter()
+            .all(|(i, _)| matches!(i, Item::Chunks(_, 1)))
+    {
+        let mut chunks = Few::new(0u32);
+        for &(it, _) in items.as_slice() {
+            if let Item::Chunks(c, _) = it {
+                chunks.push(c);
+            }
+        }
+        return (push_bottom(view, tree, chunks.as_slice()).0, Kind::Bottom);
+    }
+    let id = tree.upper.len() as u32;
+    tree.upper.push(UpperNode::EMPTY);
+    // Runs of at most eight chunks that did not open share bottom nodes, packed first fit
+    // by decreasing length: fewer, fuller nodes.
+    let mut children = Few::new((Aabb::EMPTY, NO_CHILD, Kind::Chunk));
+    let mut runs = Few::new((0u32, 0u32));
+    let mut large = Few::new((0usize, Item::Chunks(0, 0)));
+    for &(it, b) in items.as_slice() {
+        match it {
+            Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], Kind::Chunk)),
+            Item::Chunks(f, n) if n as usize <= WIDTH => runs.push((f, n)),
+            Item::Node(i) if (view.chunks)(i).1 >= PARALLEL_CHUNKS => {
+                large.push((children.len, it));
+                children.push((b, NO_CHILD, Kind::Upper));
+            }
+            _ => {
+                let (child, kind) = emit(view, it, tree, false);
+                children.push((b, child, kind));
+            }
+        }
+    }
+    // Large subtrees are built in parallel, each into its own lists, then appended. Which
+    // subtrees those are depends on their size only, so the tree is the same for any thread
+    // count.
+    if large.len > 0 && rayon::current_num_threads() == 1 {
+        // One thread: the same nodes, written in place instead of copied.
+        for &(slot, it) in large.as_slice() {
+            let (child, kind) = emit(view, it, tree, false);
+            children.items[slot].1 = child;
+            children.items[slot].2 = kind;
+        }
+    } else if large.len > 0 {
+        let built: Vec<(WideTree, (u32, Kind))> = large
+            .as_slice()
+            .par_iter()
+            .map(|&(_, it)| {
+                let mut sub = WideTree::default();
+                let top = emit(view, it, &mut sub, false);
+                (sub, top)
+            })
+            .collect();
+        for (&(slot, _), (sub, (child, kind))) in large.as_slice().iter().zip(built) {
+            let (upper, bottom) = (tree.upper.len() as u32, tree.bottom.len() as u32);
+            let offset = if kind == Kind::Bottom { bottom } else { upper };
+            children.items[slot].1 = child + offset;
+            children.items[slot].2 = kind;
+            tree.upper
+                .extend(sub.upper.into_iter().map(|n| n.moved_by(upper, bottom)));
+            tree.bottom.extend(sub.bottom);
+        }
+    }
+    runs.as_mut_slice().sort_by_key(|r| std::cmp::Reverse(r.1));
+    let mut bins = Few::new(Few::new(0u32));
+    for &(f, n) in runs.as_slice() {
+        let k = match bins
+            .as_slice()
+            .iter()
+            .position(|b| b.len + n as usize <= WIDTH)
+        {
+            Some(k) => k,
+            None => {
+                bins.push(Few::new(0));
+                bins.len - 1
+            }
+        };
+        (f..f + n).for_each(|c| bins.items[k].push(c));
+    }
+    for bin in bins.as_slice() {
+        let (child, b) = push_bottom(view, tree, bin.as_slice());
+        children.push((b, child, Kind::Bottom));
+    }
+    tree.upper[id as usize] = UpperNode::new(children.as_slice());
+    (id, Kind::Upper)
+}
+
+/// Appends the bottom node over `chunks`; returns its index and the union of their bounds.
+fn push_bottom<C: Children, K: ChunkRange>(
+    view: &KdView<C, K>,
+    tree: &mut WideTree,
+    chunks: &[u32],
+) -> (u32, Aabb) {
+    let mut leaves = Few::new((Aabb::EMPTY, 0));
+    for &c in chunks {
+        leaves.push((view.chunk_bounds[c as usize], view.chunk_refs[c as usize]));
+    }
+    let b = leaves
+        .as_slice()
+        .iter()
+        .fold(Aabb::EMPTY, |a, l| a.union(&l.0));
+    tree.bottom.push(BottomNode::new(leaves.as_slice()));
+    (tree.bottom.len() as u32 - 1, b)
+}
