@@ -170,13 +170,15 @@ impl Segment {
     }
 
     /// True when every component is finite and `tmin <= tmax`.
+    #[inline(always)]
     pub fn is_valid(&self) -> bool {
-        // Without short cuts: one branch instead of five.
-        self.origin.is_finite()
-            & self.dir.is_finite()
-            & self.tmin.is_finite()
-            & self.tmax.is_finite()
-            & (self.tmin <= self.tmax)
+        // The eight values in one vector: one comparison (false for NaN) instead of a test
+        // and a branch per value.
+        let (o, d) = (self.origin, self.dir);
+        let v = wide::f32x8::from([o.x, o.y, o.z, d.x, d.y, d.z, self.tmin, self.tmax]);
+        let finite =
+            wide::CmpLt::cmp_lt(v.abs(), wide::f32x8::splat(f32::INFINITY)).move_mask() == 0xff;
+        finite & (self.tmin <= self.tmax)
     }
 
     pub fn to_f64(&self) -> SegmentF64 {
@@ -300,9 +302,54 @@ pub struct LocalSegment {
     pub eps: f32,
 }
 
+/// A store's bounds as segment openings read them, worked out once per store: the planes in
+/// f64 and the tolerance `eps` of the local frame.
+#[derive(Clone, Copy, Debug)]
+pub struct ClipBox {
+    pub bounds: Aabb,
+    lo: DVec3,
+    hi: DVec3,
+    /// The bounds' largest side (at least the smallest normal f32).
+    extent: f32,
+    eps: f32,
+}
+
+impl ClipBox {
+    pub fn new(b: &Aabb) -> ClipBox {
+        let extent = b.extent().max_element().max(f32::MIN_POSITIVE);
+        ClipBox {
+            bounds: *b,
+            lo: b.min.as_dvec3(),
+            hi: b.max.as_dvec3(),
+            extent,
+            eps: 8e-6 * extent,
+        }
+    }
+}
+
+/// `min` and `max` of values that are never NaN: one instruction each (`f64::min` also
+/// handles NaN, at three).
+#[inline(always)]
+fn min_of(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+#[inline(always)]
+fn max_of(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
 impl LocalSegment {
     /// `s` restricted to `[t0, t1]`, seen from `s.at(t0)`, for a store whose bounds are `b`.
-    pub fn new(s: &SegmentF64, t0: f64, t1: f64, b: &Aabb) -> LocalSegment {
+    pub fn new(s: &SegmentF64, t0: f64, t1: f64, b: &ClipBox) -> LocalSegment {
         let len = s.d.length();
         let inv_dir = |dir: Vec3| dir.recip();
         Self::from_parts(s, t0, t1, b, len, inv_dir)
@@ -314,13 +361,23 @@ impl LocalSegment {
     /// `eps` covers), with fewer divisions and branches: the clip's `1 / d` gives the inverse
     /// direction too.
     #[inline(always)]
-    pub fn clip(s: &SegmentF64, b: &Aabb) -> Option<LocalSegment> {
+    pub fn clip(s: &SegmentF64, b: &ClipBox) -> Option<LocalSegment> {
         if !s.d.cmpne(DVec3::ZERO).all() {
-            let (t0, t1) = b.clip_per_axis(s, 0.0)?;
+            let (t0, t1) = b.bounds.clip_per_axis(s, 0.0)?;
             return Some(Self::new(s, t0, t1, b));
         }
+        // Every component moves: `inv` is finite and so is every value below (the segment's
+        // values are finite f32 values, in f64), so plain comparisons stand for min and max.
         let inv = s.d.recip();
-        let (t0, t1) = b.clip_moving(s, inv, 0.0)?;
+        let ta = (b.lo - s.o) * inv;
+        let tb = (b.hi - s.o) * inv;
+        let near = per_axis(|a| min_of(ta[a], tb[a]));
+        let far = per_axis(|a| max_of(ta[a], tb[a]));
+        let t0 = max_of(max_of(s.tmin, near[0]), max_of(near[1], near[2]));
+        let t1 = min_of(min_of(s.tmax, far[0]), min_of(far[1], far[2]));
+        if t0 > t1 {
+            return None;
+        }
         let len = s.d.length();
         // A zeroed component's inverse is infinite, as `recip` gives.
         let inv_dir = |dir: Vec3| {
@@ -335,12 +392,11 @@ impl LocalSegment {
         s: &SegmentF64,
         t0: f64,
         t1: f64,
-        b: &Aabb,
+        b: &ClipBox,
         len: f64,
         inv_dir: impl Fn(Vec3) -> Vec3,
     ) -> LocalSegment {
-        let extent = b.extent().max_element().max(f32::MIN_POSITIVE);
-        let eps = 8e-6 * extent;
+        let (extent, eps) = (b.extent, b.eps);
         let t_end = ((t1 - t0) * len) as f32;
         let entry = s.at(t0);
         let origin = entry.as_vec3();
@@ -437,12 +493,12 @@ mod tests {
             }
             // The fused local frame is the frame of `clip_segment` and `new`.
             let Some((t0, t1)) = b.clip_segment(&s, 0.0) else {
-                assert!(LocalSegment::clip(&s, &b).is_none());
+                assert!(LocalSegment::clip(&s, &ClipBox::new(&b)).is_none());
                 continue;
             };
             let (a, c) = (
-                LocalSegment::clip(&s, &b).expect("meets"),
-                LocalSegment::new(&s, t0, t1, &b),
+                LocalSegment::clip(&s, &ClipBox::new(&b)).expect("meets"),
+                LocalSegment::new(&s, t0, t1, &ClipBox::new(&b)),
             );
             assert_eq!(
                 (a.origin, a.start, a.t_end, a.eps),

@@ -209,8 +209,7 @@ impl PhotonStore for KdTree {
         if self.nodes.is_empty() {
             return;
         }
-        let root = self.nodes[0].bounds();
-        let Some((s, local)) = self.guard.open_segment(seg, &root, &self.photons, out) else {
+        let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) else {
             return;
         };
         self.walk(

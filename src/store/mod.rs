@@ -212,21 +212,23 @@ pub(crate) fn prefetch_all<T>(r: &T) {
 /// Prefetches the lines at `r`, `r + 64`, ... below `r + bytes`.
 #[inline(always)]
 fn prefetch_bytes<T>(r: &T, bytes: usize) {
+    let at = r as *const T as usize;
+    for offset in (0..bytes.max(1)).step_by(64) {
+        prefetch_address(at + offset);
+    }
+}
+
+/// Hints the cache to fetch the line holding byte address `at`, which need not lie in any
+/// allocation (callers skip the bounds checks this way).
+#[inline(always)]
+pub(crate) fn prefetch_address(at: usize) {
     #[cfg(target_arch = "x86_64")]
-    {
-        let p = r as *const T as *const i8;
-        for offset in (0..bytes.max(1)).step_by(64) {
-            // SAFETY: a prefetch has no architectural effect and never faults; `p + offset`
-            // lies inside `*r` (`offset < size_of::<T>()`, or 0).
-            unsafe {
-                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                    p.wrapping_add(offset),
-                );
-            }
-        }
+    // SAFETY: a prefetch has no architectural effect and never faults, whatever the address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(at as *const i8);
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (r, bytes);
+    let _ = at;
 }
 
 /// Why a build was refused.
@@ -386,14 +388,18 @@ fn first_failing<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Option<us
 pub(crate) struct SegmentGuard {
     magnitude: f64,
     limit: f64,
+    /// The bounds that segments are clipped to.
+    clip: crate::geom::ClipBox,
 }
 
 impl SegmentGuard {
     pub fn new(bounds: &Aabb) -> SegmentGuard {
+        let clip = crate::geom::ClipBox::new(bounds);
         if bounds.is_empty() {
             return SegmentGuard {
                 magnitude: 0.0,
                 limit: 0.0,
+                clip,
             };
         }
         let magnitude = bounds
@@ -407,18 +413,18 @@ impl SegmentGuard {
         SegmentGuard {
             magnitude,
             limit: margin * 0.25,
+            clip,
         }
     }
 
     /// The opening of a tree store's segment query: the segment in f64 and in the local frame
-    /// of `bounds`, or `None` when there is nothing left to walk (an invalid segment; one this
-    /// guard exceeds, whose photons are collected here from all of `photons`; one that misses
-    /// `bounds`).
+    /// of the bounds this guard was made for, or `None` when there is nothing left to walk (an
+    /// invalid segment; one this guard exceeds, whose photons are collected here from all of
+    /// `photons`; one that misses the bounds).
     #[inline(always)]
     pub fn open_segment(
         &self,
         seg: &Segment,
-        bounds: &Aabb,
         photons: &PhotonBlocks,
         out: &mut Vec<SegmentHit>,
     ) -> Option<(crate::geom::SegmentF64, crate::geom::LocalSegment)> {
@@ -430,7 +436,7 @@ impl SegmentGuard {
             photons.collect_segment_all(&s, out);
             return None;
         }
-        crate::geom::LocalSegment::clip(&s, bounds).map(|local| (s, local))
+        crate::geom::LocalSegment::clip(&s, &self.clip).map(|local| (s, local))
     }
 
     #[inline(always)]

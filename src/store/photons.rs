@@ -369,23 +369,18 @@ impl PhotonBlocks {
         }
     }
 
-    /// Hints the cache to fetch the blocks and ids of slots `slot .. slot + len` (a chunk of at
-    /// most eight photons touches at most two blocks).
+    /// Hints the cache to fetch the block and the ids of the chunk at `slot` (a run of at most
+    /// eight photons, which `place_runs` puts in one block). By address, without a bounds
+    /// check: a prefetch never faults.
     #[inline(always)]
-    pub fn prefetch_run(&self, slot: usize, len: usize) {
-        self.prefetch(slot);
-        self.prefetch_ids(slot);
-        if (slot + len - 1) / LANES != slot / LANES {
-            self.prefetch(slot + len - 1);
-            self.prefetch_ids(slot + len - 1);
-        }
-    }
-
-    #[inline(always)]
-    fn prefetch_ids(&self, slot: usize) {
-        if let Some(ids) = self.ids.get(slot / LANES) {
-            super::prefetch_line(ids);
-        }
+    pub fn prefetch_chunk(&self, slot: usize) {
+        let block = slot / LANES;
+        let at = self.blocks.as_ptr() as usize + block * std::mem::size_of::<PhotonBlock>();
+        super::prefetch_address(at);
+        super::prefetch_address(at + 64);
+        super::prefetch_address(
+            self.ids.as_ptr() as usize + block * std::mem::size_of::<[u32; LANES]>(),
+        );
     }
 
     /// Calls `f(block, lane mask)` for each block that slots `slot .. slot + len` touch.
@@ -449,36 +444,66 @@ impl PhotonBlocks {
         out: &mut Vec<SegmentHit>,
     ) {
         Self::for_blocks(slot, len, |bi, lanes| {
-            let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
-            // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
-            let cx = (f32x8::from(b.x) - l.origin[0]) - l.start[0];
-            let cy = (f32x8::from(b.y) - l.origin[1]) - l.start[1];
-            let cz = (f32x8::from(b.z) - l.origin[2]) - l.start[2];
-            let [dx, dy, dz] = l.dir;
-            // Closest point of the segment to each centre.
-            let t = ((cx * dx + cy * dy + cz * dz) * l.inv_len2)
-                .max(f32x8::ZERO)
-                .min(l.t_end);
-            let qx = cx - t * dx;
-            let qy = cy - t * dy;
-            let qz = cz - t * dz;
-            let d2 = qx * qx + qy * qy + qz * qz;
-            // `(r + eps)^2 <= r^2 (1 + k) + eps^2 (1 + 1/k)` for any k > 0: the reach without a
-            // square root, wider by a 2^-11 of the radius at most.
-            let reach2 = f32x8::from(b.r2) * f32x8::splat(1.0 + REACH_K) + l.eps2;
-            let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
-                if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
-                    out.push(SegmentHit {
-                        id: ids[lane & (LANES - 1)],
-                        t: t as f32,
-                    });
-                }
-            }
+            self.segment_block(bi, lanes, seg, l, out)
         });
+    }
+
+    /// [`PhotonBlocks::collect_segment_lanes`] for a chunk (a run of at most eight photons,
+    /// which lies in one block).
+    #[inline(always)]
+    pub fn collect_segment_chunk(
+        &self,
+        slot: usize,
+        len: usize,
+        seg: &SegmentF64,
+        l: &SegmentLanes,
+        out: &mut Vec<SegmentHit>,
+    ) {
+        let lane = slot % LANES;
+        debug_assert!(lane + len <= LANES, "a chunk straddles two blocks");
+        self.segment_block(slot / LANES, lane_mask(lane, lane + len), seg, l, out);
+    }
+
+    /// The segment test of the lanes of block `bi` set in `lanes`.
+    #[inline(always)]
+    fn segment_block(
+        &self,
+        bi: usize,
+        lanes: u32,
+        seg: &SegmentF64,
+        l: &SegmentLanes,
+        out: &mut Vec<SegmentHit>,
+    ) {
+        let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
+        // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
+        let cx = (f32x8::from(b.x) - l.origin[0]) - l.start[0];
+        let cy = (f32x8::from(b.y) - l.origin[1]) - l.start[1];
+        let cz = (f32x8::from(b.z) - l.origin[2]) - l.start[2];
+        let [dx, dy, dz] = l.dir;
+        // Closest point of the segment to each centre (finite values: the clamp needs no NaN
+        // handling).
+        let t = ((cx * dx + cy * dy + cz * dz) * l.inv_len2)
+            .fast_max(f32x8::ZERO)
+            .fast_min(l.t_end);
+        let qx = cx - t * dx;
+        let qy = cy - t * dy;
+        let qz = cz - t * dz;
+        let d2 = qx * qx + qy * qy + qz * qz;
+        // `(r + eps)^2 <= r^2 (1 + k) + eps^2 (1 + 1/k)` for any k > 0: the reach without a
+        // square root, wider by a 2^-11 of the radius at most.
+        let reach2 = f32x8::from(b.r2) * f32x8::splat(1.0 + REACH_K) + l.eps2;
+        let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
+            if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
+                out.push(SegmentHit {
+                    id: ids[lane & (LANES - 1)],
+                    t: t as f32,
+                });
+            }
+        }
     }
 
     /// Appends the hits on the segment among all photons, by the exact predicate alone (for

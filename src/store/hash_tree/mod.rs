@@ -154,8 +154,7 @@ impl HashTree {
                 mask &= mask - 1;
                 let r = block.leaf[lane];
                 // The ids too: with few hits per query their load was the other miss.
-                let (slot, len) = unpack(r);
-                self.photons.prefetch_run(slot, len);
+                self.photons.prefetch_chunk(unpack(r).0);
                 open[count] = r;
                 count += 1;
                 if count == BATCH {
@@ -234,8 +233,7 @@ impl HashTree {
                             break 'blocks;
                         }
                         let r = block.leaf[lane];
-                        let (slot, len) = unpack(r);
-                        self.photons.prefetch_run(slot, len);
+                        self.photons.prefetch_chunk(unpack(r).0);
                         open[k][opened[k]] = r;
                         opened[k] += 1;
                     }
@@ -342,10 +340,7 @@ impl PhotonStore for HashTree {
         if self.tables.is_empty() {
             return;
         }
-        let Some((s, local)) = self
-            .guard
-            .open_segment(seg, &self.bounds, &self.photons, out)
-        else {
+        let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) else {
             return;
         };
         bvh::query(&self.wide, self.levels.min, &self.photons, &s, &local, out);

@@ -335,14 +335,13 @@ struct Pending<'a> {
     len: usize,
     photons: &'a PhotonBlocks,
     exact: &'a SegmentF64,
-    lanes: SegmentLanes,
+    lanes: &'a SegmentLanes,
 }
 
 impl Pending<'_> {
     #[inline(always)]
     fn push(&mut self, r: u32, out: &mut Vec<SegmentHit>) {
-        let (slot, len) = unpack(r);
-        self.photons.prefetch_run(slot, len);
+        self.photons.prefetch_chunk(unpack(r).0);
         self.refs[self.len] = r;
         self.len += 1;
         if self.len == PENDING {
@@ -355,7 +354,7 @@ impl Pending<'_> {
         for &r in &self.refs[..self.len] {
             let (slot, len) = unpack(r);
             self.photons
-                .collect_segment_lanes(slot, len, self.exact, &self.lanes, out);
+                .collect_segment_chunk(slot, len, self.exact, self.lanes, out);
         }
         self.len = 0;
     }
@@ -386,6 +385,7 @@ pub fn query(
     }
     let slabs = Slabs::new(s, min);
     let planes = Planes::new(&slabs);
+    let lanes = SegmentLanes::new(s);
     let mut stack_node = [0u32; STACK];
     let mut stack_waiting = [0u8; STACK];
     let mut sp = 0;
@@ -395,7 +395,7 @@ pub fn query(
         len: 0,
         photons,
         exact,
-        lanes: SegmentLanes::new(s),
+        lanes: &lanes,
     };
     loop {
         // The upper node to test: the root first, then the last waiting child of the deepest
