@@ -398,11 +398,12 @@ pub fn query(
         lanes: &lanes,
     };
     loop {
-        // The upper node to test: the root first, then the last waiting child of the deepest
-        // node with children left (the order of a stack of single children). A waiting
-        // bottom node is tested where it comes up and queues its chunks; it waited, like the
-        // others, with its lines prefetched (tested at once instead, the 1M uniform set's
-        // long segments ran 0.96x as fast).
+        // The upper node to test: the root first, then the child met last of the node tested
+        // before, else the last waiting child of the deepest node with children left (the
+        // order of a stack of single children). A waiting bottom node is tested where it
+        // comes up and queues its chunks; it waited, like the others, with its lines
+        // prefetched (tested at once instead, the 1M uniform set's long segments ran 0.96x as
+        // fast).
         let id = match next.take() {
             Some(id) => id,
             None if sp == 0 => break,
@@ -424,24 +425,37 @@ pub fn query(
             }
         };
         let node = &tree.upper[id as usize];
-        let mut mask = planes.children_met(node);
-        let leaves = mask & node.leaf_mask;
-        mask &= !node.leaf_mask;
+        let met = planes.children_met(node);
+        pending.push_masked(met & node.leaf_mask, &node.child, out);
+        let mut mask = met & !node.leaf_mask;
+        if mask == 0 {
+            continue;
+        }
+        // The last child met goes next, without a round trip through the stack (it would be
+        // the first to leave it); the others wait there.
+        let k = 31 - mask.leading_zeros() as usize;
+        mask &= !(1 << k);
         if mask != 0 {
             stack_node[sp] = id;
             stack_waiting[sp] = mask as u8;
             sp += 1;
             while mask != 0 {
-                let k = mask.trailing_zeros() as usize;
+                let w = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                if node.bottom_mask & (1 << k) != 0 {
-                    prefetch_node(&tree.bottom, node.child[k]);
+                if node.bottom_mask & (1 << w) != 0 {
+                    prefetch_node(&tree.bottom, node.child[w]);
                 } else {
-                    prefetch_node(&tree.upper, node.child[k]);
+                    prefetch_node(&tree.upper, node.child[w]);
                 }
             }
         }
-        pending.push_masked(leaves, &node.child, out);
+        let child = node.child[k];
+        if node.bottom_mask & (1 << k) != 0 {
+            let bottom = &tree.bottom[child as usize];
+            pending.push_masked(slabs.children_met(bottom), &bottom.child, out);
+        } else {
+            next = Some(child);
+        }
     }
     pending.open(out);
 }
