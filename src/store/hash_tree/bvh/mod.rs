@@ -15,8 +15,8 @@
 //! the nodes), has its bounds quantised to 8 bits per axis in the node's own box, rounded
 //! outwards: 128 bytes (two cache lines) instead of 256. The nodes above it are fewer, but
 //! they are most of a walk's tests (66-84% on the captures), so they keep f32 bounds, whose
-//! slab test is two vector operations per plane instead of a conversion, a multiply and an add
-//! on scalars worked out per node.
+//! slab test is two vector operations per plane; a bottom node's planes are dequantised first
+//! (a conversion, a multiply and an add), then tested the same way.
 
 use super::refs::unpack;
 use crate::geom::{per_axis, Aabb, LocalSegment, SegmentF64, SegmentHit};
@@ -217,77 +217,18 @@ impl WideTree {
 /// segment's query 5%.)
 const STACK: usize = 64 + 1;
 
-/// A segment as the bottom nodes' quantised slab tests read it, set up once per query.
+/// The segment as the nodes' slab tests read it, set up once per query: per axis the inverse
+/// direction and where the segment starts relative to the store's corner, moved by `-eps` for
+/// a low plane and `+eps` for a high one, in eight lanes. A child's plane is then
+/// `t = (b - from) * inv`: `o - corner` is a difference of nearby f32 values (ulps of the
+/// extent), and adding the start's residual and `eps` rounds by ulps of the extent too, far
+/// inside `eps`.
 ///
-/// Per axis and node, the slab parameters come from the quantised steps by one multiply and
-/// one add: `t = q * (step / d) + (base - origin - start -+ eps) / d`. The node's base is taken
-/// relative to the frame first (ulps of the extent); the other roundings are a few ulps of
-/// `t`, far inside `eps`. Nothing in a node's test branches on the segment: the near side per
-/// axis (low for a positive direction) is an index chosen here, and an axis the segment does
-/// not move along gets a huge inverse instead of an inside test (a point in the grown slab
-/// gives `t` of both signs, which do not cut the range; outside it, both beyond the segment's
-/// ends). `big` keeps every `t` finite: its factors stay within a few extents, which are
-/// `eps / 8e-6`.
-#[derive(Clone, Copy)]
-struct Slabs {
-    inv: [f32; 3],
-    near: [usize; 3],
-    /// Per axis, how the near and the far plane are grown: `-eps` on the low side, `+eps` on
-    /// the high.
-    grow_near: [f32; 3],
-    grow_far: [f32; 3],
-    /// The frame's origin relative to the root cell's corner, and the segment's start in it.
-    o_local: Vec3,
-    start: Vec3,
-    t_end: f32,
-}
-
-impl Slabs {
-    #[inline(always)]
-    fn new(s: &LocalSegment, min: Vec3) -> Slabs {
-        let eps = s.eps;
-        let big = (8e31 / eps).min(1e37);
-        let inv = per_axis(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
-        let near = per_axis(|a| if inv[a] < 0.0 { HIGH } else { LOW });
-        let grow = |side: usize| if side == LOW { -eps } else { eps };
-        Slabs {
-            inv,
-            near,
-            grow_near: per_axis(|a| grow(near[a])),
-            grow_far: per_axis(|a| grow(1 - near[a])),
-            // A difference of nearby f32 values (ulps of the extent).
-            o_local: s.origin - min,
-            start: s.start,
-            t_end: s.t_end,
-        }
-    }
-
-    /// The children of `node` whose bounds the segment meets, as a bit mask.
-    #[inline(always)]
-    fn children_met(&self, node: &BottomNode) -> u32 {
-        let mut t0 = f32x8::ZERO;
-        let mut t1 = f32x8::splat(self.t_end);
-        for a in 0..3 {
-            let (n, f) = (self.near[a], 1 - self.near[a]);
-            let inv = self.inv[a];
-            let c = (node.base[a] - self.o_local[a]) - self.start[a];
-            let k = f32x8::splat(node.step[a] * inv);
-            let tn = steps(&node.q[n][a]) * k + f32x8::splat((c + self.grow_near[a]) * inv);
-            let tf = steps(&node.q[f][a]) * k + f32x8::splat((c + self.grow_far[a]) * inv);
-            t0 = t0.fast_max(tn);
-            t1 = t1.fast_min(tf);
-        }
-        let live = (1u32 << node.count) - 1;
-        t0.cmp_le(t1).move_mask() as u32 & live
-    }
-}
-
-/// The segment as the upper nodes' slab tests read it, set up once per query: per axis the
-/// inverse direction (as in [`Slabs`]) and where the segment starts relative to the corner,
-/// moved by `-eps` for a low plane and `+eps` for a high one, in eight lanes. A child's plane
-/// is then `t = (b - from) * inv`: `o - corner` is a difference of nearby f32 values (ulps of
-/// the extent), and adding the start's residual and `eps` rounds by ulps of the extent too,
-/// far inside `eps`.
+/// Nothing in a node's test branches on the segment: the near side per axis (low for a
+/// positive direction) is an index chosen here, and an axis the segment does not move along
+/// gets a huge inverse instead of an inside test (a point in the grown slab gives `t` of both
+/// signs, which do not cut the range; outside it, both beyond the segment's ends). `big`
+/// keeps every `t` finite: its factors stay within a few extents, which are `eps / 8e-6`.
 #[derive(Clone, Copy)]
 struct Planes {
     inv: [f32x8; 3],
@@ -298,17 +239,43 @@ struct Planes {
 }
 
 impl Planes {
-    /// The same segment as `slabs`, whose origin, start, growth and inverse it reuses.
+    /// The segment `s` for bounds relative to `min`.
     #[inline(always)]
-    fn new(slabs: &Slabs) -> Planes {
-        let from = |a: usize, grow: f32| f32x8::splat((slabs.o_local[a] + slabs.start[a]) - grow);
+    fn new(s: &LocalSegment, min: Vec3) -> Planes {
+        let eps = s.eps;
+        let big = (8e31 / eps).min(1e37);
+        let inv = per_axis(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
+        let near = per_axis(|a| if inv[a] < 0.0 { HIGH } else { LOW });
+        let grow = |side: usize| if side == LOW { -eps } else { eps };
+        // A difference of nearby f32 values (ulps of the extent).
+        let o_local = s.origin - min;
+        let from = |a: usize, side: usize| f32x8::splat((o_local[a] + s.start[a]) - grow(side));
         Planes {
-            inv: slabs.inv.map(f32x8::splat),
-            near: slabs.near,
-            from_near: per_axis(|a| from(a, slabs.grow_near[a])),
-            from_far: per_axis(|a| from(a, slabs.grow_far[a])),
-            t_end: f32x8::splat(slabs.t_end),
+            inv: inv.map(f32x8::splat),
+            near,
+            from_near: per_axis(|a| from(a, near[a])),
+            from_far: per_axis(|a| from(a, 1 - near[a])),
+            t_end: f32x8::splat(s.t_end),
         }
+    }
+
+    /// The children of a bottom node whose bounds the segment meets, as a bit mask. The
+    /// bounds are dequantised in f32 first, `base + q * step` (two roundings, ulps of the
+    /// node's extent), then tested as an upper node's.
+    #[inline(always)]
+    fn chunks_met(&self, node: &BottomNode) -> u32 {
+        let mut t0 = f32x8::ZERO;
+        let mut t1 = self.t_end;
+        for a in 0..3 {
+            let (n, f) = (self.near[a], 1 - self.near[a]);
+            let (base, step) = (f32x8::splat(node.base[a]), f32x8::splat(node.step[a]));
+            let bn = steps(&node.q[n][a]) * step + base;
+            let bf = steps(&node.q[f][a]) * step + base;
+            t0 = t0.fast_max((bn - self.from_near[a]) * self.inv[a]);
+            t1 = t1.fast_min((bf - self.from_far[a]) * self.inv[a]);
+        }
+        let live = (1u32 << node.count) - 1;
+        t0.cmp_le(t1).move_mask() as u32 & live
     }
 
     /// The children of `node` whose bounds the segment meets, as a bit mask (unused lanes'
@@ -383,8 +350,7 @@ pub fn query(
     if tree.upper.is_empty() {
         return;
     }
-    let slabs = Slabs::new(s, min);
-    let planes = Planes::new(&slabs);
+    let planes = Planes::new(s, min);
     let lanes = SegmentLanes::new(s);
     let mut stack_node = [0u32; STACK];
     let mut stack_waiting = [0u8; STACK];
@@ -418,7 +384,7 @@ pub fn query(
                 }
                 if parent.bottom_mask & (1 << k) != 0 {
                     let node = &tree.bottom[child as usize];
-                    pending.push_masked(slabs.children_met(node), &node.child, out);
+                    pending.push_masked(planes.chunks_met(node), &node.child, out);
                     continue;
                 }
                 child
@@ -452,7 +418,7 @@ pub fn query(
         let child = node.child[k];
         if node.bottom_mask & (1 << k) != 0 {
             let bottom = &tree.bottom[child as usize];
-            pending.push_masked(slabs.children_met(bottom), &bottom.child, out);
+            pending.push_masked(planes.chunks_met(bottom), &bottom.child, out);
         } else {
             next = Some(child);
         }
