@@ -399,23 +399,35 @@ impl PhotonBlocks {
     /// Appends the ids of slots `slot .. slot + len` whose balls contain `p`.
     #[inline]
     pub fn collect_point(&self, slot: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
-        let px = f32x8::splat(p.x);
-        let py = f32x8::splat(p.y);
-        let pz = f32x8::splat(p.z);
-        Self::for_blocks(slot, len, |bi, lanes| {
-            let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
-            // Same operations, same order as `point_in_ball`: bit-identical answers.
-            let dx = px - f32x8::from(b.x);
-            let dy = py - f32x8::from(b.y);
-            let dz = pz - f32x8::from(b.z);
-            let d2 = dx * dx + dy * dy + dz * dz;
-            let mut mask = d2.cmp_le(f32x8::from(b.r2)).move_mask() as u32 & lanes;
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                out.push(ids[lane & (LANES - 1)]);
-                mask &= mask - 1;
-            }
-        });
+        let ps = p.to_array().map(f32x8::splat);
+        Self::for_blocks(slot, len, |bi, lanes| self.point_block(bi, lanes, ps, out));
+    }
+
+    /// [`PhotonBlocks::collect_point`] for a chunk (a run of at most eight photons, which lies
+    /// in one block).
+    #[inline(always)]
+    pub fn collect_point_chunk(&self, slot: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
+        let lane = slot % LANES;
+        debug_assert!(lane + len <= LANES, "a chunk straddles two blocks");
+        let ps = p.to_array().map(f32x8::splat);
+        self.point_block(slot / LANES, lane_mask(lane, lane + len), ps, out);
+    }
+
+    /// The point test of the lanes of block `bi` set in `lanes`, for the point in eight lanes.
+    #[inline(always)]
+    fn point_block(&self, bi: usize, lanes: u32, [px, py, pz]: [f32x8; 3], out: &mut Vec<u32>) {
+        let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
+        // Same operations, same order as `point_in_ball`: bit-identical answers.
+        let dx = px - f32x8::from(b.x);
+        let dy = py - f32x8::from(b.y);
+        let dz = pz - f32x8::from(b.z);
+        let d2 = dx * dx + dy * dy + dz * dz;
+        let mut mask = d2.cmp_le(f32x8::from(b.r2)).move_mask() as u32 & lanes;
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize;
+            out.push(ids[lane & (LANES - 1)]);
+            mask &= mask - 1;
+        }
     }
 
     /// Appends the hits on the segment among slots `slot .. slot + len`. Eight lanes at a time,
@@ -482,16 +494,18 @@ impl PhotonBlocks {
         let [dx, dy, dz] = l.dir;
         // Closest point of the segment to each centre (finite values: the clamp needs no NaN
         // handling).
-        let t = ((cx * dx + cy * dy + cz * dz) * l.inv_len2)
+        // Fused multiply-adds where they shorten the chain: this test only prunes, with a
+        // margin of `eps` that dwarfs either rounding.
+        let t = (cz.mul_add(dz, cy.mul_add(dy, cx * dx)) * l.inv_len2)
             .fast_max(f32x8::ZERO)
             .fast_min(l.t_end);
-        let qx = cx - t * dx;
-        let qy = cy - t * dy;
-        let qz = cz - t * dz;
-        let d2 = qx * qx + qy * qy + qz * qz;
+        let qx = t.mul_neg_add(dx, cx);
+        let qy = t.mul_neg_add(dy, cy);
+        let qz = t.mul_neg_add(dz, cz);
+        let d2 = qz.mul_add(qz, qy.mul_add(qy, qx * qx));
         // `(r + eps)^2 <= r^2 (1 + k) + eps^2 (1 + 1/k)` for any k > 0: the reach without a
         // square root, wider by a 2^-11 of the radius at most.
-        let reach2 = f32x8::from(b.r2) * f32x8::splat(1.0 + REACH_K) + l.eps2;
+        let reach2 = f32x8::from(b.r2).mul_add(f32x8::splat(1.0 + REACH_K), l.eps2);
         let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
         while mask != 0 {
             let lane = mask.trailing_zeros() as usize;

@@ -266,7 +266,7 @@ impl HashTree {
     fn open_leaves(&self, refs: &[u32], p: Vec3, out: &mut Vec<u32>) {
         for &r in refs {
             let (slot, len) = unpack(r);
-            self.photons.collect_point(slot, len, p, out);
+            self.photons.collect_point_chunk(slot, len, p, out);
         }
     }
 }

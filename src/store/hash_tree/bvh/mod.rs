@@ -233,6 +233,8 @@ const STACK: usize = 64 + 1;
 struct Planes {
     inv: [f32x8; 3],
     near: [usize; 3],
+    /// `from * inv` for the near and the far planes: a plane is then one fused
+    /// multiply-subtract, `b * inv - from * inv`.
     from_near: [f32x8; 3],
     from_far: [f32x8; 3],
     t_end: f32x8,
@@ -249,7 +251,8 @@ impl Planes {
         let grow = |side: usize| if side == LOW { -eps } else { eps };
         // A difference of nearby f32 values (ulps of the extent).
         let o_local = s.origin - min;
-        let from = |a: usize, side: usize| f32x8::splat((o_local[a] + s.start[a]) - grow(side));
+        let from =
+            |a: usize, side: usize| f32x8::splat(((o_local[a] + s.start[a]) - grow(side)) * inv[a]);
         Planes {
             inv: inv.map(f32x8::splat),
             near,
@@ -269,10 +272,10 @@ impl Planes {
         for a in 0..3 {
             let (n, f) = (self.near[a], 1 - self.near[a]);
             let (base, step) = (f32x8::splat(node.base[a]), f32x8::splat(node.step[a]));
-            let bn = steps(&node.q[n][a]) * step + base;
-            let bf = steps(&node.q[f][a]) * step + base;
-            t0 = t0.fast_max((bn - self.from_near[a]) * self.inv[a]);
-            t1 = t1.fast_min((bf - self.from_far[a]) * self.inv[a]);
+            let bn = steps(&node.q[n][a]).mul_add(step, base);
+            let bf = steps(&node.q[f][a]).mul_add(step, base);
+            t0 = t0.fast_max(bn.mul_sub(self.inv[a], self.from_near[a]));
+            t1 = t1.fast_min(bf.mul_sub(self.inv[a], self.from_far[a]));
         }
         let live = (1u32 << node.count) - 1;
         t0.cmp_le(t1).move_mask() as u32 & live
@@ -286,8 +289,8 @@ impl Planes {
         let mut t1 = self.t_end;
         for a in 0..3 {
             let (n, f) = (self.near[a], 1 - self.near[a]);
-            let tn = (f32x8::from(node.b[n][a]) - self.from_near[a]) * self.inv[a];
-            let tf = (f32x8::from(node.b[f][a]) - self.from_far[a]) * self.inv[a];
+            let tn = f32x8::from(node.b[n][a]).mul_sub(self.inv[a], self.from_near[a]);
+            let tf = f32x8::from(node.b[f][a]).mul_sub(self.inv[a], self.from_far[a]);
             t0 = t0.fast_max(tn);
             t1 = t1.fast_min(tf);
         }
