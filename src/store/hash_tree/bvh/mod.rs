@@ -15,8 +15,9 @@
 //! the nodes), has its bounds quantised to 8 bits per axis in the node's own box, rounded
 //! outwards: 128 bytes (two cache lines) instead of 256. The nodes above it are fewer, but
 //! they are most of a walk's tests (66-84% on the captures), so they keep f32 bounds, whose
-//! slab test is two vector operations per plane; a bottom node's planes are dequantised first
-//! (a conversion, a multiply and an add), then tested the same way.
+//! slab test is one fused multiply-subtract per plane (and a min and a max per axis); a bottom
+//! node's planes are dequantised first (a conversion and a fused multiply-add), then tested the
+//! same way.
 
 use super::refs::unpack;
 use crate::geom::{per_axis, Aabb, LocalSegment, SegmentF64, SegmentHit};
@@ -118,8 +119,9 @@ impl BottomNode {
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct UpperNode {
-    /// `b[LOW][axis]` and `b[HIGH][axis]`, a lane per child; unused lanes hold an empty box
-    /// (low above high), which no segment meets.
+    /// `b[LOW][axis]` and `b[HIGH][axis]`, a lane per child; unused lanes hold the point at
+    /// `f32::MAX` on every axis, which no segment meets (both planes of an axis give `t` of
+    /// one sign, huge or infinite).
     b: [[[f32; WIDTH]; 3]; 2],
     child: [u32; WIDTH],
     /// Bit `k` set: child `k` is a chunk.
@@ -138,7 +140,7 @@ enum Kind {
 
 impl UpperNode {
     const EMPTY: UpperNode = UpperNode {
-        b: [[[f32::MAX; WIDTH]; 3], [[f32::MIN; WIDTH]; 3]],
+        b: [[[f32::MAX; WIDTH]; 3], [[f32::MAX; WIDTH]; 3]],
         child: [NO_CHILD; WIDTH],
         leaf_mask: 0,
         bottom_mask: 0,
@@ -218,25 +220,24 @@ impl WideTree {
 const STACK: usize = 64 + 1;
 
 /// The segment as the nodes' slab tests read it, set up once per query: per axis the inverse
-/// direction and where the segment starts relative to the store's corner, moved by `-eps` for
-/// a low plane and `+eps` for a high one, in eight lanes. A child's plane is then
-/// `t = (b - from) * inv`: `o - corner` is a difference of nearby f32 values (ulps of the
-/// extent), and adding the start's residual and `eps` rounds by ulps of the extent too, far
-/// inside `eps`.
+/// direction, and where the segment starts relative to the store's corner moved by `+eps`
+/// (for the low planes) and by `-eps` (for the high ones), times the inverse, in eight lanes.
+/// A child's plane is then one fused multiply-subtract, `t = b * inv - from * inv`: `o -
+/// corner` is a difference of nearby f32 values (ulps of the extent), and the start's residual,
+/// `eps` and the products round by ulps of the extent times the inverse, far inside `eps`.
 ///
-/// Nothing in a node's test branches on the segment: the near side per axis (low for a
-/// positive direction) is an index chosen here, and an axis the segment does not move along
-/// gets a huge inverse instead of an inside test (a point in the grown slab gives `t` of both
-/// signs, which do not cut the range; outside it, both beyond the segment's ends). `big`
-/// keeps every `t` finite: its factors stay within a few extents, which are `eps / 8e-6`.
+/// Nothing in a node's test depends on the segment's signs: per axis the entry is the smaller
+/// of the two planes' `t` and the exit the larger (an index per axis chosen by sign cost five
+/// scalar instructions a plane in address arithmetic), and an axis the segment does not move
+/// along gets a huge inverse instead of an inside test (a point in the grown slab gives `t` of
+/// both signs, which do not cut the range; outside it, both beyond the segment's ends). `big`
+/// keeps every `t` of a real bound finite: its factors stay within a few extents, which are
+/// `eps / 8e-6`.
 #[derive(Clone, Copy)]
 struct Planes {
     inv: [f32x8; 3],
-    near: [usize; 3],
-    /// `from * inv` for the near and the far planes: a plane is then one fused
-    /// multiply-subtract, `b * inv - from * inv`.
-    from_near: [f32x8; 3],
-    from_far: [f32x8; 3],
+    from_low: [f32x8; 3],
+    from_high: [f32x8; 3],
     t_end: f32x8,
 }
 
@@ -247,54 +248,52 @@ impl Planes {
         let eps = s.eps;
         let big = (8e31 / eps).min(1e37);
         let inv = per_axis(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
-        let near = per_axis(|a| if inv[a] < 0.0 { HIGH } else { LOW });
-        let grow = |side: usize| if side == LOW { -eps } else { eps };
         // A difference of nearby f32 values (ulps of the extent).
         let o_local = s.origin - min;
-        let from =
-            |a: usize, side: usize| f32x8::splat(((o_local[a] + s.start[a]) - grow(side)) * inv[a]);
+        let from = |a: usize, grow: f32| f32x8::splat(((o_local[a] + s.start[a]) + grow) * inv[a]);
         Planes {
             inv: inv.map(f32x8::splat),
-            near,
-            from_near: per_axis(|a| from(a, near[a])),
-            from_far: per_axis(|a| from(a, 1 - near[a])),
+            from_low: per_axis(|a| from(a, eps)),
+            from_high: per_axis(|a| from(a, -eps)),
             t_end: f32x8::splat(s.t_end),
         }
     }
 
+    /// The children met of eight boxes given by their low and high planes per axis.
+    #[inline(always)]
+    fn boxes_met(&self, planes: impl Fn(usize) -> (f32x8, f32x8)) -> u32 {
+        let mut t0 = f32x8::ZERO;
+        let mut t1 = self.t_end;
+        for a in 0..3 {
+            let (lo, hi) = planes(a);
+            let t_lo = lo.mul_sub(self.inv[a], self.from_low[a]);
+            let t_hi = hi.mul_sub(self.inv[a], self.from_high[a]);
+            t0 = t0.fast_max(t_lo.fast_min(t_hi));
+            t1 = t1.fast_min(t_lo.fast_max(t_hi));
+        }
+        t0.cmp_le(t1).move_mask() as u32
+    }
+
     /// The children of a bottom node whose bounds the segment meets, as a bit mask. The
-    /// bounds are dequantised in f32 first, `base + q * step` (two roundings, ulps of the
+    /// bounds are dequantised in f32 first, `base + q * step` (one rounding, ulps of the
     /// node's extent), then tested as an upper node's.
     #[inline(always)]
     fn chunks_met(&self, node: &BottomNode) -> u32 {
-        let mut t0 = f32x8::ZERO;
-        let mut t1 = self.t_end;
-        for a in 0..3 {
-            let (n, f) = (self.near[a], 1 - self.near[a]);
+        let met = self.boxes_met(|a| {
             let (base, step) = (f32x8::splat(node.base[a]), f32x8::splat(node.step[a]));
-            let bn = steps(&node.q[n][a]).mul_add(step, base);
-            let bf = steps(&node.q[f][a]).mul_add(step, base);
-            t0 = t0.fast_max(bn.mul_sub(self.inv[a], self.from_near[a]));
-            t1 = t1.fast_min(bf.mul_sub(self.inv[a], self.from_far[a]));
-        }
+            (
+                steps(&node.q[LOW][a]).mul_add(step, base),
+                steps(&node.q[HIGH][a]).mul_add(step, base),
+            )
+        });
         let live = (1u32 << node.count) - 1;
-        t0.cmp_le(t1).move_mask() as u32 & live
+        met & live
     }
 
-    /// The children of `node` whose bounds the segment meets, as a bit mask (unused lanes'
-    /// empty boxes give `t` of opposite infinities, never met).
+    /// The children of `node` whose bounds the segment meets, as a bit mask.
     #[inline(always)]
     fn children_met(&self, node: &UpperNode) -> u32 {
-        let mut t0 = f32x8::ZERO;
-        let mut t1 = self.t_end;
-        for a in 0..3 {
-            let (n, f) = (self.near[a], 1 - self.near[a]);
-            let tn = f32x8::from(node.b[n][a]).mul_sub(self.inv[a], self.from_near[a]);
-            let tf = f32x8::from(node.b[f][a]).mul_sub(self.inv[a], self.from_far[a]);
-            t0 = t0.fast_max(tn);
-            t1 = t1.fast_min(tf);
-        }
-        t0.cmp_le(t1).move_mask() as u32
+        self.boxes_met(|a| (f32x8::from(node.b[LOW][a]), f32x8::from(node.b[HIGH][a])))
     }
 }
 
@@ -575,7 +574,7 @@ mod tests {
                 let mut all = Aabb::EMPTY;
                 for k in 0..WIDTH {
                     if node.child[k] == NO_CHILD {
-                        assert_eq!(node.b[LOW][0][k], f32::MAX, "unused lanes hold empty boxes");
+                        assert_eq!(node.b[HIGH][0][k], f32::MAX, "unused lanes hold far points");
                         continue;
                     }
                     let b = if node.leaf_mask & (1 << k) != 0 {
