@@ -636,6 +636,120 @@ mod tests {
         }
     }
 
+    /// The segment against `b` grown by `g` on every side, in f64 (exact enough: the values
+    /// are f32 values and small multiples of them).
+    fn meets_exactly(s: &SegmentF64, b: &Aabb, g: f64) -> bool {
+        let (mut t0, mut t1) = (s.tmin, s.tmax);
+        for a in 0..3 {
+            let (lo, hi) = (b.min[a] as f64 - g, b.max[a] as f64 + g);
+            if s.d[a] == 0.0 {
+                if s.o[a] < lo || s.o[a] > hi {
+                    return false;
+                }
+                continue;
+            }
+            let (ta, tb) = ((lo - s.o[a]) / s.d[a], (hi - s.o[a]) / s.d[a]);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+        t0 <= t1
+    }
+
+    /// Both nodes' slab tests never prune a child that the segment meets (with its box grown
+    /// by half the tolerance, to leave room for the clip's rounding), and never meet an unused
+    /// lane: segments of every direction, with components of zero and of every sign, from
+    /// inside and outside the store, through stores near and far from the origin.
+    #[test]
+    fn the_slab_tests_are_conservative() {
+        let mut rng = crate::test_rng::xorshift(0x0bad_cafe_f00d_1234);
+        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let (mut met, mut tested) = (0usize, 0usize);
+        for (scale, shift) in [
+            (1.0f32, 0.0f32),
+            (1e-3, 0.0),
+            (1e4, 0.0),
+            (1.0, 2e4),
+            (1.0, -1e6),
+        ] {
+            let corner = Vec3::new(0.3, -0.7, 0.1) * shift;
+            let store = Aabb {
+                min: corner,
+                max: corner + Vec3::splat(scale),
+            };
+            let clip = crate::geom::ClipBox::new(&store);
+            for round in 0..400 {
+                let count = 1 + round % WIDTH;
+                let boxes: Vec<Aabb> = (0..count)
+                    .map(|_| {
+                        let c = corner + Vec3::new(next(), next(), next()) * scale;
+                        let e = Vec3::new(next(), next(), next()) * scale * 0.05;
+                        // Inside the store, as every chunk's bounds are.
+                        Aabb {
+                            min: (c - e).max(store.min),
+                            max: (c + e).min(store.max),
+                        }
+                        .union(&Aabb { min: c, max: c })
+                    })
+                    .collect();
+                let local = |b: &Aabb| Aabb {
+                    min: b.min - corner,
+                    max: b.max - corner,
+                };
+                let upper = UpperNode::new(
+                    &boxes
+                        .iter()
+                        .enumerate()
+                        .map(|(k, b)| (local(b), k as u32, Kind::Chunk))
+                        .collect::<Vec<_>>(),
+                );
+                let chunks: Vec<(Aabb, u32)> = boxes
+                    .iter()
+                    .enumerate()
+                    .map(|(k, b)| (local(b), k as u32))
+                    .collect();
+                let bottom = BottomNode::new(&chunks);
+                for k in 0..20 {
+                    let pick = |v: f32, k: usize| match k % 4 {
+                        0 => 0.0,
+                        1 => v - 0.5,
+                        2 => (v - 0.5) * 1e-4,
+                        _ => (v - 0.5) * 1e3,
+                    };
+                    let d = Vec3::new(pick(next(), k), pick(next(), k / 4), pick(next(), k / 16));
+                    let d = if d == Vec3::ZERO { Vec3::X } else { d };
+                    // Aimed at a child, near and past its faces too.
+                    let aim = &boxes[k % count];
+                    let u = Vec3::new(next(), next(), next()) * 1.2 - 0.1;
+                    let target = aim.min + (aim.max - aim.min) * u;
+                    let back = [0.0, 0.3, 3.0][k % 3] * scale / d.length();
+                    let seg = crate::geom::Segment::new(
+                        target - d * back,
+                        d,
+                        0.0,
+                        back + next() * 2.0 * scale / d.length(),
+                    );
+                    let s = seg.to_f64();
+                    let Some(ls) = LocalSegment::clip(&s, &clip) else {
+                        continue;
+                    };
+                    let planes = Planes::new(&ls, corner);
+                    let (up, low) = (planes.children_met(&upper), planes.chunks_met(&bottom));
+                    assert_eq!(up >> count, 0, "an unused lane was met");
+                    assert_eq!(low >> count, 0, "an unused lane was met");
+                    for (c, b) in boxes.iter().enumerate() {
+                        tested += 1;
+                        if meets_exactly(&s, b, 0.5 * ls.eps as f64) {
+                            met += 1;
+                            assert!(up & (1 << c) != 0, "upper pruned {c}: {seg:?} {b:?}");
+                            assert!(low & (1 << c) != 0, "bottom pruned {c}: {seg:?} {b:?}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(met > tested / 10 && met < tested, "{met} of {tested} met");
+    }
+
     #[test]
     fn quantised_bounds_contain_the_children() {
         let mut rng = crate::test_rng::xorshift(0x1234_5678_9abc_def0);
