@@ -262,15 +262,15 @@ impl Planes {
     /// The children met of eight boxes given by their low and high planes per axis.
     #[inline(always)]
     fn boxes_met(&self, planes: impl Fn(usize) -> (f32x8, f32x8)) -> u32 {
-        let mut t0 = f32x8::ZERO;
-        let mut t1 = self.t_end;
-        for a in 0..3 {
+        let [(n0, f0), (n1, f1), (n2, f2)] = per_axis(|a| {
             let (lo, hi) = planes(a);
             let t_lo = lo.mul_sub(self.inv[a], self.from_low[a]);
             let t_hi = hi.mul_sub(self.inv[a], self.from_high[a]);
-            t0 = t0.fast_max(t_lo.fast_min(t_hi));
-            t1 = t1.fast_min(t_lo.fast_max(t_hi));
-        }
+            (t_lo.fast_min(t_hi), t_lo.fast_max(t_hi))
+        });
+        // As trees of two levels, not chains of three: the test is on the walk's critical path.
+        let t0 = n0.fast_max(n1).fast_max(n2.fast_max(f32x8::ZERO));
+        let t1 = f0.fast_min(f1).fast_min(f2.fast_min(self.t_end));
         t0.cmp_le(t1).move_mask() as u32
     }
 
