@@ -142,12 +142,22 @@ impl Aabb {
     fn clip_moving(&self, seg: &SegmentF64, inv: DVec3, margin: f64) -> Option<(f64, f64)> {
         let lo = self.min.as_dvec3() - margin;
         let hi = self.max.as_dvec3() + margin;
-        let ta = (lo - seg.o) * inv;
-        let tb = (hi - seg.o) * inv;
-        let t0 = seg.tmin.max(ta.min(tb).max_element());
-        let t1 = seg.tmax.min(ta.max(tb).min_element());
-        (t0 <= t1).then_some((t0, t1))
+        clip_to_planes(lo, hi, seg, inv)
     }
+}
+
+/// The clip of a segment that moves along every axis (`inv = 1 / d`, finite) to the box
+/// `lo..hi` in f64: nothing here is NaN (the values are finite f32 values, in f64), so plain
+/// comparisons stand for min and max.
+#[inline(always)]
+fn clip_to_planes(lo: DVec3, hi: DVec3, seg: &SegmentF64, inv: DVec3) -> Option<(f64, f64)> {
+    let ta = (lo - seg.o) * inv;
+    let tb = (hi - seg.o) * inv;
+    let near = per_axis(|a| min_of(ta[a], tb[a]));
+    let far = per_axis(|a| max_of(ta[a], tb[a]));
+    let t0 = max_of(max_of(seg.tmin, near[0]), max_of(near[1], near[2]));
+    let t1 = min_of(min_of(seg.tmax, far[0]), min_of(far[1], far[2]));
+    (t0 <= t1).then_some((t0, t1))
 }
 
 /// A query segment `o + t d`, `t` in `[tmin, tmax]`, as given by the caller.
@@ -366,18 +376,8 @@ impl LocalSegment {
             let (t0, t1) = b.bounds.clip_per_axis(s, 0.0)?;
             return Some(Self::new(s, t0, t1, b));
         }
-        // Every component moves: `inv` is finite and so is every value below (the segment's
-        // values are finite f32 values, in f64), so plain comparisons stand for min and max.
         let inv = s.d.recip();
-        let ta = (b.lo - s.o) * inv;
-        let tb = (b.hi - s.o) * inv;
-        let near = per_axis(|a| min_of(ta[a], tb[a]));
-        let far = per_axis(|a| max_of(ta[a], tb[a]));
-        let t0 = max_of(max_of(s.tmin, near[0]), max_of(near[1], near[2]));
-        let t1 = min_of(min_of(s.tmax, far[0]), min_of(far[1], far[2]));
-        if t0 > t1 {
-            return None;
-        }
+        let (t0, t1) = clip_to_planes(b.lo, b.hi, s, inv)?;
         let len = s.d.length();
         // A zeroed component's inverse is infinite, as `recip` gives.
         let inv_dir = |dir: Vec3| {

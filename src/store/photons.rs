@@ -361,14 +361,6 @@ impl PhotonBlocks {
         super::vec_bytes(&self.blocks) + super::vec_bytes(&self.ids)
     }
 
-    /// Hints the cache to fetch the block of `slot`.
-    #[inline(always)]
-    pub fn prefetch(&self, slot: usize) {
-        if let Some(b) = self.blocks.get(slot / LANES) {
-            super::prefetch_all(b);
-        }
-    }
-
     /// Hints the cache to fetch the block and the ids of the chunk at `slot` (a run of at most
     /// eight photons, which `place_runs` puts in one block). By address, without a bounds
     /// check: a prefetch never faults.
@@ -381,6 +373,15 @@ impl PhotonBlocks {
         super::prefetch_address(
             self.ids.as_ptr() as usize + block * std::mem::size_of::<[u32; LANES]>(),
         );
+    }
+
+    /// The block and lane mask of the chunk at `slot .. slot + len` (a run of at most eight
+    /// photons, which `place_runs` puts in one block).
+    #[inline(always)]
+    fn chunk_lanes(slot: usize, len: usize) -> (usize, u32) {
+        let lane = slot % LANES;
+        debug_assert!(lane + len <= LANES, "a chunk straddles two blocks");
+        (slot / LANES, lane_mask(lane, lane + len))
     }
 
     /// Calls `f(block, lane mask)` for each block that slots `slot .. slot + len` touch.
@@ -407,10 +408,8 @@ impl PhotonBlocks {
     /// in one block).
     #[inline(always)]
     pub fn collect_point_chunk(&self, slot: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
-        let lane = slot % LANES;
-        debug_assert!(lane + len <= LANES, "a chunk straddles two blocks");
-        let ps = p.to_array().map(f32x8::splat);
-        self.point_block(slot / LANES, lane_mask(lane, lane + len), ps, out);
+        let (block, lanes) = Self::chunk_lanes(slot, len);
+        self.point_block(block, lanes, p.to_array().map(f32x8::splat), out);
     }
 
     /// The point test of the lanes of block `bi` set in `lanes`, for the point in eight lanes.
@@ -471,9 +470,8 @@ impl PhotonBlocks {
         l: &SegmentLanes,
         out: &mut Vec<SegmentHit>,
     ) {
-        let lane = slot % LANES;
-        debug_assert!(lane + len <= LANES, "a chunk straddles two blocks");
-        self.segment_block(slot / LANES, lane_mask(lane, lane + len), seg, l, out);
+        let (block, lanes) = Self::chunk_lanes(slot, len);
+        self.segment_block(block, lanes, seg, l, out);
     }
 
     /// The segment test of the lanes of block `bi` set in `lanes`.
@@ -493,9 +491,8 @@ impl PhotonBlocks {
         let cz = (f32x8::from(b.z) - l.origin[2]) - l.start[2];
         let [dx, dy, dz] = l.dir;
         // Closest point of the segment to each centre (finite values: the clamp needs no NaN
-        // handling).
-        // Fused multiply-adds where they shorten the chain: this test only prunes, with a
-        // margin of `eps` that dwarfs either rounding.
+        // handling), with fused multiply-adds where they shorten the chain: this test only
+        // prunes, with a margin of `eps` that dwarfs either rounding.
         let t = (cz.mul_add(dz, cy.mul_add(dy, cx * dx)) * l.inv_len2)
             .fast_max(f32x8::ZERO)
             .fast_min(l.t_end);

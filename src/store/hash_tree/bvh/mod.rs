@@ -636,27 +636,8 @@ mod tests {
         }
     }
 
-    /// The segment against `b` grown by `g` on every side, in f64 (exact enough: the values
-    /// are f32 values and small multiples of them).
-    fn meets_exactly(s: &SegmentF64, b: &Aabb, g: f64) -> bool {
-        let (mut t0, mut t1) = (s.tmin, s.tmax);
-        for a in 0..3 {
-            let (lo, hi) = (b.min[a] as f64 - g, b.max[a] as f64 + g);
-            if s.d[a] == 0.0 {
-                if s.o[a] < lo || s.o[a] > hi {
-                    return false;
-                }
-                continue;
-            }
-            let (ta, tb) = ((lo - s.o[a]) / s.d[a], (hi - s.o[a]) / s.d[a]);
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
-        }
-        t0 <= t1
-    }
-
-    /// Both nodes' slab tests never prune a child that the segment meets (with its box grown
-    /// by half the tolerance, to leave room for the clip's rounding), and never meet an unused
+    /// Both nodes' slab tests never prune a child that the segment meets (its box grown by half
+    /// the tolerance, to leave room for the clip's rounding, clipped in f64), and never meet an unused
     /// lane: segments of every direction, with components of zero and of every sign, from
     /// inside and outside the store, through stores near and far from the origin.
     #[test]
@@ -738,7 +719,7 @@ mod tests {
                     assert_eq!(low >> count, 0, "an unused lane was met");
                     for (c, b) in boxes.iter().enumerate() {
                         tested += 1;
-                        if meets_exactly(&s, b, 0.5 * ls.eps as f64) {
+                        if b.clip_segment(&s, 0.5 * ls.eps as f64).is_some() {
                             met += 1;
                             assert!(up & (1 << c) != 0, "upper pruned {c}: {seg:?} {b:?}");
                             assert!(low & (1 << c) != 0, "bottom pruned {c}: {seg:?} {b:?}");
