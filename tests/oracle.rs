@@ -381,6 +381,22 @@ fn hash_tree_uses_two_levels_on_a_caustic() {
     assert!(st.refs_per_photon >= 1.0, "{st:?}");
 }
 
+/// Under the cost model a node gets a second table only where a query pays less for the second
+/// probe and the finer lists than for the node's chunks listed in one cell: on a caustic its
+/// dense spots do (above); in a room of 300k photons, where the lists of the root's cells are a
+/// few blocks long, none does, though hundreds of its nodes are large enough for one.
+#[test]
+fn hash_tree_lists_a_room_in_one_level() {
+    let ph = datasets::room(300_000, 25);
+    let st = build_store(&ph.centers, &ph.radii, &default_params())
+        .unwrap()
+        .stats();
+    assert!(
+        st.tables_per_level[0] == 1 && st.tables_per_level[1] == 0,
+        "{st:?}"
+    );
+}
+
 #[test]
 fn same_structure_for_any_thread_count() {
     let ph = datasets::room(60_000, 24);

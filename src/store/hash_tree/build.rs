@@ -17,15 +17,18 @@
 //!    subtrees).
 //!    - The cost model (default, [`super::levels::cost_model`]): the least expected
 //!      point-query cost (bucket probes, cell-list blocks, overflow blocks) plus memory, with a
-//!      tolerance that prefers less memory when the optimum is flat.
+//!      tolerance that prefers less memory when the optimum is flat. A list's further blocks
+//!      stream behind its first, so they weigh less against a random line the further the
+//!      store outgrows the cache ([`super::levels::CostWeights`]).
 //!    - The paper's rule ([`super::levels::paper_rule`]): the depth with the most leaves,
 //!      capped by a bound the paper does not have: the cell references must stay within
 //!      `table_entry_budget` per chunk (spheres much larger than the cells, or a shallow leaf
 //!      covering `2^k` cells, would multiply them otherwise).
 //!
 //!    Inner nodes at the table's depth with at least `SUBTABLE_MIN_LEAVES` chunks get
-//!    next-level tables while `max_table_levels` allows (case 2); otherwise their chunks are
-//!    listed in their cell. Segments do not read the tables (they use the wide tree), so the
+//!    next-level tables while `max_table_levels` allows (case 2), under the cost model only
+//!    where the model finds the second probe and the finer lists cheaper than the node's
+//!    chunks listed; otherwise their chunks are listed in their cell. Segments do not read the tables (they use the wide tree), so the
 //!    levels are a matter of point queries and memory.
 //! 5. Fill: every chunk is inserted into each table cell that its sphere bounds overlap,
 //!    descending into next-level tables. This covers cases 3 and 4, plus the spill-over of
@@ -41,7 +44,7 @@
 use super::bvh;
 use super::kd::{self, subtree_bounds, Kd, NONE};
 use super::kept::SCRATCH;
-use super::levels::Levels;
+use super::levels::{CostWeights, Levels};
 use super::planner::{covered_range, DeepBox, Plan, Planner};
 use super::refs::{self, Frame, RefBlock, REFS};
 use super::sort;
@@ -294,6 +297,7 @@ impl Tables {
             leaf_cells: &leaf_cells,
             levels,
             params,
+            weights: CostWeights::for_store(kd.nodes[0].photons as u64),
             plans: Vec::new(),
         };
         planner.plan(0, 0);

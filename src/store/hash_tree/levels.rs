@@ -232,18 +232,51 @@ pub fn paper_rule(leaves_at: &[u64], max_rel: usize, admissible: impl Fn(usize) 
     best
 }
 
-/// Cost of reading one cache line, in the model's unit.
-const LINE: f64 = 1.0;
-/// A block of 16 references: 96 bytes of quantised bounds compared in a few instructions. The
-/// blocks of a list are consecutive, so the hardware prefetcher streams them: much cheaper than
-/// a line read at random.
-const BLOCK: f64 = 0.4 * LINE;
+/// Cost of reading one cache line at random (a bucket probe), in the model's unit.
+pub const LINE: f64 = 1.0;
+/// A block of 16 references: 96 bytes of quantised bounds compared in a few instructions, the
+/// blocks of a list consecutive, so that the hardware prefetcher streams them behind the first.
+/// What that costs against a random line depends on where the store lives (see
+/// [`CostWeights::for_store`]): in a store that stays in the last-level cache a random line is
+/// a cache hit, and a block costs `BLOCK_CACHED` of it; in one far larger a random line goes to
+/// memory, and a block costs `BLOCK_UNCACHED`.
+const BLOCK_CACHED: f64 = 0.4 * LINE;
+const BLOCK_UNCACHED: f64 = 0.1 * LINE;
+/// Stores up to this footprint count as cached, from this one on as uncached (a last-level
+/// cache of a few to a few tens of megabytes, shared by the cores).
+const CACHED_BYTES: f64 = 4.0 * (1 << 20) as f64;
+const UNCACHED_BYTES: f64 = 32.0 * (1 << 20) as f64;
+/// A hash tree's bytes per photon, about (photons, ids, lists and tables): for its footprint.
+const STORE_BYTES_PER_PHOTON: f64 = 30.0;
+
+/// The cost model's weights for one store.
+#[derive(Clone, Copy, Debug)]
+pub struct CostWeights {
+    /// The cost of scanning one more block of a cell list, in lines read at random.
+    pub block: f64,
+}
+
+impl CostWeights {
+    /// For a store of `photons` photons: the block's cost falls from `BLOCK_CACHED` to
+    /// `BLOCK_UNCACHED` as the footprint grows from `CACHED_BYTES` to `UNCACHED_BYTES`, linearly
+    /// in its logarithm. (Measured on 1M-photon sets, tables 2-3 levels shallower than the
+    /// cached weight chooses are 1.05-1.17x faster and smaller; on captures of about 100k
+    /// photons the cached weight's choice is 1.03x faster than the uncached weight's.)
+    pub fn for_store(photons: u64) -> CostWeights {
+        let bytes = photons as f64 * STORE_BYTES_PER_PHOTON;
+        let t = ((bytes / CACHED_BYTES).log2() / (UNCACHED_BYTES / CACHED_BYTES).log2())
+            .clamp(0.0, 1.0);
+        CostWeights {
+            block: BLOCK_CACHED * (BLOCK_UNCACHED / BLOCK_CACHED).powf(t),
+        }
+    }
+}
 /// Bytes of one block of 16 references in a cell list: a list takes whole blocks.
 const BLOCK_BYTES: f64 = 160.0;
 /// Bytes of one table entry: 64-byte buckets of 8 slots at a load of at most 3/4.
 const ENTRY_BYTES: f64 = 64.0 / 6.0;
 /// What one byte per photon of memory is worth in query cost (lines per query).
-const BYTE_WEIGHT: f64 = 0.2;
+pub const BYTE_WEIGHT: f64 = 0.2;
 
 /// Expected cost of a point query that reaches this table, in cache lines, if it is laid
 /// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query
@@ -252,10 +285,16 @@ const BYTE_WEIGHT: f64 = 0.2;
 /// where a leaf above the depth covers all of its sub-cells (`shallow`, carried from the depths
 /// above). Photon tests (chunks whose bounds hold the point) hardly depend on the depth, and
 /// segments use the wide tree whatever the tables, so neither moves the choice.
-pub fn point_cost(c: &DepthCounters, shallow: f64, photons: u64) -> (f64, f64) {
+pub fn point_cost(
+    c: &DepthCounters,
+    shallow: f64,
+    photons: u64,
+    weights: CostWeights,
+) -> (f64, f64) {
     let cells = (c.nodes as f64 + shallow).max(1.0);
     let list = c.refs / cells;
-    let query = LINE + BLOCK * (list / 16.0).max(1.0) + BLOCK * (c.overflow / 16.0).ceil();
+    let block = weights.block;
+    let query = LINE + block * (list / 16.0).max(1.0) + block * (c.overflow / 16.0).ceil();
     let bytes = cells * ((list / 16.0).ceil().max(1.0) * BLOCK_BYTES + ENTRY_BYTES)
         + (c.overflow / 16.0).ceil() * BLOCK_BYTES;
     (query, bytes / photons.max(1) as f64)
@@ -263,6 +302,14 @@ pub fn point_cost(c: &DepthCounters, shallow: f64, photons: u64) -> (f64, f64) {
 
 /// Costs within this fraction of the least count as equal.
 const TOLERANCE: f64 = 0.03;
+
+/// A table depth the cost model chose: `rel` levels below the table's node, and its cost (query
+/// lines plus memory, as [`cost_model`] weighs them) for a query that reaches the table.
+#[derive(Clone, Copy, Debug)]
+pub struct Choice {
+    pub rel: usize,
+    pub cost: f64,
+}
 
 /// The depth in `1..=max_rel` with the least expected query cost plus memory
 /// (`BYTE_WEIGHT` lines per byte per photon), from the counters of each depth. The optimum is
@@ -274,14 +321,15 @@ pub fn cost_model(
     counters: impl Fn(usize) -> DepthCounters,
     photons: u64,
     max_rel: usize,
-) -> usize {
+    weights: CostWeights,
+) -> Choice {
     let mut costs: Vec<(f64, f64)> = Vec::with_capacity(max_rel);
     let mut shallow = 0.0;
     let mut least = f64::INFINITY;
     let mut above = 0;
     for rel in 1..=max_rel {
         let c = counters(rel);
-        let (query, bytes) = point_cost(&c, shallow, photons);
+        let (query, bytes) = point_cost(&c, shallow, photons, weights);
         let cost = query + BYTE_WEIGHT * bytes;
         costs.push((cost, bytes));
         shallow = 2.0 * (shallow + c.leaf_nodes as f64);
@@ -296,7 +344,23 @@ pub fn cost_model(
         .enumerate()
         .filter(|(_, c)| c.0 <= least * (1.0 + TOLERANCE))
         .min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
-        .map_or(max_rel.min(1), |(k, _)| k + 1)
+        .map_or(
+            Choice {
+                rel: max_rel.min(1),
+                cost: f64::INFINITY,
+            },
+            |(k, c)| Choice {
+                rel: k + 1,
+                cost: c.0,
+            },
+        )
+}
+
+/// The cost (as [`cost_model`] weighs it) of listing `chunks` chunks of `photons` photons in one
+/// cell instead of giving them a next-level table: the list's blocks to scan and keep.
+pub fn listed_cost(chunks: u64, photons: u64, weights: CostWeights) -> f64 {
+    let blocks = (chunks as f64 / 16.0).ceil().max(1.0);
+    weights.block * blocks + BYTE_WEIGHT * blocks * BLOCK_BYTES / photons.max(1) as f64
 }
 
 #[cfg(test)]
@@ -332,6 +396,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_block_weighs_less_as_the_store_outgrows_the_cache() {
+        let block = |n: u64| CostWeights::for_store(n).block;
+        assert_eq!(block(0), BLOCK_CACHED);
+        assert_eq!(block(10_000), BLOCK_CACHED);
+        assert!((block(1 << 30) - BLOCK_UNCACHED).abs() < 1e-12);
+        let mut last = block(1);
+        let mut n = 1_000.0f64;
+        while n < 1e10 {
+            let b = block(n as u64);
+            assert!(b <= last && b >= BLOCK_UNCACHED, "{n}: {b} after {last}");
+            last = b;
+            n *= 1.3;
+        }
+        // Listing chunks costs more the more blocks they fill, and never less than one block.
+        let w = CostWeights::for_store(1_000_000);
+        assert_eq!(listed_cost(1, 100, w), listed_cost(16, 100, w));
+        assert!(listed_cost(17, 100, w) > listed_cost(16, 100, w));
+        assert!(listed_cost(0, 100, w) > 0.0);
     }
 
     #[test]

@@ -147,6 +147,11 @@ impl HashTree {
         let ps = q.map(u8x16::splat);
         let mut open = [0u32; BATCH];
         let mut count = 0;
+        // The first block's references too: their line follows the bounds' (half the blocks
+        // start mid-line), and the lane that passes is known only when the bounds arrive.
+        if let Some(block) = self.blocks.get(first) {
+            crate::store::prefetch_all(block);
+        }
         for block in &self.blocks[first..end] {
             let mut mask = block.containing(&ps);
             while mask != 0 {
@@ -207,7 +212,7 @@ impl HashTree {
                     match self.lookup(tab, self.local_key(tab, cell)) {
                         None => break Staged::Done,
                         Some(Value::Blocks(first, end)) => {
-                            crate::store::prefetch_line(&self.blocks[first]);
+                            crate::store::prefetch_all(&self.blocks[first]);
                             break Staged::List(t as u32, cell, first as u32, end as u32);
                         }
                         Some(Value::Table(sub)) => t = sub,

@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use wide::u32x8;
 
 /// A kd node at a table's depth gets a next-level table only if its subtree has at least this
-/// many leaves; smaller ones are cheaper listed in their cell than probed a second time.
+/// many leaves; smaller ones are cheaper listed in their cell than probed a second time. Under
+/// the cost model a larger one gets it only where the model finds it cheaper than its list.
 const SUBTABLE_MIN_LEAVES: u32 = 32;
 
 /// Kd nodes per task when a subtree's depth counters are counted in parallel.
@@ -114,13 +115,17 @@ pub(super) struct Planner<'a> {
     pub(super) leaf_cells: &'a [DeepBox],
     pub(super) levels: &'a Levels,
     pub(super) params: &'a StoreParams,
+    /// The cost model's weights for the whole store.
+    pub(super) weights: levels::CostWeights,
     pub(super) plans: Vec<Plan>,
 }
 
 impl Planner<'_> {
-    /// Plans the table for kd node `node` (an inner node, or the root) and its subtables.
+    /// Plans the table for kd node `node` (an inner node, or the root) and its subtables; returns
+    /// its index and, under the cost model, its cost for a query that reaches it (infinite
+    /// under the paper's rule, which does not weigh costs).
     #[allow(clippy::needless_range_loop)] // the relative depth indexes and computes
-    pub(super) fn plan(&mut self, node: u32, level: u8) -> u32 {
+    pub(super) fn plan(&mut self, node: u32, level: u8) -> (u32, f64) {
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
         // Counters per relative depth in this subtree (a range of nodes, counted in parallel
@@ -166,15 +171,16 @@ impl Planner<'_> {
                 self.params.overflow_cells as u64,
             )
         };
-        let best = match self.params.level_rule {
+        let (best, cost) = match self.params.level_rule {
             LevelRule::Paper => {
                 let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
                 let all: Vec<u32> = subtree_leaves.collect();
                 let refs = refs_at(&all);
-                levels::paper_rule(&leaves_at, max_rel, |rel| {
+                let rel = levels::paper_rule(&leaves_at, max_rel, |rel| {
                     let (r, o) = refs[rel - 1];
                     (r + o) as f64 <= budget
-                })
+                });
+                (rel, f64::INFINITY)
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
@@ -189,7 +195,9 @@ impl Planner<'_> {
                         overflow: (o * stride as u64) as f64,
                     }
                 };
-                levels::cost_model(counters, top.photons as u64, max_rel)
+                let choice =
+                    levels::cost_model(counters, top.photons as u64, max_rel, self.weights);
+                (choice.rel, choice.cost)
             }
         };
         let depth = dn + best;
@@ -222,19 +230,34 @@ impl Planner<'_> {
             }
             // The subtables are planned as parallel tasks, each into its own list, appended
             // in the order the serial recursion would have made them.
-            let planned: Vec<Vec<Plan>> = inner
+            // Under the cost model, a node keeps its table only where a query in its cell pays
+            // less for the second probe and the finer lists than for the node's chunks listed.
+            let planned: Vec<Option<Vec<Plan>>> = inner
                 .par_iter()
                 .map(|&i| {
                     let mut sub = Planner {
                         plans: Vec::new(),
                         ..*self
                     };
-                    sub.plan(i, level + 1);
-                    sub.plans
+                    let (_, cost) = sub.plan(i, level + 1);
+                    let nd = &self.kd.nodes[i as usize];
+                    let keep = match self.params.level_rule {
+                        LevelRule::Paper => true,
+                        LevelRule::CostModel => {
+                            let listed = levels::listed_cost(
+                                nd.leaves as u64,
+                                nd.photons as u64,
+                                self.weights,
+                            );
+                            cost < listed
+                        }
+                    };
+                    keep.then_some(sub.plans)
                 })
                 .collect();
             let mut subs = Vec::with_capacity(inner.len());
             for (&i, plans) in inner.iter().zip(planned) {
+                let Some(plans) = plans else { continue };
                 let cell = self
                     .levels
                     .node_cell(self.kd.key(self.kd.nodes[i as usize].start), depth);
@@ -249,7 +272,7 @@ impl Planner<'_> {
             subs.sort_unstable();
             self.plans[id as usize].subs = subs;
         }
-        id
+        (id, cost)
     }
 }
 
