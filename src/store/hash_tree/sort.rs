@@ -18,7 +18,8 @@ use rayon::prelude::*;
 const MAX_BITS: u32 = 11;
 /// Pairs per group of buckets that one task refines.
 const GROUP: usize = 1 << 14;
-/// Below this many pairs an insertion sort beats counting.
+/// Below this many pairs an insertion sort (or, where small classes may stay unsorted, a
+/// partition bit by bit) beats counting.
 const INSERTION: usize = 24;
 
 /// Sorts `v` stably by key, most significant digits first.
@@ -195,11 +196,44 @@ fn refine_from<'a>(
         refine(to, tmp, shift, small);
         return;
     }
-    let bits = shift.min(MAX_BITS).min(n.ilog2().saturating_sub(1).max(1));
+    let bits = shift.min(MAX_BITS).min(n.ilog2());
     let sh = shift - bits;
     let mut ends = vec![0u32; 1 << bits];
     scatter(pieces, to, sh, &mut ends);
     refine_buckets(to, &ends, tmp, sh, small);
+}
+
+/// Orders a few pairs by their keys' bits from the highest that differs down: a stable
+/// partition by that bit, then the same for each side of more than `small` pairs (`ones`
+/// holds at least `a.len()` pairs, for the ones while the zeros move down). Where a class of
+/// `small` pairs may stay as it is, a bit or two per pair does what a sort would (0.78-0.87x
+/// the key sort's time on the captures with classes of eight; sorted to single pairs it is
+/// slower than the insertion sort).
+fn partition_few(a: &mut [Pair], ones: &mut [Pair], small: usize) {
+    if a.len() <= small {
+        return;
+    }
+    let (lo, hi) = a
+        .iter()
+        .fold((u64::MAX, 0), |(lo, hi), p| (lo.min(p.0), hi.max(p.0)));
+    if lo == hi {
+        return;
+    }
+    let bit = 63 - (lo ^ hi).leading_zeros();
+    // Each pair goes to both places and only one of them advances: no branch on the bit.
+    let (mut zeros, mut count) = (0, 0);
+    for k in 0..a.len() {
+        let p = a[k];
+        let one = (p.0 >> bit & 1) as usize;
+        a[zeros] = p;
+        ones[count] = p;
+        zeros += 1 - one;
+        count += one;
+    }
+    a[zeros..].copy_from_slice(&ones[..count]);
+    let (low, high) = a.split_at_mut(zeros);
+    partition_few(low, ones, small);
+    partition_few(high, ones, small);
 }
 
 /// Orders a bucket whose pairs share the key bits above `shift` (all pairs with those bits),
@@ -209,25 +243,36 @@ fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
         return;
     }
     if a.len() <= INSERTION {
-        a.sort_by_key(|p| p.0);
+        if small > 1 {
+            tmp.resize(tmp.len().max(a.len()), (0, 0));
+            partition_few(a, tmp, small);
+        } else {
+            a.sort_by_key(|p| p.0);
+        }
         return;
     }
-    let bits = shift
-        .min(MAX_BITS)
-        .min(a.len().ilog2().saturating_sub(1).max(1));
+    // About one bucket per pair: split paths on surfaces fill a small share of the buckets.
+    // Half as many took 1.14-1.2x as long on the captures' surface photons and 0.99-1.03x as
+    // long on their volume photons.
+    let bits = shift.min(MAX_BITS).min(a.len().ilog2());
     let sh = shift - bits;
-    // Bucket ends on the stack for the many small buckets, on the heap for the rare wide ones.
-    let (mut narrow, mut wide) = ([0u32; 64], Vec::new());
-    let ends = if bits <= 6 {
-        &mut narrow[..1 << bits]
-    } else {
-        wide.resize(1 << bits, 0);
-        &mut wide[..]
-    };
+    // Bucket ends on the stack for the many small buckets (an array no larger than it needs:
+    // it is zeroed whole), on the heap for the rare wide ones.
+    match bits {
+        0..=4 => refine_by(a, tmp, sh, small, &mut [0u32; 16][..1 << bits]),
+        5..=8 => refine_by(a, tmp, sh, small, &mut [0u32; 256][..1 << bits]),
+        _ => refine_by(a, tmp, sh, small, &mut vec![0u32; 1 << bits]),
+    }
+}
+
+/// [`refine`]'s counting sort by the digit at `shift` (one bucket per entry of `ends`, all
+/// zero), through `tmp` and back, then its buckets in turn.
+#[inline(always)]
+fn refine_by(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize, ends: &mut [u32]) {
     tmp.resize(tmp.len().max(a.len()), (0, 0));
-    scatter(std::iter::once(&a[..]), &mut tmp[..a.len()], sh, ends);
+    scatter(std::iter::once(&a[..]), &mut tmp[..a.len()], shift, ends);
     a.copy_from_slice(&tmp[..a.len()]);
-    refine_buckets(a, ends, tmp, sh, small);
+    refine_buckets(a, ends, tmp, shift, small);
 }
 
 #[cfg(test)]
