@@ -297,45 +297,149 @@ impl Planes {
     }
 }
 
-/// Chunks that wait with their photons prefetched, so that their cache misses overlap with
-/// the rest of the walk instead of queueing one after another.
-struct Pending<'a> {
-    refs: [u32; PENDING],
-    len: usize,
-    photons: &'a PhotonBlocks,
-    exact: &'a SegmentF64,
-    lanes: &'a SegmentLanes,
+/// One segment's walk, a node at a time. The chunks met wait in `held` with their photons
+/// prefetched, so that those misses overlap with the rest of the walk, and are tested in the
+/// order they were met. (Two segments' walks taking turns a step at a time, so that the core
+/// could overlap their chains, ran as fast as one after the other on the fog captures, with
+/// 1.04x the instructions and 1.27x the mispredicted branches.)
+struct Walk {
+    planes: Planes,
+    lanes: SegmentLanes,
+    exact: SegmentF64,
+    stack_node: [u32; STACK],
+    stack_waiting: [u8; STACK],
+    sp: usize,
+    next: Option<u32>,
+    held: [u32; HELD],
+    count: usize,
 }
 
-impl Pending<'_> {
+/// Chunks a walk holds before their photons are tested.
+const HELD: usize = 32;
+
+impl Walk {
     #[inline(always)]
-    fn push(&mut self, r: u32, out: &mut Vec<SegmentHit>) {
-        self.photons.prefetch_chunk(unpack(r).0);
-        self.refs[self.len] = r;
-        self.len += 1;
-        if self.len == PENDING {
-            self.open(out);
+    fn new(min: Vec3, exact: &SegmentF64, s: &LocalSegment) -> Walk {
+        Walk {
+            planes: Planes::new(s, min),
+            lanes: SegmentLanes::new(s),
+            exact: *exact,
+            stack_node: [0; STACK],
+            stack_waiting: [0; STACK],
+            sp: 0,
+            next: Some(0),
+            held: [0; HELD],
+            count: 0,
         }
     }
 
+    /// Whether one more step could hold more chunks than there is room for (a step holds at
+    /// most two nodes' chunks).
     #[inline(always)]
-    fn open(&mut self, out: &mut Vec<SegmentHit>) {
-        for &r in &self.refs[..self.len] {
+    fn full(&self) -> bool {
+        self.count + 2 * WIDTH > HELD
+    }
+
+    /// Tests the photons of the chunks held, in the order they were met.
+    #[inline(always)]
+    fn open(&mut self, photons: &PhotonBlocks, out: &mut Vec<SegmentHit>) {
+        for &r in &self.held[..self.count] {
             let (slot, len) = unpack(r);
-            self.photons
-                .collect_segment_chunk(slot, len, self.exact, self.lanes, out);
+            photons.collect_segment_chunk(slot, len, &self.exact, &self.lanes, out);
         }
-        self.len = 0;
+        self.count = 0;
     }
 
-    /// Queues the chunks of `refs` whose bits are set in `mask`.
+    /// Holds the chunks of `refs` whose bits are set in `mask`.
     #[inline(always)]
-    fn push_masked(&mut self, mut mask: u32, refs: &[u32; WIDTH], out: &mut Vec<SegmentHit>) {
+    fn hold(&mut self, mut mask: u32, refs: &[u32; WIDTH], photons: &PhotonBlocks) {
         while mask != 0 {
             let k = mask.trailing_zeros() as usize;
             mask &= mask - 1;
-            self.push(refs[k], out);
+            photons.prefetch_chunk(unpack(refs[k]).0);
+            self.held[self.count] = refs[k];
+            self.count += 1;
         }
+    }
+
+    /// Tests one node (there is room for its chunks: see [`Walk::full`]); false once the walk
+    /// is over.
+    #[inline(always)]
+    fn step(&mut self, tree: &WideTree, photons: &PhotonBlocks) -> bool {
+        // The upper node to test: the root first, then the child met last of the node tested
+        // before, else the last waiting child of the deepest node with children left (the
+        // order of a stack of single children). A waiting bottom node is tested where it
+        // comes up and holds its chunks; it waited, like the others, with its lines
+        // prefetched (tested at once instead, the 1M uniform set's long segments ran 0.96x as
+        // fast).
+        let id = match self.next.take() {
+            Some(id) => id,
+            None if self.sp == 0 => return false,
+            None => {
+                let sp = self.sp;
+                let waiting = &mut self.stack_waiting[sp - 1];
+                let k = 7 - waiting.leading_zeros();
+                *waiting &= !(1 << k);
+                let parent = &tree.upper[self.stack_node[sp - 1] as usize];
+                let child = parent.child[k as usize];
+                if *waiting == 0 {
+                    self.sp -= 1;
+                }
+                if parent.bottom_mask & (1 << k) != 0 {
+                    let node = &tree.bottom[child as usize];
+                    self.hold(self.planes.chunks_met(node), &node.child, photons);
+                    return true;
+                }
+                child
+            }
+        };
+        let node = &tree.upper[id as usize];
+        let met = self.planes.children_met(node);
+        self.hold(met & node.leaf_mask, &node.child, photons);
+        let mut mask = met & !node.leaf_mask;
+        if mask == 0 {
+            return true;
+        }
+        // The last child met goes next, without a round trip through the stack (it would be
+        // the first to leave it); the others wait there.
+        let k = 31 - mask.leading_zeros() as usize;
+        mask &= !(1 << k);
+        if mask != 0 {
+            self.stack_node[self.sp] = id;
+            self.stack_waiting[self.sp] = mask as u8;
+            self.sp += 1;
+            while mask != 0 {
+                let w = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                if node.bottom_mask & (1 << w) != 0 {
+                    prefetch_node(&tree.bottom, node.child[w]);
+                } else {
+                    prefetch_node(&tree.upper, node.child[w]);
+                }
+            }
+        }
+        let child = node.child[k];
+        if node.bottom_mask & (1 << k) != 0 {
+            let bottom = &tree.bottom[child as usize];
+            self.hold(self.planes.chunks_met(bottom), &bottom.child, photons);
+        } else {
+            self.next = Some(child);
+        }
+        true
+    }
+
+    /// Walks to the end, testing the chunks held whenever there may be no room for more.
+    #[inline(always)]
+    fn finish(&mut self, tree: &WideTree, photons: &PhotonBlocks, out: &mut Vec<SegmentHit>) {
+        loop {
+            if self.full() {
+                self.open(photons, out);
+            }
+            if !self.step(tree, photons) {
+                break;
+            }
+        }
+        self.open(photons, out);
     }
 }
 
@@ -352,80 +456,7 @@ pub fn query(
     if tree.upper.is_empty() {
         return;
     }
-    let planes = Planes::new(s, min);
-    let lanes = SegmentLanes::new(s);
-    let mut stack_node = [0u32; STACK];
-    let mut stack_waiting = [0u8; STACK];
-    let mut sp = 0;
-    let mut next = Some(0u32);
-    let mut pending = Pending {
-        refs: [0; PENDING],
-        len: 0,
-        photons,
-        exact,
-        lanes: &lanes,
-    };
-    loop {
-        // The upper node to test: the root first, then the child met last of the node tested
-        // before, else the last waiting child of the deepest node with children left (the
-        // order of a stack of single children). A waiting bottom node is tested where it
-        // comes up and queues its chunks; it waited, like the others, with its lines
-        // prefetched (tested at once instead, the 1M uniform set's long segments ran 0.96x as
-        // fast).
-        let id = match next.take() {
-            Some(id) => id,
-            None if sp == 0 => break,
-            None => {
-                let waiting = &mut stack_waiting[sp - 1];
-                let k = 7 - waiting.leading_zeros();
-                *waiting &= !(1 << k);
-                let parent = &tree.upper[stack_node[sp - 1] as usize];
-                let child = parent.child[k as usize];
-                if *waiting == 0 {
-                    sp -= 1;
-                }
-                if parent.bottom_mask & (1 << k) != 0 {
-                    let node = &tree.bottom[child as usize];
-                    pending.push_masked(planes.chunks_met(node), &node.child, out);
-                    continue;
-                }
-                child
-            }
-        };
-        let node = &tree.upper[id as usize];
-        let met = planes.children_met(node);
-        pending.push_masked(met & node.leaf_mask, &node.child, out);
-        let mut mask = met & !node.leaf_mask;
-        if mask == 0 {
-            continue;
-        }
-        // The last child met goes next, without a round trip through the stack (it would be
-        // the first to leave it); the others wait there.
-        let k = 31 - mask.leading_zeros() as usize;
-        mask &= !(1 << k);
-        if mask != 0 {
-            stack_node[sp] = id;
-            stack_waiting[sp] = mask as u8;
-            sp += 1;
-            while mask != 0 {
-                let w = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                if node.bottom_mask & (1 << w) != 0 {
-                    prefetch_node(&tree.bottom, node.child[w]);
-                } else {
-                    prefetch_node(&tree.upper, node.child[w]);
-                }
-            }
-        }
-        let child = node.child[k];
-        if node.bottom_mask & (1 << k) != 0 {
-            let bottom = &tree.bottom[child as usize];
-            pending.push_masked(planes.chunks_met(bottom), &bottom.child, out);
-        } else {
-            next = Some(child);
-        }
-    }
-    pending.open(out);
+    Walk::new(min, exact, s).finish(tree, photons, out);
 }
 
 #[inline(always)]
@@ -434,9 +465,6 @@ fn prefetch_node<T>(nodes: &[T], i: u32) {
         crate::store::prefetch_all(n);
     }
 }
-
-/// Chunks that wait with their photons prefetched.
-const PENDING: usize = 16;
 
 /// Eight values in steps of `step` from `base`, rounded outwards: down (`up = false`) or up,
 /// within `0..=255` (the caller's steps reach its values). The quotient is computed in f32
