@@ -233,7 +233,7 @@ pub fn paper_rule(leaves_at: &[u64], max_rel: usize, admissible: impl Fn(usize) 
 }
 
 /// Cost of reading one cache line at random (a bucket probe), in the model's unit.
-pub const LINE: f64 = 1.0;
+const LINE: f64 = 1.0;
 /// A block of 16 references: 96 bytes of quantised bounds compared in a few instructions, the
 /// blocks of a list consecutive, so that the hardware prefetcher streams them behind the first.
 /// What that costs against a random line depends on where the store lives (see
@@ -259,9 +259,9 @@ pub struct CostWeights {
 impl CostWeights {
     /// For a store of `photons` photons: the block's cost falls from `BLOCK_CACHED` to
     /// `BLOCK_UNCACHED` as the footprint grows from `CACHED_BYTES` to `UNCACHED_BYTES`, linearly
-    /// in its logarithm. (Measured on 1M-photon sets, tables 2-3 levels shallower than the
-    /// cached weight chooses are 1.05-1.17x faster and smaller; on captures of about 100k
-    /// photons the cached weight's choice is 1.03x faster than the uncached weight's.)
+    /// in its logarithm. (Measured: on 1M-photon sets, tables one to four levels shallower than
+    /// the cached weight chooses answer points up to 1.15x faster in less memory; on captures
+    /// of 34k-150k photons the uncached weight's choice was up to 1.06x slower.)
     pub fn for_store(photons: u64) -> CostWeights {
         let bytes = photons as f64 * STORE_BYTES_PER_PHOTON;
         let t = ((bytes / CACHED_BYTES).log2() / (UNCACHED_BYTES / CACHED_BYTES).log2())
@@ -276,7 +276,7 @@ const BLOCK_BYTES: f64 = 160.0;
 /// Bytes of one table entry: 64-byte buckets of 8 slots at a load of at most 3/4.
 const ENTRY_BYTES: f64 = 64.0 / 6.0;
 /// What one byte per photon of memory is worth in query cost (lines per query).
-pub const BYTE_WEIGHT: f64 = 0.2;
+const BYTE_WEIGHT: f64 = 0.2;
 
 /// Expected cost of a point query that reaches this table, in cache lines, if it is laid
 /// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query
