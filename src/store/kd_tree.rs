@@ -5,6 +5,7 @@
 //! whose bounds it meets, with an explicit stack. Nodes are 32 bytes, in depth-first order with
 //! the left child next to its parent.
 
+use super::photons::SegmentLanes;
 use super::{
     digest_words, vec_bytes, Input, PhotonBlocks, PhotonStore, StoreKind, StoreParams, StoreStats,
 };
@@ -212,9 +213,11 @@ impl PhotonStore for KdTree {
         let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) else {
             return;
         };
+        // The lanes once per query, not once per leaf.
+        let lanes = SegmentLanes::new(&local);
         self.walk(
             |n| local.may_meet(&n.bounds()),
-            |start, len| self.photons.collect_segment(start, len, &s, &local, out),
+            |start, len| self.photons.collect_segment(start, len, &s, &lanes, out),
         );
     }
 

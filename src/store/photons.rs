@@ -150,7 +150,7 @@ impl PhotonSoa {
     }
 }
 
-/// The `k` of the reach bound in [`PhotonBlocks::collect_segment_lanes`].
+/// The `k` of the reach bound in [`PhotonBlocks::collect_segment`].
 const REACH_K: f32 = 1.0 / 1024.0;
 
 /// A [`LocalSegment`] in eight lanes, for the photon tests of one query.
@@ -429,24 +429,12 @@ impl PhotonBlocks {
         }
     }
 
-    /// Appends the hits on the segment among slots `slot .. slot + len`. Eight lanes at a time,
-    /// an f32 distance test in the local frame rejects every ball the segment certainly misses;
-    /// the exact f64 predicate decides the rest.
-    #[inline]
-    pub fn collect_segment(
-        &self,
-        slot: usize,
-        len: usize,
-        seg: &SegmentF64,
-        local: &LocalSegment,
-        out: &mut Vec<SegmentHit>,
-    ) {
-        self.collect_segment_lanes(slot, len, seg, &SegmentLanes::new(local), out);
-    }
-
-    /// [`PhotonBlocks::collect_segment`] with the segment's lanes made once per query.
+    /// Appends the hits on the segment among slots `slot .. slot + len`, with the segment's
+    /// lanes made once per query. Eight lanes at a time, an f32 distance test in the local
+    /// frame rejects every ball the segment certainly misses; the exact f64 predicate decides
+    /// the rest.
     #[inline(always)]
-    pub fn collect_segment_lanes(
+    pub fn collect_segment(
         &self,
         slot: usize,
         len: usize,
@@ -459,7 +447,7 @@ impl PhotonBlocks {
         });
     }
 
-    /// [`PhotonBlocks::collect_segment_lanes`] for a chunk (a run of at most eight photons,
+    /// [`PhotonBlocks::collect_segment`] for a chunk (a run of at most eight photons,
     /// which lies in one block).
     #[inline(always)]
     pub fn collect_segment_chunk(
