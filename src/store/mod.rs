@@ -331,23 +331,36 @@ pub(crate) fn validate<'a>(
             "grid_cell_scale must be finite and > 0",
         ));
     }
-    if let Some(i) = first_failing(centers, |c| {
-        !c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD)
-    }) {
-        return Err(BuildError::NonFiniteCenter(i));
-    }
-    if let Some(i) = first_failing(radii, |r| !(r.is_finite() && *r > 0.0 && *r <= MAX_COORD)) {
-        return Err(BuildError::InvalidRadius(i));
-    }
-    // Bounds without margin first, then the margin relative to their extent.
-    let raw = centers
-        .par_chunks(4096)
-        .zip(radii.par_chunks(4096))
+    // One pass, in parallel chunks: validity without a branch per photon, and the bounds
+    // without margin (the margin is relative to their extent). Only an invalid input looks
+    // again, for the first photon at fault.
+    const CHUNK: usize = 4096;
+    let center_ok = |c: &[f32; 3]| c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD);
+    let radius_ok = |r: &f32| r.is_finite() && *r > 0.0 && *r <= MAX_COORD;
+    let (valid, raw) = centers
+        .par_chunks(CHUNK)
+        .zip(radii.par_chunks(CHUNK))
         .map(|(c, r)| {
+            // `<=` is false for NaN and for infinities beyond the limit.
+            let valid = c.iter().zip(r).fold(true, |ok, (c, &r)| {
+                ok & (c[0].abs() <= MAX_COORD)
+                    & (c[1].abs() <= MAX_COORD)
+                    & (c[2].abs() <= MAX_COORD)
+                    & (r > 0.0)
+                    & (r <= MAX_COORD)
+            });
             let balls = c.iter().zip(r).map(|(&c, &r)| (Vec3::from_array(c), r));
-            Aabb::inflated_sphere_bounds_union(balls, 0.0)
+            (valid, Aabb::inflated_sphere_bounds_union(balls, 0.0))
         })
-        .reduce(|| Aabb::EMPTY, |a, b| a.union(&b));
+        .reduce(|| (true, Aabb::EMPTY), |a, b| (a.0 & b.0, a.1.union(&b.1)));
+    if !valid {
+        if let Some(i) = first_failing(centers, |c| !center_ok(c)) {
+            return Err(BuildError::NonFiniteCenter(i));
+        }
+        if let Some(i) = first_failing(radii, |r| !radius_ok(r)) {
+            return Err(BuildError::InvalidRadius(i));
+        }
+    }
     let margin = if raw.is_empty() {
         0.0
     } else {

@@ -306,36 +306,41 @@ impl PhotonBlocks {
                 next[b] += 1;
             }
         }
-        // Each block is made whole by one task and written once: filling preset lists would
-        // first touch every page on one thread (a quarter of the layout's time at 1M photons).
+        // Each block is made whole by one task, in lists set out first: blocks returned by value
+        // and collected into the lists took 1.2-1.4x as long on the captured phases (and the
+        // same at 1M photons, where the lists' pages come back from earlier builds).
         let mut pb = PhotonBlocks {
-            blocks: Vec::new(),
-            ids: Vec::new(),
+            blocks: vec![PhotonBlock::EMPTY; blocks],
+            ids: vec![[u32::MAX; LANES]; blocks],
             photons: gathered.len(),
         };
-        (0..blocks)
-            .into_par_iter()
-            .map(|b| {
-                let mut block = PhotonBlock::EMPTY;
-                let mut ids = [u32::MAX; LANES];
-                let (lo, hi) = (b * LANES, (b + 1) * LANES);
-                for &r in &touching[row[b] as usize..row[b + 1] as usize] {
-                    let (start, len) = (runs[r as usize].0 as usize, runs[r as usize].1 as usize);
-                    let first = firsts[r as usize] as usize;
-                    for slot in first.max(lo)..(first + len).min(hi) {
-                        let k = start + slot - first;
-                        let (c, rad) = gathered[k];
-                        let lane = slot - lo;
-                        block.x[lane] = c[0];
-                        block.y[lane] = c[1];
-                        block.z[lane] = c[2];
-                        block.r2[lane] = rad * rad;
-                        ids[lane] = id(k);
+        const GROUP: usize = 256;
+        pb.blocks
+            .par_chunks_mut(GROUP)
+            .zip(pb.ids.par_chunks_mut(GROUP))
+            .enumerate()
+            .for_each(|(g, (bs, is))| {
+                for (k, (bo, io)) in bs.iter_mut().zip(is.iter_mut()).enumerate() {
+                    let b = g * GROUP + k;
+                    let (block, ids) = (bo, io);
+                    let (lo, hi) = (b * LANES, (b + 1) * LANES);
+                    for &r in &touching[row[b] as usize..row[b + 1] as usize] {
+                        let (start, len) =
+                            (runs[r as usize].0 as usize, runs[r as usize].1 as usize);
+                        let first = firsts[r as usize] as usize;
+                        for slot in first.max(lo)..(first + len).min(hi) {
+                            let k = start + slot - first;
+                            let (c, rad) = gathered[k];
+                            let lane = slot - lo;
+                            block.x[lane] = c[0];
+                            block.y[lane] = c[1];
+                            block.z[lane] = c[2];
+                            block.r2[lane] = rad * rad;
+                            ids[lane] = id(k);
+                        }
                     }
                 }
-                (block, ids)
-            })
-            .unzip_into_vecs(&mut pb.blocks, &mut pb.ids);
+            });
         (pb, firsts)
     }
 

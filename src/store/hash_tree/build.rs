@@ -94,12 +94,32 @@ struct Filler<'a> {
     /// cells too.
     first_cell: Vec<u64>,
     /// Per table with next-level tables and at most `BITSET_CELLS` cells, a bit per cell that
-    /// is one (empty otherwise): most cells are not, and a bit says so faster than a search of
-    /// the table's list.
-    sub_cells: Vec<Vec<u64>>,
+    /// is one, 64 to a word, each word with the count of ones before it (empty otherwise):
+    /// most cells are not, a bit says so, and for one that is, the count and the bits below
+    /// it give its place in the table's sorted list without a search.
+    sub_cells: Vec<Vec<(u64, u32)>>,
 }
 
 impl Filler<'_> {
+    /// The next-level table at cell `key` of table `t`, if there is one.
+    #[inline(always)]
+    fn subtable(&self, t: u32, key: u32) -> Option<u32> {
+        let subs = &self.plans[t as usize].subs;
+        let bits = &self.sub_cells[t as usize];
+        if bits.is_empty() {
+            return subs
+                .binary_search_by_key(&key, |s| s.0)
+                .ok()
+                .map(|i| subs[i].1);
+        }
+        let (word, before) = bits[key as usize / 64];
+        let bit = key % 64;
+        (word >> bit & 1 == 1).then(|| {
+            let below = (word & ((1u64 << bit) - 1)).count_ones();
+            subs[(before + below) as usize].1
+        })
+    }
+
     /// Inserts chunk `leaf` (sphere bounds `b`) into table `t`, descending into its next-level
     /// tables.
     fn place(&self, t: u32, b: DeepBox, leaf: u32, out: &mut Placement) {
@@ -117,13 +137,9 @@ impl Filler<'_> {
             for y in range[1].0..=range[1].1 {
                 for x in range[0].0..=range[0].1 {
                     let key = plan.key([x, y, z]);
-                    // Only a cell whose bit is set (or any, without a bit set) is searched for.
-                    let bits = &self.sub_cells[t as usize];
-                    let maybe_sub =
-                        bits.is_empty() || bits[key as usize / 64] >> (key % 64) & 1 == 1;
-                    match maybe_sub.then(|| plan.subs.binary_search_by_key(&key, |s| s.0)) {
-                        Some(Ok(i)) => self.place(plan.subs[i].1, b, leaf, out),
-                        _ => out
+                    match self.subtable(t, key) {
+                        Some(sub) => self.place(sub, b, leaf, out),
+                        None => out
                             .cells
                             .push((self.first_cell[t as usize] + key as u64, leaf)),
                     }
@@ -315,9 +331,14 @@ impl Tables {
             .map(|p| {
                 let mut bits = Vec::new();
                 if !p.subs.is_empty() && p.cells() <= BITSET_CELLS {
-                    bits.resize(p.cells().div_ceil(64) as usize, 0u64);
+                    bits.resize(p.cells().div_ceil(64) as usize, (0u64, 0u32));
                     for &(key, _) in &p.subs {
-                        bits[key as usize / 64] |= 1 << (key % 64);
+                        bits[key as usize / 64].0 |= 1 << (key % 64);
+                    }
+                    let mut ones = 0;
+                    for w in bits.iter_mut() {
+                        w.1 = ones;
+                        ones += w.0.count_ones();
                     }
                 }
                 bits

@@ -86,7 +86,18 @@ impl<'a> Kd<'a> {
             return id;
         }
         let bit = 1u64 << (63 - depth);
-        let mid = start + self.sorted[start..end].partition_point(|k| k.0 & bit == 0);
+        // The keys are sorted: when the first and the last agree on the bit, all do (a node
+        // with one child, common in clusters), and no search is needed.
+        let (first, last) = (self.sorted[start].0, self.sorted[end - 1].0);
+        let mid = if (first ^ last) & bit == 0 {
+            if first & bit == 0 {
+                end
+            } else {
+                start
+            }
+        } else {
+            start + self.sorted[start..end].partition_point(|k| k.0 & bit == 0)
+        };
         let before = self.leaves.len();
         // Both halves as parallel tasks when both are large (a lopsided split would copy the
         // large half for little gain): the low half in place, the high one apart and then
