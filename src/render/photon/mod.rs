@@ -34,7 +34,7 @@ use super::film::Film;
 use super::memory;
 use super::params::{RadiusPolicy, RenderParams};
 use super::scene::{InputError, Scene};
-use super::stats::{RenderStats, StageTimes};
+use super::stats::{timed, RenderStats, StageTimes};
 use super::workers::{run_phase, threads, worker_pool, ProgressFn};
 use super::RenderError;
 use beams::Volume;
@@ -182,12 +182,17 @@ impl Renderer {
             .expect("measured before the first phase");
         let pass = camera_pass(scene, params, specular, phase, &mut times)?;
         let mut surface = pass.surface;
-        let t = Instant::now();
         if params.radius_policy == RadiusPolicy::Density {
-            adapt_radii(&mut surface, params)?;
+            // Builds a store and queries it.
+            timed(&mut times.store_build, || adapt_radii(&mut surface, params))?;
         }
-        let limits = SurfaceLimits::of(&surface, (scene.camera.width, scene.camera.height));
+        // Where the photons' surfaces end is camera-pass work (it reads the photons of nearby
+        // pixels), not the store's: timed apart, so that the store build is the stores alone.
+        let (limits, limits_seconds) =
+            SurfaceLimits::of_timed(&surface, (scene.camera.width, scene.camera.height));
         widen_interior(&mut surface, &limits, params.interior_radius_scale);
+        times.camera_pass += limits_seconds;
+        let t = Instant::now();
         let map = PhotonMap::build(
             &surface,
             limits,

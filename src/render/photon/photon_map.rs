@@ -10,6 +10,7 @@ use crate::store::{build_store, PhotonStore, StoreParams, StoreStats};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
+use std::time::Instant;
 
 /// The phase's photon store, or one store per material (`group_by_material`).
 pub(crate) struct PhotonMap {
@@ -146,7 +147,15 @@ pub(crate) struct SurfaceLimits {
 }
 
 impl SurfaceLimits {
+    #[cfg(test)]
     pub fn of(photons: &SurfacePhotons, image: (u32, u32)) -> SurfaceLimits {
+        Self::of_timed(photons, image).0
+    }
+
+    /// [`SurfaceLimits::of`] and the seconds it took, summed over the threads that worked on
+    /// it (as the renderer's stage times count).
+    pub fn of_timed(photons: &SurfacePhotons, image: (u32, u32)) -> (SurfaceLimits, f64) {
+        let start = Instant::now();
         const REACH: i64 = 2;
         const SAMPLES_PER_PIXEL_CHECKED: usize = 4;
         let (width, height) = (image.0 as i64, image.1 as i64);
@@ -212,15 +221,34 @@ impl SurfaceLimits {
             }
             (edge, walls, all_on_surface && !edge)
         };
-        let all: Vec<(bool, Walls, bool)> =
-            (0..photons.len()).into_par_iter().map(limits).collect();
-        SurfaceLimits {
-            edges: (0..all.len() as u32)
-                .filter(|&i| all[i as usize].0)
+        let serial = start.elapsed().as_secs_f64();
+        // In parallel chunks, each timed.
+        const CHUNK: usize = 4096;
+        type Part = (Vec<(bool, Walls, bool)>, f64);
+        let parts: Vec<Part> = (0..photons.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let t = Instant::now();
+                let part = (c * CHUNK..((c + 1) * CHUNK).min(photons.len()))
+                    .map(limits)
+                    .collect();
+                (part, t.elapsed().as_secs_f64())
+            })
+            .collect();
+        let t = Instant::now();
+        let all = parts.iter().flat_map(|p| &p.0);
+        let found = SurfaceLimits {
+            edges: all
+                .clone()
+                .zip(0u32..)
+                .filter(|(l, _)| l.0)
+                .map(|(_, i)| i)
                 .collect(),
-            walls: all.iter().map(|l| l.1).collect(),
-            interior: all.iter().map(|l| l.2).collect(),
-        }
+            walls: all.clone().map(|l| l.1).collect(),
+            interior: all.map(|l| l.2).collect(),
+        };
+        let tasks: f64 = parts.iter().map(|p| p.1).sum();
+        (found, serial + tasks + t.elapsed().as_secs_f64())
     }
 }
 
