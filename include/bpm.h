@@ -254,7 +254,10 @@ typedef struct BpmStoreParams {
      */
     float grid_cell_scale;
     /**
-     * Build threads (0..=1024); 0 uses the global pool. The built structure does not depend on it.
+     * Build threads (0..=1024); 0 uses the global pool. Another count runs on a pool of that
+     * many threads that the calling thread keeps for its later builds with the same count (two
+     * counts at most; `bpm_store_release_build_scratch` drops the calling thread's). The built
+     * structure does not depend on it.
      */
     uint32_t threads;
 } BpmStoreParams;
@@ -927,7 +930,9 @@ void bpm_store_release(struct BpmStore *store);
 
 /**
  * Frees the scratch arrays that hash-tree builds keep for the next build (see
- * `bpm_store_build`), and returns how many bytes they held. Builds after it allocate afresh.
+ * `bpm_store_build`), and returns how many bytes they held; also drops the build thread pools
+ * that the calling thread keeps (see `BpmStoreParams::threads`). Builds after it allocate
+ * afresh.
  *
  * Thread safety: any thread, at any time, also while other threads build.
  */

@@ -68,7 +68,10 @@ pub struct BpmStoreParams {
     pub overflow_cells: u32,
     /// Hashed grid: cell edge as a multiple of the largest radius (0.5..=1e6; pbrt uses 1).
     pub grid_cell_scale: f32,
-    /// Build threads (0..=1024); 0 uses the global pool. The built structure does not depend on it.
+    /// Build threads (0..=1024); 0 uses the global pool. Another count runs on a pool of that
+    /// many threads that the calling thread keeps for its later builds with the same count (two
+    /// counts at most; `bpm_store_release_build_scratch` drops the calling thread's). The built
+    /// structure does not depend on it.
     pub threads: u32,
 }
 
@@ -429,7 +432,9 @@ pub unsafe extern "C" fn bpm_store_release(store: *mut BpmStore) {
 }
 
 /// Frees the scratch arrays that hash-tree builds keep for the next build (see
-/// `bpm_store_build`), and returns how many bytes they held. Builds after it allocate afresh.
+/// `bpm_store_build`), and returns how many bytes they held; also drops the build thread pools
+/// that the calling thread keeps (see `BpmStoreParams::threads`). Builds after it allocate
+/// afresh.
 ///
 /// Thread safety: any thread, at any time, also while other threads build.
 #[no_mangle]

@@ -112,7 +112,10 @@ pub struct StoreParams {
     pub overflow_cells: u32,
     /// Hashed grid: cell edge as a multiple of the largest radius (pbrt uses 1).
     pub grid_cell_scale: f32,
-    /// Build threads; 0 uses rayon's global pool. The structure does not depend on it.
+    /// Build threads; 0 uses the current rayon pool (the global one outside any). Another count
+    /// runs on a pool that the calling thread, if it is not a rayon worker, keeps for its later
+    /// builds with that count (two counts at most; [`release_build_scratch`] drops them). The
+    /// structure does not depend on it.
     pub threads: u32,
 }
 
@@ -459,17 +462,53 @@ impl SegmentGuard {
     }
 }
 
-/// Runs `f` on a pool of `threads` threads, or on the global pool for 0.
+/// Pools kept per calling thread and thread count.
+const KEPT_POOLS: usize = 2;
+
+thread_local! {
+    /// The pools of builds with a set thread count, per calling thread, so that its next build
+    /// runs on the same threads: a new pool per build started threads every phase, and the
+    /// new threads' allocations came from the kernel again, page by page (the kd-tree's 1M
+    /// build took 10.5k page faults a build that way, 2.9k on a kept pool). Per calling
+    /// thread, so that builds from several threads at once still run apart.
+    static POOLS: std::cell::RefCell<Vec<(u32, std::sync::Arc<rayon::ThreadPool>)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on a pool of `threads` threads, or on the current pool for 0. A thread outside
+/// any rayon pool keeps its pools for its later builds; a pool's worker (a renderer building
+/// per-material stores in parallel) makes one per build, so that workers keep no idle threads.
 pub(crate) fn with_threads<T: Send>(threads: u32, f: impl FnOnce() -> T + Send) -> T {
     if threads == 0 {
         return f();
     }
-    match rayon::ThreadPoolBuilder::new()
-        .num_threads(threads as usize)
-        .build()
-    {
-        Ok(pool) => pool.install(f),
-        Err(_) => f(),
+    let one_off = || {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads as usize)
+            .build()
+            .ok()
+    };
+    if rayon::current_thread_index().is_some() {
+        return match one_off() {
+            Some(pool) => pool.install(f),
+            None => f(),
+        };
+    }
+    let pool = POOLS.with(|pools| {
+        let mut pools = pools.borrow_mut();
+        if let Some((_, pool)) = pools.iter().find(|p| p.0 == threads) {
+            return Some(pool.clone());
+        }
+        let pool = std::sync::Arc::new(one_off()?);
+        if pools.len() == KEPT_POOLS {
+            pools.remove(0);
+        }
+        pools.push((threads, pool.clone()));
+        Some(pool)
+    });
+    match pool {
+        Some(pool) => pool.install(f),
+        None => f(),
     }
 }
 
@@ -480,9 +519,11 @@ pub fn build_scratch_bytes() -> usize {
     hash_tree::kept::SCRATCH.bytes()
 }
 
-/// Frees the arrays counted by [`build_scratch_bytes`]; later builds allocate afresh.
+/// Frees the arrays counted by [`build_scratch_bytes`], and drops the build pools the calling
+/// thread keeps (see [`StoreParams::threads`]); later builds allocate afresh.
 pub fn release_build_scratch() {
-    hash_tree::kept::SCRATCH.release()
+    hash_tree::kept::SCRATCH.release();
+    POOLS.with(|pools| pools.borrow_mut().clear());
 }
 
 /// Builds a store of `params.kind` over the photons (centres, radii; id = index).
@@ -518,4 +559,31 @@ pub(crate) fn digest_words(seed: u64, words: impl IntoIterator<Item = u64>) -> u
 
 pub(crate) fn vec_bytes<T>(v: &Vec<T>) -> usize {
     v.capacity() * std::mem::size_of::<T>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A build with a thread count runs on a pool of that many threads, the same threads for
+    /// the calling thread's next build with that count, and its own for another calling
+    /// thread; releasing the scratch drops the calling thread's pools.
+    #[test]
+    fn build_pools_are_kept_per_calling_thread() {
+        let worker = |threads| with_threads(threads, || std::thread::current().id());
+        assert_eq!(with_threads(3, rayon::current_num_threads), 3);
+        let first = worker(1);
+        assert_ne!(first, std::thread::current().id(), "on a pool thread");
+        assert_eq!(worker(1), first, "the same pool again");
+        assert_eq!(with_threads(2, rayon::current_num_threads), 2);
+        // Two counts are kept: a third one drops the oldest (3), not 1 or 2.
+        assert_eq!(worker(1), first);
+        let elsewhere = std::thread::spawn(move || worker(1)).join().unwrap();
+        assert_ne!(elsewhere, first, "another calling thread has its own pool");
+        // A pool's worker makes a pool per build.
+        let nested = with_threads(1, || (worker(1), worker(1)));
+        assert_ne!(nested.0, nested.1);
+        release_build_scratch();
+        assert_ne!(worker(1), first, "a new pool after the release");
+    }
 }
