@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -83,7 +84,10 @@ EmbreeTracer::EmbreeTracer(const Mesh& mesh, const SurfaceTextures* textures)
         }
     }
 
-    device_ = rtcNewDevice(nullptr);
+    // An Embree device configuration from the environment (for instance "isa=avx2"), or its
+    // defaults. The ISA Embree picks decides the last bits of hit distances, so the tests that
+    // compare images with recorded ones pin it.
+    device_ = rtcNewDevice(std::getenv("BPM_EMBREE_CONFIG"));
     if (!device_) throw std::runtime_error("Embree: rtcNewDevice failed");
     scene_ = rtcNewScene(device_);
     if (!scene_) {

@@ -4,6 +4,10 @@
 # A change that is meant to change images re-records them (and says why in its commit).
 # Usage: golden_test.sh check|record BPM_RENDER HOST_TESTS SCENES_DIR GOLDEN_DIR [SCENE...]
 set -euo pipefail
+# Embree's AVX-512 and AVX2 kernels round some hit distances differently (the room differs by
+# 0.9% in a pixel), so the images are recorded and checked with its AVX2 kernels, which every
+# machine that runs bpm has (the library needs AVX2 too).
+export BPM_EMBREE_CONFIG=${BPM_EMBREE_CONFIG:-isa=avx2}
 mode=$1 exe=$2 host_tests=$3 scenes=$4 golden=$5
 shift 5
 names=("$@")
