@@ -338,20 +338,20 @@ pub(crate) fn validate<'a>(
     // without margin (the margin is relative to their extent). Only an invalid input looks
     // again, for the first photon at fault.
     const CHUNK: usize = 4096;
-    let center_ok = |c: &[f32; 3]| c.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORD);
-    let radius_ok = |r: &f32| r.is_finite() && *r > 0.0 && *r <= MAX_COORD;
+    // `<=` is false for NaN and for infinities beyond the limit; `&` rather than `&&`, so that
+    // the pass has no branch per photon.
+    let center_ok = |c: &[f32; 3]| {
+        (c[0].abs() <= MAX_COORD) & (c[1].abs() <= MAX_COORD) & (c[2].abs() <= MAX_COORD)
+    };
+    let radius_ok = |r: &f32| (*r > 0.0) & (*r <= MAX_COORD);
     let (valid, raw) = centers
         .par_chunks(CHUNK)
         .zip(radii.par_chunks(CHUNK))
         .map(|(c, r)| {
-            // `<=` is false for NaN and for infinities beyond the limit.
-            let valid = c.iter().zip(r).fold(true, |ok, (c, &r)| {
-                ok & (c[0].abs() <= MAX_COORD)
-                    & (c[1].abs() <= MAX_COORD)
-                    & (c[2].abs() <= MAX_COORD)
-                    & (r > 0.0)
-                    & (r <= MAX_COORD)
-            });
+            let valid = c
+                .iter()
+                .zip(r)
+                .fold(true, |ok, (c, r)| ok & center_ok(c) & radius_ok(r));
             let balls = c.iter().zip(r).map(|(&c, &r)| (Vec3::from_array(c), r));
             (valid, Aabb::inflated_sphere_bounds_union(balls, 0.0))
         })
@@ -487,25 +487,24 @@ pub(crate) fn with_threads<T: Send>(threads: u32, f: impl FnOnce() -> T + Send) 
             .num_threads(threads as usize)
             .build()
             .ok()
+            .map(std::sync::Arc::new)
     };
-    if rayon::current_thread_index().is_some() {
-        return match one_off() {
-            Some(pool) => pool.install(f),
-            None => f(),
-        };
-    }
-    let pool = POOLS.with(|pools| {
-        let mut pools = pools.borrow_mut();
-        if let Some((_, pool)) = pools.iter().find(|p| p.0 == threads) {
-            return Some(pool.clone());
-        }
-        let pool = std::sync::Arc::new(one_off()?);
-        if pools.len() == KEPT_POOLS {
-            pools.remove(0);
-        }
-        pools.push((threads, pool.clone()));
-        Some(pool)
-    });
+    let pool = if rayon::current_thread_index().is_some() {
+        one_off()
+    } else {
+        POOLS.with(|pools| {
+            let mut pools = pools.borrow_mut();
+            if let Some((_, pool)) = pools.iter().find(|p| p.0 == threads) {
+                return Some(pool.clone());
+            }
+            let pool = one_off()?;
+            if pools.len() == KEPT_POOLS {
+                pools.remove(0);
+            }
+            pools.push((threads, pool.clone()));
+            Some(pool)
+        })
+    };
     match pool {
         Some(pool) => pool.install(f),
         None => f(),

@@ -320,9 +320,8 @@ impl PhotonBlocks {
             .zip(pb.ids.par_chunks_mut(GROUP))
             .enumerate()
             .for_each(|(g, (bs, is))| {
-                for (k, (bo, io)) in bs.iter_mut().zip(is.iter_mut()).enumerate() {
+                for (k, (block, ids)) in bs.iter_mut().zip(is.iter_mut()).enumerate() {
                     let b = g * GROUP + k;
-                    let (block, ids) = (bo, io);
                     let (lo, hi) = (b * LANES, (b + 1) * LANES);
                     for &r in &touching[row[b] as usize..row[b + 1] as usize] {
                         let (start, len) =

@@ -28,8 +28,8 @@
 //!    Inner nodes at the table's depth with at least `SUBTABLE_MIN_LEAVES` chunks get
 //!    next-level tables while `max_table_levels` allows (case 2), under the cost model only
 //!    where the model finds the second probe and the finer lists cheaper than the node's
-//!    chunks listed; otherwise their chunks are listed in their cell. Segments do not read the tables (they use the wide tree), so the
-//!    levels are a matter of point queries and memory.
+//!    chunks listed; otherwise their chunks are listed in their cell. Segments do not read the
+//!    tables (they use the wide tree), so the levels are a matter of point queries and memory.
 //! 5. Fill: every chunk is inserted into each table cell that its sphere bounds overlap,
 //!    descending into next-level tables. This covers cases 3 and 4, plus the spill-over of
 //!    spheres into neighbouring cells. A chunk that would cover too many cells goes onto the

@@ -665,8 +665,8 @@ mod tests {
     }
 
     /// Both nodes' slab tests never prune a child that the segment meets (its box grown by half
-    /// the tolerance, to leave room for the clip's rounding, clipped in f64), and never meet an unused
-    /// lane: segments of every direction, with components of zero and of every sign, from
+    /// the tolerance, to leave room for the clip's rounding, clipped in f64), and never meet an
+    /// unused lane: segments of every direction, with components of zero and of every sign, from
     /// inside and outside the store, through stores near and far from the origin.
     #[test]
     fn the_slab_tests_are_conservative() {
