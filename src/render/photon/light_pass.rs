@@ -16,7 +16,7 @@
 use super::beams::{Beam, BeamScratch, Volume};
 use super::camera_pass::SurfacePhotons;
 use super::coverage;
-use super::photon_map::{GatherKind, GatherPhoton, PhotonMap};
+use super::photon_map::{BatchScratch, GatherKind, GatherPhoton, PhotonMap};
 use super::ring_sums::{PhotonGain, RingSums};
 use crate::geom::Segment;
 use crate::render::bsdf::Transport;
@@ -122,7 +122,9 @@ struct LightVertices<'a> {
     found: Vec<u32>,
     /// Per pending ray, where its photons end in `found`.
     ends: Vec<usize>,
-    local: Vec<u32>,
+    /// Per pending ray, the material and the point it lands on.
+    landings: Vec<(u32, Vec3)>,
+    batch: BatchScratch,
     beam_scratch: BeamScratch,
     queries: Option<LightQueries>,
     /// The surface gathers of this chunk.
@@ -147,11 +149,15 @@ impl LightVertices<'_> {
         let t0 = Instant::now();
         self.found.clear();
         self.ends.clear();
-        let map = self.maps.map;
-        for g in &self.pending {
-            map.query(g.material, g.end, &mut self.found, &mut self.local);
-            self.ends.push(self.found.len());
-        }
+        self.landings.clear();
+        self.landings
+            .extend(self.pending.iter().map(|g| (g.material, g.end)));
+        self.maps.map.query_all(
+            &self.landings,
+            &mut self.found,
+            &mut self.ends,
+            &mut self.batch,
+        );
         let t1 = Instant::now();
         let mut start = 0;
         let (compact, photons) = (self.compact, self.maps.photons);
@@ -412,7 +418,8 @@ pub(crate) fn light_pass(
             beams: Vec::new(),
             found: Vec::new(),
             ends: Vec::new(),
-            local: Vec::new(),
+            landings: Vec::new(),
+            batch: BatchScratch::default(),
             beam_scratch: BeamScratch::default(),
             queries: capture.then(LightQueries::default),
             hits: Vec::new(),

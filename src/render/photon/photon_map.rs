@@ -88,7 +88,9 @@ impl PhotonMap {
     }
 
     /// Global indices of the photons whose spheres contain `p`, from the store that a hit on
-    /// `material` reads (`local` is scratch for grouped maps).
+    /// `material` reads (`local` is scratch for grouped maps): one query, the definition that
+    /// [`PhotonMap::query_all`] is tested against.
+    #[cfg(test)]
     pub fn query(&self, material: u32, p: Vec3, found: &mut Vec<u32>, local: &mut Vec<u32>) {
         if self.by_material.is_empty() {
             // Ungrouped: one store (of possibly no photons).
@@ -110,11 +112,87 @@ impl PhotonMap {
         found.extend(local.iter().map(|&id| members[id as usize]));
     }
 
+    /// [`PhotonMap::query`] for every `(material, point)` of `queries` in turn, through the
+    /// stores' batch queries (which overlap the cache misses of neighbouring queries):
+    /// appends the photons of query `k` to `found` and then pushes `found.len()` onto `ends`.
+    pub fn query_all(
+        &self,
+        queries: &[(u32, Vec3)],
+        found: &mut Vec<u32>,
+        ends: &mut Vec<usize>,
+        scratch: &mut BatchScratch,
+    ) {
+        let BatchScratch {
+            points,
+            local,
+            local_ends,
+            spans,
+        } = scratch;
+        if self.by_material.is_empty() {
+            points.clear();
+            points.extend(queries.iter().map(|q| q.1));
+            match self.stores.first() {
+                Some(store) => store.query_points(points, found, ends),
+                None => ends.extend(std::iter::repeat_n(found.len(), queries.len())),
+            }
+            return;
+        }
+        // Grouped: each store answers its queries in one batch, into `local` as global ids;
+        // the answers then go out in the queries' order.
+        let store_of = |material: u32| {
+            self.by_material
+                .get(material as usize)
+                .copied()
+                .filter(|&s| s != u32::MAX)
+        };
+        spans.clear();
+        spans.resize(queries.len(), (0, 0));
+        local.clear();
+        for (s, store) in self.stores.iter().enumerate() {
+            let mine = || {
+                queries
+                    .iter()
+                    .enumerate()
+                    .filter(move |(_, q)| store_of(q.0) == Some(s as u32))
+            };
+            points.clear();
+            points.extend(mine().map(|(_, q)| q.1));
+            if points.is_empty() {
+                continue;
+            }
+            let (first, members) = (local.len(), &self.members[s]);
+            local_ends.clear();
+            store.query_points(points, local, local_ends);
+            for id in &mut local[first..] {
+                *id = members[*id as usize];
+            }
+            let mut start = first;
+            for ((k, _), &end) in mine().zip(local_ends.iter()) {
+                spans[k] = (start, end);
+                start = end;
+            }
+        }
+        for &(start, end) in spans.iter() {
+            found.extend_from_slice(&local[start..end]);
+            ends.push(found.len());
+        }
+    }
+
     /// Stats of the first (largest) store; empty ones when there is none (a grouped map of
     /// a phase without surface photons, as in dense fog).
     pub fn stats(&self) -> StoreStats {
         self.stores.first().map(|s| s.stats()).unwrap_or_default()
     }
+}
+
+/// Reusable buffers of [`PhotonMap::query_all`].
+#[derive(Default)]
+pub(crate) struct BatchScratch {
+    points: Vec<Vec3>,
+    local: Vec<u32>,
+    local_ends: Vec<usize>,
+    /// Per query, its answers in `local`.
+    spans: Vec<(usize, usize)>,
 }
 
 /// Distances, in the photon's plane, from its centre to the walls of a concave corner that
@@ -652,6 +730,50 @@ mod tests {
         // Material 2 has no photons, and so no store.
         grouped.query(2, Vec3::new(4.5, 0.0, 0.0), &mut found, &mut local);
         assert!(found.is_empty());
+    }
+
+    #[test]
+    fn batch_queries_answer_as_single_ones_in_order() {
+        // Photons of materials 0, 1 and 3 on a line (material 2 has none), and landings on
+        // every material, mixed, some between photons and some off the line.
+        let photons = grid(40, |i| [0, 1, 3][i % 3]);
+        let params = StoreParams::default();
+        let mut rng = crate::test_rng::xorshift(7);
+        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let queries: Vec<(u32, Vec3)> = (0..300)
+            .map(|_| {
+                (
+                    (next() * 4.0) as u32,
+                    Vec3::new(next() * 42.0 - 1.0, next() - 0.5, 0.0),
+                )
+            })
+            .collect();
+        for grouped in [false, true] {
+            let limits = SurfaceLimits::of(&photons, (40, 1));
+            let map = PhotonMap::build(&photons, limits, &params, 4, grouped).unwrap();
+            let (mut found, mut ends, mut scratch) =
+                (vec![99], Vec::new(), BatchScratch::default());
+            // Twice, so that the scratch comes back used.
+            for _ in 0..2 {
+                found.truncate(1);
+                ends.clear();
+                map.query_all(&queries, &mut found, &mut ends, &mut scratch);
+                assert_eq!(ends.len(), queries.len());
+                let (mut start, mut nonempty) = (1, 0);
+                for (&(m, p), &end) in queries.iter().zip(&ends) {
+                    let (mut want, mut local) = (Vec::new(), Vec::new());
+                    map.query(m, p, &mut want, &mut local);
+                    let mut got = found[start..end].to_vec();
+                    got.sort_unstable();
+                    want.sort_unstable();
+                    assert_eq!(got, want, "grouped {grouped}, material {m} at {p}");
+                    nonempty += !want.is_empty() as usize;
+                    start = end;
+                }
+                assert!(nonempty > 50, "{nonempty} queries found photons");
+                assert_eq!(found[0], 99, "answers are appended");
+            }
+        }
     }
 
     #[test]
