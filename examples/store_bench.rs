@@ -55,6 +55,7 @@ fn main() {
     base.threads = threads as u32;
     let peer = !args.iter().any(|a| a == "--no-peer");
     let seg_kind = arg("--segment-kind", "volume");
+    println!("{}", points_line());
     println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall; short: from a photon, up to 4 mean radii long)");
     println!();
 
@@ -173,6 +174,8 @@ fn level_lines(what: &str, ph: &Photons, configs: &[(String, StoreParams)]) -> V
 /// light path segments.
 fn bench_captures(list: &str, base: StoreParams, kinds: &[StoreKind]) {
     use bpm::render::capture::PhaseCapture;
+    println!("{}", points_line());
+    println!();
     println!("| capture | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut levels = Vec::new();
@@ -338,11 +341,22 @@ fn rounds() -> usize {
     arg("--rounds", "5").parse().unwrap_or(5)
 }
 
-/// `--point-batch N`: point queries go to `query_points` N at a time (a store may overlap
-/// their memory accesses; the kd kinds, the grid and brute force answer them one by one);
-/// 0 (the default) asks `query_point` once per point.
+/// `--point-batch N`: point queries go to `query_points` N at a time (default 256), as the
+/// renderer's light pass and the C ABI's batch call ask them (a store may overlap their
+/// memory accesses: the hash tree and the hashed grid do; the kd kinds and brute force answer
+/// them one by one); 0 asks `query_point` once per point.
 fn point_batch() -> usize {
-    arg("--point-batch", "0").parse().unwrap_or(0)
+    arg("--point-batch", "256").parse().unwrap_or(256)
+}
+
+/// How the point queries are asked, for the tables' preamble.
+fn points_line() -> String {
+    match point_batch() {
+        0 => "points: query_point, one at a time (--point-batch 0)".to_string(),
+        n => format!(
+            "points: query_points, {n} at a time (--point-batch N; 0: one query_point each)"
+        ),
+    }
 }
 
 fn measure_all(
