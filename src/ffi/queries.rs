@@ -12,7 +12,7 @@ use super::ptr::{
 use super::status::BpmStatus;
 use super::store::{BpmSegment, BpmStore};
 use crate::geom::{Segment, SegmentHit};
-use crate::store::PhotonStore;
+use crate::store::{prefetch_address, PhotonStore};
 use glam::Vec3;
 use std::cell::Cell;
 use std::ffi::c_int;
@@ -139,6 +139,10 @@ pub(super) trait Queries {
     /// # Safety
     /// As for `check`, which has accepted the array.
     unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Self::Query>;
+    /// Hints the cache to fetch queries `range` (`range.end <= len`): the next batch's, while
+    /// this one is answered. The check pass read them long before, so a batch's first reads
+    /// were its misses (8% of the time of the fog captures' segment batches).
+    fn prefetch(&self, range: std::ops::Range<usize>);
     /// The store's batch query of this kind: the hits of each query in turn, then its end.
     fn ask_many(
         store: &dyn PhotonStore,
@@ -226,6 +230,13 @@ impl Queries for Points {
         Ok(())
     }
     type Query = Vec3;
+    fn prefetch(&self, range: std::ops::Range<usize>) {
+        let base = self.points as usize;
+        for k in range {
+            // The address of point `k`, which the check found in the address space.
+            prefetch_address(base.wrapping_add(k.wrapping_mul(self.stride)));
+        }
+    }
     unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Vec3> {
         // SAFETY: `k < n` and the array was checked.
         unsafe { self.point(k) }
@@ -309,6 +320,13 @@ impl Queries for Segments {
         Ok(())
     }
     type Query = Segment;
+    fn prefetch(&self, range: std::ops::Range<usize>) {
+        let (base, size) = (self.segments as usize, size_of::<BpmSegment>());
+        // A line at a time: 64 bytes hold two segments.
+        for at in (range.start * size..range.end * size).step_by(64) {
+            prefetch_address(base.wrapping_add(at));
+        }
+    }
     unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Segment> {
         // SAFETY: `k < n` and the array was checked.
         Ok(unsafe { self.checked_segment(k) })
@@ -420,6 +438,7 @@ pub(super) unsafe fn query_batch<Q: Queries>(
             unsafe { write_at(offsets, 0, 0) };
             for first in (0..n).step_by(BATCH) {
                 let end = (first + BATCH).min(n);
+                queries.prefetch(end..(end + BATCH).min(n));
                 hits.clear();
                 ends.clear();
                 // SAFETY: `first .. end` lies within `0 .. n`; the queries were checked above.
