@@ -127,6 +127,8 @@ impl PhotonMap {
             local,
             local_ends,
             spans,
+            order,
+            ends_by_store,
         } = scratch;
         if self.by_material.is_empty() {
             points.clear();
@@ -137,29 +139,45 @@ impl PhotonMap {
             }
             return;
         }
-        // Grouped: each store answers its queries in one batch, into `local` as global ids;
+        // Grouped: the queries ordered by store (a stable counting sort; `stores.len()` stands
+        // for no store), each store's share answered in one batch into `local` as global ids;
         // the answers then go out in the queries' order.
+        let none = self.stores.len();
         let store_of = |material: u32| {
             self.by_material
                 .get(material as usize)
-                .copied()
-                .filter(|&s| s != u32::MAX)
+                .filter(|&&s| s != u32::MAX)
+                .map_or(none, |&s| s as usize)
         };
+        ends_by_store.clear();
+        ends_by_store.resize(none + 1, 0);
+        for q in queries {
+            ends_by_store[store_of(q.0)] += 1;
+        }
+        let mut sum = 0;
+        for e in ends_by_store.iter_mut() {
+            (*e, sum) = (sum, sum + *e);
+        }
+        // Each store's first slot, advanced past its queries: then where they end.
+        order.clear();
+        order.resize(queries.len(), 0);
+        for (k, q) in queries.iter().enumerate() {
+            let s = &mut ends_by_store[store_of(q.0)];
+            order[*s] = k as u32;
+            *s += 1;
+        }
         spans.clear();
         spans.resize(queries.len(), (0, 0));
         local.clear();
+        let mut first_of_store = 0;
         for (s, store) in self.stores.iter().enumerate() {
-            let mine = || {
-                queries
-                    .iter()
-                    .enumerate()
-                    .filter(move |(_, q)| store_of(q.0) == Some(s as u32))
-            };
-            points.clear();
-            points.extend(mine().map(|(_, q)| q.1));
-            if points.is_empty() {
+            let mine = &order[first_of_store..ends_by_store[s]];
+            first_of_store = ends_by_store[s];
+            if mine.is_empty() {
                 continue;
             }
+            points.clear();
+            points.extend(mine.iter().map(|&k| queries[k as usize].1));
             let (first, members) = (local.len(), &self.members[s]);
             local_ends.clear();
             store.query_points(points, local, local_ends);
@@ -167,8 +185,8 @@ impl PhotonMap {
                 *id = members[*id as usize];
             }
             let mut start = first;
-            for ((k, _), &end) in mine().zip(local_ends.iter()) {
-                spans[k] = (start, end);
+            for (&k, &end) in mine.iter().zip(local_ends.iter()) {
+                spans[k as usize] = (start, end);
                 start = end;
             }
         }
@@ -193,6 +211,9 @@ pub(crate) struct BatchScratch {
     local_ends: Vec<usize>,
     /// Per query, its answers in `local`.
     spans: Vec<(usize, usize)>,
+    /// The queries' indices, ordered by store, and where each store's end.
+    order: Vec<u32>,
+    ends_by_store: Vec<usize>,
 }
 
 /// Distances, in the photon's plane, from its centre to the walls of a concave corner that
