@@ -534,15 +534,26 @@ pub(crate) fn adapt_radii(
     let store =
         build_store(&photons.centers, &photons.radii, &params.store).map_err(RenderError::Store)?;
     let k = PI * params.radius_scale * params.radius_scale * params.samples_per_pixel.max(1) as f32;
-    let counts: Vec<usize> = photons
-        .centers
-        .par_iter()
-        .map_init(Vec::new, |found, c| {
-            found.clear();
-            store.query_point(Vec3::from(*c), found);
-            found.len()
-        })
-        .collect();
+    // In batches through `query_points`, which overlaps the misses of neighbouring queries.
+    let mut counts = vec![0usize; photons.centers.len()];
+    counts
+        .par_chunks_mut(256)
+        .zip(photons.centers.par_chunks(256))
+        .for_each_init(
+            || (Vec::new(), Vec::new(), Vec::new()),
+            |(points, found, ends), (counts, centers)| {
+                points.clear();
+                points.extend(centers.iter().map(|&c| Vec3::from(c)));
+                found.clear();
+                ends.clear();
+                store.query_points(points, found, ends);
+                let mut start = 0;
+                for (n, &end) in counts.iter_mut().zip(ends.iter()) {
+                    *n = end - start;
+                    start = end;
+                }
+            },
+        );
     for (r, n) in photons.radii.iter_mut().zip(counts) {
         *r *= (k / n.max(1) as f32).sqrt().clamp(0.5, 2.0);
     }
