@@ -26,6 +26,7 @@ pub(crate) mod light_pass;
 pub(crate) mod photon_map;
 pub(crate) mod ring_sums;
 pub(crate) mod specular_samples;
+pub(crate) mod surface_limits;
 #[cfg(test)]
 pub(crate) mod test_scenes;
 
@@ -41,10 +42,11 @@ use beams::Volume;
 use camera_pass::camera_pass;
 use glam::Vec3;
 use light_pass::{light_pass, PhaseMaps};
-use photon_map::{adapt_radii, widen_interior, PhotonMap, SurfaceLimits};
+use photon_map::{adapt_radii, PhotonMap};
 use specular_samples::SpecularSamples;
 use std::sync::Arc;
 use std::time::Instant;
+use surface_limits::{widen_interior, SurfaceLimits};
 
 /// The photon-mapping renderer: a scene, its parameters, and the image of its phases so far.
 pub struct Renderer {

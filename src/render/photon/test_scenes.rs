@@ -1,7 +1,8 @@
 //! Small scenes and photon sets that the light pass's and the probes' tests share.
 
 use super::camera_pass::{CameraPhoton, SurfacePhotons};
-use super::photon_map::{PhotonMap, SurfaceLimits};
+use super::photon_map::PhotonMap;
+use super::surface_limits::SurfaceLimits;
 use crate::render::bsdf::Bsdf;
 use crate::render::camera::Camera;
 use crate::render::emitters::{Emitter, EmitterSet};
@@ -75,6 +76,18 @@ pub(crate) fn feature_under_a_ceiling() -> Scene {
         (20.0, 3.0, false, 0),
     ];
     squares_under_a_point_light(&squares, 2.0, 2.5, 3)
+}
+
+/// A camera photon of `bsdf` with normal +z, seen from `wo`, in pixel 3.
+pub(crate) fn photon(bsdf: Bsdf, wo: Vec3, material: u32) -> CameraPhoton {
+    CameraPhoton {
+        material,
+        frame: Frame::new(Vec3::Z),
+        wo,
+        bsdf,
+        pixel: 3,
+        throughput: Vec3::ONE,
+    }
 }
 
 /// One photon map of `surface`, taken in an image of `width` x 1 pixels.
