@@ -175,6 +175,19 @@ pub(super) trait Queries {
     }
 }
 
+/// Hints the cache to fetch records `range` of an array at `base`, `stride` bytes apart (whose
+/// addresses the check found in the address space): a line at a time where records share
+/// lines, a record at a time where they do not.
+fn prefetch_records(base: usize, stride: usize, range: std::ops::Range<usize>) {
+    let (first, end) = (
+        range.start.wrapping_mul(stride),
+        range.end.wrapping_mul(stride),
+    );
+    for at in (first..end).step_by(stride.max(64)) {
+        prefetch_address(base.wrapping_add(at));
+    }
+}
+
 /// Queries a batch call hands to the store at once.
 const BATCH: usize = 64;
 
@@ -231,11 +244,7 @@ impl Queries for Points {
     }
     type Query = Vec3;
     fn prefetch(&self, range: std::ops::Range<usize>) {
-        let base = self.points as usize;
-        for k in range {
-            // The address of point `k`, which the check found in the address space.
-            prefetch_address(base.wrapping_add(k.wrapping_mul(self.stride)));
-        }
+        prefetch_records(self.points as usize, self.stride, range);
     }
     unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Vec3> {
         // SAFETY: `k < n` and the array was checked.
@@ -321,11 +330,7 @@ impl Queries for Segments {
     }
     type Query = Segment;
     fn prefetch(&self, range: std::ops::Range<usize>) {
-        let (base, size) = (self.segments as usize, size_of::<BpmSegment>());
-        // A line at a time: 64 bytes hold two segments.
-        for at in (range.start * size..range.end * size).step_by(64) {
-            prefetch_address(base.wrapping_add(at));
-        }
+        prefetch_records(self.segments as usize, size_of::<BpmSegment>(), range);
     }
     unsafe fn read_for_batch(&self, k: usize) -> FfiResult<Segment> {
         // SAFETY: `k < n` and the array was checked.

@@ -88,6 +88,15 @@ impl PhotonMap {
         &self.edges
     }
 
+    /// The store that a hit on `material` reads, in a grouped map (none for a material
+    /// without photons).
+    fn store_of(&self, material: u32) -> Option<usize> {
+        self.by_material
+            .get(material as usize)
+            .filter(|&&s| s != u32::MAX)
+            .map(|&s| s as usize)
+    }
+
     /// Global indices of the photons whose spheres contain `p`, from the store that a hit on
     /// `material` reads (`local` is scratch for grouped maps): one query, the definition that
     /// [`PhotonMap::query_all`] is tested against.
@@ -100,16 +109,12 @@ impl PhotonMap {
             }
             return;
         }
-        let Some(&s) = self
-            .by_material
-            .get(material as usize)
-            .filter(|&&s| s != u32::MAX)
-        else {
+        let Some(s) = self.store_of(material) else {
             return;
         };
         local.clear();
-        self.stores[s as usize].query_point(p, local);
-        let members = &self.members[s as usize];
+        self.stores[s].query_point(p, local);
+        let members = &self.members[s];
         found.extend(local.iter().map(|&id| members[id as usize]));
     }
 
@@ -145,12 +150,7 @@ impl PhotonMap {
         // for no store), each store's share answered in one batch into `local` as global ids;
         // the answers then go out in the queries' order.
         let none = self.stores.len();
-        let store_of = |material: u32| {
-            self.by_material
-                .get(material as usize)
-                .filter(|&&s| s != u32::MAX)
-                .map_or(none, |&s| s as usize)
-        };
+        let store_of = |material: u32| self.store_of(material).unwrap_or(none);
         ends_by_store.clear();
         ends_by_store.resize(none + 1, 0);
         for q in queries {
