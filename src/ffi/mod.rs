@@ -40,6 +40,7 @@ mod renderer;
 mod scene;
 mod status;
 mod store;
+mod store_types;
 mod tracer;
 
 pub use capture::{
@@ -63,10 +64,10 @@ pub use store::{
     bpm_store_build, bpm_store_for_each_point, bpm_store_for_each_segment,
     bpm_store_params_default, bpm_store_query_point, bpm_store_query_points,
     bpm_store_query_segment, bpm_store_query_segments, bpm_store_release,
-    bpm_store_release_build_scratch, bpm_store_stats, BpmPointHitFn, BpmSegment, BpmSegmentHitFn,
-    BpmStore, BpmStoreParams, BpmStoreStats, BPM_MAX_COORD, BPM_MAX_PHOTONS, BPM_STORE_BRUTE_FORCE,
-    BPM_STORE_HASHED_GRID, BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE,
+    bpm_store_release_build_scratch, bpm_store_stats, BpmStore, BPM_MAX_COORD, BPM_MAX_PHOTONS,
+    BPM_STORE_BRUTE_FORCE, BPM_STORE_HASHED_GRID, BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE,
 };
+pub use store_types::{BpmPointHitFn, BpmSegment, BpmSegmentHitFn, BpmStoreParams, BpmStoreStats};
 pub use tracer::{BpmHit, BpmIntersectFn, BpmOccludedFn, BpmRay, BpmTracer, BPM_MISS};
 
 /// Major version of the library this header belongs to (`bpm_version() >> 16`).

@@ -10,7 +10,8 @@ use super::ptr::{
     check_extent, check_strided, read_at, read_strided, require, require_for, write_at,
 };
 use super::status::BpmStatus;
-use super::store::{BpmSegment, BpmStore};
+use super::store::BpmStore;
+use super::store_types::BpmSegment;
 use crate::geom::{Segment, SegmentHit};
 use crate::store::{prefetch_address, PhotonStore};
 use glam::Vec3;

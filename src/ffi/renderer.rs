@@ -10,7 +10,7 @@ use super::panic::ffi_guard;
 use super::ptr::{read_at, require, require_for, write_at};
 use super::scene::{input_failure, scene_from, BpmScene};
 use super::status::BpmStatus;
-use super::store::{BpmStoreParams, BpmStoreStats};
+use super::store_types::{BpmStoreParams, BpmStoreStats};
 use super::tracer::{
     BpmTracer, HostTracer, HIT_TOO_FAR, HIT_T_OUT_OF_RANGE, HIT_ZERO_NORMAL, INVALID_HIT,
 };
