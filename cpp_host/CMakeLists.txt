@@ -71,7 +71,7 @@ target_compile_options(bpm-store-peer PRIVATE ${BPM_HOST_WARNINGS})
 target_link_libraries(bpm-store-peer PRIVATE bpm_host)
 
 if(BPM_BUILD_TESTS)
-    add_executable(bpm_host_tests tests/host_tests.cpp)
+    add_executable(bpm_host_tests tests/host_tests.cpp tests/job_tests.cpp)
     target_compile_options(bpm_host_tests PRIVATE ${BPM_HOST_WARNINGS})
     target_compile_definitions(bpm_host_tests PRIVATE
         BPM_SCENES_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")

@@ -34,16 +34,6 @@ void write_file(const std::string& path, const std::string& text) {
     out << text;
 }
 
-// The message of what `f` throws ("" when it does not throw).
-std::string what_of(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const std::exception& e) {
-        return e.what();
-    }
-    return "";
-}
-
 bool one_line(const std::string& m) { return !m.empty() && m.find('\n') == std::string::npos; }
 
 std::string base64(const std::vector<unsigned char>& bytes) {

@@ -1,10 +1,12 @@
 // What the host's test programs share: counted checks that report and go on, a float
-// comparison, and a temporary folder removed with its contents.
+// comparison, the message of what a call throws, and a temporary folder removed with its
+// contents.
 #pragma once
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <fstream>
 #include <string>
 
@@ -22,6 +24,19 @@ inline int g_checks = 0, g_failures = 0;
     } while (0)
 
 inline bool near(float a, float b, float tol) { return std::fabs(a - b) <= tol; }
+
+// The message of whatever `f` throws; empty when it throws nothing.
+template <typename F>
+std::string what_of(F f) {
+    try {
+        f();
+    } catch (const std::exception& e) {
+        return e.what();
+    }
+    return "";
+}
+
+inline bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
 struct TempDir {
     std::string path;
