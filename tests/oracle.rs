@@ -161,6 +161,41 @@ fn query_segments(ph: &Photons, rng: &mut Rng, count: usize) -> Vec<Segment> {
     segs
 }
 
+/// Asks `queries` through a batch call `ask` in batches of uneven sizes (13 at a time, split
+/// 2 + 11) and checks each query's answer, as `key`s sorted, against `want`.
+fn check_batches<Q: std::fmt::Debug, H, K: Ord + std::fmt::Debug>(
+    queries: &[Q],
+    label: &str,
+    what: &str,
+    ask: impl Fn(&[Q], &mut Vec<H>, &mut Vec<usize>),
+    key: impl Fn(&H) -> K,
+    want: impl Fn(&Q) -> Vec<K>,
+) {
+    let (mut out, mut ends) = (Vec::new(), Vec::new());
+    let mut q = 0;
+    for batch in queries
+        .chunks(13)
+        .flat_map(|c| [&c[..c.len().min(2)], &c[c.len().min(2)..]])
+    {
+        out.clear();
+        ends.clear();
+        ask(batch, &mut out, &mut ends);
+        assert_eq!(ends.len(), batch.len());
+        let mut from = 0;
+        for (query, &to) in batch.iter().zip(&ends) {
+            let mut got: Vec<K> = out[from..to].iter().map(&key).collect();
+            got.sort_unstable();
+            assert_eq!(
+                got,
+                want(query),
+                "{label}: batched {what} query {q} {query:?}"
+            );
+            from = to;
+            q += 1;
+        }
+    }
+}
+
 fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
     let oracle = build_store(
         &ph.centers,
@@ -188,33 +223,24 @@ fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
                 kind.name()
             );
         }
-        // The batch call, in batches of uneven sizes: each query's set as alone.
-        let (mut out, mut ends) = (Vec::new(), Vec::new());
-        let mut q = 0;
-        for batch in pts
-            .chunks(13)
-            .flat_map(|c| [&c[..c.len().min(2)], &c[c.len().min(2)..]])
-        {
-            out.clear();
-            ends.clear();
-            store.query_points(batch, &mut out, &mut ends);
-            assert_eq!(ends.len(), batch.len());
-            let mut from = 0;
-            for (&p, &to) in batch.iter().zip(&ends) {
-                let mut got = out[from..to].to_vec();
-                got.sort_unstable();
-                let want = sorted_ids(oracle.as_ref(), p);
-                assert_eq!(
-                    got,
-                    want,
-                    "{} {}: batched point query {q} at {p:?}",
-                    ph.name,
-                    kind.name()
-                );
-                from = to;
-                q += 1;
-            }
-        }
+        // The batch calls, in batches of uneven sizes: each query's set as alone.
+        let label = format!("{} {}", ph.name, kind.name());
+        check_batches(
+            &pts,
+            &label,
+            "point",
+            |batch, out, ends| store.query_points(batch, out, ends),
+            |h| *h,
+            |p| sorted_ids(oracle.as_ref(), *p),
+        );
+        check_batches(
+            &segs,
+            &label,
+            "segment",
+            |batch, out, ends| store.query_segments(batch, out, ends),
+            |h| (h.id, h.t.to_bits()),
+            |s| sorted_hits(oracle.as_ref(), s),
+        );
         for (q, s) in segs.iter().enumerate() {
             let want = sorted_hits(oracle.as_ref(), s);
             found += want.len();

@@ -351,6 +351,24 @@ impl PhotonStore for HashTree {
         bvh::query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
     }
 
+    fn query_segments(
+        &self,
+        segments: &[Segment],
+        out: &mut Vec<SegmentHit>,
+        ends: &mut Vec<usize>,
+    ) {
+        // One walk for all the segments (see `bvh::Walker`).
+        let mut walker = bvh::Walker::default();
+        for seg in segments {
+            if !self.tables.is_empty() {
+                if let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) {
+                    walker.query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
+                }
+            }
+            ends.push(out.len());
+        }
+    }
+
     fn stats(&self) -> StoreStats {
         let n = self.photons.len();
         let mut per_level = [0u32; 4];

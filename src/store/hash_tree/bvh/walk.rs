@@ -114,6 +114,18 @@ struct Walk {
 const HELD: usize = 32;
 
 impl Walk {
+    /// Sets the walk up for another segment, keeping its arrays: only the entries below `sp`
+    /// and `count` are ever read.
+    #[inline(always)]
+    fn restart(&mut self, min: Vec3, exact: &SegmentF64, s: &LocalSegment) {
+        self.planes = Planes::new(s, min);
+        self.lanes = SegmentLanes::new(s);
+        self.exact = *exact;
+        self.sp = 0;
+        self.next = Some(0);
+        self.count = 0;
+    }
+
     #[inline(always)]
     fn new(min: Vec3, exact: &SegmentF64, s: &LocalSegment) -> Walk {
         Walk {
@@ -249,10 +261,39 @@ pub fn query(
     s: &LocalSegment,
     out: &mut Vec<SegmentHit>,
 ) {
-    if tree.upper.is_empty() {
-        return;
+    Walker::default().query(tree, min, photons, exact, s, out);
+}
+
+/// Segment queries one after another through one walk, whose arrays are set up once: made
+/// afresh for each of `fog_caustic`'s short segments (one photon each), they cost 3-4% of
+/// the query.
+#[derive(Default)]
+pub struct Walker(Option<Walk>);
+
+impl Walker {
+    /// [`query`], reusing this walker's walk.
+    #[inline(always)]
+    pub fn query(
+        &mut self,
+        tree: &WideTree,
+        min: Vec3,
+        photons: &PhotonBlocks,
+        exact: &SegmentF64,
+        s: &LocalSegment,
+        out: &mut Vec<SegmentHit>,
+    ) {
+        if tree.upper.is_empty() {
+            return;
+        }
+        let walk = match &mut self.0 {
+            Some(w) => {
+                w.restart(min, exact, s);
+                w
+            }
+            None => self.0.insert(Walk::new(min, exact, s)),
+        };
+        walk.finish(tree, photons, out);
     }
-    Walk::new(min, exact, s).finish(tree, photons, out);
 }
 
 #[inline(always)]
