@@ -221,37 +221,59 @@ pub struct PhotonBlocks {
 /// Blocks that a run of at most one block's length may still go into.
 const OPEN_BLOCKS: usize = 4;
 
-/// First slots of the runs, and the blocks they take. A run of at most eight photons goes into
-/// one block: the first of the few most recently opened blocks with room for it (so that runs
-/// that follow one another stay close), else a new one. A longer run starts a block and fills
-/// consecutive ones; the room left in its last block stays open for short runs.
-fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, usize) {
+/// First slots of the runs, and where each slot's photon comes from: `source[slot]` is the
+/// index `start + i` of a run's `i`-th photon, `u32::MAX` for an unused slot, and the blocks
+/// taken are `source.len() / LANES`. A run of at most eight photons goes into one block: the
+/// first of the few most recently opened blocks with room for it (so that runs that follow one
+/// another stay close), else a new one. A longer run starts a block and fills consecutive
+/// ones; the room left in its last block stays open for short runs.
+fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
     let mut firsts = Vec::with_capacity(runs.len());
-    let mut blocks = 0usize;
-    // (block, lanes used) of the blocks still open, oldest first.
-    let mut open: Vec<(usize, usize)> = Vec::with_capacity(OPEN_BLOCKS + 1);
-    for &(_, len) in runs {
+    let photons: usize = runs.iter().map(|r| r.1 as usize).sum();
+    let mut source = Vec::with_capacity(photons + photons / 4 + LANES);
+    // (block, lanes used) of the blocks still open, oldest first: at most `OPEN_BLOCKS` between
+    // runs, one more while a run is placed.
+    let mut open = [(0usize, 0usize); OPEN_BLOCKS + 1];
+    let mut n_open = 0;
+    for &(start, len) in runs {
         let len = len as usize;
-        if len > LANES {
-            firsts.push((blocks * LANES) as u32);
-            blocks += len.div_ceil(LANES);
+        let first = if len > LANES {
+            let first = source.len();
+            source.resize(first + len.next_multiple_of(LANES), u32::MAX);
             if len % LANES != 0 {
-                open.push((blocks - 1, len % LANES));
+                open[n_open] = (source.len() / LANES - 1, len % LANES);
+                n_open += 1;
             }
-        } else if let Some(o) = open.iter_mut().find(|o| o.1 + len <= LANES) {
-            firsts.push((o.0 * LANES + o.1) as u32);
+            first
+        } else if let Some(o) = open[..n_open].iter_mut().find(|o| o.1 + len <= LANES) {
             o.1 += len;
+            o.0 * LANES + o.1 - len
         } else {
-            firsts.push((blocks * LANES) as u32);
-            open.push((blocks, len));
-            blocks += 1;
+            let first = source.len();
+            source.resize(first + LANES, u32::MAX);
+            open[n_open] = (first / LANES, len);
+            n_open += 1;
+            first
+        };
+        for (s, k) in source[first..first + len].iter_mut().zip(start..) {
+            *s = k;
         }
-        open.retain(|o| o.1 < LANES);
-        if open.len() > OPEN_BLOCKS {
-            open.remove(0);
+        firsts.push(first as u32);
+        // Full blocks close; beyond `OPEN_BLOCKS`, the oldest.
+        let mut kept = 0;
+        for k in 0..n_open {
+            if open[k].1 < LANES {
+                open[kept] = open[k];
+                kept += 1;
+            }
+        }
+        n_open = kept;
+        if n_open > OPEN_BLOCKS {
+            open.copy_within(1..n_open, 0);
+            n_open -= 1;
         }
     }
-    (firsts, blocks)
+    (firsts, source)
 }
 
 /// Lane mask of slots `lo .. hi` within one block (`0 <= lo < hi <= 8`).
@@ -282,61 +304,33 @@ impl PhotonBlocks {
         id: impl Fn(usize) -> u32 + Sync,
         runs: &[(u32, u32)],
     ) -> (Self, Vec<u32>) {
-        let (firsts, blocks) = place_runs(runs);
-        // The runs that touch each block (compressed rows): a short run touches one, a long
-        // one its own blocks.
-        let touched = |r: usize| {
-            let f = firsts[r] as usize;
-            f / LANES..=(f + runs[r].1 as usize - 1) / LANES
-        };
-        let mut row = vec![0u32; blocks + 1];
-        for r in 0..runs.len() {
-            for b in touched(r) {
-                row[b + 1] += 1;
-            }
-        }
-        for b in 0..blocks {
-            row[b + 1] += row[b];
-        }
-        let mut next = row.clone();
-        let mut touching = vec![0u32; row[blocks] as usize];
-        for r in 0..runs.len() {
-            for b in touched(r) {
-                touching[next[b] as usize] = r as u32;
-                next[b] += 1;
-            }
-        }
-        // Each block is made whole by one task, in lists set out first: blocks returned by value
-        // and collected into the lists took 1.2-1.4x as long on the captured phases (and the
-        // same at 1M photons, where the lists' pages come back from earlier builds).
+        let (firsts, source) = place_runs(runs);
+        let blocks = source.len() / LANES;
         let mut pb = PhotonBlocks {
             blocks: vec![PhotonBlock::EMPTY; blocks],
             ids: vec![[u32::MAX; LANES]; blocks],
             photons: gathered.len(),
         };
+        // Each block is made whole by one task, lane by lane from its slots' sources. (Blocks
+        // returned by value and collected into the lists took 1.2-1.4x as long on the captured
+        // phases; walking the runs that touch each block, listed per block, 1.4x as long.)
         const GROUP: usize = 256;
         pb.blocks
             .par_chunks_mut(GROUP)
             .zip(pb.ids.par_chunks_mut(GROUP))
-            .enumerate()
-            .for_each(|(g, (bs, is))| {
-                for (k, (block, ids)) in bs.iter_mut().zip(is.iter_mut()).enumerate() {
-                    let b = g * GROUP + k;
-                    let (lo, hi) = (b * LANES, (b + 1) * LANES);
-                    for &r in &touching[row[b] as usize..row[b + 1] as usize] {
-                        let (start, len) =
-                            (runs[r as usize].0 as usize, runs[r as usize].1 as usize);
-                        let first = firsts[r as usize] as usize;
-                        for slot in first.max(lo)..(first + len).min(hi) {
-                            let k = start + slot - first;
-                            let (c, rad) = gathered[k];
-                            let lane = slot - lo;
-                            block.x[lane] = c[0];
-                            block.y[lane] = c[1];
-                            block.z[lane] = c[2];
-                            block.r2[lane] = rad * rad;
-                            ids[lane] = id(k);
+            .zip(source.par_chunks(GROUP * LANES))
+            .for_each(|((bs, is), from)| {
+                for ((block, ids), from) in bs.iter_mut().zip(is).zip(from.chunks_exact(LANES)) {
+                    for (lane, &k) in from.iter().enumerate() {
+                        if k == u32::MAX {
+                            continue;
                         }
+                        let (c, rad) = gathered[k as usize];
+                        block.x[lane] = c[0];
+                        block.y[lane] = c[1];
+                        block.z[lane] = c[2];
+                        block.r2[lane] = rad * rad;
+                        ids[lane] = id(k as usize);
                     }
                 }
             });
@@ -544,10 +538,13 @@ mod tests {
             runs.push((start, len));
             start += len;
         }
-        let (firsts, blocks) = place_runs(&runs);
+        let (firsts, source) = place_runs(&runs);
+        let blocks = source.len() / LANES;
         let mut used = vec![false; blocks * LANES];
-        for (&(_, len), &f) in runs.iter().zip(&firsts) {
+        for (&(start, len), &f) in runs.iter().zip(&firsts) {
             let (f, len) = (f as usize, len as usize);
+            let from: Vec<u32> = (start..start + len as u32).collect();
+            assert_eq!(source[f..f + len], from[..], "the slots' sources");
             if len <= LANES {
                 assert_eq!(f / LANES, (f + len - 1) / LANES, "a short run straddles");
             } else {

@@ -44,6 +44,7 @@
 use super::bvh;
 use super::kd::{self, subtree_bounds, Kd, NONE};
 use super::kept::SCRATCH;
+use super::laps::Laps;
 use super::levels::{CostWeights, Levels};
 use super::planner::{covered_range, DeepBox, Plan, Planner};
 use super::refs::{self, Frame, RefBlock, REFS};
@@ -133,10 +134,15 @@ impl Filler<'_> {
             out.overflow.push((t, leaf));
             return;
         }
-        for z in range[2].0..=range[2].1 {
-            for y in range[1].0..=range[1].1 {
-                for x in range[0].0..=range[0].1 {
-                    let key = plan.key([x, y, z]);
+        // Half-open ranges (`..=` iterates with an extra test per step), and the key's parts
+        // per plane and row computed once.
+        let [(x0, x1), (y0, y1), (z0, z1)] = range;
+        for z in z0..z1 + 1 {
+            let plane = plan.key([x0, y0, z]);
+            for y in y0..y1 + 1 {
+                let row = plane + ((y - y0) << plan.delta[0]);
+                for x in x0..x1 + 1 {
+                    let key = row + (x - x0);
                     match self.subtable(t, key) {
                         Some(sub) => self.place(sub, b, leaf, out),
                         None => out
@@ -176,6 +182,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         return tree;
     }
     let levels = &tree.levels;
+    let mut laps = Laps::start();
 
     // 2. Split paths, sorted; the kd-tree over them.
     // Written in place in blocks (rayon's `par_extend` took 1.4x as long on one thread).
@@ -192,7 +199,9 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // A node of at most min(leaf size, 8) photons is one chunk of one leaf: the order inside
     // it is never read, so the sort leaves such groups as they come.
     let small = (params.leaf_size as usize).min(8);
+    laps.lap("keys");
     sort::sort_pairs_but_small_classes(&mut keyed, small);
+    laps.lap("key sort");
     let mut kd = Kd {
         sorted: &keyed,
         leaf_size: params.leaf_size as usize,
@@ -202,12 +211,14 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         parallel_split: kd::parallel_split(n),
     };
     kd.split(0, n, 0);
+    laps.lap("split");
     // The photons in split-path order, gathered once in parallel: every later pass over them
     // reads consecutive memory instead of jumping through the sorted indices.
     let gathered: Vec<([f32; 3], f32)> = keyed
         .par_iter()
         .map(|&(_, i)| (input.centers[i as usize], input.radii[i as usize]))
         .collect();
+    laps.lap("gather");
 
     // 3. Chunk sphere bounds, relative to the root cell's corner `levels.min`: differences of
     // nearby f32 coordinates are exact or round by an ulp of the extent, so the bounds stay as
@@ -236,11 +247,17 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         .map(|(&(_, len), &b)| refs::pack(b, len))
         .collect();
     drop(gathered);
+    laps.lap("photon blocks, chunk bounds");
 
     // The segment index and the tables read the same chunks and build apart: side by side,
     // so that the parts of each that run on one thread overlap with the other's.
     let (wide_nodes, tables) = rayon::join(
-        || segment_index(&kd, &leaves, &packed),
+        || {
+            let mut laps = Laps::start();
+            let wide = segment_index(&kd, &leaves, &packed);
+            laps.lap("segment index");
+            wide
+        },
         || Tables::build(&kd, &leaves, &packed, levels, params),
     );
     tree.max_depth = kd.max_depth as u32;
@@ -253,6 +270,24 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.wide = wide_nodes;
     SCRATCH.give(keyed);
     tree
+}
+
+/// Where each run of equal keys in `sorted` starts, found in parallel blocks. (A parallel
+/// filter over all indices collected its results through lists of vectors: 4.3 ns an entry on
+/// one thread, 9% of the room capture's build.)
+fn run_starts(sorted: &[(u64, u32)]) -> Vec<usize> {
+    const BLOCK: usize = 1 << 14;
+    let parts: Vec<Vec<usize>> = sorted
+        .par_chunks(BLOCK)
+        .enumerate()
+        .map(|(b, part)| {
+            let first = b * BLOCK;
+            (first..first + part.len())
+                .filter(|&k| k == 0 || sorted[k].0 != sorted[k - 1].0)
+                .collect()
+        })
+        .collect();
+    parts.concat()
 }
 
 /// 3b. The segment index: the kd nodes' sphere bounds (children come after their parent), and
@@ -299,6 +334,7 @@ impl Tables {
         levels: &Levels,
         params: &StoreParams,
     ) -> Tables {
+        let mut laps = Laps::start();
         // 4. Which depths get tables.
         let leaf_u: Vec<(Vec3, Vec3)> = leaves
             .par_iter()
@@ -308,6 +344,7 @@ impl Tables {
             .par_iter()
             .map(|&(lo, hi)| (levels.deep_cell(lo), levels.deep_cell(hi)))
             .collect();
+        laps.lap("leaf cells");
         let mut planner = Planner {
             kd,
             leaf_cells: &leaf_cells,
@@ -318,6 +355,7 @@ impl Tables {
         };
         planner.plan(0, 0);
         let plans = planner.plans;
+        laps.lap("plan");
 
         // 5. Every leaf into every cell its sphere bounds overlap.
         let mut first_cell = Vec::with_capacity(plans.len());
@@ -362,6 +400,7 @@ impl Tables {
                 out
             })
             .collect();
+        laps.lap("fill");
         // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
         let total = placements.iter().map(|p| p.cells.len()).sum();
         let mut cells = SCRATCH.take_any(total);
@@ -375,8 +414,10 @@ impl Tables {
             .collect();
         drop(placements);
         // By (table, key), stably: a cell's leaves stay in leaf order.
+        laps.lap("copy entries");
         sort::sort_pairs(&mut cells);
         overflow.sort_unstable();
+        laps.lap("entry sort");
 
         // 6. Cell lists and overflow lists as runs of blocks, and the bucketed tables.
         let mut entries: Vec<Vec<(u32, u32)>> = plans
@@ -385,10 +426,7 @@ impl Tables {
             .collect();
         // Runs of one cell, and the first block of each: then every run fills its own blocks, in
         // parallel, in disjoint slices of the block list.
-        let run_starts: Vec<usize> = (0..cells.len())
-            .into_par_iter()
-            .filter(|&k| k == 0 || cells[k].0 != cells[k - 1].0)
-            .collect();
+        let run_starts = run_starts(&cells);
         // Each run's (table, key), from its rank.
         let first_cell = &filler.first_cell;
         let run_cells: Vec<(usize, u32)> = run_starts
@@ -442,6 +480,7 @@ impl Tables {
                 fill_run(r, &mut group[a as usize..b as usize]);
             }
         });
+        laps.lap("cell lists");
         let mut long_lists = Vec::new();
         for (r, &(t, key)) in run_cells.iter().enumerate() {
             let (first, end) = (first_block[r], first_block[r + 1]);
@@ -457,6 +496,7 @@ impl Tables {
                 listed[t].iter().map(|o| o.1),
             );
         }
+        laps.lap("overflow lists");
         // The hash tables, each in its own slice of one bucket list, in parallel. A table's
         // entries are two sorted runs (its subtables, its cells): the stable sort merges them.
         let counts: Vec<usize> = entries
@@ -492,6 +532,7 @@ impl Tables {
             });
             start += counts[t];
         }
+        laps.lap("buckets");
         // The long lists grew by pushing: give back what doubling left unused.
         long_lists.shrink_to_fit();
         SCRATCH.give(cells);

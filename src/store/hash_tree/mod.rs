@@ -35,6 +35,7 @@ mod build;
 mod bvh;
 mod kd;
 pub(crate) mod kept;
+mod laps;
 mod levels;
 mod planner;
 mod refs;

@@ -196,11 +196,18 @@ fn refine_from<'a>(
         refine(to, tmp, shift, small);
         return;
     }
-    let bits = shift.min(MAX_BITS).min(n.ilog2());
+    let bits = shift.min(MAX_BITS).min(n.ilog2() + 1);
     let sh = shift - bits;
-    let mut ends = vec![0u32; 1 << bits];
-    scatter(pieces, to, sh, &mut ends);
-    refine_buckets(to, &ends, tmp, sh, small);
+    // Bucket ends on the stack, as in `refine`.
+    let from_pieces = |ends: &mut [u32]| {
+        scatter(pieces, to, sh, ends);
+        refine_buckets(to, ends, tmp, sh, small);
+    };
+    match bits {
+        0..=4 => from_pieces(&mut [0u32; 16][..1 << bits]),
+        5..=8 => from_pieces(&mut [0u32; 256][..1 << bits]),
+        _ => from_pieces(&mut vec![0u32; 1 << bits]),
+    }
 }
 
 /// Orders a few pairs by their keys' bits from the highest that differs down: a stable
@@ -251,10 +258,11 @@ fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
         }
         return;
     }
-    // About one bucket per pair: split paths on surfaces fill a small share of the buckets.
-    // Half as many took 1.14-1.2x as long on the captures' surface photons and 0.99-1.03x as
-    // long on their volume photons.
-    let bits = shift.min(MAX_BITS).min(a.len().ilog2());
+    // One to two buckets per pair (as in `refine_from`): split paths on surfaces fill a small
+    // share of the buckets. Half as many took 1.14-1.2x as long on the captures' surface
+    // photons; with one to two instead of a half to one, the key sort took 0.85x as long on
+    // the room capture and on the 1M room, 0.93x on the 1M caustic, 1.02x on the 1M uniform.
+    let bits = shift.min(MAX_BITS).min(a.len().ilog2() + 1);
     let sh = shift - bits;
     // Bucket ends on the stack for the many small buckets (an array no larger than it needs:
     // it is zeroed whole), on the heap for the rare wide ones.
