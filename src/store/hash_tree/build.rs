@@ -45,13 +45,13 @@ use super::bvh;
 use super::kd::{self, subtree_bounds, Kd, NONE};
 use super::kept::SCRATCH;
 use super::laps::Laps;
-use super::levels::{CostWeights, Levels};
-use super::planner::{covered_range, DeepBox, Plan, Planner};
+use super::levels::{CostWeights, Levels, MAX_DEPTH};
+use super::planner::{DeepBox, Plan, Planner};
 use super::refs::{self, Frame, RefBlock, REFS};
 use super::sort;
 use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
-use crate::geom::Aabb;
+use crate::geom::{per_axis, Aabb};
 use crate::store::{Input, PhotonBlocks, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -77,7 +77,7 @@ const KEY_BLOCK: usize = 1 << 14;
 /// Largest table whose next-level cells are marked in a bit set for the fill (128 KB).
 const BITSET_CELLS: u64 = 1 << 20;
 
-/// Where one leaf goes: cell entries `(rank, leaf)` (see [`Filler::first_cell`]) and overflow
+/// Where one leaf goes: cell entries `(rank, leaf)` (see [`Region::first_cell`]) and overflow
 /// entries `(table, leaf)`.
 #[derive(Default)]
 struct Placement {
@@ -85,15 +85,64 @@ struct Placement {
     overflow: Vec<(u32, u32)>,
 }
 
+/// What the fill needs of a table, worked out once: a box's cells at the table's depth are its
+/// deepest cells shifted right by `shift` (at most `last_cell`, the depth's last), the table
+/// covers `first ..= last` of those per axis, and a cell's key is `x | y << key_y | z <<
+/// key_z` relative to `first`.
+struct Region {
+    shift: [u32; 3],
+    last_cell: [u64; 3],
+    first: [u32; 3],
+    last: [u32; 3],
+    key_y: u32,
+    key_z: u32,
+    /// Cells of all tables before this one: a cell's rank, `first_cell + key`, orders cells by
+    /// (table, key), and spreads a radix sort's leading digit over the root table's cells too.
+    first_cell: u64,
+    /// Whether any of its cells is a next-level table.
+    has_subs: bool,
+}
+
+impl Region {
+    fn of(plan: &Plan, levels: &Levels, first_cell: u64) -> Region {
+        let (full, bits) = (levels.bits[MAX_DEPTH], levels.bits[plan.depth]);
+        Region {
+            shift: per_axis(|a| (full[a] - bits[a]) as u32),
+            last_cell: per_axis(|a| (1u64 << bits[a]) - 1),
+            first: plan.origin,
+            last: per_axis(|a| plan.origin[a] + ((1u32 << plan.delta[a]) - 1)),
+            key_y: plan.delta[0] as u32,
+            key_z: (plan.delta[0] + plan.delta[1]) as u32,
+            first_cell,
+            has_subs: !plan.subs.is_empty(),
+        }
+    }
+
+    /// The planner's `covered_range` of the box `b` in this table (the same clamps).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // the axis indexes the box, the region and the range
+    fn covered(&self, b: DeepBox) -> Option<([(u32, u32); 3], u64)> {
+        let cell = |deep: u64, a: usize| (deep >> self.shift[a]).min(self.last_cell[a]) as u32;
+        let mut range = [(0u32, 0u32); 3];
+        let mut count = 1u64;
+        for a in 0..3 {
+            let first = cell(b.0[a], a).max(self.first[a]);
+            let last = cell(b.1[a], a).min(self.last[a]);
+            if first > last {
+                return None;
+            }
+            range[a] = (first, last);
+            count *= (last - first + 1) as u64;
+        }
+        Some((range, count))
+    }
+}
+
 /// Inserts chunks into the planned tables.
 struct Filler<'a> {
     plans: &'a [Plan],
-    levels: &'a Levels,
+    regions: Vec<Region>,
     overflow_cells: u64,
-    /// Cells of all tables before table `t`'s: a cell's rank, `first_cell[t] + key`, orders
-    /// cells by (table, key), and spreads a radix sort's leading digit over the root table's
-    /// cells too.
-    first_cell: Vec<u64>,
     /// Per table with next-level tables and at most `BITSET_CELLS` cells, a bit per cell that
     /// is one, 64 to a word, each word with the count of ones before it (empty otherwise):
     /// most cells are not, a bit says so, and for one that is, the count and the bits below
@@ -124,10 +173,8 @@ impl Filler<'_> {
     /// Inserts chunk `leaf` (sphere bounds `b`) into table `t`, descending into its next-level
     /// tables.
     fn place(&self, t: u32, b: DeepBox, leaf: u32, out: &mut Placement) {
-        let plan = &self.plans[t as usize];
-        let Some((range, count)) =
-            covered_range(self.levels, b, plan.depth, plan.origin, plan.delta)
-        else {
+        let r = &self.regions[t as usize];
+        let Some((range, count)) = r.covered(b) else {
             return;
         };
         if count > self.overflow_cells {
@@ -138,16 +185,14 @@ impl Filler<'_> {
         // per plane and row computed once.
         let [(x0, x1), (y0, y1), (z0, z1)] = range;
         for z in z0..z1 + 1 {
-            let plane = plan.key([x0, y0, z]);
+            let plane = (z - r.first[2]) << r.key_z;
             for y in y0..y1 + 1 {
-                let row = plane + ((y - y0) << plan.delta[0]);
+                let row = plane | (y - r.first[1]) << r.key_y;
                 for x in x0..x1 + 1 {
-                    let key = row + (x - x0);
-                    match self.subtable(t, key) {
+                    let key = row | (x - r.first[0]);
+                    match r.has_subs.then(|| self.subtable(t, key)).flatten() {
                         Some(sub) => self.place(sub, b, leaf, out),
-                        None => out
-                            .cells
-                            .push((self.first_cell[t as usize] + key as u64, leaf)),
+                        None => out.cells.push((r.first_cell + key as u64, leaf)),
                     }
                 }
             }
@@ -384,9 +429,10 @@ impl Tables {
             .collect();
         let filler = Filler {
             plans: &plans,
-            levels,
+            regions: (plans.iter().zip(&first_cell))
+                .map(|(p, &f)| Region::of(p, levels, f))
+                .collect(),
             overflow_cells: params.overflow_cells as u64,
-            first_cell,
             sub_cells,
         };
         let placements: Vec<Placement> = leaf_cells
@@ -428,7 +474,6 @@ impl Tables {
         // parallel, in disjoint slices of the block list.
         let run_starts = run_starts(&cells);
         // Each run's (table, key), from its rank.
-        let first_cell = &filler.first_cell;
         let run_cells: Vec<(usize, u32)> = run_starts
             .par_iter()
             .map(|&k| {
@@ -541,6 +586,61 @@ impl Tables {
             buckets,
             long_lists,
             blocks,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::hash_tree::planner::covered_range;
+
+    /// The fill's regions cover what the planner's `covered_range` does, for tables at any
+    /// depth and boxes inside, across, outside and far beyond the root cell.
+    #[test]
+    fn regions_cover_the_covered_ranges() {
+        let levels = Levels::new(&Aabb {
+            min: Vec3::new(-3.0, 0.0, 10.0),
+            max: Vec3::new(5.0, 0.5, 12.0),
+        });
+        let mut next = crate::test_rng::xorshift(0x2545_f491_4f6c_dd1d);
+        let full = levels.bits[MAX_DEPTH];
+        for _ in 0..2000 {
+            let dn = (next() % 24) as usize;
+            let depth = (dn + 1 + (next() % 12) as usize).min(MAX_DEPTH);
+            let mut inside = [0u64; 3];
+            for a in 0..3 {
+                inside[a] = next() % (1u64 << full[a]);
+            }
+            let origin_cell = levels.cell_of_deep(inside, dn);
+            let delta = levels.delta(dn, depth);
+            let plan = Plan {
+                depth,
+                level: 0,
+                origin: per_axis(|a| origin_cell[a] << delta[a]),
+                delta,
+                subs: Vec::new(),
+            };
+            let region = Region::of(&plan, &levels, 0);
+            for _ in 0..20 {
+                let mut b = ([0u64; 3], [0u64; 3]);
+                for a in 0..3 {
+                    let mut corner = || match next() % 4 {
+                        0 => inside[a],
+                        1 => next() % (1u64 << full[a]),
+                        2 => (1u64 << full[a]) - 1 + next() % 3,
+                        _ => next() % (1u64 << 40),
+                    };
+                    let (p, q) = (corner(), corner());
+                    b.0[a] = p.min(q);
+                    b.1[a] = p.max(q);
+                }
+                assert_eq!(
+                    region.covered(b),
+                    covered_range(&levels, b, depth, plan.origin, plan.delta),
+                    "{b:?} at depth {depth}"
+                );
+            }
         }
     }
 }

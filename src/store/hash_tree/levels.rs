@@ -28,12 +28,15 @@ pub struct Levels {
     /// `spread[a][k][v]`: the split-path bits set by byte `k` = `v` of axis `a`'s deepest cell
     /// coordinate, so that a key is nine table lookups instead of a walk over 60 depths.
     spread: Box<[[[u64; 256]; 3]; 3]>,
-    /// `min`, `inv_ext * 2^bits` and `2^bits - 1` at the deepest level, in f64 and i64: the
+    /// `min`, `inv_ext * 2^bits` and `2^bits - 1` at the deepest level, in f64: the
     /// centre's deepest cell is `clamp((c - min) * scale, 0, max)` with no per-axis lookups.
     deep_min: [f64; 3],
     deep_scale: [f64; 3],
-    deep_max: [i64; 3],
+    deep_max: [f64; 3],
 }
+
+/// Adding it to a whole number below 2^52 in f64 puts the number in the mantissa's low bits.
+const TWO_52: f64 = (1u64 << 52) as f64;
 
 impl Levels {
     pub fn new(bounds: &Aabb) -> Levels {
@@ -46,7 +49,7 @@ impl Levels {
             spread: Box::new([[[0; 256]; 3]; 3]),
             deep_min: [0.0; 3],
             deep_scale: [0.0; 3],
-            deep_max: [0; 3],
+            deep_max: [0.0; 3],
         };
         let mut cell = ext.as_dvec3();
         for d in 0..MAX_DEPTH {
@@ -70,7 +73,7 @@ impl Levels {
         // Scaling by a power of two is exact: `(c - min) * scale` is `u * 2^bits` bit for bit.
         lv.deep_min = lv.min.as_dvec3().to_array();
         lv.deep_scale = per_axis(|a| lv.inv_ext[a] as f64 * (1u64 << full[a]) as f64);
-        lv.deep_max = per_axis(|a| (1i64 << full[a]) - 1);
+        lv.deep_max = per_axis(|a| ((1u64 << full[a]) - 1) as f64);
         let mut key_bit = [[0u64; MAX_AXIS_BITS as usize]; 3];
         for d in 0..MAX_DEPTH {
             let a = lv.axis[d] as usize;
@@ -80,13 +83,12 @@ impl Levels {
             let j = (full[a] - lv.bits[d + 1][a]) as usize;
             key_bit[a][j] = 1u64 << (63 - d);
         }
+        // Each byte value's bits: those of the value without its lowest one bit, and that bit's
+        // (a table built bit by bit per value took 1.5% of a 34k-photon build).
         for (table, bits) in lv.spread.iter_mut().zip(&key_bit) {
             for (k, row) in table.iter_mut().enumerate() {
-                for (v, entry) in row.iter_mut().enumerate() {
-                    *entry = (0..8)
-                        .filter(|i| v >> i & 1 == 1)
-                        .map(|i| bits[8 * k + i])
-                        .fold(0, |acc, b| acc | b);
+                for v in 1..256 {
+                    row[v] = row[v & (v - 1)] | bits[8 * k + v.trailing_zeros() as usize];
                 }
             }
         }
@@ -120,14 +122,21 @@ impl Levels {
     /// Cell of normalised `u` at the deepest level, per axis: the cell at any depth is a shift
     /// of it ([`Levels::cell_of_deep`]). Scaling by a power of two is exact, and
     /// `floor(x / 2^k) = floor(floor(x) / 2^k)`, so the shifted cells equal [`Levels::cell`].
+    /// Cells past the box (bounds grown beyond it, or huge) count as `u32::MAX`, which every
+    /// depth's clamp to its last cell treats as they would be.
     #[inline(always)]
     pub fn deep_cell(&self, u: Vec3) -> [u64; 3] {
         let b = self.bits[MAX_DEPTH];
-        per_axis(|a| (u[a] * (1u64 << b[a]) as f32).max(0.0) as u64)
+        // As in `deepest_cell`: clamped and floored in f64, read from the mantissa.
+        per_axis(|a| {
+            let g = (u[a] as f64 * (1u64 << b[a]) as f64).max(0.0);
+            (g.min(u32::MAX as f64).floor() + TWO_52).to_bits() & ((1 << 32) - 1)
+        })
     }
 
     /// [`Levels::cell`] at `depth` of a [`Levels::deep_cell`].
     #[inline(always)]
+    #[cfg(test)]
     pub fn cell_of_deep(&self, deep: [u64; 3], depth: usize) -> [u32; 3] {
         let (full, b) = (self.bits[MAX_DEPTH], self.bits[depth]);
         per_axis(|a| (deep[a] >> (full[a] - b[a])).min((1u64 << b[a]) - 1) as u32)
@@ -151,11 +160,13 @@ impl Levels {
     /// on it).
     #[inline(always)]
     fn deepest_cell(&self, c: Vec3) -> [u64; 3] {
-        // Through i64 (one conversion instruction; u64 takes a branch): cells stay below 2^24,
-        // and negative, NaN and huge values clamp.
+        // Clamped to `0 ..= max` (NaN to 0) and floored in f64, then read from the low bits of
+        // the mantissa of `g + 2^52` (exact for whole numbers below 2^52): no conversion, so
+        // none of its saturation branches (cells stay below 2^24).
         per_axis(|a| {
             let g = (c[a] as f64 - self.deep_min[a]) * self.deep_scale[a];
-            (g as i64).clamp(0, self.deep_max[a]) as u64
+            let g = g.max(0.0).min(self.deep_max[a]).floor();
+            (g + TWO_52).to_bits() & ((1 << 32) - 1)
         })
     }
 

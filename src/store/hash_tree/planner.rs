@@ -21,18 +21,18 @@ const PARALLEL_COUNT: usize = 1 << 14;
 
 /// Counters per depth below a node, of the nodes of its subtree.
 struct DepthHistogram {
-    nodes: Vec<u64>,
+    nodes: [u64; MAX_DEPTH + 1],
     /// Chunks of the leaves at each depth.
-    leaves: Vec<u64>,
-    leaf_nodes: Vec<u64>,
+    leaves: [u64; MAX_DEPTH + 1],
+    leaf_nodes: [u64; MAX_DEPTH + 1],
 }
 
 impl DepthHistogram {
     fn zero() -> DepthHistogram {
         DepthHistogram {
-            nodes: vec![0; MAX_DEPTH + 1],
-            leaves: vec![0; MAX_DEPTH + 1],
-            leaf_nodes: vec![0; MAX_DEPTH + 1],
+            nodes: [0; MAX_DEPTH + 1],
+            leaves: [0; MAX_DEPTH + 1],
+            leaf_nodes: [0; MAX_DEPTH + 1],
         }
     }
 
@@ -51,7 +51,7 @@ impl DepthHistogram {
     }
 
     fn sum(mut self, other: DepthHistogram) -> DepthHistogram {
-        let add = |a: &mut Vec<u64>, b: &[u64]| a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+        let add = |a: &mut [u64], b: &[u64]| a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
         add(&mut self.nodes, &other.nodes);
         add(&mut self.leaves, &other.leaves);
         add(&mut self.leaf_nodes, &other.leaf_nodes);
@@ -144,17 +144,9 @@ impl Planner<'_> {
             DepthHistogram::of(subtree, dn)
         };
         let subtree_leaves = top.first_leaf..top.first_leaf + top.leaves;
-        // Every `stride`-th chunk, in the order of a depth-first walk that takes the high child
-        // first: leaf nodes from the last back, each one's chunks in order.
-        let sample = |stride: usize| -> Vec<u32> {
-            subtree
-                .iter()
-                .rev()
-                .filter(|nd| nd.leaf != NONE)
-                .flat_map(|nd| nd.leaf..nd.leaf + nd.leaves)
-                .step_by(stride)
-                .collect()
-        };
+        // Every `stride`-th chunk of the subtree (its chunks are consecutive).
+        let sample =
+            |stride: usize| -> Vec<u32> { subtree_leaves.clone().step_by(stride).collect() };
         let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
         let max_rel = (self.params.max_table_depth as usize)
             .min(deepest)
@@ -355,7 +347,9 @@ pub(super) fn refs_by_depth(
 pub(super) type DeepBox = ([u64; 3], [u64; 3]);
 
 /// The cell range, per axis, of the table at `depth` (local region `origin`, `2^delta` cells per
-/// axis) that the box `b` overlaps, and the number of cells in it; `None` if none.
+/// axis) that the box `b` overlaps, and the number of cells in it; `None` if none. (The fill
+/// uses the same clamps, precomputed per table: `build::Region`.)
+#[cfg(test)]
 pub(super) fn covered_range(
     levels: &Levels,
     b: DeepBox,
