@@ -237,37 +237,34 @@ fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
     let mut n_open = 0;
     for &(start, len) in runs {
         let len = len as usize;
-        let first = if len > LANES {
+        // The open block the run went into or opened, if any: the only one that can fill up.
+        let (first, touched) = if len > LANES {
             let first = source.len();
             source.resize(first + len.next_multiple_of(LANES), u32::MAX);
             if len % LANES != 0 {
                 open[n_open] = (source.len() / LANES - 1, len % LANES);
                 n_open += 1;
             }
-            first
-        } else if let Some(o) = open[..n_open].iter_mut().find(|o| o.1 + len <= LANES) {
-            o.1 += len;
-            o.0 * LANES + o.1 - len
+            (first, None)
+        } else if let Some(k) = open[..n_open].iter().position(|o| o.1 + len <= LANES) {
+            open[k].1 += len;
+            (open[k].0 * LANES + open[k].1 - len, Some(k))
         } else {
             let first = source.len();
             source.resize(first + LANES, u32::MAX);
             open[n_open] = (first / LANES, len);
             n_open += 1;
-            first
+            (first, Some(n_open - 1))
         };
         for (s, k) in source[first..first + len].iter_mut().zip(start..) {
             *s = k;
         }
         firsts.push(first as u32);
-        // Full blocks close; beyond `OPEN_BLOCKS`, the oldest.
-        let mut kept = 0;
-        for k in 0..n_open {
-            if open[k].1 < LANES {
-                open[kept] = open[k];
-                kept += 1;
-            }
+        // A full block closes; beyond `OPEN_BLOCKS`, the oldest.
+        if let Some(k) = touched.filter(|&k| open[k].1 == LANES) {
+            open.copy_within(k + 1..n_open, k);
+            n_open -= 1;
         }
-        n_open = kept;
         if n_open > OPEN_BLOCKS {
             open.copy_within(1..n_open, 0);
             n_open -= 1;

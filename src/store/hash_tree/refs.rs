@@ -9,7 +9,7 @@
 //! for f32 bounds, and sixteen are tested with one 16-lane byte comparison per bound.
 
 use glam::Vec3;
-use wide::{f32x4, u8x16};
+use wide::{f32x4, f32x8, u8x16};
 
 pub const NO_LEAF: u32 = u32::MAX;
 /// Longest leaf a reference can describe; longer kd leaves are cut into chunks.
@@ -73,6 +73,28 @@ impl Frame {
     }
 }
 
+impl Frame {
+    /// [`Frame::quantise`] of two points at once, lane for lane the same operations (so the
+    /// same values), in the two halves of one eight-lane register.
+    #[inline(always)]
+    pub fn quantise_two(&self, a: Vec3, b: Vec3) -> ([u8; 3], [u8; 3]) {
+        let two = |v: [f32; 3]| f32x8::from([v[0], v[1], v[2], 0.0, v[0], v[1], v[2], 0.0]);
+        let x = f32x8::from([a.x, a.y, a.z, 0.0, b.x, b.y, b.z, 0.0]);
+        let x =
+            (x * two(self.scale) - two(self.origin)) * two(self.inv_cells) * f32x8::splat(STEPS);
+        let q = x
+            .floor()
+            .fast_max(f32x8::ZERO)
+            .fast_min(f32x8::splat(STEPS - 1.0))
+            .fast_trunc_int()
+            .to_array();
+        (
+            [q[0] as u8, q[1] as u8, q[2] as u8],
+            [q[4] as u8, q[5] as u8, q[6] as u8],
+        )
+    }
+}
+
 /// Sixteen references with their bounds quantised to 8 bits in the block's frame: 160 bytes,
 /// of which a point query reads the 96 bytes of bounds and only the references that pass.
 /// A lane passes when `lo <= q <= hi` on every axis; unused lanes (`lo = 255 > hi = 0`) never do.
@@ -93,7 +115,7 @@ impl RefBlock {
 
     /// Sets a lane to the normalised box `(lo, hi)` clipped to the frame.
     pub fn set(&mut self, lane: usize, leaf: u32, frame: &Frame, lo: Vec3, hi: Vec3) {
-        let (ql, qh) = (frame.quantise(lo), frame.quantise(hi));
+        let (ql, qh) = frame.quantise_two(lo, hi);
         for a in 0..3 {
             self.lo[a][lane] = ql[a];
             self.hi[a][lane] = qh[a];
@@ -112,5 +134,44 @@ impl RefBlock {
                 & q[a].min(u8x16::from(self.hi[a])).cmp_eq(q[a]);
         }
         m.move_mask() as u32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The build quantises a chunk's two corners at once and a query its point alone: the
+    /// containment test holds only if both give the same steps, bit for bit.
+    #[test]
+    fn two_points_quantise_as_one_each() {
+        let mut next = crate::test_rng::xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut unit = || (next() >> 40) as f32 / (1u64 << 24) as f32;
+        for _ in 0..20_000 {
+            let bits = [0, 3, 11, 20].map(|b| b + (unit() * 4.0) as u32);
+            let scale = [0, 1, 2].map(|a| (1u32 << bits[a]) as f32);
+            let cells = [0, 1, 2].map(|a| (1u32 << (unit() * 4.0) as u32) as f32);
+            let origin = [0, 1, 2].map(|a| ((unit() * scale[a]) as u32) as f32);
+            let frame = Frame {
+                scale,
+                origin,
+                inv_cells: cells.map(|c| 1.0 / c),
+            };
+            // Points in and around the frame, on its cell faces, and far outside.
+            let mut point = || {
+                Vec3::from_array([0, 1, 2].map(|a| match (unit() * 4.0) as u32 {
+                    0 => (origin[a] + (unit() * cells[a] * 256.0).floor() / 256.0) / scale[a],
+                    1 => (origin[a] + unit() * cells[a]) / scale[a],
+                    2 => unit() * 3.0 - 1.0,
+                    _ => (origin[a] + cells[a]) / scale[a],
+                }))
+            };
+            let (a, b) = (point(), point());
+            assert_eq!(
+                frame.quantise_two(a, b),
+                (frame.quantise(a), frame.quantise(b)),
+                "{a} {b} in {frame:?}"
+            );
+        }
     }
 }

@@ -137,7 +137,7 @@ impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
 
 /// Collapses the kd-tree under `root` into wide nodes (upper node 0 is the root).
 pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> WideTree {
-    let mut tree = WideTree::default();
+    let mut tree = WideTree::for_chunks((view.chunks)(root).1);
     let mut it = Item::Node(root);
     // A root that is one chunk, or a chain of single children, still gets a node.
     while let Some(o) = view.open(it) {
@@ -147,6 +147,7 @@ pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> Wide
         it = o.items[0];
     }
     emit(view, it, &mut tree, true);
+    // Shrinking in place: the allocator gives back the tail without a copy.
     tree.upper.shrink_to_fit();
     tree.bottom.shrink_to_fit();
     tree
@@ -241,7 +242,10 @@ fn emit<C: Children, K: ChunkRange>(
             .as_slice()
             .par_iter()
             .map(|&(_, it)| {
-                let mut sub = WideTree::default();
+                let Item::Node(i) = it else {
+                    unreachable!("only kd nodes are large")
+                };
+                let mut sub = WideTree::for_chunks((view.chunks)(i).1);
                 let top = emit(view, it, &mut sub, false);
                 (sub, top)
             })

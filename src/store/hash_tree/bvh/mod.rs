@@ -202,6 +202,17 @@ pub struct WideTree {
 }
 
 impl WideTree {
+    /// An empty tree with room for the nodes over `chunks` chunks: the captures and the 1M
+    /// sets need 6-8 chunks a bottom node and 16-30 an upper one, and growing the lists by
+    /// doubling copied them a fifth of the segment index's instructions.
+    pub fn for_chunks(chunks: u32) -> WideTree {
+        let chunks = chunks as usize;
+        WideTree {
+            upper: Vec::with_capacity(chunks / 8 + 1),
+            bottom: Vec::with_capacity(chunks / 4 + 1),
+        }
+    }
+
     pub fn bytes(&self) -> usize {
         crate::store::vec_bytes(&self.upper) + crate::store::vec_bytes(&self.bottom)
     }
