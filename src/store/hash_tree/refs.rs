@@ -150,7 +150,7 @@ mod tests {
         for _ in 0..20_000 {
             let bits = [0, 3, 11, 20].map(|b| b + (unit() * 4.0) as u32);
             let scale = [0, 1, 2].map(|a| (1u32 << bits[a]) as f32);
-            let cells = [0, 1, 2].map(|a| (1u32 << (unit() * 4.0) as u32) as f32);
+            let cells = [0, 1, 2].map(|_| (1u32 << (unit() * 4.0) as u32) as f32);
             let origin = [0, 1, 2].map(|a| ((unit() * scale[a]) as u32) as f32);
             let frame = Frame {
                 scale,
