@@ -245,7 +245,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // it is never read, so the sort leaves such groups as they come.
     let small = (params.leaf_size as usize).min(8);
     laps.lap("keys");
-    sort::sort_pairs_but_small_classes(&mut keyed, small);
+    let leading = sort::sort_pairs_but_small_classes(&mut keyed, small);
     laps.lap("key sort");
     let mut kd = Kd {
         sorted: &keyed,
@@ -254,6 +254,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         leaves: Vec::new(),
         max_depth: 0,
         parallel_split: kd::parallel_split(n),
+        leading: leading.as_ref(),
     };
     kd.split(0, n, 0);
     laps.lap("split");

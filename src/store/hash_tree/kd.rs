@@ -6,10 +6,15 @@
 
 use super::levels::MAX_DEPTH;
 use super::refs::MAX_LEAF;
+use super::sort::LeadingDigit;
 use crate::geom::Aabb;
 
 /// No child, or no leaf (an inner node).
 pub(super) const NONE: u32 = u32::MAX;
+
+/// Nodes of at most this many photons find their split by counting (32, 64, 128 and 256:
+/// 128 split the captures fastest).
+const COUNTED: usize = 128;
 
 /// Kd nodes of at least this many photons may split their halves as parallel tasks.
 const PARALLEL_SPLIT: usize = 1 << 16;
@@ -52,6 +57,9 @@ pub(super) struct Kd<'a> {
     pub(super) max_depth: usize,
     /// Nodes of at least this many photons split their halves in parallel.
     pub(super) parallel_split: usize,
+    /// The sort's leading digit, which gives the split of the nodes at its depths without a
+    /// search (a binary search over the large nodes' photons was half the split's time).
+    pub(super) leading: Option<&'a LeadingDigit>,
 }
 
 impl<'a> Kd<'a> {
@@ -96,7 +104,24 @@ impl<'a> Kd<'a> {
                 start
             }
         } else {
-            start + self.sorted[start..end].partition_point(|k| k.0 & bit == 0)
+            // The keys are sorted, so the keys with the bit clear come first: a few are counted
+            // (no chain of dependent loads, as a binary search's), more are searched.
+            let search = || {
+                let keys = &self.sorted[start..end];
+                start
+                    + if keys.len() <= COUNTED {
+                        keys.iter().map(|k| (k.0 & bit == 0) as usize).sum()
+                    } else {
+                        keys.partition_point(|k| k.0 & bit == 0)
+                    }
+            };
+            match self.leading.and_then(|l| l.split(first, 63 - depth as u32)) {
+                Some(mid) => {
+                    debug_assert_eq!(mid, search());
+                    mid
+                }
+                None => search(),
+            }
         };
         let before = self.leaves.len();
         // Both halves as parallel tasks when both are large (a lopsided split would copy the
@@ -221,23 +246,39 @@ mod tests {
             })
             .collect();
         keys.sort_unstable();
-        let sorted: Vec<(u64, u32)> = keys.iter().map(|&k| (k, 0)).collect();
-        let kd = |parallel_split: usize| {
+        let mut sorted: Vec<(u64, u32)> = keys.iter().map(|&k| (k, 0)).collect();
+        // The sort's leading digit, for splits without a search (the keys are in order
+        // already, so the sort keeps them).
+        let leading = super::super::sort::sort_pairs_but_small_classes(&mut sorted, 1);
+        assert!(leading.is_some());
+        fn kd<'a>(
+            sorted: &'a [(u64, u32)],
+            parallel_split: usize,
+            leading: Option<&'a LeadingDigit>,
+        ) -> Kd<'a> {
             let mut kd = Kd {
-                sorted: &sorted,
+                sorted,
                 leaf_size: 32,
                 nodes: Vec::new(),
                 leaves: Vec::new(),
                 max_depth: 0,
                 parallel_split,
+                leading,
             };
-            kd.split(0, keys.len(), 0);
+            kd.split(0, sorted.len(), 0);
             kd
-        };
-        let (serial, parallel) = (kd(usize::MAX), kd(1000));
-        assert_eq!(serial.nodes, parallel.nodes);
-        assert_eq!(serial.leaves, parallel.leaves);
-        assert_eq!(serial.max_depth, parallel.max_depth);
+        }
+        let serial = kd(&sorted, usize::MAX, None);
+        for other in [
+            kd(&sorted, 1000, None),
+            kd(&sorted, usize::MAX, leading.as_ref()),
+            kd(&sorted, 1000, leading.as_ref()),
+        ] {
+            assert_eq!(serial.nodes, other.nodes);
+            assert_eq!(serial.leaves, other.leaves);
+            assert_eq!(serial.max_depth, other.max_depth);
+        }
+        let parallel = kd(&sorted, 1000, leading.as_ref());
 
         // Every subtree is the range of nodes and of leaves its counts say, and the bounds
         // found by splitting large subtrees into tasks are those of one pass over all nodes.

@@ -27,14 +27,41 @@ pub fn sort_pairs(v: &mut [Pair]) {
     sort_pairs_but_small_classes(v, 1);
 }
 
+/// Where the sort's leading digit's buckets end: the keys of bucket `b` are those whose bits
+/// `shift .. shift + bits` (the first below all keys' common prefix) are `b`, and they end at
+/// position `ends[b]` of the sorted pairs.
+pub struct LeadingDigit {
+    shift: u32,
+    bits: u32,
+    ends: Vec<u32>,
+}
+
+impl LeadingDigit {
+    /// For a class of sorted keys that share the bits above `bit`, whose first key `first` has
+    /// the bit clear and whose last has it set: the position of its first key with the bit
+    /// set, if the leading digit holds that bit. (The keys before the class have smaller
+    /// digits, those with the bit clear digits below the one with it set: the count of keys
+    /// below that digit is the position.)
+    pub fn split(&self, first: u64, bit: u32) -> Option<usize> {
+        if bit < self.shift || bit >= self.shift + self.bits {
+            return None;
+        }
+        let below = bit - self.shift;
+        let digit = (first >> self.shift) as usize & ((1 << self.bits) - 1);
+        let set = (digit >> below | 1) << below;
+        Some(self.ends[set - 1] as usize)
+    }
+}
+
 /// [`sort_pairs`], except that a class of pairs whose keys share a prefix, holding at most
 /// `small` pairs (and inside no larger such class), is left in input order: contiguous and in
 /// its place, but not sorted within. The kd split needs no more where a node of `small`
-/// photons is always a leaf, and small classes are most of a radix sort's calls.
-pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) {
+/// photons is always a leaf, and small classes are most of a radix sort's calls. Returns the
+/// leading digit's buckets (none where there was no digit to sort by).
+pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) -> Option<LeadingDigit> {
     let small = small.max(1);
     if v.len() <= small {
-        return;
+        return None;
     }
     let (lo, hi) = v
         .par_iter()
@@ -45,7 +72,7 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) {
     // keys sharing a prefix (for split paths: a kd node's photons).
     let top = 64 - (lo ^ hi).leading_zeros();
     if top == 0 {
-        return;
+        return None;
     }
     let bits = top.min(MAX_BITS).min(v.len().ilog2().max(1));
     let shift = top - bits;
@@ -69,6 +96,17 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) {
     // Bucket b of the result is bucket b of every chunk in turn. Buckets go out in groups of
     // about GROUP pairs, each a disjoint slice of `v`, and each is refined there.
     let size = |b: usize| -> usize { local.iter().map(|(_, e)| e[b] as usize - start(e, b)).sum() };
+    let mut end = 0;
+    let leading = LeadingDigit {
+        shift,
+        bits,
+        ends: (0..buckets)
+            .map(|b| {
+                end += size(b) as u32;
+                end
+            })
+            .collect(),
+    };
     split_groups(v, buckets, size, GROUP)
         .into_par_iter()
         .for_each(|(first, end, group)| {
@@ -84,6 +122,7 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) {
             }
         });
     local.into_iter().for_each(|(pairs, _)| SCRATCH.give(pairs));
+    Some(leading)
 }
 
 /// Cuts `v`, the consecutive parts `0..parts` of `size(part)` items each, into groups of whole
