@@ -368,14 +368,15 @@ impl HitBuffer {
     /// `ids`, and `ts` unless NULL, are writable for `capacity` elements (checked by `check`).
     unsafe fn write<Q: Queries>(&self, first: usize, hits: &[Q::Hit]) {
         let room = self.capacity.saturating_sub(first);
-        for (k, h) in hits.iter().enumerate().take(room) {
-            let (id, t) = Q::id_and_t(h);
-            // SAFETY: `first + k < capacity`, and both arrays are writable for `capacity`.
-            unsafe {
-                write_at(self.ids, first + k, id);
-                if !self.ts.is_null() {
-                    write_at(self.ts, first + k, t);
-                }
+        let hits = &hits[..hits.len().min(room)];
+        for (k, h) in hits.iter().enumerate() {
+            // SAFETY: `first + k < capacity`, and `ids` is writable for `capacity`.
+            unsafe { write_at(self.ids, first + k, Q::id_and_t(h).0) };
+        }
+        if !self.ts.is_null() {
+            for (k, h) in hits.iter().enumerate() {
+                // SAFETY: as for `ids`; `ts` is not NULL.
+                unsafe { write_at(self.ts, first + k, Q::id_and_t(h).1) };
             }
         }
     }
@@ -449,15 +450,17 @@ pub(super) unsafe fn query_batch<Q: Queries>(
                 ends.clear();
                 // SAFETY: `first .. end` lies within `0 .. n`; the queries were checked above.
                 unsafe { queries.answer_many(store, first..end, hits, ends) }?;
-                let mut from = 0;
-                for (k, &to) in (first..end).zip(ends.iter()) {
-                    // SAFETY: `out` was checked above.
-                    unsafe { out.write::<Q>(total, &hits[from..to]) };
-                    total = total.checked_add(to - from).ok_or_else(too_many_hits)?;
-                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
-                    unsafe { write_at(offsets, k + 1, total) };
-                    from = to;
+                // The batch's hits at once (they follow one another), then its offsets.
+                // SAFETY: `out` was checked above.
+                unsafe { out.write::<Q>(total, hits) };
+                if total.checked_add(hits.len()).is_none() {
+                    return Err(too_many_hits());
                 }
+                for (k, &to) in (first..end).zip(ends.iter()) {
+                    // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
+                    unsafe { write_at(offsets, k + 1, total + to) };
+                }
+                total += hits.len();
             }
             Ok(total)
         })
