@@ -367,6 +367,13 @@ pub fn cost_model(
         )
 }
 
+/// A lower bound of every table's cost as [`cost_model`] weighs it: one probe and one block
+/// of its cell list (memory costs more, never less). A node whose chunks listed cost no more
+/// than this keeps them listed without planning a table for it.
+pub fn least_table_cost(weights: CostWeights) -> f64 {
+    LINE + weights.block
+}
+
 /// The cost (as [`cost_model`] weighs it) of listing `chunks` chunks of `photons` photons in one
 /// cell instead of giving them a next-level table: the list's blocks to scan and keep.
 pub fn listed_cost(chunks: u64, photons: u64, weights: CostWeights) -> f64 {

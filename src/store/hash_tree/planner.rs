@@ -227,24 +227,26 @@ impl Planner<'_> {
             let planned: Vec<Option<Vec<Plan>>> = inner
                 .par_iter()
                 .map(|&i| {
+                    let nd = &self.kd.nodes[i as usize];
+                    let listed = match self.params.level_rule {
+                        LevelRule::Paper => None,
+                        LevelRule::CostModel => Some(levels::listed_cost(
+                            nd.leaves as u64,
+                            nd.photons as u64,
+                            self.weights,
+                        )),
+                    };
+                    // No table could cost less (most of a 1M-photon room's candidates): the
+                    // same choice as planning it, without the planning.
+                    if listed.is_some_and(|l| l <= levels::least_table_cost(self.weights)) {
+                        return None;
+                    }
                     let mut sub = Planner {
                         plans: Vec::new(),
                         ..*self
                     };
                     let (_, cost) = sub.plan(i, level + 1);
-                    let nd = &self.kd.nodes[i as usize];
-                    let keep = match self.params.level_rule {
-                        LevelRule::Paper => true,
-                        LevelRule::CostModel => {
-                            let listed = levels::listed_cost(
-                                nd.leaves as u64,
-                                nd.photons as u64,
-                                self.weights,
-                            );
-                            cost < listed
-                        }
-                    };
-                    keep.then_some(sub.plans)
+                    listed.is_none_or(|l| cost < l).then_some(sub.plans)
                 })
                 .collect();
             let mut subs = Vec::with_capacity(inner.len());
