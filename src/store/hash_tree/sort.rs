@@ -244,7 +244,9 @@ fn refine_from<'a>(
     };
     match bits {
         0..=4 => from_pieces(&mut [0u32; 16][..1 << bits]),
-        5..=8 => from_pieces(&mut [0u32; 256][..1 << bits]),
+        5 => from_pieces(&mut [0u32; 32]),
+        6 => from_pieces(&mut [0u32; 64]),
+        7..=8 => from_pieces(&mut [0u32; 256][..1 << bits]),
         _ => from_pieces(&mut vec![0u32; 1 << bits]),
     }
 }
@@ -307,7 +309,9 @@ fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
     // it is zeroed whole), on the heap for the rare wide ones.
     match bits {
         0..=4 => refine_by(a, tmp, sh, small, &mut [0u32; 16][..1 << bits]),
-        5..=8 => refine_by(a, tmp, sh, small, &mut [0u32; 256][..1 << bits]),
+        5 => refine_by(a, tmp, sh, small, &mut [0u32; 32]),
+        6 => refine_by(a, tmp, sh, small, &mut [0u32; 64]),
+        7..=8 => refine_by(a, tmp, sh, small, &mut [0u32; 256][..1 << bits]),
         _ => refine_by(a, tmp, sh, small, &mut vec![0u32; 1 << bits]),
     }
 }
