@@ -273,6 +273,18 @@ fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
     (firsts, source)
 }
 
+/// `n` copies of `value`, set out in parallel where there are threads to share it: at 1M
+/// photons the photon blocks are 24 MB of fresh pages that the first write faults in, one
+/// thread's serial work while the other waits (two threads: the 1M uniform set's build 1.02x
+/// as fast, best of 16 taking turns; on one thread a parallel fill made the captures' builds
+/// 1.01-1.03x slower than `vec!`).
+fn filled<T: Clone + Send + Sync>(n: usize, value: T) -> Vec<T> {
+    if rayon::current_num_threads() == 1 {
+        return vec![value; n];
+    }
+    (0..n).into_par_iter().map(|_| value.clone()).collect()
+}
+
 /// Lane mask of slots `lo .. hi` within one block (`0 <= lo < hi <= 8`).
 #[inline(always)]
 fn lane_mask(lo: usize, hi: usize) -> u32 {
@@ -304,8 +316,8 @@ impl PhotonBlocks {
         let (firsts, source) = place_runs(runs);
         let blocks = source.len() / LANES;
         let mut pb = PhotonBlocks {
-            blocks: vec![PhotonBlock::EMPTY; blocks],
-            ids: vec![[u32::MAX; LANES]; blocks],
+            blocks: filled(blocks, PhotonBlock::EMPTY),
+            ids: filled(blocks, [u32::MAX; LANES]),
             photons: gathered.len(),
         };
         // Each block is made whole by one task, lane by lane from its slots' sources. (Blocks
