@@ -235,12 +235,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     keyed
         .par_chunks_mut(KEY_BLOCK)
         .enumerate()
-        .for_each(|(b, out)| {
-            for (k, o) in out.iter_mut().enumerate() {
-                let i = b * KEY_BLOCK + k;
-                *o = (levels.path_key(input.center(i)), i as u32);
-            }
-        });
+        .for_each(|(b, out)| levels.path_keys(input.centers, b * KEY_BLOCK, out));
     // A node of at most min(leaf size, 8) photons is one chunk of one leaf: the order inside
     // it is never read, so the sort leaves such groups as they come.
     let small = (params.leaf_size as usize).min(8);

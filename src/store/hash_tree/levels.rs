@@ -33,6 +33,34 @@ pub struct Levels {
     deep_min: [f64; 3],
     deep_scale: [f64; 3],
     deep_max: [f64; 3],
+    /// Per axis, the key bits its deepest coordinate's bits go to, lowest first (a bit's key
+    /// position grows with the bit: higher bits are split nearer the root): one bit deposit
+    /// per axis makes a key where the CPU deposits bits fast.
+    deposit: [u64; 3],
+}
+
+/// Whether this CPU deposits bits (BMI2's `pdep`) in a few cycles: every x86-64 CPU with BMI2
+/// but AMD's before Zen 3 (family 0x19), which run it in microcode at tens to hundreds of
+/// cycles. Found once per process.
+#[cfg(target_arch = "x86_64")]
+pub fn deposits_fast() -> bool {
+    static FAST: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *FAST.get_or_init(|| {
+        use std::arch::x86_64::__cpuid;
+        if !std::arch::is_x86_feature_detected!("bmi2") {
+            return false;
+        }
+        let vendor = __cpuid(0);
+        let amd = (vendor.ebx, vendor.edx, vendor.ecx) == (0x6874_7541, 0x6974_6e65, 0x444d_4163);
+        let signature = __cpuid(1).eax;
+        let base = (signature >> 8) & 0xf;
+        let family = if base == 0xf {
+            base + ((signature >> 20) & 0xff)
+        } else {
+            base
+        };
+        !amd || family >= 0x19
+    })
 }
 
 /// Adding it to a whole number below 2^52 in f64 puts the number in the mantissa's low bits.
@@ -50,6 +78,7 @@ impl Levels {
             deep_min: [0.0; 3],
             deep_scale: [0.0; 3],
             deep_max: [0.0; 3],
+            deposit: [0; 3],
         };
         let mut cell = ext.as_dvec3();
         for d in 0..MAX_DEPTH {
@@ -82,6 +111,7 @@ impl Levels {
             }
             let j = (full[a] - lv.bits[d + 1][a]) as usize;
             key_bit[a][j] = 1u64 << (63 - d);
+            lv.deposit[a] |= 1u64 << (63 - d);
         }
         // Each byte value's bits: those of the value without its lowest one bit, and that bit's
         // (a table built bit by bit per value took 1.5% of a 34k-photon build).
@@ -186,6 +216,46 @@ impl Levels {
             key |= bit << (63 - d);
         }
         key
+    }
+
+    /// The split paths of `centers[first..]`, one per entry of `out`, each with its index: by
+    /// bit deposits where the CPU has them fast ([`deposits_fast`]; 0.6-0.7x the time of the
+    /// table lookups on the captures), else by [`Levels::path_key`]. The same keys either way.
+    pub fn path_keys(&self, centers: &[[f32; 3]], first: usize, out: &mut [(u64, u32)]) {
+        #[cfg(target_arch = "x86_64")]
+        if deposits_fast() {
+            // SAFETY: `deposits_fast` found BMI2 on this CPU.
+            unsafe { self.path_keys_by_deposit(centers, first, out) };
+            return;
+        }
+        for (k, o) in out.iter_mut().enumerate() {
+            let i = first + k;
+            *o = (self.path_key(Vec3::from_array(centers[i])), i as u32);
+        }
+    }
+
+    /// [`Levels::path_keys`] by one bit deposit (`pdep`) per axis.
+    ///
+    /// # Safety
+    /// The CPU has BMI2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "bmi2")]
+    unsafe fn path_keys_by_deposit(
+        &self,
+        centers: &[[f32; 3]],
+        first: usize,
+        out: &mut [(u64, u32)],
+    ) {
+        use std::arch::x86_64::_pdep_u64;
+        let [dx, dy, dz] = self.deposit;
+        for (k, o) in out.iter_mut().enumerate() {
+            let i = first + k;
+            let [x, y, z] = self.deepest_cell(Vec3::from_array(centers[i]));
+            *o = (
+                _pdep_u64(x, dx) | _pdep_u64(y, dy) | _pdep_u64(z, dz),
+                i as u32,
+            );
+        }
     }
 
     /// Cell coordinates at `depth` of a node whose photons share `key`'s first `depth` bits.
@@ -464,6 +534,9 @@ mod tests {
                 let u = Vec3::new(next(), next(), next()) * 1.2 - Vec3::splat(0.1);
                 let c = b.min + u * e;
                 assert_eq!(lv.path_key(c), lv.path_key_by_depth(c), "{c:?} in {b:?}");
+                let mut by_batch = [(0, 0)];
+                lv.path_keys(&[c.to_array()], 0, &mut by_batch);
+                assert_eq!(by_batch[0], (lv.path_key_by_depth(c), 0), "{c:?} in {b:?}");
             }
             assert_eq!(lv.path_key(b.max), lv.path_key_by_depth(b.max));
             assert_eq!(lv.path_key(b.min), lv.path_key_by_depth(b.min));
