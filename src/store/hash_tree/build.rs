@@ -1,7 +1,7 @@
 //! Building the tree of hash tables (paper, section 3).
 //!
 //! 1. Bounds: the union of all sphere bounds is the root cell, so every ball lies inside it.
-//! 2. Split ([`super::kd`]): each photon's split path is a 60-bit key ([`Levels::path_key`]);
+//! 2. Split ([`super::kd`]): each photon's split path is a 60-bit key ([`Levels::path_keys`]);
 //!    sorted by it with a parallel radix sort ([`super::sort`]; a class of at most
 //!    min(`leaf_size`, 8) photons sharing a prefix is one chunk and stays unsorted inside),
 //!    every kd node is a run of photons sharing a key prefix, and a node splits where the

@@ -150,8 +150,8 @@ impl Levels {
     }
 
     /// Cell of normalised `u` at the deepest level, per axis: the cell at any depth is a shift
-    /// of it ([`Levels::cell_of_deep`]). Scaling by a power of two is exact, and
-    /// `floor(x / 2^k) = floor(floor(x) / 2^k)`, so the shifted cells equal [`Levels::cell`].
+    /// of it (`Levels::cell_of_deep`, for tests). Scaling by a power of two is exact, and
+    /// `floor(x / 2^k) = floor(floor(x) / 2^k)`, so the shifted cells equal `Levels::cell`.
     /// Cells past the box (bounds grown beyond it, or huge) count as `u32::MAX`, which every
     /// depth's clamp to its last cell treats as they would be.
     #[inline(always)]

@@ -273,7 +273,7 @@ impl Planner<'_> {
 /// For each `rel` in `1..=max_rel` (at index `rel - 1`), the cell references that boxes would need in a table
 /// `rel` levels below a kd node at depth `dn` with cell `origin_cell`, and how many boxes would
 /// go to its overflow list instead (covering more than `overflow_cells` cells): the counts of
-/// [`covered_range`], found one axis at a time, since one depth further down only the axis
+/// `covered_range`, found one axis at a time, since one depth further down only the axis
 /// split there changes. Eight boxes at a time (cells fit in 24 bits).
 pub(super) fn refs_by_depth(
     levels: &Levels,
