@@ -71,9 +71,7 @@ impl Frame {
             .to_array();
         [q[0] as u8, q[1] as u8, q[2] as u8]
     }
-}
 
-impl Frame {
     /// [`Frame::quantise`] of two points at once, lane for lane the same operations (so the
     /// same values), in the two halves of one eight-lane register.
     #[inline(always)]
