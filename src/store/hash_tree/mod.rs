@@ -93,6 +93,17 @@ pub struct HashTree {
 }
 
 impl HashTree {
+    /// Appends the hits of segment `seg`, walked by `walker`.
+    #[inline(always)]
+    fn walk_segment(&self, seg: &Segment, walker: &mut bvh::Walker, out: &mut Vec<SegmentHit>) {
+        if self.tables.is_empty() {
+            return;
+        }
+        if let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) {
+            walker.query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
+        }
+    }
+
     pub(crate) fn build(input: &Input, params: &StoreParams) -> Self {
         build::build(input, params)
     }
@@ -343,13 +354,7 @@ impl PhotonStore for HashTree {
     }
 
     fn query_segment(&self, seg: &Segment, out: &mut Vec<SegmentHit>) {
-        if self.tables.is_empty() {
-            return;
-        }
-        let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) else {
-            return;
-        };
-        bvh::query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
+        self.walk_segment(seg, &mut bvh::Walker::default(), out);
     }
 
     fn query_segments(
@@ -361,11 +366,7 @@ impl PhotonStore for HashTree {
         // One walk for all the segments (see `bvh::Walker`).
         let mut walker = bvh::Walker::default();
         for seg in segments {
-            if !self.tables.is_empty() {
-                if let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) {
-                    walker.query(&self.wide, self.levels.min, &self.photons, &s, &local, out);
-                }
-            }
+            self.walk_segment(seg, &mut walker, out);
             ends.push(out.len());
         }
     }

@@ -28,7 +28,7 @@ mod builder;
 mod walk;
 
 pub use builder::{build, KdView};
-pub use walk::{query, Walker};
+pub use walk::Walker;
 
 pub const WIDTH: usize = 8;
 /// Child slot value of an unused lane.

@@ -251,19 +251,6 @@ impl Walk {
     }
 }
 
-/// Appends the hits of every chunk in `tree` whose bounds the segment meets. Bounds are
-/// relative to `min` (the root cell's corner).
-pub fn query(
-    tree: &WideTree,
-    min: Vec3,
-    photons: &PhotonBlocks,
-    exact: &SegmentF64,
-    s: &LocalSegment,
-    out: &mut Vec<SegmentHit>,
-) {
-    Walker::default().query(tree, min, photons, exact, s, out);
-}
-
 /// Segment queries one after another through one walk, whose arrays are set up once: made
 /// afresh for each of `fog_caustic`'s short segments (one photon each), they cost 3-4% of
 /// the query.
@@ -271,7 +258,8 @@ pub fn query(
 pub struct Walker(Option<Walk>);
 
 impl Walker {
-    /// [`query`], reusing this walker's walk.
+    /// Appends the hits of every chunk in `tree` whose bounds the segment meets (bounds
+    /// relative to `min`, the root cell's corner), reusing this walker's walk.
     #[inline(always)]
     pub fn query(
         &mut self,
