@@ -63,8 +63,14 @@ pub fn deposits_fast() -> bool {
     })
 }
 
-/// Adding it to a whole number below 2^52 in f64 puts the number in the mantissa's low bits.
-const TWO_52: f64 = (1u64 << 52) as f64;
+/// `floor(g)` clamped to `0 ..= max` (NaN to 0; `max` a whole number below 2^32), without a
+/// float-to-integer conversion and its saturation branches: the floored value is read from the
+/// low bits of the mantissa of `g + 2^52`, exact for whole numbers below 2^52.
+#[inline(always)]
+fn whole_clamped(g: f64, max: f64) -> u64 {
+    const TWO_52: f64 = (1u64 << 52) as f64;
+    (g.max(0.0).min(max).floor() + TWO_52).to_bits() & ((1 << 32) - 1)
+}
 
 impl Levels {
     pub fn new(bounds: &Aabb) -> Levels {
@@ -157,11 +163,7 @@ impl Levels {
     #[inline(always)]
     pub fn deep_cell(&self, u: Vec3) -> [u64; 3] {
         let b = self.bits[MAX_DEPTH];
-        // As in `deepest_cell`: clamped and floored in f64, read from the mantissa.
-        per_axis(|a| {
-            let g = (u[a] as f64 * (1u64 << b[a]) as f64).max(0.0);
-            (g.min(u32::MAX as f64).floor() + TWO_52).to_bits() & ((1 << 32) - 1)
-        })
+        per_axis(|a| whole_clamped(u[a] as f64 * (1u64 << b[a]) as f64, u32::MAX as f64))
     }
 
     /// [`Levels::cell`] at `depth` of a [`Levels::deep_cell`].
@@ -190,13 +192,10 @@ impl Levels {
     /// on it).
     #[inline(always)]
     fn deepest_cell(&self, c: Vec3) -> [u64; 3] {
-        // Clamped to `0 ..= max` (NaN to 0) and floored in f64, then read from the low bits of
-        // the mantissa of `g + 2^52` (exact for whole numbers below 2^52): no conversion, so
-        // none of its saturation branches (cells stay below 2^24).
+        // Cells stay below 2^24.
         per_axis(|a| {
             let g = (c[a] as f64 - self.deep_min[a]) * self.deep_scale[a];
-            let g = g.max(0.0).min(self.deep_max[a]).floor();
-            (g + TWO_52).to_bits() & ((1 << 32) - 1)
+            whole_clamped(g, self.deep_max[a])
         })
     }
 
