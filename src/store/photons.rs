@@ -277,8 +277,8 @@ fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
 /// photons the photon blocks are 24 MB of fresh pages that the first write faults in, one
 /// thread's serial work while the other waits (two threads: the 1M uniform set's build 1.02x
 /// as fast, best of 16 taking turns; on one thread a parallel fill made the captures' builds
-/// 1.01-1.03x slower than `vec!`).
-fn filled<T: Clone + Send + Sync>(n: usize, value: T) -> Vec<T> {
+/// 1.01-1.03x slower than `vec!`). The builds' other large preset lists use it too.
+pub(crate) fn filled<T: Clone + Send + Sync>(n: usize, value: T) -> Vec<T> {
     if rayon::current_num_threads() == 1 {
         return vec![value; n];
     }

@@ -52,6 +52,7 @@ use super::sort;
 use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::{per_axis, Aabb};
+use crate::store::photons::filled;
 use crate::store::{Input, PhotonBlocks, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -501,10 +502,7 @@ impl Tables {
             blocks_total += l.len().div_ceil(REFS);
         }
         overflow_first.push(blocks_total as u32);
-        let mut blocks: Vec<RefBlock> = (0..blocks_total)
-            .into_par_iter()
-            .map(|_| RefBlock::EMPTY)
-            .collect();
+        let mut blocks: Vec<RefBlock> = filled(blocks_total, RefBlock::EMPTY);
         let fill_run = |r: usize, out: &mut [RefBlock]| {
             let (t, key) = run_cells[r];
             let frame = plans[t].cell_frame(levels, key);
@@ -544,10 +542,7 @@ impl Tables {
             .iter()
             .map(|e| table::bucket_count(e.len()))
             .collect();
-        let mut buckets: Vec<Bucket> = (0..counts.iter().sum::<usize>())
-            .into_par_iter()
-            .map(|_| Bucket::EMPTY)
-            .collect();
+        let mut buckets: Vec<Bucket> = filled(counts.iter().sum(), Bucket::EMPTY);
         sort::split_lengths(&mut buckets, counts.iter().copied())
             .into_par_iter()
             .zip(entries.par_iter_mut())
