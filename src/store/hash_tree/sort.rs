@@ -237,17 +237,23 @@ fn refine_from<'a>(
     }
     let bits = shift.min(MAX_BITS).min(n.ilog2() + 1);
     let sh = shift - bits;
-    // Bucket ends on the stack, as in `refine`.
-    let from_pieces = |ends: &mut [u32]| {
+    with_ends(bits, |ends| {
         scatter(pieces, to, sh, ends);
         refine_buckets(to, ends, tmp, sh, small);
-    };
+    })
+}
+
+/// Runs `f` with `2^bits` bucket ends, all zero: on the stack for the many small buckets (in
+/// an array no larger than it needs, since it is zeroed whole), on the heap for the rare wide
+/// ones.
+#[inline(always)]
+fn with_ends<R>(bits: u32, f: impl FnOnce(&mut [u32]) -> R) -> R {
     match bits {
-        0..=4 => from_pieces(&mut [0u32; 16][..1 << bits]),
-        5 => from_pieces(&mut [0u32; 32]),
-        6 => from_pieces(&mut [0u32; 64]),
-        7..=8 => from_pieces(&mut [0u32; 256][..1 << bits]),
-        _ => from_pieces(&mut vec![0u32; 1 << bits]),
+        0..=4 => f(&mut [0u32; 16][..1 << bits]),
+        5 => f(&mut [0u32; 32]),
+        6 => f(&mut [0u32; 64]),
+        7..=8 => f(&mut [0u32; 256][..1 << bits]),
+        _ => f(&mut vec![0u32; 1 << bits]),
     }
 }
 
@@ -305,15 +311,7 @@ fn refine(a: &mut [Pair], tmp: &mut Vec<Pair>, shift: u32, small: usize) {
     // the room capture and on the 1M room, 0.93x on the 1M caustic, 1.02x on the 1M uniform.
     let bits = shift.min(MAX_BITS).min(a.len().ilog2() + 1);
     let sh = shift - bits;
-    // Bucket ends on the stack for the many small buckets (an array no larger than it needs:
-    // it is zeroed whole), on the heap for the rare wide ones.
-    match bits {
-        0..=4 => refine_by(a, tmp, sh, small, &mut [0u32; 16][..1 << bits]),
-        5 => refine_by(a, tmp, sh, small, &mut [0u32; 32]),
-        6 => refine_by(a, tmp, sh, small, &mut [0u32; 64]),
-        7..=8 => refine_by(a, tmp, sh, small, &mut [0u32; 256][..1 << bits]),
-        _ => refine_by(a, tmp, sh, small, &mut vec![0u32; 1 << bits]),
-    }
+    with_ends(bits, |ends| refine_by(a, tmp, sh, small, ends))
 }
 
 /// [`refine`]'s counting sort by the digit at `shift` (one bucket per entry of `ends`, all
