@@ -453,14 +453,12 @@ pub(super) unsafe fn query_batch<Q: Queries>(
                 // The batch's hits at once (they follow one another), then its offsets.
                 // SAFETY: `out` was checked above.
                 unsafe { out.write::<Q>(total, hits) };
-                if total.checked_add(hits.len()).is_none() {
-                    return Err(too_many_hits());
-                }
+                let after = total.checked_add(hits.len()).ok_or_else(too_many_hits)?;
                 for (k, &to) in (first..end).zip(ends.iter()) {
                     // SAFETY: `k + 1 <= n` and `offsets` is writable for `n + 1` entries.
                     unsafe { write_at(offsets, k + 1, total + to) };
                 }
-                total += hits.len();
+                total = after;
             }
             Ok(total)
         })
