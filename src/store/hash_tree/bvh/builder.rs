@@ -97,7 +97,7 @@ impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
         }
     }
 
-    /// How many items [`KdView::open`] would give, without building them.
+    /// How many items [`KdView::open_into`] would give, without building them.
     fn opens_into(&self, it: Item) -> Option<usize> {
         match it {
             Item::Node(i) => Some(match (self.children)(i) {
@@ -109,30 +109,41 @@ impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
         }
     }
 
-    /// The items an item opens into; `None` for a single chunk.
-    fn open(&self, it: Item) -> Option<Few<Item>> {
-        let mut out = Few::new(Item::Chunks(0, 0));
+    /// Hands `add` the items an item opens into, in order; false (and nothing handed) for a
+    /// single chunk. (Handed on instead of returned as a list: the builder opens several items
+    /// per node, and copying their lists out was a tenth of its instructions.)
+    fn open_into(&self, it: Item, mut add: impl FnMut(Item)) -> bool {
         match it {
             Item::Node(i) => match (self.children)(i) {
-                Some(c) => c.iter().flatten().for_each(|&c| out.push(self.item(c))),
+                Some(c) => c.iter().flatten().for_each(|&c| add(self.item(c))),
                 None => {
                     let (f, n) = (self.chunks)(i);
-                    out.push(Item::Chunks(f, n));
+                    add(Item::Chunks(f, n));
                 }
             },
-            Item::Chunks(_, 1) => return None,
+            Item::Chunks(_, 1) => return false,
             Item::Chunks(f, n) => {
                 if n as usize <= WIDTH {
-                    (f..f + n).for_each(|c| out.push(Item::Chunks(c, 1)));
+                    (f..f + n).for_each(|c| add(Item::Chunks(c, 1)));
                 } else {
                     let h = n / 2;
-                    out.push(Item::Chunks(f, h));
-                    out.push(Item::Chunks(f + h, n - h));
+                    add(Item::Chunks(f, h));
+                    add(Item::Chunks(f + h, n - h));
                 }
             }
         }
-        Some(out)
+        true
     }
+}
+
+/// An item a node may take as a child: its bounds, their area, and how many items it opens
+/// into (0: it does not).
+#[derive(Clone, Copy)]
+struct Candidate {
+    item: Item,
+    bounds: Aabb,
+    area: f32,
+    opens: usize,
 }
 
 /// Collapses the kd-tree under `root` into wide nodes (upper node 0 is the root).
@@ -140,11 +151,12 @@ pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> Wide
     let mut tree = WideTree::for_chunks((view.chunks)(root).1);
     let mut it = Item::Node(root);
     // A root that is one chunk, or a chain of single children, still gets a node.
-    while let Some(o) = view.open(it) {
-        if o.len != 1 {
+    loop {
+        let (mut count, mut only) = (0, it);
+        if !view.open_into(it, |i| (count, only) = (count + 1, i)) || count != 1 {
             break;
         }
-        it = o.items[0];
+        it = only;
     }
     emit(view, it, &mut tree, true);
     // Shrinking in place: the allocator gives back the tail without a copy.
@@ -161,50 +173,47 @@ fn emit<C: Children, K: ChunkRange>(
     tree: &mut WideTree,
     root: bool,
 ) -> (u32, Kind) {
-    // Open the item with the largest bounds until eight children (or nothing opens). Each
-    // item keeps its bounds, their area and how many items it opens into (0: it does not).
-    let mut candidates = Few::new((Item::Chunks(0, 0), Aabb::EMPTY, 0.0f32, 0usize));
-    let add = |c: &mut Few<_>, i: Item| {
-        let b = view.bounds(i);
-        c.push((i, b, area(&b), view.opens_into(i).unwrap_or(0)));
+    // Open the item with the largest bounds until eight children (or nothing opens).
+    let mut candidates = Few::new(Candidate {
+        item: Item::Chunks(0, 0),
+        bounds: Aabb::EMPTY,
+        area: 0.0,
+        opens: 0,
+    });
+    let add = |c: &mut Few<Candidate>, item: Item| {
+        let bounds = view.bounds(item);
+        c.push(Candidate {
+            item,
+            bounds,
+            area: area(&bounds),
+            opens: view.opens_into(item).unwrap_or(0),
+        });
     };
-    match view.open(top) {
-        Some(o) => o.as_slice().iter().for_each(|&i| add(&mut candidates, i)),
-        None => add(&mut candidates, top),
+    if !view.open_into(top, |i| add(&mut candidates, i)) {
+        add(&mut candidates, top);
     }
     loop {
         let room = WIDTH + 1 - candidates.len;
         let mut best: Option<(usize, f32)> = None;
-        for (k, &(_, _, a, opens)) in candidates.as_slice().iter().enumerate() {
-            if opens > 0 && opens <= room && best.is_none_or(|x| a > x.1) {
-                best = Some((k, a));
+        for (k, c) in candidates.as_slice().iter().enumerate() {
+            if c.opens > 0 && c.opens <= room && best.is_none_or(|x| c.area > x.1) {
+                best = Some((k, c.area));
             }
         }
         let Some((k, _)) = best else { break };
-        let (it, ..) = candidates.swap_remove(k);
-        let opened = view.open(it).expect("it opens");
-        for &i in opened.as_slice() {
-            add(&mut candidates, i);
-        }
+        let opened = candidates.swap_remove(k);
+        view.open_into(opened.item, |i| add(&mut candidates, i));
     }
-    let mut items = Few::new((Item::Chunks(0, 0), Aabb::EMPTY));
-    for &(i, b, ..) in candidates.as_slice() {
-        items.push((i, b));
-    }
+    let items = candidates.as_slice();
     // Only chunks: a bottom node.
-    if !root
-        && items
-            .as_slice()
-            .iter()
-            .all(|(i, _)| matches!(i, Item::Chunks(_, 1)))
-    {
-        let mut chunks = Few::new(0u32);
-        for &(it, _) in items.as_slice() {
-            if let Item::Chunks(c, _) = it {
-                chunks.push(c);
+    if !root && items.iter().all(|c| matches!(c.item, Item::Chunks(_, 1))) {
+        let mut leaves = Few::new((Aabb::EMPTY, 0));
+        for c in items {
+            if let Item::Chunks(chunk, _) = c.item {
+                leaves.push((c.bounds, view.chunk_refs[chunk as usize]));
             }
         }
-        return (push_bottom(view, tree, chunks.as_slice()).0, Kind::Bottom);
+        return (push_bottom(tree, leaves.as_slice()), Kind::Bottom);
     }
     let id = tree.upper.len() as u32;
     tree.upper.push(UpperNode::EMPTY);
@@ -213,7 +222,12 @@ fn emit<C: Children, K: ChunkRange>(
     let mut children = Few::new((Aabb::EMPTY, NO_CHILD, Kind::Chunk));
     let mut runs = Few::new((0u32, 0u32));
     let mut large = Few::new((0usize, Item::Chunks(0, 0)));
-    for &(it, b) in items.as_slice() {
+    for &Candidate {
+        item: it,
+        bounds: b,
+        ..
+    } in items
+    {
         match it {
             Item::Chunks(c, 1) => children.push((b, view.chunk_refs[c as usize], Kind::Chunk)),
             Item::Chunks(f, n) if n as usize <= WIDTH => runs.push((f, n)),
@@ -260,44 +274,39 @@ fn emit<C: Children, K: ChunkRange>(
             tree.bottom.extend(sub.bottom);
         }
     }
+    // First fit, longest runs first: each run's bin, then each bin's chunks.
     runs.as_mut_slice().sort_by_key(|r| std::cmp::Reverse(r.1));
-    let mut bins = Few::new(Few::new(0u32));
-    for &(f, n) in runs.as_slice() {
-        let k = match bins
+    let (mut bin_len, mut bin_of, mut bins) = ([0u32; WIDTH], [0usize; WIDTH], 0);
+    for (r, &(_, n)) in runs.as_slice().iter().enumerate() {
+        let k = (0..bins)
+            .find(|&k| bin_len[k] + n <= WIDTH as u32)
+            .unwrap_or(bins);
+        bins = bins.max(k + 1);
+        bin_len[k] += n;
+        bin_of[r] = k;
+    }
+    for bin in 0..bins {
+        let mut leaves = Few::new((Aabb::EMPTY, 0));
+        for (r, &(f, n)) in runs.as_slice().iter().enumerate() {
+            if bin_of[r] == bin {
+                for c in f..f + n {
+                    let c = c as usize;
+                    leaves.push((view.chunk_bounds[c], view.chunk_refs[c]));
+                }
+            }
+        }
+        let b = leaves
             .as_slice()
             .iter()
-            .position(|b| b.len + n as usize <= WIDTH)
-        {
-            Some(k) => k,
-            None => {
-                bins.push(Few::new(0));
-                bins.len - 1
-            }
-        };
-        (f..f + n).for_each(|c| bins.items[k].push(c));
-    }
-    for bin in bins.as_slice() {
-        let (child, b) = push_bottom(view, tree, bin.as_slice());
-        children.push((b, child, Kind::Bottom));
+            .fold(Aabb::EMPTY, |a, l| a.union(&l.0));
+        children.push((b, push_bottom(tree, leaves.as_slice()), Kind::Bottom));
     }
     tree.upper[id as usize] = UpperNode::new(children.as_slice());
     (id, Kind::Upper)
 }
 
-/// Appends the bottom node over `chunks`; returns its index and the union of their bounds.
-fn push_bottom<C: Children, K: ChunkRange>(
-    view: &KdView<C, K>,
-    tree: &mut WideTree,
-    chunks: &[u32],
-) -> (u32, Aabb) {
-    let mut leaves = Few::new((Aabb::EMPTY, 0));
-    for &c in chunks {
-        leaves.push((view.chunk_bounds[c as usize], view.chunk_refs[c as usize]));
-    }
-    let b = leaves
-        .as_slice()
-        .iter()
-        .fold(Aabb::EMPTY, |a, l| a.union(&l.0));
-    tree.bottom.push(BottomNode::new(leaves.as_slice()));
-    (tree.bottom.len() as u32 - 1, b)
+/// Appends the bottom node over `chunks` (bounds and packed references); returns its index.
+fn push_bottom(tree: &mut WideTree, chunks: &[(Aabb, u32)]) -> u32 {
+    tree.bottom.push(BottomNode::new(chunks));
+    tree.bottom.len() as u32 - 1
 }
