@@ -531,19 +531,21 @@ pub fn build_store(
     radii: &[f32],
     params: &StoreParams,
 ) -> Result<Box<dyn PhotonStore>, BuildError> {
-    let input = validate(centers, radii, params)?;
     let params = *params;
-    Ok(with_threads(
+    // The input check is part of the build and runs on the build's threads: on the caller's
+    // pool, a one-thread build checked its input on every thread there.
+    with_threads(
         params.threads,
-        move || -> Box<dyn PhotonStore> {
-            match params.kind {
+        move || -> Result<Box<dyn PhotonStore>, BuildError> {
+            let input = validate(centers, radii, &params)?;
+            Ok(match params.kind {
                 StoreKind::HashTree => Box::new(hash_tree::HashTree::build(&input, &params)),
                 StoreKind::KdTree => Box::new(kd_tree::KdTree::build(&input, &params)),
                 StoreKind::HashedGrid => Box::new(hashed_grid::HashedGrid::build(&input, &params)),
                 StoreKind::BruteForce => Box::new(brute::BruteForce::build(&input)),
-            }
+            })
         },
-    ))
+    )
 }
 
 /// FNV-1a over a sequence of words, for structure digests.

@@ -441,10 +441,10 @@ impl HashTree {
         radii: &[f32],
         params: &StoreParams,
     ) -> Result<HashTree, super::BuildError> {
-        let input = super::validate(centers, radii, params)?;
-        Ok(super::with_threads(params.threads, || {
-            HashTree::build(&input, params)
-        }))
+        super::with_threads(params.threads, || {
+            let input = super::validate(centers, radii, params)?;
+            Ok(HashTree::build(&input, params))
+        })
     }
 
     /// Depths of the tables, one per table, root first.
