@@ -546,6 +546,16 @@ mod tests {
                 lv.path_keys(&[c.to_array()], 0, &mut by_batch);
                 assert_eq!(by_batch[0], (lv.path_key_by_depth(c), 0), "{c:?} in {b:?}");
             }
+            // The deepest cells against their definition, clamps included.
+            for _ in 0..5_000 {
+                let u = Vec3::new(next(), next(), next()) * 3.0 - Vec3::splat(1.0);
+                let c = b.min + u * e;
+                let cells = per_axis(|a| {
+                    let g = (c[a] as f64 - lv.deep_min[a]) * lv.deep_scale[a];
+                    g.clamp(0.0, lv.deep_max[a]).floor() as u64
+                });
+                assert_eq!(lv.deepest_cell(c), cells, "{c:?} in {b:?}");
+            }
             assert_eq!(lv.path_key(b.max), lv.path_key_by_depth(b.max));
             assert_eq!(lv.path_key(b.min), lv.path_key_by_depth(b.min));
         }
