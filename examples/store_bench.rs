@@ -56,6 +56,12 @@ fn main() {
     let peer = !args.iter().any(|a| a == "--no-peer");
     let seg_kind = arg("--segment-kind", "volume");
     println!("{}", points_line());
+    if warm_segments() > 0 {
+        println!(
+            "segments timed after {} untimed ones per round (--warm-segments)",
+            warm_segments()
+        );
+    }
     println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall; short: from a photon, up to 4 mean radii long)");
     println!();
 
@@ -175,6 +181,12 @@ fn level_lines(what: &str, ph: &Photons, configs: &[(String, StoreParams)]) -> V
 fn bench_captures(list: &str, base: StoreParams, kinds: &[StoreKind]) {
     use bpm::render::capture::PhaseCapture;
     println!("{}", points_line());
+    if warm_segments() > 0 {
+        println!(
+            "segments timed after {} untimed ones per round (--warm-segments)",
+            warm_segments()
+        );
+    }
     println!();
     println!("| capture | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -349,6 +361,12 @@ fn point_batch() -> usize {
     arg("--point-batch", "256").parse().unwrap_or(256)
 }
 
+/// `--warm-segments N`: each round runs the first N segments untimed before timing them all
+/// (default 0).
+fn warm_segments() -> usize {
+    arg("--warm-segments", "0").parse().unwrap_or(0)
+}
+
 /// How the point queries are asked, for the tables' preamble.
 fn points_line() -> String {
     match point_batch() {
@@ -428,6 +446,13 @@ fn measure_all(
                 .point_qps
                 .max(pts.len() as f64 / t.elapsed().as_secs_f64());
             row.hits_point = hits as f64 / pts.len() as f64;
+            // Untimed segments first, if asked: every round's point queries run before its
+            // segments, and a store whose segments walk a structure of their own finds it
+            // cold; this tells that start apart from the steady rate.
+            for s in segs.iter().take(warm_segments()) {
+                sout.clear();
+                store.query_segment(s, &mut sout);
+            }
             let t = Instant::now();
             let mut shits = 0usize;
             for s in segs {
