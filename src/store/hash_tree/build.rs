@@ -436,7 +436,12 @@ impl Tables {
             .par_chunks(1024)
             .enumerate()
             .map(|(chunk, bounds)| {
-                let mut out = Placement::default();
+                // Two to five cells a chunk on the captures and the 1M sets: room for four
+                // spares most of the doublings (the copies were a tenth of the fill).
+                let mut out = Placement {
+                    cells: Vec::with_capacity(4 * bounds.len()),
+                    overflow: Vec::new(),
+                };
                 for (k, &b) in bounds.iter().enumerate() {
                     filler.place(0, b, (chunk * 1024 + k) as u32, &mut out);
                 }
