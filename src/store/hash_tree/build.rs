@@ -449,21 +449,30 @@ impl Tables {
             })
             .collect();
         laps.lap("fill");
-        // All cell entries in leaf order, copied in parallel: tens of megabytes at 1M photons.
+        // All cell entries by (table, key), stably: a cell's leaves stay in leaf order. Where
+        // the cells are few enough to count (on every capture and 1M set, 0.01-0.18 a cell
+        // entry), counted straight from the groups' lists; else copied into one list in leaf
+        // order, in parallel (tens of megabytes at 1M photons), and radix-sorted there.
         let total = placements.iter().map(|p| p.cells.len()).sum();
         let mut cells = SCRATCH.take_any(total);
-        sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
-            .into_par_iter()
-            .zip(&placements)
-            .for_each(|(part, p)| part.copy_from_slice(&p.cells));
         let mut overflow: Vec<(u32, u32)> = placements
             .iter()
             .flat_map(|p| p.overflow.iter().copied())
             .collect();
+        let counted = sort::counting_pays(total, cells_before);
+        if counted {
+            let parts: Vec<&[(u64, u32)]> = placements.iter().map(|p| &p.cells[..]).collect();
+            sort::counting_sort_pairs(&parts, cells_before as usize, &mut cells);
+        } else {
+            sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
+                .into_par_iter()
+                .zip(&placements)
+                .for_each(|(part, p)| part.copy_from_slice(&p.cells));
+        }
         drop(placements);
-        // By (table, key), stably: a cell's leaves stay in leaf order.
-        laps.lap("copy entries");
-        sort::sort_pairs(&mut cells);
+        if !counted {
+            sort::sort_pairs(&mut cells);
+        }
         overflow.sort_unstable();
         laps.lap("entry sort");
 

@@ -125,6 +125,82 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) -> Option<Lead
     Some(leading)
 }
 
+/// The pairs of `parts`, in turn, sorted stably by key into `out` (as long as they are
+/// together), for keys below `keys`: every key counted, then every pair written at its key's
+/// next place. Two passes over the pairs, where the radix sort takes four or five; for keys
+/// dense enough that their counts cost less than the pairs (see [`counting_pays`]). Threads
+/// share the writing by ranges of keys: each reads every pair and writes those of its range,
+/// without a branch, into its own slice of `out`.
+pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
+    let threads = rayon::current_num_threads();
+    let counts = parts
+        .par_chunks(parts.len().div_ceil(threads).max(1))
+        .map(|group| {
+            let mut counts = vec![0u32; keys];
+            for part in group {
+                for p in part.iter() {
+                    counts[p.0 as usize] += 1;
+                }
+            }
+            counts
+        })
+        .reduce_with(|mut a, b| {
+            a.iter_mut().zip(&b).for_each(|(a, b)| *a += b);
+            a
+        })
+        .unwrap_or_else(|| vec![0; keys]);
+    // Exclusive prefix sums: each key's first place (`starts[keys]`: the end).
+    let mut starts = Vec::with_capacity(keys + 1);
+    let mut sum = 0u32;
+    for &c in &counts {
+        starts.push(sum);
+        sum += c;
+    }
+    starts.push(sum);
+    // Ranges of keys holding about equal shares of the pairs, one per thread.
+    let n = sum as usize;
+    let bounds: Vec<usize> = (0..=threads)
+        .map(|t| {
+            starts
+                .partition_point(|&s| (s as usize) < n * t / threads)
+                .min(keys)
+        })
+        .collect();
+    let ranges: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
+    let lengths = ranges
+        .iter()
+        .map(|&(k0, k1)| (starts[k1] - starts[k0]) as usize);
+    split_lengths(&mut out[..n], lengths)
+        .into_par_iter()
+        .zip(&ranges)
+        .for_each(|(slice, &(k0, k1))| {
+            let base = starts[k0];
+            // One more place for the keys outside the range, never advanced: their pairs are
+            // written to `spare` instead of branching around them.
+            let mut next: Vec<u32> = starts[k0..k1].iter().map(|&s| s - base).collect();
+            next.push(0);
+            let mut spare = (0, 0);
+            let span = k1 - k0;
+            for part in parts {
+                for p in part.iter() {
+                    let k = (p.0 as usize).wrapping_sub(k0);
+                    let inside = k < span;
+                    let slot = if inside { k } else { span };
+                    let at = next[slot] as usize;
+                    *(if inside { &mut slice[at] } else { &mut spare }) = *p;
+                    next[slot] += inside as u32;
+                }
+            }
+        });
+}
+
+/// Whether [`counting_sort_pairs`] beats the radix sort for `pairs` pairs with keys below
+/// `keys`: a key's count costs about as much as a pair's pass, so it pays below three keys a
+/// pair; the counts must fit 32 bits.
+pub fn counting_pays(pairs: usize, keys: u64) -> bool {
+    keys <= 3 * pairs as u64 && pairs < u32::MAX as usize
+}
+
 /// Cuts `v`, the consecutive parts `0..parts` of `size(part)` items each, into groups of whole
 /// parts of about `target` items (at least one part each): (first part, end part, the group's
 /// items). The groups are disjoint slices, for parallel tasks.
@@ -370,6 +446,58 @@ mod tests {
             check(&pairs[mid..], d + 1, small);
         }
         check(&got, 0, small);
+    }
+
+    /// Counting from several lists gives the stable sort of their concatenation, on one
+    /// thread and on three (ranges of keys that are empty, single, or hold every pair).
+    #[test]
+    fn counting_sorts_the_lists_in_turn_stably() {
+        let mut next = keys(0x9e37_79b9_7f4a_7c15);
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for (lists, len, keys) in [
+                (0, 0, 1),
+                (1, 1, 1),
+                (3, 50, 1),
+                (5, 400, 7),
+                (16, 900, 5000),
+            ] {
+                let mut id = 0u32;
+                let parts: Vec<Vec<Pair>> = (0..lists)
+                    .map(|_| {
+                        (0..len)
+                            .map(|_| {
+                                id += 1;
+                                // Clustered keys too, so that some ranges are empty.
+                                let k = if next() % 3 == 0 {
+                                    next() % 3
+                                } else {
+                                    next() % keys
+                                };
+                                (k.min(keys - 1), id)
+                            })
+                            .collect()
+                    })
+                    .collect();
+                let mut want: Vec<Pair> = parts.concat();
+                want.sort_by_key(|p| p.0);
+                let mut got = vec![(u64::MAX, 0); want.len() + 2];
+                let slices: Vec<&[Pair]> = parts.iter().map(|p| &p[..]).collect();
+                pool.install(|| counting_sort_pairs(&slices, keys as usize, &mut got));
+                assert_eq!(
+                    &got[..want.len()],
+                    &want[..],
+                    "{lists} lists of {len}, {keys} keys"
+                );
+                assert!(
+                    got[want.len()..].iter().all(|&p| p == (u64::MAX, 0)),
+                    "past the pairs"
+                );
+            }
+        }
     }
 
     #[test]
