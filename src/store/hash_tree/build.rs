@@ -246,8 +246,8 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let mut kd = Kd {
         sorted: &keyed,
         leaf_size: params.leaf_size as usize,
-        nodes: Vec::new(),
-        leaves: Vec::new(),
+        nodes: Vec::with_capacity(kd::nodes_for(n, params.leaf_size as usize)),
+        leaves: Vec::with_capacity(kd::leaves_for(n, params.leaf_size as usize)),
         max_depth: 0,
         parallel_split: kd::parallel_split(n),
         leading: leading.as_ref(),

@@ -23,6 +23,18 @@ const PARALLEL_SPLIT: usize = 1 << 16;
 /// thread pool. A task's subtree is copied into its parent's lists once per parallel level
 /// above it, so there are only as many levels as keep the threads busy (about eight tasks a
 /// thread), and none on one thread.
+/// Room for the nodes and the leaves (chunks) of a tree over `photons` photons with leaves of
+/// at most `leaf` photons, reserved so that the lists do not grow by copies: at leaf size 32
+/// the captures and the 1M sets have 0.09-0.12 nodes and 0.14-0.15 chunks a photon. (A list
+/// that outgrows it still doubles.)
+pub(super) fn nodes_for(photons: usize, leaf: usize) -> usize {
+    4 * photons / leaf.max(1) + 1
+}
+
+pub(super) fn leaves_for(photons: usize, leaf: usize) -> usize {
+    4 * photons / (3 * leaf.clamp(1, MAX_LEAF as usize)) + 1
+}
+
 pub(super) fn parallel_split(photons: usize) -> usize {
     match rayon::current_num_threads() {
         1 => usize::MAX,
@@ -129,7 +141,7 @@ impl<'a> Kd<'a> {
         // appended, in the order the serial recursion makes them (the same tree for any
         // thread count).
         if len >= self.parallel_split && (mid - start).min(end - mid) >= self.parallel_split / 4 {
-            let mut high = self.empty();
+            let mut high = self.empty(end - mid);
             let (low_root, _) = rayon::join(
                 || self.split(start, mid, depth + 1),
                 || high.split(mid, end, depth + 1),
@@ -156,10 +168,10 @@ impl<'a> Kd<'a> {
     }
 
     /// A tree with the same keys and parameters and no nodes yet.
-    pub(super) fn empty(&self) -> Kd<'a> {
+    pub(super) fn empty(&self, photons: usize) -> Kd<'a> {
         Kd {
-            nodes: Vec::new(),
-            leaves: Vec::new(),
+            nodes: Vec::with_capacity(nodes_for(photons, self.leaf_size)),
+            leaves: Vec::with_capacity(leaves_for(photons, self.leaf_size)),
             max_depth: 0,
             ..*self
         }
