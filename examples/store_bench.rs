@@ -56,12 +56,7 @@ fn main() {
     let peer = !args.iter().any(|a| a == "--no-peer");
     let seg_kind = arg("--segment-kind", "volume");
     println!("{}", points_line());
-    if warm_segments() > 0 {
-        println!(
-            "segments timed after {} untimed ones per round (--warm-segments)",
-            warm_segments()
-        );
-    }
+    print_warm_line();
     println!("segments: {seg_kind} (volume: random origin and direction in the photons' box, as light paths in a medium; chord: between two photons, often along a wall; short: from a photon, up to 4 mean radii long)");
     println!();
 
@@ -181,12 +176,7 @@ fn level_lines(what: &str, ph: &Photons, configs: &[(String, StoreParams)]) -> V
 fn bench_captures(list: &str, base: StoreParams, kinds: &[StoreKind]) {
     use bpm::render::capture::PhaseCapture;
     println!("{}", points_line());
-    if warm_segments() > 0 {
-        println!(
-            "segments timed after {} untimed ones per round (--warm-segments)",
-            warm_segments()
-        );
-    }
+    print_warm_line();
     println!();
     println!("| capture | photons | store | build ms | B/photon | point q/s | segment q/s | hits/pt | hits/seg | build/kd | bytes/kd | point/kd | seg/kd | seg/kd8 |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -365,6 +355,16 @@ fn point_batch() -> usize {
 /// (default 0).
 fn warm_segments() -> usize {
     arg("--warm-segments", "0").parse().unwrap_or(0)
+}
+
+/// The warm-up, for the tables' preamble, if there is one.
+fn print_warm_line() {
+    if warm_segments() > 0 {
+        println!(
+            "segments timed after {} untimed ones per round (--warm-segments)",
+            warm_segments()
+        );
+    }
 }
 
 /// How the point queries are asked, for the tables' preamble.

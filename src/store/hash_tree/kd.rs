@@ -19,22 +19,23 @@ const COUNTED: usize = 128;
 /// Kd nodes of at least this many photons may split their halves as parallel tasks.
 const PARALLEL_SPLIT: usize = 1 << 16;
 
-/// The smallest node that splits its halves as parallel tasks, for `photons` on the current
-/// thread pool. A task's subtree is copied into its parent's lists once per parallel level
-/// above it, so there are only as many levels as keep the threads busy (about eight tasks a
-/// thread), and none on one thread.
-/// Room for the nodes and the leaves (chunks) of a tree over `photons` photons with leaves of
-/// at most `leaf` photons, reserved so that the lists do not grow by copies: at leaf size 32
-/// the captures and the 1M sets have 0.09-0.12 nodes and 0.14-0.15 chunks a photon. (A list
-/// that outgrows it still doubles.)
+/// Room for the nodes of a tree over `photons` photons with leaves of at most `leaf` photons,
+/// reserved so that the list does not grow by copies: at leaf size 32 the captures and the 1M
+/// sets have 0.09-0.12 nodes a photon. (A list that outgrows it still doubles.)
 pub(super) fn nodes_for(photons: usize, leaf: usize) -> usize {
     4 * photons / leaf.max(1) + 1
 }
 
+/// Room for the leaves (chunks of at most eight photons) of the same tree: 0.14-0.15 a photon
+/// at leaf size 32.
 pub(super) fn leaves_for(photons: usize, leaf: usize) -> usize {
     4 * photons / (3 * leaf.clamp(1, MAX_LEAF as usize)) + 1
 }
 
+/// The smallest node that splits its halves as parallel tasks, for `photons` on the current
+/// thread pool. A task's subtree is copied into its parent's lists once per parallel level
+/// above it, so there are only as many levels as keep the threads busy (about eight tasks a
+/// thread), and none on one thread.
 pub(super) fn parallel_split(photons: usize) -> usize {
     match rayon::current_num_threads() {
         1 => usize::MAX,

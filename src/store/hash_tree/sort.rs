@@ -128,7 +128,7 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) -> Option<Lead
 /// The pairs of `parts`, in turn, sorted stably by key into `out` (as long as they are
 /// together), for keys below `keys`: every key counted, then every pair written at its key's
 /// next place. Two passes over the pairs, where the radix sort takes four or five; for keys
-/// dense enough that their counts cost less than the pairs (see [`counting_pays`]). Threads
+/// few enough to count (see [`counting_pays`]). Threads
 /// share the writing by ranges of keys: each reads every pair and writes those of its range,
 /// without a branch, into its own slice of `out`.
 pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
@@ -194,9 +194,11 @@ pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
         });
 }
 
-/// Whether [`counting_sort_pairs`] beats the radix sort for `pairs` pairs with keys below
-/// `keys`: a key's count costs about as much as a pair's pass, so it pays below three keys a
-/// pair; the counts must fit 32 bits.
+/// Whether [`counting_sort_pairs`] is the sort for `pairs` pairs with keys below `keys`: at
+/// most three keys a pair, so that the per-key arrays (a count a key per thread, and the
+/// starts) stay within the pairs' size; and counts that fit 32 bits. (Measured where the keys
+/// are 0.01-0.18 a pair, every capture and 1M set: 0.41-0.50x the copy and radix sort's time
+/// on the captures.)
 pub fn counting_pays(pairs: usize, keys: u64) -> bool {
     keys <= 3 * pairs as u64 && pairs < u32::MAX as usize
 }
