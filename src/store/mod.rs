@@ -285,12 +285,13 @@ impl<'a> Input<'a> {
     }
 }
 
-pub(crate) fn validate<'a>(
-    centers: &'a [[f32; 3]],
-    radii: &'a [f32],
+/// The checks of a build's counts and parameters: cheap, so they run before the build takes
+/// up its threads (a refused call starts no pool).
+pub(crate) fn check_params(
+    centers: &[[f32; 3]],
+    radii: &[f32],
     params: &StoreParams,
-) -> Result<Input<'a>, BuildError> {
-    use rayon::prelude::*;
+) -> Result<(), BuildError> {
     if centers.len() != radii.len() {
         return Err(BuildError::LengthMismatch {
             centers: centers.len(),
@@ -334,6 +335,16 @@ pub(crate) fn validate<'a>(
             "grid_cell_scale must be finite and > 0",
         ));
     }
+    Ok(())
+}
+
+/// The per-photon pass of the input check (after [`check_params`]), on the build's threads:
+/// every centre and radius valid, and the bounds.
+pub(crate) fn validate<'a>(
+    centers: &'a [[f32; 3]],
+    radii: &'a [f32],
+) -> Result<Input<'a>, BuildError> {
+    use rayon::prelude::*;
     // One pass, in parallel chunks: validity without a branch per photon, and the bounds
     // without margin (the margin is relative to their extent). Only an invalid input looks
     // again, for the first photon at fault.
@@ -531,13 +542,14 @@ pub fn build_store(
     radii: &[f32],
     params: &StoreParams,
 ) -> Result<Box<dyn PhotonStore>, BuildError> {
+    check_params(centers, radii, params)?;
     let params = *params;
-    // The input check is part of the build and runs on the build's threads: on the caller's
-    // pool, a one-thread build checked its input on every thread there.
+    // The per-photon check is part of the build and runs on the build's threads: on the
+    // caller's pool, a one-thread build checked its input on every thread there.
     with_threads(
         params.threads,
         move || -> Result<Box<dyn PhotonStore>, BuildError> {
-            let input = validate(centers, radii, &params)?;
+            let input = validate(centers, radii)?;
             Ok(match params.kind {
                 StoreKind::HashTree => Box::new(hash_tree::HashTree::build(&input, &params)),
                 StoreKind::KdTree => Box::new(kd_tree::KdTree::build(&input, &params)),
@@ -565,6 +577,63 @@ pub(crate) fn vec_bytes<T>(v: &Vec<T>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A build refused for its counts or parameters starts no pool of its thread count; one
+    /// refused for a photon does, since that check runs on the build's threads.
+    #[test]
+    fn a_refused_build_starts_no_pool() {
+        let kept = |threads: u32| POOLS.with(|p| p.borrow().iter().any(|(t, _)| *t == threads));
+        let centers = [[0.0f32; 3]; 3];
+        let radii = [1.0f32; 3];
+        for kind in [StoreKind::HashTree, StoreKind::KdTree] {
+            let params = StoreParams {
+                threads: 7,
+                leaf_size: 0,
+                ..StoreParams::new(kind)
+            };
+            assert!(matches!(
+                build_store(&centers, &radii, &params),
+                Err(BuildError::InvalidParams(_))
+            ));
+            assert!(matches!(
+                build_store(
+                    &centers,
+                    &radii[..2],
+                    &StoreParams {
+                        leaf_size: 8,
+                        ..params
+                    }
+                ),
+                Err(BuildError::LengthMismatch { .. })
+            ));
+            assert!(!kept(7), "{kind:?}");
+        }
+        if let Err(e) = hash_tree::HashTree::new(
+            &centers,
+            &radii,
+            &StoreParams {
+                threads: 7,
+                leaf_size: 0,
+                ..StoreParams::default()
+            },
+        ) {
+            assert!(matches!(e, BuildError::InvalidParams(_)));
+        } else {
+            panic!("refused");
+        }
+        assert!(!kept(7));
+        let bad = [1.0, f32::NAN, 1.0];
+        let params = StoreParams {
+            threads: 7,
+            ..StoreParams::default()
+        };
+        assert!(matches!(
+            build_store(&centers, &bad, &params),
+            Err(BuildError::InvalidRadius(1))
+        ));
+        assert!(kept(7), "the per-photon check ran on the build's pool");
+        release_build_scratch();
+    }
 
     /// A build with a thread count runs on a pool of that many threads, the same threads for
     /// the calling thread's next build with that count, and its own for another calling

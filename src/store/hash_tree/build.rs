@@ -436,8 +436,8 @@ impl Tables {
             .par_chunks(1024)
             .enumerate()
             .map(|(chunk, bounds)| {
-                // Two to five cells a chunk on the captures and the 1M sets: room for four
-                // spares most of the doublings (the copies were a tenth of the fill).
+                // Two to five cell entries a chunk (leaf) on the captures and the 1M sets: room
+                // for four a chunk avoids most doublings (whose copies were a tenth of the fill).
                 let mut out = Placement {
                     cells: Vec::with_capacity(4 * bounds.len()),
                     overflow: Vec::new(),
@@ -451,15 +451,16 @@ impl Tables {
         laps.lap("fill");
         // All cell entries by (table, key), stably: a cell's leaves stay in leaf order. Where
         // the cells are few enough to count (on every capture and 1M set, 0.01-0.18 a cell
-        // entry), counted straight from the groups' lists; else copied into one list in leaf
-        // order, in parallel (tens of megabytes at 1M photons), and radix-sorted there.
+        // entry) and the threads few, counted straight from the groups' lists; else copied
+        // into one list in leaf order, in parallel (tens of megabytes at 1M photons), and
+        // radix-sorted there.
         let total = placements.iter().map(|p| p.cells.len()).sum();
         let mut cells = SCRATCH.take_any(total);
         let mut overflow: Vec<(u32, u32)> = placements
             .iter()
             .flat_map(|p| p.overflow.iter().copied())
             .collect();
-        let counted = sort::counting_pays(total, cells_before);
+        let counted = sort::counting_sort_fits(total, cells_before, rayon::current_num_threads());
         if counted {
             let parts: Vec<&[(u64, u32)]> = placements.iter().map(|p| &p.cells[..]).collect();
             sort::counting_sort_pairs(&parts, cells_before as usize, &mut cells);

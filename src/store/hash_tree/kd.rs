@@ -20,8 +20,9 @@ const COUNTED: usize = 128;
 const PARALLEL_SPLIT: usize = 1 << 16;
 
 /// Room for the nodes of a tree over `photons` photons with leaves of at most `leaf` photons,
-/// reserved so that the list does not grow by copies: at leaf size 32 the captures and the 1M
-/// sets have 0.09-0.12 nodes a photon. (A list that outgrows it still doubles.)
+/// reserved so that the list does not grow by copies: 0.125 a photon at leaf size 32, where
+/// the captures and the 1M sets have 0.09-0.12 (little headroom: a list that outgrows it still
+/// doubles, once).
 pub(super) fn nodes_for(photons: usize, leaf: usize) -> usize {
     4 * photons / leaf.max(1) + 1
 }

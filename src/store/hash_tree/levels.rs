@@ -196,7 +196,8 @@ impl Levels {
     #[inline(always)]
     fn deepest_cell(&self, c: Vec3) -> [u64; 3] {
         // Cells stay below 2^24. The three axes in one four-lane register, lane for lane the
-        // operations of `whole_clamped` (the same values; 0.6x the keys' time on the captures).
+        // operations of `whole_clamped` (the same values for the finite centres a build
+        // checked; the fast clamps leave NaN unspecified; 0.6x the keys' time on the captures).
         let four = |v: [f64; 3]| f64x4::from([v[0], v[1], v[2], 0.0]);
         let g = (four(c.as_dvec3().to_array()) - four(self.deep_min)) * four(self.deep_scale);
         let w = g

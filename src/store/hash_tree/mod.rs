@@ -441,8 +441,9 @@ impl HashTree {
         radii: &[f32],
         params: &StoreParams,
     ) -> Result<HashTree, super::BuildError> {
+        super::check_params(centers, radii, params)?;
         super::with_threads(params.threads, || {
-            let input = super::validate(centers, radii, params)?;
+            let input = super::validate(centers, radii)?;
             Ok(HashTree::build(&input, params))
         })
     }

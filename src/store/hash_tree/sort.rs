@@ -128,9 +128,9 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) -> Option<Lead
 /// The pairs of `parts`, in turn, sorted stably by key into `out` (as long as they are
 /// together), for keys below `keys`: every key counted, then every pair written at its key's
 /// next place. Two passes over the pairs, where the radix sort takes four or five; for keys
-/// few enough to count (see [`counting_pays`]). Threads
-/// share the writing by ranges of keys: each reads every pair and writes those of its range,
-/// without a branch, into its own slice of `out`.
+/// few enough to count (see [`counting_sort_fits`]). Threads share the writing by ranges of
+/// keys: each reads every pair and writes those of its range, without a data-dependent branch,
+/// into its own slice of `out`.
 pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
     let threads = rayon::current_num_threads();
     let counts = parts
@@ -139,6 +139,7 @@ pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
             let mut counts = vec![0u32; keys];
             for part in group {
                 for p in part.iter() {
+                    debug_assert!((p.0 as usize) < keys, "a key beyond the counted ones");
                     counts[p.0 as usize] += 1;
                 }
             }
@@ -149,28 +150,26 @@ pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
             a
         })
         .unwrap_or_else(|| vec![0; keys]);
-    // Exclusive prefix sums: each key's first place (`starts[keys]`: the end).
-    let mut starts = Vec::with_capacity(keys + 1);
+    // Exclusive prefix sums in place: each key's first place (`starts[keys]`: the end).
+    let mut starts = counts;
     let mut sum = 0u32;
-    for &c in &counts {
-        starts.push(sum);
-        sum += c;
+    for s in starts.iter_mut() {
+        (*s, sum) = (sum, sum + *s);
     }
     starts.push(sum);
     // Ranges of keys holding about equal shares of the pairs, one per thread.
-    let n = sum as usize;
-    let bounds: Vec<usize> = (0..=threads)
+    let n = sum as u64;
+    let bounds: Vec<usize> = (0..=threads as u64)
         .map(|t| {
-            starts
-                .partition_point(|&s| (s as usize) < n * t / threads)
-                .min(keys)
+            let share = n * t / threads as u64;
+            starts.partition_point(|&s| (s as u64) < share).min(keys)
         })
         .collect();
     let ranges: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
     let lengths = ranges
         .iter()
         .map(|&(k0, k1)| (starts[k1] - starts[k0]) as usize);
-    split_lengths(&mut out[..n], lengths)
+    split_lengths(&mut out[..n as usize], lengths)
         .into_par_iter()
         .zip(&ranges)
         .for_each(|(slice, &(k0, k1))| {
@@ -194,13 +193,15 @@ pub fn counting_sort_pairs(parts: &[&[Pair]], keys: usize, out: &mut [Pair]) {
         });
 }
 
-/// Whether [`counting_sort_pairs`] is the sort for `pairs` pairs with keys below `keys`: at
-/// most three keys a pair, so that the per-key arrays (a count a key per thread, and the
-/// starts) stay within the pairs' size; and counts that fit 32 bits. (Measured where the keys
-/// are 0.01-0.18 a pair, every capture and 1M set: 0.41-0.50x the copy and radix sort's time
-/// on the captures.)
-pub fn counting_pays(pairs: usize, keys: u64) -> bool {
-    keys <= 3 * pairs as u64 && pairs < u32::MAX as usize
+/// Whether [`counting_sort_pairs`] is the sort for `pairs` pairs with keys below `keys` on
+/// `threads` threads. Its arrays take about four bytes a key for each thread's counts, the
+/// starts and the writers' places together: they must stay within a quarter of the pairs'
+/// own 16 bytes each. Each thread reads every pair, so beyond four threads the radix sort,
+/// whose passes split the pairs, takes over. The counts must fit 32 bits. (Measured on one
+/// and two threads, where the keys are 0.01-0.18 a pair on every capture and 1M set: 0.41-0.50x
+/// the copy and radix sort's time on the captures.)
+pub fn counting_sort_fits(pairs: usize, keys: u64, threads: usize) -> bool {
+    threads <= 4 && keys * (threads as u64 + 2) <= pairs as u64 && pairs < u32::MAX as usize
 }
 
 /// Cuts `v`, the consecutive parts `0..parts` of `size(part)` items each, into groups of whole
@@ -500,6 +501,27 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The counting sort is chosen for few keys on few threads only: its arrays grow with the
+    /// keys and the threads, and every thread reads every pair.
+    #[test]
+    fn counting_is_chosen_for_few_keys_on_few_threads() {
+        assert!(counting_sort_fits(1000, 100, 1));
+        assert!(counting_sort_fits(1000, 250, 2));
+        assert!(
+            !counting_sort_fits(1000, 251, 2),
+            "past a quarter of the pairs' bytes"
+        );
+        assert!(
+            !counting_sort_fits(1000, 100, 8),
+            "every thread reads every pair"
+        );
+        assert!(counting_sort_fits(0, 0, 1));
+        assert!(
+            !counting_sort_fits(u32::MAX as usize, 1, 1),
+            "counts beyond 32 bits"
+        );
     }
 
     #[test]

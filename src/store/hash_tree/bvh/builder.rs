@@ -97,8 +97,8 @@ impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
         }
     }
 
-    /// How many items [`KdView::open_into`] would give, without building them.
-    fn opens_into(&self, it: Item) -> Option<usize> {
+    /// How many items [`KdView::for_each_opened`] would give, without building them.
+    fn open_count(&self, it: Item) -> Option<usize> {
         match it {
             Item::Node(i) => Some(match (self.children)(i) {
                 Some(c) => c.iter().flatten().count(),
@@ -112,7 +112,7 @@ impl<C: Children, K: ChunkRange> KdView<'_, C, K> {
     /// Hands `add` the items an item opens into, in order; false (and nothing handed) for a
     /// single chunk. (Handed on instead of returned as a list: the builder opens several items
     /// per node, and copying their lists out was a tenth of its instructions.)
-    fn open_into(&self, it: Item, mut add: impl FnMut(Item)) -> bool {
+    fn for_each_opened(&self, it: Item, mut add: impl FnMut(Item)) -> bool {
         match it {
             Item::Node(i) => match (self.children)(i) {
                 Some(c) => c.iter().flatten().for_each(|&c| add(self.item(c))),
@@ -153,7 +153,7 @@ pub fn build<C: Children, K: ChunkRange>(view: &KdView<C, K>, root: u32) -> Wide
     // A root that is one chunk, or a chain of single children, still gets a node.
     loop {
         let (mut count, mut only) = (0, it);
-        if !view.open_into(it, |i| (count, only) = (count + 1, i)) || count != 1 {
+        if !view.for_each_opened(it, |i| (count, only) = (count + 1, i)) || count != 1 {
             break;
         }
         it = only;
@@ -186,10 +186,10 @@ fn emit<C: Children, K: ChunkRange>(
             item,
             bounds,
             area: area(&bounds),
-            opens: view.opens_into(item).unwrap_or(0),
+            opens: view.open_count(item).unwrap_or(0),
         });
     };
-    if !view.open_into(top, |i| add(&mut candidates, i)) {
+    if !view.for_each_opened(top, |i| add(&mut candidates, i)) {
         add(&mut candidates, top);
     }
     loop {
@@ -202,7 +202,7 @@ fn emit<C: Children, K: ChunkRange>(
         }
         let Some((k, _)) = best else { break };
         let opened = candidates.swap_remove(k);
-        view.open_into(opened.item, |i| add(&mut candidates, i));
+        view.for_each_opened(opened.item, |i| add(&mut candidates, i));
     }
     let items = candidates.as_slice();
     // Only chunks: a bottom node.
@@ -276,16 +276,16 @@ fn emit<C: Children, K: ChunkRange>(
     }
     // First fit, longest runs first: each run's bin, then each bin's chunks.
     runs.as_mut_slice().sort_by_key(|r| std::cmp::Reverse(r.1));
-    let (mut bin_len, mut bin_of, mut bins) = ([0u32; WIDTH], [0usize; WIDTH], 0);
+    let (mut bin_len, mut bin_of, mut bin_count) = ([0u32; WIDTH], [0usize; WIDTH], 0);
     for (r, &(_, n)) in runs.as_slice().iter().enumerate() {
-        let k = (0..bins)
+        let k = (0..bin_count)
             .find(|&k| bin_len[k] + n <= WIDTH as u32)
-            .unwrap_or(bins);
-        bins = bins.max(k + 1);
+            .unwrap_or(bin_count);
+        bin_count = bin_count.max(k + 1);
         bin_len[k] += n;
         bin_of[r] = k;
     }
-    for bin in 0..bins {
+    for bin in 0..bin_count {
         let mut leaves = Few::new((Aabb::EMPTY, 0));
         for (r, &(f, n)) in runs.as_slice().iter().enumerate() {
             if bin_of[r] == bin {
