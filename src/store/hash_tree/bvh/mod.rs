@@ -85,11 +85,17 @@ impl BottomNode {
                 lo[k] = c.0.min[a];
                 hi[k] = c.0.max[a];
             }
+            // All eight lanes, the unused ones set back to `lo = 255 > hi = 0` lane by lane
+            // (a copy of the used lanes' variable length was a call each).
+            let (ql, qh) = (
+                quantise(lo, b.min[a], step[a], false),
+                quantise(hi, b.min[a], step[a], true),
+            );
             let count = chunks.len();
-            node.q[LOW][a][..count]
-                .copy_from_slice(&quantise(lo, b.min[a], step[a], false)[..count]);
-            node.q[HIGH][a][..count]
-                .copy_from_slice(&quantise(hi, b.min[a], step[a], true)[..count]);
+            for k in 0..WIDTH {
+                node.q[LOW][a][k] = if k < count { ql[k] } else { 255 };
+                node.q[HIGH][a][k] = if k < count { qh[k] } else { 0 };
+            }
         }
         for (k, &(_, r)) in chunks.iter().enumerate() {
             node.child[k] = r;
