@@ -262,15 +262,23 @@ fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
         firsts.push(first as u32);
         // A full block closes; beyond `OPEN_BLOCKS`, the oldest.
         if let Some(k) = touched.filter(|&k| open[k].1 == LANES) {
-            open.copy_within(k + 1..n_open, k);
-            n_open -= 1;
+            close_open(&mut open, &mut n_open, k);
         }
         if n_open > OPEN_BLOCKS {
-            open.copy_within(1..n_open, 0);
-            n_open -= 1;
+            close_open(&mut open, &mut n_open, 0);
         }
     }
     (firsts, source)
+}
+
+/// Removes open block `k` of the first `n_open`, the later ones moved down one by one
+/// (`copy_within` of these few entries was a call).
+#[inline(always)]
+fn close_open(open: &mut [(usize, usize)], n_open: &mut usize, k: usize) {
+    for i in k..*n_open - 1 {
+        open[i] = open[i + 1];
+    }
+    *n_open -= 1;
 }
 
 /// `n` copies of `value`, set out in parallel where there are threads to share it: at 1M
