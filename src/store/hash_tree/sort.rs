@@ -322,9 +322,10 @@ fn refine_from<'a>(
     })
 }
 
-/// Runs `f` with `2^bits` bucket ends, all zero: on the stack for the many small buckets (in
-/// an array no larger than it needs, since it is zeroed whole), on the heap for the rare wide
-/// ones.
+/// Runs `f` with `2^bits` bucket ends, all zero, on the stack, in an array no larger than it
+/// needs (it is zeroed whole): up to 2^11 (8 KB, the widest digit; the refining recursion
+/// holds a few such levels at most). On the heap, the wide ones were allocated and released
+/// for every bucket of 256 pairs or more: 2.7% of the room capture's key sort instructions.
 #[inline(always)]
 fn with_ends<R>(bits: u32, f: impl FnOnce(&mut [u32]) -> R) -> R {
     match bits {
@@ -332,6 +333,9 @@ fn with_ends<R>(bits: u32, f: impl FnOnce(&mut [u32]) -> R) -> R {
         5 => f(&mut [0u32; 32]),
         6 => f(&mut [0u32; 64]),
         7..=8 => f(&mut [0u32; 256][..1 << bits]),
+        9 => f(&mut [0u32; 512]),
+        10 => f(&mut [0u32; 1024]),
+        11 => f(&mut [0u32; 2048]),
         _ => f(&mut vec![0u32; 1 << bits]),
     }
 }
