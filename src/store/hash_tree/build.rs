@@ -460,18 +460,17 @@ impl Tables {
             .iter()
             .flat_map(|p| p.overflow.iter().copied())
             .collect();
-        let counted = sort::counting_sort_fits(total, cells_before, rayon::current_num_threads());
-        if counted {
+        if sort::counting_sort_fits(total, cells_before, rayon::current_num_threads()) {
             let parts: Vec<&[(u64, u32)]> = placements.iter().map(|p| &p.cells[..]).collect();
             sort::counting_sort_pairs(&parts, cells_before as usize, &mut cells);
+            drop(placements);
         } else {
             sort::split_lengths(&mut cells, placements.iter().map(|p| p.cells.len()))
                 .into_par_iter()
                 .zip(&placements)
                 .for_each(|(part, p)| part.copy_from_slice(&p.cells));
-        }
-        drop(placements);
-        if !counted {
+            // The groups' lists go before the sort takes its buffers.
+            drop(placements);
             sort::sort_pairs(&mut cells);
         }
         overflow.sort_unstable();

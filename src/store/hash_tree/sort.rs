@@ -93,20 +93,24 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) -> Option<Lead
         .collect();
     let start = |ends: &[u32], b: usize| if b == 0 { 0 } else { ends[b - 1] as usize };
 
-    // Bucket b of the result is bucket b of every chunk in turn. Buckets go out in groups of
-    // about GROUP pairs, each a disjoint slice of `v`, and each is refined there.
-    let size = |b: usize| -> usize { local.iter().map(|(_, e)| e[b] as usize - start(e, b)).sum() };
+    // Bucket b of the result is bucket b of every chunk in turn: its end is the sum of the
+    // chunks' buckets up to it. Buckets go out in groups of about GROUP pairs, each a disjoint
+    // slice of `v`, and each is refined there.
     let mut end = 0;
     let leading = LeadingDigit {
         shift,
         bits,
         ends: (0..buckets)
             .map(|b| {
-                end += size(b) as u32;
+                end += local
+                    .iter()
+                    .map(|(_, e)| e[b] - start(e, b) as u32)
+                    .sum::<u32>();
                 end
             })
             .collect(),
     };
+    let size = |b: usize| leading.ends[b] as usize - start(&leading.ends, b);
     split_groups(v, buckets, size, GROUP)
         .into_par_iter()
         .for_each(|(first, end, group)| {
@@ -116,7 +120,7 @@ pub fn sort_pairs_but_small_classes(v: &mut [Pair], small: usize) -> Option<Lead
                 let pieces = local
                     .iter()
                     .map(|(pairs, e)| &pairs[start(e, b)..e[b] as usize]);
-                let len = pieces.clone().map(|p| p.len()).sum::<usize>();
+                let len = size(b);
                 refine_from(pieces, &mut group[at..at + len], &mut tmp, shift, small);
                 at += len;
             }
