@@ -66,7 +66,9 @@ pub fn deposits_fast() -> bool {
 
 /// `floor(g)` clamped to `0 ..= max` (NaN to 0; `max` a whole number below 2^32), without a
 /// float-to-integer conversion and its saturation branches: the floored value is read from the
-/// low bits of the mantissa of `g + 2^52`, exact for whole numbers below 2^52.
+/// low bits of the mantissa of `g + 2^52`, exact for whole numbers below 2^52. The split paths'
+/// `Levels::deepest_cell` does the same in four lanes (0.6x the keys' time); the leaf cells'
+/// `Levels::deep_cell` keeps this scalar form, which ran there in half the time of four lanes.
 #[inline(always)]
 fn whole_clamped(g: f64, max: f64) -> u64 {
     (g.max(0.0).min(max).floor() + TWO_52).to_bits() & ((1 << 32) - 1)
