@@ -103,9 +103,15 @@ impl Plan {
         1 << self.delta.iter().map(|&d| d as u32).sum::<u32>()
     }
 
+    /// Where a local cell's y and z go in its key: `x | y << shifts[0] | z << shifts[1]`.
+    pub(super) fn key_shifts(&self) -> [u32; 2] {
+        [self.delta[0] as u32, (self.delta[0] + self.delta[1]) as u32]
+    }
+
     pub(super) fn key(&self, cell: [u32; 3]) -> u32 {
         let l = per_axis(|a| cell[a] - self.origin[a]);
-        l[0] | l[1] << self.delta[0] | l[2] << (self.delta[0] + self.delta[1])
+        let [y, z] = self.key_shifts();
+        l[0] | l[1] << y | l[2] << z
     }
 }
 
