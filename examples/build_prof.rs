@@ -19,6 +19,8 @@ fn main() {
                 "room" => datasets::room(n, 1),
                 "caustic" => datasets::caustic(n, 1),
                 "uniform" => datasets::uniform(n, 1),
+                "clusters" => datasets::clusters(n, 1),
+                "wide-radii" => datasets::wide_radii(n, 1),
                 _ => panic!("{usage}"),
             };
             (ph.centers, ph.radii)

@@ -12,6 +12,8 @@ fn main() {
         datasets::room(n, 1),
         datasets::caustic(n, 1),
         datasets::uniform(n, 1),
+        datasets::clusters(n, 1),
+        datasets::wide_radii(n, 1),
     ] {
         for kind in [
             StoreKind::HashTree,
