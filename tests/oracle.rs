@@ -407,6 +407,33 @@ fn hash_tree_uses_two_levels_on_a_caustic() {
     assert!(st.refs_per_photon >= 1.0, "{st:?}");
 }
 
+/// Spheres that cover many cells make long cell lists, which finer tables shorten at a cost in
+/// memory that the cost model caps: with radii over a 1000x range the store stays within 1.5x
+/// the kd-tree's bytes (without the cap: 4.7x at 100k photons, 7.9x at 1M). The paper's rule
+/// caps references instead, and takes 1.58x at 1M.
+#[test]
+fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
+    for (n, seed) in [
+        (20_000, 1),
+        (100_000, 1),
+        (100_000, 2),
+        (300_000, 3),
+        (1_000_000, 1),
+    ] {
+        let ph = datasets::wide_radii(n, seed);
+        let bytes = |params: StoreParams| {
+            let s = build_store(&ph.centers, &ph.radii, &params).unwrap();
+            s.stats().bytes as f64 / n as f64
+        };
+        let kd = bytes(StoreParams::new(StoreKind::KdTree));
+        let hash = bytes(default_params());
+        assert!(
+            hash <= 1.5 * kd,
+            "{n} photons: {hash:.1} bytes a photon, kd-tree {kd:.1}"
+        );
+    }
+}
+
 /// Under the cost model a node gets a second table only where a query pays less for the second
 /// probe and the finer lists than for the node's chunks listed in one cell: on a caustic its
 /// dense spots do (above); in a room of 300k photons, where the lists of the root's cells are a

@@ -393,6 +393,7 @@ impl Tables {
             levels,
             params,
             weights: CostWeights::for_store(kd.nodes[0].photons as u64),
+            bytes_cap: super::levels::TABLE_BYTES_CAP,
             plans: Vec::new(),
         };
         planner.plan(0, 0);

@@ -369,6 +369,12 @@ const BLOCK_BYTES: f64 = 160.0;
 const ENTRY_BYTES: f64 = 64.0 / 6.0;
 /// What one byte per photon of memory is worth in query cost (lines per query).
 const BYTE_WEIGHT: f64 = 0.2;
+/// The most a table may cost in bytes per photon of its subtree, as [`point_cost`] counts
+/// them, unless no depth costs less. The photons take about 21 bytes each and the wide tree
+/// about 4.5, so this keeps a store within about 1.5x the kd-tree's 25. Without it, spheres
+/// that cover many cells (radii over a 1000x range) make the weight above, small beside a
+/// query's long lists, buy a 1.14x faster point with 3.2x the memory (118 bytes a photon).
+pub const TABLE_BYTES_CAP: f64 = 12.0;
 
 /// Expected cost of a point query that reaches this table, in cache lines, if it is laid
 /// `rel` levels down, and the memory it costs per photon (whole blocks per cell list). A query
@@ -401,10 +407,13 @@ const TOLERANCE: f64 = 0.03;
 pub struct Choice {
     pub rel: usize,
     pub cost: f64,
+    /// Its memory, bytes per photon.
+    pub bytes: f64,
 }
 
 /// The depth in `1..=max_rel` with the least expected query cost plus memory
-/// (`BYTE_WEIGHT` lines per byte per photon), from the counters of each depth. The optimum is
+/// (`BYTE_WEIGHT` lines per byte per photon), from the counters of each depth, among the depths
+/// within `TABLE_BYTES_CAP` (the one with the least memory if none is). The optimum is
 /// often flat over two or three depths, so among the depths within `TOLERANCE` of the least
 /// cost the one with the least memory wins: the choice stays put when the input changes a
 /// little. Depths are visited from the top; once the cost has stayed above twice the least
@@ -414,6 +423,7 @@ pub fn cost_model(
     photons: u64,
     max_rel: usize,
     weights: CostWeights,
+    cap: f64,
 ) -> Choice {
     let mut costs: Vec<(f64, f64)> = Vec::with_capacity(max_rel);
     let mut shallow = 0.0;
@@ -425,25 +435,32 @@ pub fn cost_model(
         let cost = query + BYTE_WEIGHT * bytes;
         costs.push((cost, bytes));
         shallow = 2.0 * (shallow + c.leaf_nodes as f64);
-        least = least.min(cost);
+        if bytes <= cap {
+            least = least.min(cost);
+        }
         above = if cost > 2.0 * least { above + 1 } else { 0 };
         if above == 3 {
             break;
         }
     }
+    // Within the cap and near the least cost, the least memory; if no depth is within the
+    // cap, the least memory outright.
+    let within = least < f64::INFINITY;
     costs
         .iter()
         .enumerate()
-        .filter(|(_, c)| c.0 <= least * (1.0 + TOLERANCE))
+        .filter(|(_, c)| !within || (c.1 <= cap && c.0 <= least * (1.0 + TOLERANCE)))
         .min_by(|a, b| a.1 .1.total_cmp(&b.1 .1))
         .map_or(
             Choice {
                 rel: max_rel.min(1),
                 cost: f64::INFINITY,
+                bytes: 0.0,
             },
             |(k, c)| Choice {
                 rel: k + 1,
                 cost: c.0,
+                bytes: c.1,
             },
         )
 }
@@ -516,6 +533,40 @@ mod tests {
         assert_eq!(listed_cost(1, 100, w), listed_cost(16, 100, w));
         assert!(listed_cost(17, 100, w) > listed_cost(16, 100, w));
         assert!(listed_cost(0, 100, w) > 0.0);
+    }
+
+    /// Spheres far larger than the cells: each depth down halves the lists and quadruples the
+    /// references. Uncapped, the model takes the depth whose memory is past the cap; capped, the
+    /// cheapest depth within it; with every depth past the cap, the least memory.
+    #[test]
+    fn the_cost_model_keeps_tables_within_their_memory_cap() {
+        let photons = 100_000;
+        let w = CostWeights::for_store(photons);
+        let counters = |rel: usize| DepthCounters {
+            nodes: 8u64.pow(rel as u32),
+            leaf_nodes: 0,
+            refs: 2500.0 * 4f64.powi(rel as i32),
+            overflow: 0.0,
+        };
+        let bytes = |rel: usize| point_cost(&counters(rel), 0.0, photons, w).1;
+        let uncapped = cost_model(counters, photons, 6, w, f64::INFINITY);
+        assert!(bytes(uncapped.rel) > TABLE_BYTES_CAP, "{uncapped:?}");
+        let capped = cost_model(counters, photons, 6, w, TABLE_BYTES_CAP);
+        assert!(
+            capped.rel < uncapped.rel && capped.bytes <= TABLE_BYTES_CAP,
+            "{capped:?}"
+        );
+        assert_eq!(capped.bytes, bytes(capped.rel));
+        for rel in 1..=6 {
+            let c = point_cost(&counters(rel), 0.0, photons, w);
+            let cost = c.0 + BYTE_WEIGHT * c.1;
+            assert!(
+                c.1 > TABLE_BYTES_CAP || cost >= capped.cost,
+                "depth {rel}: {c:?}"
+            );
+        }
+        let tight = cost_model(counters, photons, 6, w, bytes(1) / 2.0);
+        assert_eq!(tight.rel, 1, "{tight:?}");
     }
 
     #[test]

@@ -123,6 +123,8 @@ pub(super) struct Planner<'a> {
     pub(super) params: &'a StoreParams,
     /// The cost model's weights for the whole store.
     pub(super) weights: levels::CostWeights,
+    /// Bytes per photon the cost model may still give this node's tables.
+    pub(super) bytes_cap: f64,
     pub(super) plans: Vec<Plan>,
 }
 
@@ -169,7 +171,7 @@ impl Planner<'_> {
                 self.params.overflow_cells as u64,
             )
         };
-        let (best, cost) = match self.params.level_rule {
+        let (best, cost, bytes) = match self.params.level_rule {
             LevelRule::Paper => {
                 let budget = self.params.table_entry_budget as f64 * subtree_leaves.len() as f64;
                 let all: Vec<u32> = subtree_leaves.collect();
@@ -178,7 +180,7 @@ impl Planner<'_> {
                     let (r, o) = refs[rel - 1];
                     (r + o) as f64 <= budget
                 });
-                (rel, f64::INFINITY)
+                (rel, f64::INFINITY, 0.0)
             }
             LevelRule::CostModel => {
                 // A sample of the chunks is enough for the counters of a large subtree.
@@ -193,9 +195,14 @@ impl Planner<'_> {
                         overflow: (o * stride as u64) as f64,
                     }
                 };
-                let choice =
-                    levels::cost_model(counters, top.photons as u64, max_rel, self.weights);
-                (choice.rel, choice.cost)
+                let choice = levels::cost_model(
+                    counters,
+                    top.photons as u64,
+                    max_rel,
+                    self.weights,
+                    self.bytes_cap,
+                );
+                (choice.rel, choice.cost, choice.bytes)
             }
         };
         let depth = dn + best;
@@ -249,6 +256,7 @@ impl Planner<'_> {
                     }
                     let mut sub = Planner {
                         plans: Vec::new(),
+                        bytes_cap: (self.bytes_cap - bytes).max(0.0),
                         ..*self
                     };
                     let (_, cost) = sub.plan(i, level + 1);
