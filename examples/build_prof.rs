@@ -55,6 +55,7 @@ fn main() {
     let mut best_cpu = vec![f64::INFINITY; kinds.len() * threads.len()];
     // The structure's fingerprint, to check that a faster build builds the same store.
     let mut digest = vec![0u64; kinds.len()];
+    let mut bytes = vec![0.0f64; kinds.len()];
     for _ in 0..reps {
         for (k, &kind) in kinds.iter().enumerate() {
             for (j, &t) in threads.iter().enumerate() {
@@ -66,6 +67,7 @@ fn main() {
                 let s = build_store(&centers, &radii, &params).unwrap();
                 let (e, c) = (start.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
                 digest[k] = s.stats().digest;
+                bytes[k] = s.stats().bytes as f64 / centers.len().max(1) as f64;
                 let b = &mut best[k * threads.len() + j];
                 *b = b.min(e);
                 let b = &mut best_cpu[k * threads.len() + j];
@@ -78,11 +80,12 @@ fn main() {
         for (j, &t) in threads.iter().enumerate() {
             let b = best[k * threads.len() + j];
             println!(
-                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count), CPU {:8.2} ms, digest {:016x}",
+                "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count), CPU {:8.2} ms, {:.1} bytes a photon, digest {:016x}",
                 kind.name(),
                 b * 1e3,
                 one / b,
                 best_cpu[k * threads.len() + j] * 1e3,
+                bytes[k],
                 digest[k]
             );
         }
