@@ -409,8 +409,9 @@ fn hash_tree_uses_two_levels_on_a_caustic() {
 
 /// Spheres that cover many cells make long cell lists, which finer tables shorten at a cost in
 /// memory that the cost model caps: with radii over a 1000x range the store stays within 1.5x
-/// the kd-tree's bytes (without the cap: 4.7x at 100k photons, 7.9x at 1M). The paper's rule
-/// caps references instead, and takes 1.58x at 1M.
+/// the kd-tree's bytes (without the cap: 4.5x at 100k photons, 7.9x at 1M; with the cap on the
+/// model's estimate alone, 1.56x at 3M, where the tables as built are planned again). The
+/// paper's rule caps references instead, and takes 1.58x at 1M.
 #[test]
 fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
     for (n, seed) in [
@@ -419,6 +420,7 @@ fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
         (100_000, 2),
         (300_000, 3),
         (1_000_000, 1),
+        (3_000_000, 1),
     ] {
         let ph = datasets::wide_radii(n, seed);
         let bytes = |params: StoreParams| {

@@ -45,7 +45,7 @@ use super::bvh;
 use super::kd::{self, subtree_bounds, Kd, NONE};
 use super::kept::SCRATCH;
 use super::laps::Laps;
-use super::levels::{CostWeights, Levels, MAX_DEPTH};
+use super::levels::{self, CostWeights, Levels, MAX_DEPTH};
 use super::planner::{DeepBox, Plan, Planner};
 use super::refs::{self, Frame, RefBlock, REFS};
 use super::sort;
@@ -53,7 +53,7 @@ use super::table::{self, Bucket, SUBTABLE};
 use super::{HashTree, Table};
 use crate::geom::{per_axis, Aabb};
 use crate::store::photons::filled;
-use crate::store::{Input, PhotonBlocks, StoreParams};
+use crate::store::{Input, LevelRule, PhotonBlocks, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -369,6 +369,12 @@ struct Tables {
 impl Tables {
     /// The tables over the chunks of `kd` (`leaves`: their bounds, `packed`: their photon
     /// references).
+    ///
+    /// Under the cost model, its memory cap is held on the tables as built: the model does not
+    /// see every chunk that a next-level table's lists hold (those from beyond its node that
+    /// reach into it), so where the built tables outgrow the cap, the levels are planned once
+    /// more under a cap smaller by the same factor, and filled again if that plan differs.
+    /// (Only where spheres cover many cells: none of the shipped sets or captures outgrows it.)
     fn build(
         kd: &Kd,
         leaves: &[Aabb],
@@ -387,23 +393,58 @@ impl Tables {
             .map(|&(lo, hi)| (levels.deep_cell(lo), levels.deep_cell(hi)))
             .collect();
         laps.lap("leaf cells");
-        let mut planner = Planner {
-            kd,
-            leaf_cells: &leaf_cells,
-            levels,
-            params,
-            weights: CostWeights::for_store(kd.nodes[0].photons as u64),
-            bytes_cap: super::levels::TABLE_BYTES_CAP,
-            plans: Vec::new(),
+        let plan = |cap: f64| {
+            let mut planner = Planner {
+                kd,
+                leaf_cells: &leaf_cells,
+                levels,
+                params,
+                weights: CostWeights::for_store(kd.nodes[0].photons as u64),
+                bytes_cap: cap,
+                plans: Vec::new(),
+            };
+            planner.plan(0, 0);
+            planner.plans
         };
-        planner.plan(0, 0);
-        let plans = planner.plans;
+        let cap = levels::TABLE_BYTES_CAP;
+        let plans = plan(cap);
         laps.lap("plan");
+        let cells = (&leaf_u[..], &leaf_cells[..]);
+        let tables = Tables::fill(packed, levels, params, cells, &plans);
+        let per_photon = tables.bytes() as f64 / kd.nodes[0].photons.max(1) as f64;
+        if params.level_rule != LevelRule::CostModel || per_photon <= cap {
+            return tables;
+        }
+        let tighter = plan(cap * cap / per_photon);
+        if tighter == plans {
+            return tables;
+        }
+        drop(tables);
+        Tables::fill(packed, levels, params, cells, &tighter)
+    }
 
+    /// The bytes of the tables and their lists, as the store's stats count them.
+    fn bytes(&self) -> usize {
+        super::vec_bytes(&self.tables)
+            + super::vec_bytes(&self.buckets)
+            + super::vec_bytes(&self.long_lists)
+            + super::vec_bytes(&self.blocks)
+    }
+
+    /// Steps 5 and 6 for the tables `plans`, with the chunks' bounds in the root cell's unit
+    /// frame and as deepest cells (`leaf_u`, `leaf_cells`).
+    fn fill(
+        packed: &[u32],
+        levels: &Levels,
+        params: &StoreParams,
+        (leaf_u, leaf_cells): (&[(Vec3, Vec3)], &[DeepBox]),
+        plans: &[Plan],
+    ) -> Tables {
+        let mut laps = Laps::start();
         // 5. Every leaf into every cell its sphere bounds overlap.
         let mut first_cell = Vec::with_capacity(plans.len());
         let mut cells_before = 0u64;
-        for p in &plans {
+        for p in plans {
             first_cell.push(cells_before);
             cells_before += p.cells();
         }
@@ -426,7 +467,7 @@ impl Tables {
             })
             .collect();
         let filler = Filler {
-            plans: &plans,
+            plans,
             regions: (plans.iter().zip(&first_cell))
                 .map(|(p, &f)| Region::of(p, levels, f))
                 .collect(),
@@ -522,7 +563,7 @@ impl Tables {
             let (t, key) = run_cells[r];
             let frame = plans[t].cell_frame(levels, key);
             let leaves = cells[run_starts[r]..run_end(r)].iter().map(|c| c.1);
-            fill_blocks(out, &frame, &leaf_u, packed, leaves);
+            fill_blocks(out, &frame, leaf_u, packed, leaves);
         };
         // Groups of runs of about 4096 blocks each.
         let run_blocks = |r: usize| (first_block[r + 1] - first_block[r]) as usize;
@@ -545,7 +586,7 @@ impl Tables {
             fill_blocks(
                 &mut blocks[first..end],
                 &plan.table_frame(levels),
-                &leaf_u,
+                leaf_u,
                 packed,
                 listed[t].iter().map(|o| o.1),
             );

@@ -60,6 +60,7 @@ impl DepthHistogram {
 }
 
 /// A table while it is being planned.
+#[derive(PartialEq)]
 pub(super) struct Plan {
     pub(super) depth: usize,
     pub(super) level: u8,
