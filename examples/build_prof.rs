@@ -66,8 +66,9 @@ fn main() {
                 let (start, cpu0) = (Instant::now(), cpu_seconds());
                 let s = build_store(&centers, &radii, &params).unwrap();
                 let (e, c) = (start.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
-                digest[k] = s.stats().digest;
-                bytes[k] = s.stats().bytes as f64 / centers.len().max(1) as f64;
+                let st = s.stats();
+                digest[k] = st.digest;
+                bytes[k] = st.bytes as f64 / centers.len().max(1) as f64;
                 let b = &mut best[k * threads.len() + j];
                 *b = b.min(e);
                 let b = &mut best_cpu[k * threads.len() + j];
