@@ -479,6 +479,24 @@ fn same_structure_for_any_thread_count() {
             kind.name()
         );
     }
+    // Small stores with short leaves, whose fixed overhead puts the tables over the cost
+    // model's memory cap, so that the build measures them and plans again: the measure must
+    // not depend on how many threads collected the arrays.
+    for n in (8..200).step_by(3) {
+        let ph = datasets::clusters(n, n as u64);
+        for leaf_size in [1, 2, 5] {
+            let digest = |threads| {
+                let params = StoreParams {
+                    threads,
+                    leaf_size,
+                    ..default_params()
+                };
+                let s = build_store(&ph.centers, &ph.radii, &params).unwrap();
+                s.stats().digest
+            };
+            assert_eq!(digest(1), digest(2), "{n} photons, leaf size {leaf_size}");
+        }
+    }
 }
 
 #[test]

@@ -370,11 +370,13 @@ impl Tables {
     /// The tables over the chunks of `kd` (`leaves`: their bounds, `packed`: their photon
     /// references).
     ///
-    /// Under the cost model, its memory cap is held on the tables as built: the model does not
-    /// see every chunk that a next-level table's lists hold (those from beyond its node that
-    /// reach into it), so where the built tables outgrow the cap, the levels are planned once
-    /// more under a cap smaller by the same factor, and filled again if that plan differs.
-    /// (Only where spheres cover many cells: none of the shipped sets or captures outgrows it.)
+    /// Under the cost model, its memory cap is checked once on the tables as built: the model
+    /// does not see every chunk that a next-level table's lists hold (those from beyond its node
+    /// that reach into it), so where the built tables outgrow the cap, the levels are planned
+    /// once more under a cap smaller by the same factor, and filled again if that plan differs;
+    /// the smaller of the two is kept. (Where spheres cover many cells, and in stores of a few
+    /// dozen photons, whose fixed overhead is a large share; none of the shipped sets or
+    /// captures of 20k photons and more outgrows it.)
     fn build(
         kd: &Kd,
         leaves: &[Aabb],
@@ -419,16 +421,24 @@ impl Tables {
         if tighter == plans {
             return tables;
         }
-        drop(tables);
-        Tables::fill(packed, levels, params, cells, &tighter)
+        let refilled = Tables::fill(packed, levels, params, cells, &tighter);
+        if refilled.bytes() < tables.bytes() {
+            refilled
+        } else {
+            tables
+        }
     }
 
-    /// The bytes of the tables and their lists, as the store's stats count them.
+    /// The bytes of the tables and their lists by their lengths: a vector's capacity can
+    /// depend on the thread count that collected it, and the structure must not.
     fn bytes(&self) -> usize {
-        super::vec_bytes(&self.tables)
-            + super::vec_bytes(&self.buckets)
-            + super::vec_bytes(&self.long_lists)
-            + super::vec_bytes(&self.blocks)
+        fn len_bytes<T>(v: &[T]) -> usize {
+            std::mem::size_of_val(v)
+        }
+        len_bytes(&self.tables)
+            + len_bytes(&self.buckets)
+            + len_bytes(&self.long_lists)
+            + len_bytes(&self.blocks)
     }
 
     /// Steps 5 and 6 for the tables `plans`, with the chunks' bounds in the root cell's unit

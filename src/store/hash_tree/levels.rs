@@ -370,8 +370,9 @@ const ENTRY_BYTES: f64 = 64.0 / 6.0;
 /// What one byte per photon of memory is worth in query cost (lines per query).
 const BYTE_WEIGHT: f64 = 0.2;
 /// The most a table may cost in bytes per photon of its subtree, as [`point_cost`] counts
-/// them, unless no depth costs less. The photons take about 21 bytes each and the wide tree
-/// about 4.5, so this keeps a store within about 1.5x the kd-tree's 25. Without it, spheres
+/// them, unless no depth is within it. The photons take about 21 bytes each and the wide tree
+/// about 4.5, so this keeps the model's estimate of a store within about 1.5x the kd-tree's
+/// 25 (the build checks the tables as built, see `Tables::build`). Without it, spheres
 /// that cover many cells (radii over a 1000x range) make the weight above, small beside a
 /// query's long lists, buy a 1.14x faster point with 3.2x the memory (118 bytes a photon).
 pub const TABLE_BYTES_CAP: f64 = 12.0;
@@ -417,7 +418,7 @@ pub struct Choice {
 /// often flat over two or three depths, so among the depths within `TOLERANCE` of the least
 /// cost the one with the least memory wins: the choice stays put when the input changes a
 /// little. Depths are visited from the top; once the cost has stayed above twice the least
-/// for three depths in a row (memory only grows further down), the rest are not counted.
+/// for three depths in a row (memory mostly grows further down), the rest are not counted.
 pub fn cost_model(
     counters: impl Fn(usize) -> DepthCounters,
     photons: u64,
@@ -557,16 +558,27 @@ mod tests {
             "{capped:?}"
         );
         assert_eq!(capped.bytes, bytes(capped.rel));
+        // No depth within the cap costs less by more than the tolerance.
         for rel in 1..=6 {
             let c = point_cost(&counters(rel), 0.0, photons, w);
             let cost = c.0 + BYTE_WEIGHT * c.1;
             assert!(
-                c.1 > TABLE_BYTES_CAP || cost >= capped.cost,
+                c.1 > TABLE_BYTES_CAP || cost * (1.0 + TOLERANCE) >= capped.cost,
                 "depth {rel}: {c:?}"
             );
         }
-        let tight = cost_model(counters, photons, 6, w, bytes(1) / 2.0);
-        assert_eq!(tight.rel, 1, "{tight:?}");
+        // Every depth past the cap: the least memory, here the deepest (lists shorten faster
+        // than the cells multiply), not the first.
+        let shrinking = |rel: usize| DepthCounters {
+            nodes: 1 << rel,
+            leaf_nodes: 0,
+            refs: 1e7 / 4f64.powi(rel as i32),
+            overflow: 0.0,
+        };
+        let memory = |rel: usize| point_cost(&shrinking(rel), 0.0, photons, w).1;
+        assert!((1..6).all(|r| memory(r) > memory(6)));
+        let tight = cost_model(shrinking, photons, 6, w, 1e-3);
+        assert_eq!(tight.rel, 6, "{tight:?}");
     }
 
     #[test]
