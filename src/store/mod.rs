@@ -66,7 +66,7 @@ impl TryFrom<u32> for StoreKind {
 #[repr(u32)]
 pub enum LevelRule {
     /// The least expected point-query cost (probes, list lengths) plus memory, from the
-    /// build's counters per depth.
+    /// build's counters per depth, with the tables' bytes per photon capped.
     #[default]
     CostModel = 0,
     /// The paper's rule: the depth with the most leaves no deeper than `max_table_depth`,
