@@ -33,6 +33,7 @@
 
 mod build;
 mod bvh;
+mod fill;
 mod kd;
 pub(crate) mod kept;
 mod laps;
