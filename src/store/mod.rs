@@ -287,7 +287,7 @@ impl<'a> Input<'a> {
 
 /// The checks of a build's counts and parameters: cheap, so they run before the build takes
 /// up its threads (a refused call starts no pool).
-pub(crate) fn check_params(
+fn check_params(
     centers: &[[f32; 3]],
     radii: &[f32],
     params: &StoreParams,
@@ -340,7 +340,7 @@ pub(crate) fn check_params(
 
 /// The per-photon pass of the input check (after [`check_params`]), on the build's threads:
 /// every centre and radius valid, and the bounds.
-pub(crate) fn validate<'a>(
+fn validate<'a>(
     centers: &'a [[f32; 3]],
     radii: &'a [f32],
 ) -> Result<Input<'a>, BuildError> {
@@ -542,22 +542,36 @@ pub fn build_store(
     radii: &[f32],
     params: &StoreParams,
 ) -> Result<Box<dyn PhotonStore>, BuildError> {
-    check_params(centers, radii, params)?;
     let params = *params;
-    // The per-photon check is part of the build and runs on the build's threads: on the
-    // caller's pool, a one-thread build checked its input on every thread there.
-    with_threads(
-        params.threads,
-        move || -> Result<Box<dyn PhotonStore>, BuildError> {
-            let input = validate(centers, radii)?;
-            Ok(match params.kind {
-                StoreKind::HashTree => Box::new(hash_tree::HashTree::build(&input, &params)),
-                StoreKind::KdTree => Box::new(kd_tree::KdTree::build(&input, &params)),
-                StoreKind::HashedGrid => Box::new(hashed_grid::HashedGrid::build(&input, &params)),
-                StoreKind::BruteForce => Box::new(brute::BruteForce::build(&input)),
-            })
+    checked_build(
+        centers,
+        radii,
+        &params,
+        move |input| -> Box<dyn PhotonStore> {
+            match params.kind {
+                StoreKind::HashTree => Box::new(hash_tree::HashTree::build(input, &params)),
+                StoreKind::KdTree => Box::new(kd_tree::KdTree::build(input, &params)),
+                StoreKind::HashedGrid => Box::new(hashed_grid::HashedGrid::build(input, &params)),
+                StoreKind::BruteForce => Box::new(brute::BruteForce::build(input)),
+            }
         },
     )
+}
+
+/// `build` of the checked input on `params.threads` threads. The counts and parameters are
+/// checked first, so a refused call starts no pool; the per-photon check is part of the build
+/// and runs on the build's threads (on the caller's pool, a one-thread build checked its input
+/// on every thread there).
+pub(crate) fn checked_build<T: Send>(
+    centers: &[[f32; 3]],
+    radii: &[f32],
+    params: &StoreParams,
+    build: impl FnOnce(&Input) -> T + Send,
+) -> Result<T, BuildError> {
+    check_params(centers, radii, params)?;
+    with_threads(params.threads, move || {
+        Ok(build(&validate(centers, radii)?))
+    })
 }
 
 /// FNV-1a over a sequence of words, for structure digests.

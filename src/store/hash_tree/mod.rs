@@ -442,10 +442,8 @@ impl HashTree {
         radii: &[f32],
         params: &StoreParams,
     ) -> Result<HashTree, super::BuildError> {
-        super::check_params(centers, radii, params)?;
-        super::with_threads(params.threads, || {
-            let input = super::validate(centers, radii)?;
-            Ok(HashTree::build(&input, params))
+        super::checked_build(centers, radii, params, |input| {
+            HashTree::build(input, params)
         })
     }
 
