@@ -412,6 +412,11 @@ fn hash_tree_uses_two_levels_on_a_caustic() {
 /// the kd-tree's bytes (without the cap: 4.5x at 100k photons, 7.9x at 1M; with the cap on the
 /// model's estimate alone, 1.56x at 3M, where the tables as built are planned again). The
 /// paper's rule caps references instead, and takes 1.58x at 1M.
+///
+/// The cap is shared out down the levels: a next-level table gets what its parent left of it,
+/// so that the first plan's tables already stay near the cap (12 bytes a photon) and the second
+/// plan is rarely needed. With the full cap for every next-level table, the first fill took
+/// 31.7 bytes a photon at 1M and 25.1 at 3M (against 12.5 and 14.3), and both were filled twice.
 #[test]
 fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
     for (n, seed) in [
@@ -423,15 +428,22 @@ fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
         (3_000_000, 1),
     ] {
         let ph = datasets::wide_radii(n, seed);
-        let bytes = |params: StoreParams| {
-            let s = build_store(&ph.centers, &ph.radii, &params).unwrap();
-            s.stats().bytes as f64 / n as f64
-        };
-        let kd = bytes(StoreParams::new(StoreKind::KdTree));
-        let hash = bytes(default_params());
+        let kd = build_store(&ph.centers, &ph.radii, &StoreParams::new(StoreKind::KdTree))
+            .unwrap()
+            .stats()
+            .bytes as f64
+            / n as f64;
+        let tree = HashTree::new(&ph.centers, &ph.radii, &default_params()).unwrap();
+        let hash = tree.stats().bytes as f64 / n as f64;
         assert!(
             hash <= 1.5 * kd,
             "{n} photons: {hash:.1} bytes a photon, kd-tree {kd:.1}"
+        );
+        let first = tree.planning().first_fill_bytes as f64 / n as f64;
+        assert!(
+            first <= 15.0,
+            "{n} photons: the first fill's tables {first:.1} bytes a photon, {:?}",
+            tree.planning()
         );
     }
 }

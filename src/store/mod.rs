@@ -340,10 +340,7 @@ fn check_params(
 
 /// The per-photon pass of the input check (after [`check_params`]), on the build's threads:
 /// every centre and radius valid, and the bounds.
-fn validate<'a>(
-    centers: &'a [[f32; 3]],
-    radii: &'a [f32],
-) -> Result<Input<'a>, BuildError> {
+fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, BuildError> {
     use rayon::prelude::*;
     // One pass, in parallel chunks: validity without a branch per photon, and the bounds
     // without margin (the margin is relative to their extent). Only an invalid input looks

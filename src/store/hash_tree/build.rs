@@ -80,6 +80,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         leaves: 0,
         photons: PhotonBlocks::default(),
         max_depth: 0,
+        planning: Default::default(),
     };
     if n == 0 {
         return tree;
@@ -166,6 +167,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.buckets = tables.buckets;
     tree.long_lists = tables.long_lists;
     tree.blocks = tables.blocks;
+    tree.planning = tables.planning;
     tree.wide = wide_nodes;
     SCRATCH.give(keyed);
     tree

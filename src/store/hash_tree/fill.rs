@@ -10,7 +10,7 @@ use super::planner::{DeepBox, Plan, Planner};
 use super::refs::{Frame, RefBlock, REFS};
 use super::sort;
 use super::table::{self, Bucket, SUBTABLE};
-use super::Table;
+use super::{Table, TablePlanning};
 use crate::geom::{per_axis, Aabb};
 use crate::store::photons::filled;
 use crate::store::{LevelRule, StoreParams};
@@ -183,6 +183,7 @@ pub(super) struct Tables {
     pub(super) buckets: Vec<Bucket>,
     pub(super) long_lists: Vec<(u32, u32)>,
     pub(super) blocks: Vec<RefBlock>,
+    pub(super) planning: TablePlanning,
 }
 
 impl Tables {
@@ -231,8 +232,13 @@ impl Tables {
         let plans = plan(cap);
         laps.lap("plan");
         let cells = (&leaf_u[..], &leaf_cells[..]);
-        let tables = Tables::fill(packed, levels, params, cells, &plans);
+        let mut tables = Tables::fill(packed, levels, params, cells, &plans);
         let bytes = tables.bytes();
+        tables.planning = TablePlanning {
+            fills: 1,
+            first_fill_bytes: bytes,
+            bytes,
+        };
         let per_photon = bytes as f64 / kd.nodes[0].photons.max(1) as f64;
         if params.level_rule != LevelRule::CostModel || per_photon <= cap {
             return tables;
@@ -242,11 +248,19 @@ impl Tables {
             return tables;
         }
         let refilled = Tables::fill(packed, levels, params, cells, &tighter);
-        if refilled.bytes() < bytes {
+        let refilled_bytes = refilled.bytes();
+        let planning = TablePlanning {
+            fills: 2,
+            bytes: refilled_bytes.min(bytes),
+            ..tables.planning
+        };
+        let mut kept = if refilled_bytes < bytes {
             refilled
         } else {
             tables
-        }
+        };
+        kept.planning = planning;
+        kept
     }
 
     /// The bytes of the tables and their lists by their lengths: a vector's capacity can
@@ -464,6 +478,7 @@ impl Tables {
             buckets,
             long_lists,
             blocks,
+            planning: TablePlanning::default(),
         }
     }
 }

@@ -91,6 +91,18 @@ pub struct HashTree {
     guard: super::SegmentGuard,
     leaves: usize,
     max_depth: u32,
+    planning: TablePlanning,
+}
+
+/// How a build's tables came about: under the cost model, tables that outgrow the memory cap
+/// are planned again and may be filled twice (see [`HashTree::planning`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TablePlanning {
+    /// Fills of the tables: 1, or 2 where a second plan differed from the first.
+    pub fills: u32,
+    /// Bytes of the tables and their lists as first filled, and as kept.
+    pub first_fill_bytes: usize,
+    pub bytes: usize,
 }
 
 impl HashTree {
@@ -445,6 +457,11 @@ impl HashTree {
         super::checked_build(centers, radii, params, |input| {
             HashTree::build(input, params)
         })
+    }
+
+    /// How the tables were planned and filled.
+    pub fn planning(&self) -> TablePlanning {
+        self.planning
     }
 
     /// Depths of the tables, one per table, root first.
