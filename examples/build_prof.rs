@@ -90,6 +90,22 @@ fn main() {
                 digest[k]
             );
         }
+        // How the hash tree's tables came about: tables past the memory cap are planned again
+        // and may be filled twice.
+        if *kind == StoreKind::HashTree {
+            let p =
+                bpm::store::hash_tree::HashTree::new(&centers, &radii, &StoreParams::new(*kind))
+                    .unwrap()
+                    .planning();
+            let per = |b: usize| b as f64 / centers.len().max(1) as f64;
+            println!(
+                "{:<12} tables filled {}x: {:.1} bytes a photon as first filled, {:.1} kept",
+                kind.name(),
+                p.fills,
+                per(p.first_fill_bytes),
+                per(p.bytes)
+            );
+        }
     }
 }
 
