@@ -351,6 +351,13 @@ fn point_batch() -> usize {
     arg("--point-batch", "256").parse().unwrap_or(256)
 }
 
+/// `--segment-batch N`: segment queries go to `query_segments` N at a time, as the C ABI's
+/// batch call asks them (the hash tree overlaps a segment's photon misses with the next one's
+/// walk); 0 (the default) asks `query_segment` once per segment.
+fn segment_batch() -> usize {
+    arg("--segment-batch", "0").parse().unwrap_or(0)
+}
+
 /// `--warm-segments N`: each round runs the first N segments untimed before timing them all
 /// (default 0).
 fn warm_segments() -> usize {
@@ -367,14 +374,19 @@ fn print_warm_line() {
     }
 }
 
-/// How the point queries are asked, for the tables' preamble.
+/// How the point and segment queries are asked, for the tables' preamble.
 fn points_line() -> String {
-    match point_batch() {
+    let points = match point_batch() {
         0 => "points: query_point, one at a time (--point-batch 0)".to_string(),
         n => format!(
             "points: query_points, {n} at a time (--point-batch N; 0: one query_point each)"
         ),
-    }
+    };
+    let segments = match segment_batch() {
+        0 => "segments: query_segment, one at a time (--segment-batch N: query_segments, N at a time)".to_string(),
+        n => format!("segments: query_segments, {n} at a time (--segment-batch N; 0: one query_segment each)"),
+    };
+    format!("{points}\n{segments}")
 }
 
 fn measure_all(
@@ -411,6 +423,7 @@ fn measure_all(
     let mut out: Vec<u32> = Vec::with_capacity(4096);
     let mut sout: Vec<SegmentHit> = Vec::with_capacity(4096);
     let point_batch = point_batch();
+    let segment_batch = segment_batch();
     for _ in 0..rounds() {
         for (store, row) in stores.iter().zip(rows.iter_mut()) {
             // The oracle is O(n) per query: give it a slice of the queries.
@@ -455,10 +468,20 @@ fn measure_all(
             }
             let t = Instant::now();
             let mut shits = 0usize;
-            for s in segs {
-                sout.clear();
-                store.query_segment(s, &mut sout);
-                shits += sout.len();
+            if segment_batch > 0 {
+                let mut ends = Vec::new();
+                for batch in segs.chunks(segment_batch) {
+                    sout.clear();
+                    ends.clear();
+                    store.query_segments(batch, &mut sout, &mut ends);
+                    shits += sout.len();
+                }
+            } else {
+                for s in segs {
+                    sout.clear();
+                    store.query_segment(s, &mut sout);
+                    shits += sout.len();
+                }
             }
             row.seg_qps = row
                 .seg_qps

@@ -635,6 +635,16 @@ fn check_segments(ph: &Photons, params: StoreParams, segs: &[Segment], what: &st
             assert_eq!(got, want, "{what} {}: segment {q} {s:?}", kind.name());
             found += want.len();
         }
+        // And in batches, where segments that need every photon tested, that miss the store
+        // and that walk it come mixed.
+        check_batches(
+            segs,
+            &format!("{what} {}", kind.name()),
+            "segment",
+            |batch, out, ends| store.query_segments(batch, out, ends),
+            |h| (h.id, h.t.to_bits()),
+            |s| sorted_hits(oracle.as_ref(), s),
+        );
     }
     found
 }
