@@ -352,8 +352,8 @@ fn point_batch() -> usize {
 }
 
 /// `--segment-batch N`: segment queries go to `query_segments` N at a time, as the C ABI's
-/// batch call asks them (the hash tree overlaps a segment's photon misses with the next one's
-/// walk); 0 (the default) asks `query_segment` once per segment.
+/// batch call asks them (the hash tree walks a batch with one walk's arrays); 0 (the default)
+/// asks `query_segment` once per segment.
 fn segment_batch() -> usize {
     arg("--segment-batch", "0").parse().unwrap_or(0)
 }
