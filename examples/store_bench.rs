@@ -22,6 +22,10 @@ struct Row {
     hits_point: f64,
     hits_seg: f64,
     check: u64,
+    /// Queries of each kind timed, where a store was too slow for all of them (see
+    /// `--query-seconds`); `usize::MAX`: all.
+    point_limit: usize,
+    seg_limit: usize,
 }
 
 fn main() {
@@ -103,6 +107,23 @@ fn main() {
                 .find(|r| r.kind == "kd-tree")
                 .map(|r| r.check)
                 .unwrap_or(rows[0].check);
+            if let Some(r) = rows
+                .iter()
+                .find(|r| r.point_limit != usize::MAX || r.seg_limit != usize::MAX)
+            {
+                let part = |limit: usize, all: usize| {
+                    if limit == usize::MAX {
+                        format!("all {all}")
+                    } else {
+                        format!("the first {limit} of {all}")
+                    }
+                };
+                println!(
+                    "(timed on {} points and {} segments, as many as the slowest store answers in --query-seconds)",
+                    part(r.point_limit, pts.len()),
+                    part(r.seg_limit, segs.len())
+                );
+            }
             for r in &rows {
                 if r.check != reference && r.kind != "kiddo (peer)" && r.kind != "brute-force" {
                     println!(
@@ -358,6 +379,33 @@ fn segment_batch() -> usize {
     arg("--segment-batch", "0").parse().unwrap_or(0)
 }
 
+/// `--query-seconds S` (default 10): where a store would take longer than about S seconds a
+/// round for all of a kind of query (judged from its first queries), every store is timed on
+/// the first ones, as many as the slowest answers in S seconds.
+fn query_seconds() -> f64 {
+    arg("--query-seconds", "10").parse().unwrap_or(10.0)
+}
+
+/// How many of `n` queries fit in `--query-seconds`, from the time of the first ones
+/// (`ask(k)` asks query `k`); `usize::MAX` when all do.
+fn query_limit(n: usize, mut ask: impl FnMut(usize)) -> usize {
+    let budget = query_seconds();
+    let probe = n.min(64);
+    let t = Instant::now();
+    for k in 0..probe {
+        ask(k);
+        if t.elapsed().as_secs_f64() > budget {
+            return (k + 1).max(1);
+        }
+    }
+    let per_query = t.elapsed().as_secs_f64() / probe.max(1) as f64;
+    if per_query * n as f64 <= budget {
+        usize::MAX
+    } else {
+        ((budget / per_query) as usize).clamp(probe.max(1), n)
+    }
+}
+
 /// `--warm-segments N`: each round runs the first N segments untimed before timing them all
 /// (default 0).
 fn warm_segments() -> usize {
@@ -417,6 +465,8 @@ fn measure_all(
             hits_point: 0.0,
             hits_seg: 0.0,
             check: 0,
+            point_limit: usize::MAX,
+            seg_limit: usize::MAX,
         });
         stores.push(store);
     }
@@ -424,6 +474,20 @@ fn measure_all(
     let mut sout: Vec<SegmentHit> = Vec::with_capacity(4096);
     let point_batch = point_batch();
     let segment_batch = segment_batch();
+    // Where a store would take longer than `--query-seconds` for all of a kind of query (the
+    // kd-tree on spheres of very mixed radii, whose node bounds hold most points), every store
+    // is timed on the first queries only, as many as the slowest answers in that time.
+    let mut limits = (usize::MAX, usize::MAX);
+    for store in stores.iter().filter(|s| s.kind() != StoreKind::BruteForce) {
+        limits.0 = limits.0.min(query_limit(pts.len(), |k| {
+            out.clear();
+            store.query_point(pts[k], &mut out);
+        }));
+        limits.1 = limits.1.min(query_limit(segs.len(), |k| {
+            sout.clear();
+            store.query_segment(&segs[k], &mut sout);
+        }));
+    }
     for _ in 0..rounds() {
         for (store, row) in stores.iter().zip(rows.iter_mut()) {
             // The oracle is O(n) per query: give it a slice of the queries.
@@ -438,6 +502,16 @@ fn measure_all(
             } else {
                 segs
             };
+            let (pts, segs) = if brute {
+                (pts, segs)
+            } else {
+                (
+                    &pts[..pts.len().min(limits.0)],
+                    &segs[..segs.len().min(limits.1)],
+                )
+            };
+            row.point_limit = limits.0;
+            row.seg_limit = limits.1;
             let t = Instant::now();
             let mut hits = 0usize;
             if point_batch > 0 {
@@ -536,5 +610,7 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
         hits_point: hits as f64 / pts.len() as f64,
         hits_seg: f64::NAN,
         check: 0,
+        point_limit: usize::MAX,
+        seg_limit: usize::MAX,
     }
 }
