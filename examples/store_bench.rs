@@ -579,8 +579,13 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
     let r2: Vec<f32> = ph.radii.iter().map(|r| r * r).collect();
     let max_r2 = r2.iter().cloned().fold(0.0, f32::max);
     // Its radius query returns every centre within the largest radius, which is slow where radii
-    // vary widely: a slice of the queries is enough for a rate.
+    // vary widely: a slice of the queries is enough for a rate, and no more than it answers in
+    // `--query-seconds`.
     let pts = &pts[..(pts.len() / 10).max(pts.len().min(1000))];
+    let limit = query_limit(pts.len(), |k| {
+        tree.within_unsorted::<SquaredEuclidean>(&pts[k].to_array(), max_r2);
+    });
+    let pts = &pts[..pts.len().min(limit)];
     let mut hits = 0usize;
     let mut point_qps = 0.0f64;
     for _ in 0..rounds() {
