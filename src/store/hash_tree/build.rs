@@ -151,7 +151,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
 
     // The segment index and the tables read the same chunks and build apart: side by side,
     // so that the parts of each that run on one thread overlap with the other's.
-    let (wide_nodes, tables) = rayon::join(
+    let (wide_nodes, (tables, planning)) = rayon::join(
         || {
             let mut laps = Laps::start();
             let wide = segment_index(&kd, &leaves, &packed);
@@ -167,7 +167,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.buckets = tables.buckets;
     tree.long_lists = tables.long_lists;
     tree.blocks = tables.blocks;
-    tree.planning = tables.planning;
+    tree.planning = planning;
     tree.wide = wide_nodes;
     SCRATCH.give(keyed);
     tree

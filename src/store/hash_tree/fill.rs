@@ -183,12 +183,11 @@ pub(super) struct Tables {
     pub(super) buckets: Vec<Bucket>,
     pub(super) long_lists: Vec<(u32, u32)>,
     pub(super) blocks: Vec<RefBlock>,
-    pub(super) planning: TablePlanning,
 }
 
 impl Tables {
     /// The tables over the chunks of `kd` (`leaves`: their bounds, `packed`: their photon
-    /// references).
+    /// references), and how they came about.
     ///
     /// Under the cost model, its memory cap is checked once on the tables as built: the model
     /// does not see every chunk that a next-level table's lists hold (those from beyond its node
@@ -203,7 +202,7 @@ impl Tables {
         packed: &[u32],
         levels: &Levels,
         params: &StoreParams,
-    ) -> Tables {
+    ) -> (Tables, TablePlanning) {
         let mut laps = Laps::start();
         // 4. Which depths get tables.
         let leaf_u: Vec<(Vec3, Vec3)> = leaves
@@ -232,35 +231,33 @@ impl Tables {
         let plans = plan(cap);
         laps.lap("plan");
         let cells = (&leaf_u[..], &leaf_cells[..]);
-        let mut tables = Tables::fill(packed, levels, params, cells, &plans);
+        let tables = Tables::fill(packed, levels, params, cells, &plans);
         let bytes = tables.bytes();
-        tables.planning = TablePlanning {
+        let once = TablePlanning {
             fills: 1,
             first_fill_bytes: bytes,
             bytes,
         };
         let per_photon = bytes as f64 / kd.nodes[0].photons.max(1) as f64;
         if params.level_rule != LevelRule::CostModel || per_photon <= cap {
-            return tables;
+            return (tables, once);
         }
         let tighter = plan(cap * cap / per_photon);
         if tighter == plans {
-            return tables;
+            return (tables, once);
         }
         let refilled = Tables::fill(packed, levels, params, cells, &tighter);
         let refilled_bytes = refilled.bytes();
-        let planning = TablePlanning {
+        let twice = TablePlanning {
             fills: 2,
             bytes: refilled_bytes.min(bytes),
-            ..tables.planning
+            ..once
         };
-        let mut kept = if refilled_bytes < bytes {
-            refilled
+        if refilled_bytes < bytes {
+            (refilled, twice)
         } else {
-            tables
-        };
-        kept.planning = planning;
-        kept
+            (tables, twice)
+        }
     }
 
     /// The bytes of the tables and their lists by their lengths: a vector's capacity can
@@ -478,7 +475,6 @@ impl Tables {
             buckets,
             long_lists,
             blocks,
-            planning: TablePlanning::default(),
         }
     }
 }
