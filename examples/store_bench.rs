@@ -22,10 +22,14 @@ struct Row {
     hits_point: f64,
     hits_seg: f64,
     check: u64,
-    /// Queries of each kind timed, where a store was too slow for all of them (see
-    /// `--query-seconds`); `usize::MAX`: all.
-    point_limit: usize,
-    seg_limit: usize,
+}
+
+/// How many of each kind of query every store was timed on, where the slowest store would have
+/// taken too long for all of them (see `--query-seconds`); `usize::MAX`: all.
+#[derive(Clone, Copy)]
+struct Timed {
+    points: usize,
+    segments: usize,
 }
 
 fn main() {
@@ -95,8 +99,7 @@ fn main() {
                     ));
                 }
             }
-            let mut rows = Vec::new();
-            rows.extend(measure_all(&ph, &configs, &pts, &segs));
+            let (mut rows, timed) = measure_all(&ph, &configs, &pts, &segs);
             if peer {
                 rows.push(measure_kiddo(&ph, &pts));
             }
@@ -107,10 +110,7 @@ fn main() {
                 .find(|r| r.kind == "kd-tree")
                 .map(|r| r.check)
                 .unwrap_or(rows[0].check);
-            if let Some(r) = rows
-                .iter()
-                .find(|r| r.point_limit != usize::MAX || r.seg_limit != usize::MAX)
-            {
+            if timed.points != usize::MAX || timed.segments != usize::MAX {
                 let part = |limit: usize, all: usize| {
                     if limit == usize::MAX {
                         format!("all {all}")
@@ -120,8 +120,8 @@ fn main() {
                 };
                 println!(
                     "(timed on {} points and {} segments, as many as the slowest store answers in --query-seconds)",
-                    part(r.point_limit, pts.len()),
-                    part(r.seg_limit, segs.len())
+                    part(timed.points, pts.len()),
+                    part(timed.segments, segs.len())
                 );
             }
             for r in &rows {
@@ -224,7 +224,7 @@ fn bench_captures(list: &str, base: StoreParams, kinds: &[StoreKind]) {
             base,
         );
         levels.extend(level_lines(&name, &ph, &configs));
-        let rows = measure_all(&ph, &configs, &pts, &cap.segments);
+        let (rows, _) = measure_all(&ph, &configs, &pts, &cap.segments);
         print_rows(&name, ph.centers.len(), &rows);
     }
     println!();
@@ -442,7 +442,7 @@ fn measure_all(
     configs: &[(String, StoreParams)],
     pts: &[Vec3],
     segs: &[Segment],
-) -> Vec<Row> {
+) -> (Vec<Row>, Timed) {
     let mut stores = Vec::new();
     let mut rows = Vec::new();
     for (label, params) in configs {
@@ -465,8 +465,6 @@ fn measure_all(
             hits_point: 0.0,
             hits_seg: 0.0,
             check: 0,
-            point_limit: usize::MAX,
-            seg_limit: usize::MAX,
         });
         stores.push(store);
     }
@@ -477,13 +475,16 @@ fn measure_all(
     // Where a store would take longer than `--query-seconds` for all of a kind of query (the
     // kd-tree on spheres of very mixed radii, whose node bounds hold most points), every store
     // is timed on the first queries only, as many as the slowest answers in that time.
-    let mut limits = (usize::MAX, usize::MAX);
+    let mut timed = Timed {
+        points: usize::MAX,
+        segments: usize::MAX,
+    };
     for store in stores.iter().filter(|s| s.kind() != StoreKind::BruteForce) {
-        limits.0 = limits.0.min(query_limit(pts.len(), |k| {
+        timed.points = timed.points.min(query_limit(pts.len(), |k| {
             out.clear();
             store.query_point(pts[k], &mut out);
         }));
-        limits.1 = limits.1.min(query_limit(segs.len(), |k| {
+        timed.segments = timed.segments.min(query_limit(segs.len(), |k| {
             sout.clear();
             store.query_segment(&segs[k], &mut sout);
         }));
@@ -506,12 +507,10 @@ fn measure_all(
                 (pts, segs)
             } else {
                 (
-                    &pts[..pts.len().min(limits.0)],
-                    &segs[..segs.len().min(limits.1)],
+                    &pts[..pts.len().min(timed.points)],
+                    &segs[..segs.len().min(timed.segments)],
                 )
             };
-            row.point_limit = limits.0;
-            row.seg_limit = limits.1;
             let t = Instant::now();
             let mut hits = 0usize;
             if point_batch > 0 {
@@ -566,7 +565,7 @@ fn measure_all(
                 .wrapping_add(shits as u64);
         }
     }
-    rows
+    (rows, timed)
 }
 
 /// kiddo's kd-tree as an outside peer: centres only, queried with the largest radius, then
@@ -615,7 +614,5 @@ fn measure_kiddo(ph: &Photons, pts: &[Vec3]) -> Row {
         hits_point: hits as f64 / pts.len() as f64,
         hits_seg: f64::NAN,
         check: 0,
-        point_limit: usize::MAX,
-        seg_limit: usize::MAX,
     }
 }
