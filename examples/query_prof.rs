@@ -58,29 +58,19 @@ fn main() {
         }
     } else {
         let mut sout = Vec::new();
-        // Volume segments as `store_bench` makes them: random origin in the photons' box
-        // (padded to a quarter of its largest side where it is thin), random direction.
+        // Volume segments as `store_bench` makes them (`datasets::VolumeBox`), in the photons'
+        // box.
         let reps: usize = std::env::var("REPS")
             .map(|v| v.parse().unwrap())
             .unwrap_or(1);
-        let (mut lo, mut hi) = (glam::Vec3::INFINITY, glam::Vec3::NEG_INFINITY);
-        for c in &ph.centers {
-            lo = lo.min(glam::Vec3::from(*c));
-            hi = hi.max(glam::Vec3::from(*c));
-        }
-        let pad = ((hi - lo).max_element() * 0.25 - (hi - lo)).max(glam::Vec3::ZERO) * 0.5;
-        let (lo, hi) = (lo - pad, hi + pad);
-        let diag = (hi - lo).length();
+        let volume = datasets::VolumeBox::of(&ph.centers);
         let mut rng = datasets::Rng(7);
         for i in 0..20000 * reps {
             if i % 20000 == 0 {
                 rng = datasets::Rng(7);
             }
-            let o = lo + (hi - lo) * glam::Vec3::new(rng.f32(), rng.f32(), rng.f32());
-            let dir = glam::Vec3::from(rng.unit_vec());
-            let len = rng.f32() * 0.5 * diag;
             sout.clear();
-            s.query_segment(&Segment::new(o, dir, 0.0, len), &mut sout);
+            s.query_segment(&volume.segment(&mut rng), &mut sout);
             hits += sout.len();
         }
     }

@@ -9,7 +9,7 @@ mod datasets;
 use bpm::store::hash_tree::HashTree;
 use bpm::store::LevelRule;
 use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
-use datasets::{Photons, Rng};
+use datasets::{Photons, Rng, VolumeBox};
 use glam::Vec3;
 use std::time::Instant;
 
@@ -273,14 +273,7 @@ fn print_rows(d: &str, n: usize, rows: &[Row]) {
 }
 
 fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Vec<Segment> {
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for c in &probe.centers {
-        lo = lo.min(Vec3::from(*c));
-        hi = hi.max(Vec3::from(*c));
-    }
-    let pad = ((hi - lo).max_element() * 0.25 - (hi - lo)).max(Vec3::ZERO) * 0.5;
-    let (lo, hi) = (lo - pad, hi + pad);
-    let diag = (hi - lo).length();
+    let volume = VolumeBox::of(&probe.centers);
     let mean_r = probe.radii.iter().sum::<f32>() / probe.radii.len().max(1) as f32;
     (0..count)
         .map(|_| match kind {
@@ -293,10 +286,7 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
                 let b = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
                 Segment::new(a, b - a, 0.0, 1.0)
             }
-            _ => {
-                let o = lo + (hi - lo) * Vec3::new(rng.f32(), rng.f32(), rng.f32());
-                Segment::new(o, Vec3::from(rng.unit_vec()), 0.0, rng.f32() * 0.5 * diag)
-            }
+            _ => volume.segment(rng),
         })
         .collect()
 }

@@ -218,3 +218,38 @@ pub fn lattice(n: usize, seed: u64) -> Photons {
         radii,
     }
 }
+
+/// Where the benchmarks' volume segments start (light paths in a medium): the box of a set's
+/// centres, padded to a quarter of its largest side on axes where it is thinner.
+pub struct VolumeBox {
+    lo: glam::Vec3,
+    hi: glam::Vec3,
+    diag: f32,
+}
+
+impl VolumeBox {
+    pub fn of(centers: &[[f32; 3]]) -> VolumeBox {
+        use glam::Vec3;
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for c in centers {
+            lo = lo.min(Vec3::from(*c));
+            hi = hi.max(Vec3::from(*c));
+        }
+        let pad = ((hi - lo).max_element() * 0.25 - (hi - lo)).max(Vec3::ZERO) * 0.5;
+        let (lo, hi) = (lo - pad, hi + pad);
+        VolumeBox {
+            lo,
+            hi,
+            diag: (hi - lo).length(),
+        }
+    }
+
+    /// A segment from a random point of the box in a random direction, up to half the box's
+    /// diagonal long.
+    pub fn segment(&self, rng: &mut Rng) -> bpm::Segment {
+        let (lo, hi) = (self.lo, self.hi);
+        let o = lo + (hi - lo) * glam::Vec3::new(rng.f32(), rng.f32(), rng.f32());
+        let dir = glam::Vec3::from(rng.unit_vec());
+        bpm::Segment::new(o, dir, 0.0, rng.f32() * 0.5 * self.diag)
+    }
+}
