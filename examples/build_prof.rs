@@ -5,6 +5,7 @@
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 use bpm::render::capture::PhaseCapture;
+use bpm::store::hash_tree::HashTree;
 use bpm::*;
 use std::time::Instant;
 
@@ -56,6 +57,9 @@ fn main() {
     // The structure's fingerprint, to check that a faster build builds the same store.
     let mut digest = vec![0u64; kinds.len()];
     let mut bytes = vec![0.0f64; kinds.len()];
+    // How the hash tree's tables came about: tables past the memory cap are planned again and
+    // may be filled twice.
+    let mut planning = None;
     for _ in 0..reps {
         for (k, &kind) in kinds.iter().enumerate() {
             for (j, &t) in threads.iter().enumerate() {
@@ -64,7 +68,15 @@ fn main() {
                     ..StoreParams::new(kind)
                 };
                 let (start, cpu0) = (Instant::now(), cpu_seconds());
-                let s = build_store(&centers, &radii, &params).unwrap();
+                // The hash tree built as such (the same build as `build_store`'s), for its
+                // planning record.
+                let s: Box<dyn PhotonStore> = if kind == StoreKind::HashTree {
+                    let tree = HashTree::new(&centers, &radii, &params).unwrap();
+                    planning = Some(tree.planning());
+                    Box::new(tree)
+                } else {
+                    build_store(&centers, &radii, &params).unwrap()
+                };
                 let (e, c) = (start.elapsed().as_secs_f64(), cpu_seconds() - cpu0);
                 let st = s.stats();
                 digest[k] = st.digest;
@@ -90,13 +102,7 @@ fn main() {
                 digest[k]
             );
         }
-        // How the hash tree's tables came about: tables past the memory cap are planned again
-        // and may be filled twice.
-        if *kind == StoreKind::HashTree {
-            let p =
-                bpm::store::hash_tree::HashTree::new(&centers, &radii, &StoreParams::new(*kind))
-                    .unwrap()
-                    .planning();
+        if let Some(p) = planning.filter(|_| *kind == StoreKind::HashTree) {
             let per = |b: usize| b as f64 / centers.len().max(1) as f64;
             println!(
                 "{:<12} tables filled {}x: {:.1} bytes a photon as first filled, {:.1} kept",
