@@ -22,6 +22,7 @@ fn main() {
                 "uniform" => datasets::uniform(n, 1),
                 "clusters" => datasets::clusters(n, 1),
                 "wide-radii" => datasets::wide_radii(n, 1),
+                "far-outliers" => datasets::far_outliers(n, 1),
                 _ => panic!("{usage}"),
             };
             (ph.centers, ph.radii)

@@ -2,6 +2,7 @@
 //! with ratios to the kd-tree measured side by side in this run (single thread for queries).
 //!
 //! `cargo run --release --example store_bench [-- --sizes 100000,1000000 --dists room,caustic,uniform]`
+//! (sets: room, caustic, uniform, clusters, wide-radii, plane, lattice, far-outliers)
 
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
@@ -306,6 +307,9 @@ fn make(d: &str, n: usize, seed: u64) -> Photons {
         "uniform" => datasets::uniform(n, seed),
         "clusters" => datasets::clusters(n, seed),
         "wide-radii" => datasets::wide_radii(n, seed),
+        "plane" => datasets::plane(n, seed),
+        "lattice" => datasets::lattice(n, seed),
+        "far-outliers" => datasets::far_outliers(n, seed),
         other => panic!("unknown distribution {other}"),
     }
 }

@@ -303,6 +303,60 @@ fn photons_on_one_plane() {
 }
 
 #[test]
+fn a_room_inside_bounds_1000x_wider() {
+    let ph = datasets::far_outliers(20_000, 9);
+    check(&ph, default_params(), 19, 600);
+    // Around the room, out to a few times its size: points in the next-level table's cell but
+    // outside the smaller region that the table lies over, which take its nearest cells.
+    let oracle = build_store(
+        &ph.centers,
+        &ph.radii,
+        &StoreParams::new(StoreKind::BruteForce),
+    )
+    .unwrap();
+    let tree = HashTree::new(&ph.centers, &ph.radii, &default_params()).unwrap();
+    let mut rng = Rng(20);
+    for _ in 0..3000 {
+        let p = Vec3::new(
+            rng.range(-20.0, 24.0),
+            rng.range(-20.0, 22.6),
+            rng.range(-20.0, 25.0),
+        );
+        assert_eq!(sorted_ids(&tree, p), sorted_ids(oracle.as_ref(), p), "{p}");
+    }
+}
+
+/// Where the photons crowd into a small part of their bounds (a room, and 1% of its light
+/// on a box 1000 times as large around it), the next-level table over the room's cell lies
+/// over the cell of the node that splits the room's photons instead, whose depth is about
+/// 20 levels further down: so its levels reach the room's own scale, and a point in the
+/// room reads a few times the blocks it reads in the room alone. Over the node's cell, they
+/// stopped 20 levels short (at most `max_table_depth` below the node), and a point read
+/// 180 blocks at 20k photons and 896 at 100k, 53x and 256x the room alone.
+#[test]
+fn a_crowded_corner_gets_tables_of_its_own_scale() {
+    for n in [20_000, 100_000] {
+        let room = n - n / 100;
+        let mean_blocks = |ph: &Photons| {
+            let tree = HashTree::new(&ph.centers, &ph.radii, &default_params()).unwrap();
+            let mut rng = Rng(3);
+            let blocks: usize = (0..2000)
+                .map(|_| tree.blocks_read(Vec3::from(ph.centers[rng.below(room)])))
+                .sum();
+            blocks as f64 / 2000.0
+        };
+        let (crowded, alone) = (
+            mean_blocks(&datasets::far_outliers(n, 7)),
+            mean_blocks(&datasets::room(room, 7)),
+        );
+        assert!(
+            crowded <= 6.0 * alone,
+            "{n} photons: {crowded:.1} blocks a point, {alone:.1} in the room alone"
+        );
+    }
+}
+
+#[test]
 fn lattice_on_cell_faces_with_duplicates() {
     let mut ph = datasets::lattice(4_096, 8);
     let extra: Vec<[f32; 3]> = ph.centers[..500].to_vec();
@@ -381,6 +435,7 @@ fn both_level_rules_on_every_distribution() {
         datasets::uniform(20_000, 31),
         datasets::room(20_000, 32),
         datasets::wide_radii(5_000, 33),
+        datasets::far_outliers(20_000, 35),
     ] {
         for level_rule in [LevelRule::CostModel, LevelRule::Paper] {
             let params = StoreParams {
@@ -582,7 +637,7 @@ fn fuzz_sweep() {
     for it in 0..iters {
         let n = [0, 1, 2, 3, 9, 100, 1000, 5000][rng.below(8)];
         let s = rng.next_u64();
-        let mut ph = match rng.below(8) {
+        let mut ph = match rng.below(9) {
             0 => datasets::uniform(n, s),
             1 => datasets::clusters(n, s),
             2 => datasets::room(n, s),
@@ -590,6 +645,7 @@ fn fuzz_sweep() {
             4 => datasets::wide_radii(n, s),
             5 => datasets::one_point(n, s),
             6 => datasets::plane(n, s),
+            7 => datasets::far_outliers(n, s),
             _ => datasets::lattice(n, s),
         };
         // Scale and shift the whole set: far from the origin, tiny or huge.

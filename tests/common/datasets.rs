@@ -219,6 +219,27 @@ pub fn lattice(n: usize, seed: u64) -> Photons {
     }
 }
 
+/// A room whose light also lands far away: 99% of the photons as [`room`], 1% spread over a
+/// box 1000 times as large around it (a distant ground or sky), with radii of their own
+/// spacing. The store's bounds are then 1000 times the room's, and the room a small corner.
+pub fn far_outliers(n: usize, seed: u64) -> Photons {
+    let far = n / 100;
+    let mut ph = room(n - far, seed);
+    let mut rng = Rng(seed ^ 0x9e37_79b9_7f4a_7c15);
+    let side = 5000.0f32;
+    let spacing = side / (far.max(1) as f32).cbrt();
+    for _ in 0..far {
+        ph.centers.push([
+            rng.range(-0.5, 0.5) * side,
+            rng.range(-0.5, 0.5) * side,
+            rng.range(-0.5, 0.5) * side,
+        ]);
+        ph.radii.push(spacing * rng.range(0.75, 1.5));
+    }
+    ph.name = "far-outliers";
+    ph
+}
+
 /// Where the benchmarks' volume segments start (light paths in a medium): the box of a set's
 /// centres, padded to a quarter of its largest side on axes where it is thinner.
 pub struct VolumeBox {

@@ -25,6 +25,11 @@
 //!      `table_entry_budget` per chunk (spheres much larger than the cells, or a shallow leaf
 //!      covering `2^k` cells, would multiply them otherwise).
 //!
+//!    A next-level table whose node's leaves lie deeper than `max_table_depth` below it lies
+//!    over the cell of the first node below that splits its photons instead
+//!    (`Planner::frame_node`): photons crowded into a corner of their bounds get tables of
+//!    their own scale.
+//!
 //!    Inner nodes at the table's depth with at least `SUBTABLE_MIN_LEAVES` chunks get
 //!    next-level tables while `max_table_levels` allows (case 2), under the cost model only
 //!    where the model finds the second probe and the finer lists cheaper than the node's

@@ -77,23 +77,27 @@ impl Region {
         }
     }
 
-    /// The planner's `covered_range` of the box `b` in this table (the same clamps).
+    /// The cells of this table that the box `b` reaches, and how many: its cells at the
+    /// table's depth, clamped into the table's region as a query's cell is. A box is placed in
+    /// a table only where it reaches the cell of the parent table that the table answers for,
+    /// whose sub-cells are the region or (for a table over a chain of one-child nodes, see
+    /// `Planner::frame_node`) hold it; so for the region it would be the overlap, and beyond
+    /// it the cells nearest to the box, where the queries beyond it look.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // the axis indexes the box, the region and the range
-    fn covered(&self, b: DeepBox) -> Option<([(u32, u32); 3], u64)> {
-        let cell = |deep: u64, a: usize| (deep >> self.shift[a]).min(self.last_cell[a]) as u32;
+    fn covered(&self, b: DeepBox) -> ([(u32, u32); 3], u64) {
+        let cell = |deep: u64, a: usize| {
+            ((deep >> self.shift[a]).min(self.last_cell[a]) as u32)
+                .clamp(self.first[a], self.last[a])
+        };
         let mut range = [(0u32, 0u32); 3];
         let mut count = 1u64;
         for a in 0..3 {
-            let first = cell(b.0[a], a).max(self.first[a]);
-            let last = cell(b.1[a], a).min(self.last[a]);
-            if first > last {
-                return None;
-            }
+            let (first, last) = (cell(b.0[a], a), cell(b.1[a], a));
             range[a] = (first, last);
             count *= (last - first + 1) as u64;
         }
-        Some((range, count))
+        (range, count)
     }
 }
 
@@ -133,9 +137,7 @@ impl Filler<'_> {
     /// tables.
     fn place(&self, t: u32, b: DeepBox, leaf: u32, out: &mut Placement) {
         let r = &self.regions[t as usize];
-        let Some((range, count)) = r.covered(b) else {
-            return;
-        };
+        let (range, count) = r.covered(b);
         if count > self.overflow_cells {
             out.overflow.push((t, leaf));
             return;
@@ -454,7 +456,8 @@ impl Tables {
             let [shift_y, shift_z] = plan.key_shifts();
             tables.push(Table {
                 scale: bits.map(|b| (1u32 << b) as f32),
-                last_cell: bits.map(|b| ((1u32 << b) - 1) as f32),
+                first_cell: plan.origin.map(|c| c as f32),
+                last_cell: per_axis(|a| (plan.origin[a] + (1u32 << plan.delta[a]) - 1) as f32),
                 origin: plan.origin,
                 span: plan.delta.map(|d| (1u32 << d) - 1),
                 shift_y,
@@ -484,8 +487,9 @@ mod tests {
     use super::*;
     use crate::store::hash_tree::planner::covered_range;
 
-    /// The fill's regions cover what the planner's `covered_range` does, for tables at any
-    /// depth and boxes inside, across, outside and far beyond the root cell.
+    /// The fill's regions cover what the planner's `covered_range` does where a box reaches
+    /// them, and the nearest cells where it does not, for tables at any depth and boxes
+    /// inside, across, outside and far beyond the root cell.
     #[test]
     fn regions_cover_the_covered_ranges() {
         let levels = Levels::new(&Aabb {
@@ -524,11 +528,25 @@ mod tests {
                     b.0[a] = p.min(q);
                     b.1[a] = p.max(q);
                 }
-                assert_eq!(
-                    region.covered(b),
-                    covered_range(&levels, b, depth, plan.origin, plan.delta),
-                    "{b:?} at depth {depth}"
+                // Where the box reaches the region, the overlap; elsewhere the cells nearest
+                // to it (see `Region::covered`).
+                let (lo, hi) = (
+                    levels.cell_of_deep(b.0, depth),
+                    levels.cell_of_deep(b.1, depth),
                 );
+                let last = per_axis(|a| plan.origin[a] + ((1u32 << plan.delta[a]) - 1));
+                let clamped: [(u32, u32); 3] = per_axis(|a| {
+                    (
+                        lo[a].clamp(plan.origin[a], last[a]),
+                        hi[a].clamp(plan.origin[a], last[a]),
+                    )
+                });
+                let cells = clamped.iter().map(|r| (r.1 - r.0 + 1) as u64).product();
+                let got = region.covered(b);
+                assert_eq!(got, (clamped, cells), "{b:?} at depth {depth}");
+                if let Some(overlap) = covered_range(&levels, b, depth, plan.origin, plan.delta) {
+                    assert_eq!(got, overlap, "{b:?} at depth {depth}");
+                }
             }
         }
     }

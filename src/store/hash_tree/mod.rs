@@ -51,14 +51,18 @@ use glam::Vec3;
 use levels::Levels;
 use refs::{lanes, unpack, Frame, RefBlock, NO_LEAF};
 use table::{Bucket, Value};
-use wide::{f32x4, u8x16};
+use wide::u8x16;
 
 /// One table of the tree, as queries read it.
 #[derive(Clone, Copy, Debug)]
 struct Table {
     /// `2^bits` per axis at this table's depth: cell = floor(u * scale).
     scale: [f32; 3],
-    /// Largest cell coordinate per axis at this depth (in f32: below 2^24, so exact).
+    /// The table's first and last cell per axis (in f32: below 2^24, so exact). A point
+    /// beyond them (in the parent's cell, but outside a table laid over a smaller region, see
+    /// `planner::Planner::frame_node`) takes the nearest cell, where the fill put the chunks
+    /// that reach it.
+    first_cell: [f32; 3],
     last_cell: [f32; 3],
     /// Global coordinates of this table's local cell (0, 0, 0).
     origin: [u32; 3],
@@ -287,7 +291,9 @@ impl HashTree {
         // f32 (cell numbers below 2^24 are exact) and truncated, four lanes at once, it is
         // `floor(u * scale)` within the table, as the per-axis float-to-int casts gave it.
         let g = lanes(u.to_array()) * lanes(tab.scale);
-        let c = g.fast_max(f32x4::ZERO).fast_min(lanes(tab.last_cell));
+        let c = g
+            .fast_max(lanes(tab.first_cell))
+            .fast_min(lanes(tab.last_cell));
         let c = c.fast_trunc_int().to_array();
         [c[0] as u32, c[1] as u32, c[2] as u32]
     }
@@ -486,6 +492,25 @@ impl HashTree {
             .fold((u32::MAX, 0), |(l, h), &x| (l.min(x), h.max(x)));
         let mean = subs.iter().map(|&x| x as f64).sum::<f64>() / subs.len() as f64;
         format!("root {root}, {} sub {lo}-{hi} (mean {mean:.1})", subs.len())
+    }
+
+    /// Blocks of references a point query at `p` reads: the overflow lists of the tables it
+    /// passes and the list of its cell (16 references a block).
+    pub fn blocks_read(&self, p: Vec3) -> usize {
+        if self.tables.is_empty() || !self.bounds.contains(p) {
+            return 0;
+        }
+        let u = self.levels.normalise(p);
+        let (mut t, mut blocks) = (0, 0);
+        loop {
+            let tab = &self.tables[t];
+            blocks += (tab.overflow.1 - tab.overflow.0) as usize;
+            match self.lookup(tab, self.local_key(tab, self.cell_of(tab, u))) {
+                None => return blocks,
+                Some(Value::Blocks(first, end)) => return blocks + end - first,
+                Some(Value::Table(sub)) => t = sub,
+            }
+        }
     }
 
     /// Coordinates along `axis` of the cell faces at `depth` (at most `limit` of them): the

@@ -15,6 +15,8 @@ use wide::u32x8;
 /// many leaves; smaller ones are cheaper listed in their cell than probed a second time. Under
 /// the cost model a larger one gets it only where the model finds it cheaper than its list.
 const SUBTABLE_MIN_LEAVES: u32 = 32;
+/// A table lies over the cell of a child that holds all but this share of its node's photons.
+const FRAME_SHARE: u32 = 32;
 
 /// Kd nodes per task when a subtree's depth counters are counted in parallel.
 const PARALLEL_COUNT: usize = 1 << 14;
@@ -50,6 +52,11 @@ impl DepthHistogram {
         h
     }
 
+    /// The deepest relative depth with leaves.
+    fn deepest(&self) -> usize {
+        histogram_deepest(&self.leaves)
+    }
+
     fn sum(mut self, other: DepthHistogram) -> DepthHistogram {
         let add = |a: &mut [u64], b: &[u64]| a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
         add(&mut self.nodes, &other.nodes);
@@ -57,6 +64,10 @@ impl DepthHistogram {
         add(&mut self.leaf_nodes, &other.leaf_nodes);
         self
     }
+}
+
+fn histogram_deepest(leaves_at: &[u64]) -> usize {
+    leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0)
 }
 
 /// A table while it is being planned.
@@ -130,33 +141,89 @@ pub(super) struct Planner<'a> {
 }
 
 impl Planner<'_> {
+    /// The node whose cell a table for `node` lies over: `node`, or the first node below it
+    /// that splits its photons, found by following the child that holds all but a
+    /// `FRAME_SHARE`-th of them (and stopping above a leaf). Each step halves the cell, so a
+    /// table over the end of such a chain reaches as many levels below the photons' own
+    /// extent as `max_table_depth` allows, however far above it the chain starts: in a room
+    /// inside bounds that 1% of distant photons make 1000 times larger, the room's cell in
+    /// the root table is the top of a chain of about 20 levels, each with a few distant
+    /// photons beside the room, and a table over the chain's top spent its levels on cells
+    /// that the room filled alone. The table still answers for the whole of `node`'s cell:
+    /// queries and chunks outside the smaller region go to its nearest cells
+    /// ([`super::fill`] clamps the chunks' cells as the queries clamp theirs).
+    fn frame_node(&self, mut node: u32) -> u32 {
+        loop {
+            let nd = &self.kd.nodes[node as usize];
+            if nd.leaf != NONE {
+                return node;
+            }
+            let photons = |c: u32| {
+                if c == NONE {
+                    0
+                } else {
+                    self.kd.nodes[c as usize].photons
+                }
+            };
+            let [a, b] = nd.children;
+            let (big, small) = if photons(a) >= photons(b) {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            if photons(small) > nd.photons / FRAME_SHARE || self.kd.nodes[big as usize].leaf != NONE
+            {
+                return node;
+            }
+            node = big;
+        }
+    }
+
+    /// Counters per relative depth in the subtree of `node` (a range of nodes, counted in
+    /// parallel when large).
+    fn histogram(&self, node: u32) -> DepthHistogram {
+        let top = &self.kd.nodes[node as usize];
+        let subtree = &self.kd.nodes[node as usize..(node + top.nodes) as usize];
+        if subtree.len() >= PARALLEL_COUNT {
+            subtree
+                .par_chunks(PARALLEL_COUNT)
+                .map(|c| DepthHistogram::of(c, top.depth as usize))
+                .reduce(DepthHistogram::zero, DepthHistogram::sum)
+        } else {
+            DepthHistogram::of(subtree, top.depth as usize)
+        }
+    }
+
     /// Plans the table for kd node `node` (an inner node, or the root) and its subtables; returns
     /// its index and, under the cost model, its cost for a query that reaches it (infinite
     /// under the paper's rule, which does not weigh costs).
     #[allow(clippy::needless_range_loop)] // the relative depth indexes and computes
     pub(super) fn plan(&mut self, node: u32, level: u8) -> (u32, f64) {
+        let mut node = node;
+        let mut histogram = self.histogram(node);
+        // Where its leaves lie deeper than a table may reach, a next-level table lies over
+        // the cell of the node below that splits the photons (see [`Planner::frame_node`]).
+        // The root table keeps the whole root cell: its next-level tables reach further down
+        // where the photons crowd.
+        if level > 0 && histogram.deepest() > self.params.max_table_depth as usize {
+            let frame = self.frame_node(node);
+            if frame != node {
+                node = frame;
+                histogram = self.histogram(node);
+            }
+        }
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
-        // Counters per relative depth in this subtree (a range of nodes, counted in parallel
-        // when large), and its chunks (consecutive too).
-        let subtree = &self.kd.nodes[node as usize..(node + top.nodes) as usize];
         let DepthHistogram {
             nodes: nodes_at,
             leaves: leaves_at,
             leaf_nodes: leaf_nodes_at,
-        } = if subtree.len() >= PARALLEL_COUNT {
-            subtree
-                .par_chunks(PARALLEL_COUNT)
-                .map(|c| DepthHistogram::of(c, dn))
-                .reduce(DepthHistogram::zero, DepthHistogram::sum)
-        } else {
-            DepthHistogram::of(subtree, dn)
-        };
+        } = histogram;
         let subtree_leaves = top.first_leaf..top.first_leaf + top.leaves;
         // Every `stride`-th chunk of the subtree (its chunks are consecutive).
         let sample =
             |stride: usize| -> Vec<u32> { subtree_leaves.clone().step_by(stride).collect() };
-        let deepest = leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0);
+        let deepest = histogram_deepest(&leaves_at);
         let max_rel = (self.params.max_table_depth as usize)
             .min(deepest)
             .min(MAX_DEPTH - dn);
