@@ -2,7 +2,7 @@
 //! with ratios to the kd-tree measured side by side in this run (single thread for queries).
 //!
 //! `cargo run --release --example store_bench [-- --sizes 100000,1000000 --dists room,caustic,uniform]`
-//! (sets: room, caustic, uniform, clusters, wide-radii, plane, lattice, far-outliers)
+//! (sets: room, caustic, uniform, clusters, wide-radii, plane, lattice, far-outliers, one-point)
 
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
@@ -310,6 +310,7 @@ fn make(d: &str, n: usize, seed: u64) -> Photons {
         "plane" => datasets::plane(n, seed),
         "lattice" => datasets::lattice(n, seed),
         "far-outliers" => datasets::far_outliers(n, seed),
+        "one-point" => datasets::one_point(n, seed),
         other => panic!("unknown distribution {other}"),
     }
 }
