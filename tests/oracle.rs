@@ -521,8 +521,14 @@ fn hash_tree_lists_a_room_in_one_level() {
 
 #[test]
 fn same_structure_for_any_thread_count() {
-    let ph = datasets::room(60_000, 24);
-    for kind in KINDS {
+    // The crowded room too, whose next-level tables lie over nodes below their own.
+    for (ph, kind) in [
+        datasets::room(60_000, 24),
+        datasets::far_outliers(60_000, 26),
+    ]
+    .iter()
+    .flat_map(|ph| KINDS.map(|kind| (ph, kind)))
+    {
         let digests: Vec<u64> = [1u32, 2, 4]
             .iter()
             .map(|&threads| {
@@ -542,8 +548,9 @@ fn same_structure_for_any_thread_count() {
             .collect();
         assert!(
             digests.windows(2).all(|w| w[0] == w[1]),
-            "{}: {digests:?}",
-            kind.name()
+            "{} on {}: {digests:?}",
+            kind.name(),
+            ph.name
         );
     }
     // Small stores with short leaves, whose fixed overhead puts the tables over the cost
