@@ -79,10 +79,11 @@ impl Region {
 
     /// The cells of this table that the box `b` reaches, and how many: its cells at the
     /// table's depth, clamped into the table's region as a query's cell is. A box is placed in
-    /// a table only where it reaches the cell of the parent table that the table answers for,
-    /// whose sub-cells are the region or (for a table over a chain of one-child nodes, see
-    /// `Planner::frame_node`) hold it; so for the region it would be the overlap, and beyond
-    /// it the cells nearest to the box, where the queries beyond it look.
+    /// a next-level table only where it reaches the parent's cell that the table answers for,
+    /// and that cell's sub-cells are the region, or hold it where the table lies over a node
+    /// further down (`Planner::frame_node`). So the clamp is the overlap with the region where
+    /// the box reaches it, and otherwise the cells nearest to the box, which is where the
+    /// queries beyond the region look.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // the axis indexes the box, the region and the range
     fn covered(&self, b: DeepBox) -> ([(u32, u32); 3], u64) {
