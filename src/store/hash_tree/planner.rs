@@ -15,7 +15,8 @@ use wide::u32x8;
 /// many leaves; smaller ones are cheaper listed in their cell than probed a second time. Under
 /// the cost model a larger one gets it only where the model finds it cheaper than its list.
 const SUBTABLE_MIN_LEAVES: u32 = 32;
-/// A table lies over the cell of a child that holds all but this share of its node's photons.
+/// A table may lie over the cell of a node below its own that holds all but this share of its
+/// own node's photons.
 const FRAME_SHARE: u32 = 32;
 
 /// Kd nodes per task when a subtree's depth counters are counted in parallel.
@@ -143,16 +144,21 @@ pub(super) struct Planner<'a> {
 impl Planner<'_> {
     /// The node whose cell a table for `node` lies over: `node`, or the first node below it
     /// that splits its photons, found by following the child that holds all but a
-    /// `FRAME_SHARE`-th of them (and stopping above a leaf). Each step halves the cell, so a
-    /// table over the end of such a chain reaches as many levels below the photons' own
-    /// extent as `max_table_depth` allows, however far above it the chain starts: in a room
-    /// inside bounds that 1% of distant photons make 1000 times larger, the room's cell in
-    /// the root table is the top of a chain of about 20 levels, each with a few distant
+    /// `FRAME_SHARE`-th of `node`'s photons (and stopping above a leaf). Each step halves the
+    /// cell, so a table over the end of such a chain reaches as many levels below the photons'
+    /// own extent as `max_table_depth` allows, however far above it the chain starts: in a
+    /// room inside bounds that 1% of distant photons make 1000 times larger, the room's cell
+    /// in the root table is the top of a chain of about 20 levels, each with a few distant
     /// photons beside the room, and a table over the chain's top spent its levels on cells
     /// that the room filled alone. The table still answers for the whole of `node`'s cell:
     /// queries and chunks outside the smaller region go to its nearest cells
     /// ([`super::fill`] clamps the chunks' cells as the queries clamp theirs).
     fn frame_node(&self, mut node: u32) -> u32 {
+        // All but a share of the photons of `node` itself, not of each step's node: a slow
+        // fall in density (a focus with a wide halo) sheds a little at every step, and the
+        // chunks shed lie outside the smaller region, in its border cells' lists.
+        let all = self.kd.nodes[node as usize].photons;
+        let keep = all - all / FRAME_SHARE;
         loop {
             let nd = &self.kd.nodes[node as usize];
             if nd.leaf != NONE {
@@ -166,13 +172,8 @@ impl Planner<'_> {
                 }
             };
             let [a, b] = nd.children;
-            let (big, small) = if photons(a) >= photons(b) {
-                (a, b)
-            } else {
-                (b, a)
-            };
-            if photons(small) > nd.photons / FRAME_SHARE || self.kd.nodes[big as usize].leaf != NONE
-            {
+            let big = if photons(a) >= photons(b) { a } else { b };
+            if photons(big) < keep || self.kd.nodes[big as usize].leaf != NONE {
                 return node;
             }
             node = big;
