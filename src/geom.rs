@@ -202,7 +202,7 @@ impl Segment {
 }
 
 /// The segment in double precision: segment tests and grid walks run in f64 so that their error
-/// stays far below the pruning margin even for origins far outside the photons' bounds.
+/// stays far below the stores' tolerances even for origins far outside the photons' bounds.
 #[derive(Clone, Copy, Debug)]
 pub struct SegmentF64 {
     pub o: DVec3,
@@ -220,8 +220,9 @@ impl SegmentF64 {
     /// walks) can move a decision away from exact geometry, for balls whose centres have
     /// coordinates summing to at most `magnitude` in absolute value. The errors come from
     /// `o - c`, `d tmin` and the closest approach, each a few ulps of `|o| + |c| + |d tmin|`.
-    /// Stores whose pruning margin exceeds this prune conservatively; others must test every
-    /// photon (only segments with coordinates near 1e30 and beyond).
+    /// Stores prune a segment only while this stays within their guard's limit (the tree
+    /// stores' walks widen every test by more); beyond it they test every photon (only
+    /// segments with coordinates near 1e30 and beyond).
     pub fn rounding_reach(&self, magnitude: f64) -> f64 {
         let l1 = |v: DVec3| v.abs().element_sum();
         32.0 * f64::EPSILON * (l1(self.o) + magnitude + l1(self.d) * self.tmin.abs())
@@ -282,9 +283,14 @@ pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
     }
 }
 
-/// The margin every store adds to sphere bounds, relative to the extent of all sphere bounds.
-/// It dwarfs the f32 rounding of the point predicate and the f64 rounding of segment walks.
-pub const PRUNE_MARGIN_REL: f32 = 1e-5;
+/// The margin the tree stores add to sphere bounds, relative to the extent of all sphere
+/// bounds: eight ulps of the extent, over the rounding of a point's and a centre's position
+/// relative to the bounds' corner (half an ulp of the extent each), which the hash tree's cells
+/// are found from. The bounds are conservative without it (grown by `r (1 + 16 eps)` and
+/// rounded outwards), and segments prune with their own `eps` ([`LocalSegment`]). It was
+/// 1e-5, larger than the radii of a room inside bounds 1000 times its size, whose points it
+/// made 1.4x slower in both tree stores. (The hashed grid keeps a larger one of its own.)
+pub const PRUNE_MARGIN_REL: f32 = 1e-6;
 
 /// The segment in f32 in a frame near where it enters a store's bounds, with a unit direction
 /// and the parameter measured in length, for cheap conservative pruning (eight lanes at a time)

@@ -18,6 +18,9 @@ use rayon::prelude::*;
 const EMPTY_KEY: u64 = u64::MAX;
 const AXIS_BITS: u32 = 21;
 const MAX_RES: u32 = 1 << 20;
+/// The grid's pruning margin, relative to the extent of the spheres' bounds: 4.4 times the
+/// rounding that the segment guard lets a walked segment have (see `SEGMENT_REACH_REL`).
+pub(crate) const GRID_MARGIN_REL: f32 = 1e-5;
 
 pub struct HashedGrid {
     photons: PhotonSoa,
@@ -46,6 +49,10 @@ fn pack(c: [u32; 3]) -> u64 {
 
 impl HashedGrid {
     pub(crate) fn build(input: &Input, params: &StoreParams) -> Self {
+        // Its own margin: the walk over the cells in f64 reaches a ball that a segment accepts
+        // only through the cells of its bounds, so they must hold the rounding the segment
+        // guard lets through.
+        let input = &input.with_margin_rel(GRID_MARGIN_REL);
         let n = input.centers.len();
         // pbrt's rule on the radius a photon is inserted with: its bounds, grown by the margin
         // and by rounding (which dominates for tiny radii far from the origin), so that a

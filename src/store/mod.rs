@@ -273,9 +273,33 @@ pub(crate) struct Input<'a> {
     pub bounds: Aabb,
     /// The pruning margin in absolute units (see [`PRUNE_MARGIN_REL`]).
     pub margin: f32,
+    /// The union of the spheres' bounds without margin.
+    raw: Aabb,
 }
 
 impl<'a> Input<'a> {
+    /// The same photons with a margin of `rel` times their bounds' extent, and the bounds
+    /// grown by two of it.
+    pub fn with_margin_rel(&self, rel: f32) -> Input<'a> {
+        let raw = self.raw;
+        if raw.is_empty() {
+            return Input {
+                margin: 0.0,
+                bounds: raw,
+                ..*self
+            };
+        }
+        let margin = (raw.extent().max_element() * rel).max(f32::MIN_POSITIVE);
+        Input {
+            margin,
+            bounds: Aabb {
+                min: raw.min - Vec3::splat(margin * 2.0),
+                max: raw.max + Vec3::splat(margin * 2.0),
+            },
+            ..*self
+        }
+    }
+
     pub fn center(&self, i: usize) -> Vec3 {
         Vec3::from_array(self.centers[i])
     }
@@ -372,25 +396,14 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
             return Err(BuildError::InvalidRadius(i));
         }
     }
-    let margin = if raw.is_empty() {
-        0.0
-    } else {
-        (raw.extent().max_element() * PRUNE_MARGIN_REL).max(f32::MIN_POSITIVE)
-    };
-    let bounds = if raw.is_empty() {
-        raw
-    } else {
-        Aabb {
-            min: raw.min - Vec3::splat(margin * 2.0),
-            max: raw.max + Vec3::splat(margin * 2.0),
-        }
-    };
-    Ok(Input {
+    let unset = Input {
         centers,
         radii,
-        bounds,
-        margin,
-    })
+        bounds: raw,
+        margin: 0.0,
+        raw,
+    };
+    Ok(unset.with_margin_rel(PRUNE_MARGIN_REL))
 }
 
 /// The first index where `bad` holds, checked in parallel chunks. Rayon's `position_first`
@@ -404,6 +417,13 @@ fn first_failing<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Option<us
         .filter_map(|(k, c)| c.iter().position(&bad).map(|i| k * CHUNK + i))
         .min()
 }
+
+/// How far a segment's f64 rounding may reach, relative to a store's bounds' extent, before
+/// the store answers it by testing every photon. The tree stores' walks widen every test by
+/// `eps`, 8e-6 of the extent ([`crate::geom::LocalSegment`]), so they reach every ball that a
+/// segment within this accepts; the hashed grid, whose walk in f64 is not widened, inserts its
+/// photons with a margin of its own 4.4 times this ([`hashed_grid::GRID_MARGIN_REL`]).
+const SEGMENT_REACH_REL: f64 = 2.25e-6;
 
 /// Tells segments whose f64 rounding may reach beyond the pruning margin of a store (coordinates
 /// or `tmin` near 1e30 and beyond, compared with a small store); those are answered by testing
@@ -432,11 +452,9 @@ impl SegmentGuard {
             .max(bounds.max.abs())
             .as_dvec3()
             .element_sum();
-        // The bounds hold the raw extent plus four margins: 0.9 of it is below the margin.
-        let margin = bounds.extent().max_element() as f64 * PRUNE_MARGIN_REL as f64 * 0.9;
         SegmentGuard {
             magnitude,
-            limit: margin * 0.25,
+            limit: bounds.extent().max_element() as f64 * SEGMENT_REACH_REL,
             clip,
         }
     }
@@ -588,6 +606,32 @@ pub(crate) fn vec_bytes<T>(v: &Vec<T>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The segment guard's limit is its own, not a share of the pruning margin: the tree
+    /// stores walk segments whose rounding stays within their `eps`, however small the margin,
+    /// and send only those with coordinates far beyond the bounds to the test of every photon;
+    /// the hashed grid's margin stays above the limit.
+    #[test]
+    fn the_segment_guard_walks_ordinary_segments_whatever_the_margin() {
+        let centers = [[0.0f32, 0.0, 0.0], [100.0, 40.0, 7.0]];
+        let radii = [0.5f32, 2.0];
+        let input = validate(&centers, &radii).unwrap();
+        let extent = input.bounds.extent().max_element();
+        assert!(input.margin <= 2e-6 * extent, "{}", input.margin);
+        let guard = SegmentGuard::new(&input.bounds);
+        let seg = |o: Vec3| Segment::new(o, Vec3::new(1.0, 0.2, -0.1), 0.0, 500.0).to_f64();
+        assert!(!guard.exceeded(&seg(Vec3::new(-50.0, 3.0, 1.0))));
+        assert!(!guard.exceeded(&seg(Vec3::new(-1e5, 3.0, 1.0))));
+        assert!(guard.exceeded(&seg(Vec3::new(-1e30, 3.0, 1.0))));
+        let grid = input.with_margin_rel(hashed_grid::GRID_MARGIN_REL);
+        let grid_limit = SegmentGuard::new(&grid.bounds).limit;
+        assert!(
+            grid_limit < 0.25 * grid.margin as f64,
+            "{grid_limit} {}",
+            grid.margin
+        );
+        assert!(grid.bounds.contains(input.bounds.min) && grid.bounds.contains(input.bounds.max));
+    }
 
     /// A build refused for its counts or parameters starts no pool of its thread count; one
     /// refused for a photon does, since that check runs on the build's threads.
