@@ -820,6 +820,60 @@ fn extreme_coordinates_sweep() {
     assert!(found > 1000, "the sweep found only {found} hits");
 }
 
+/// Segments that graze balls, passing within a few millionths of the radius of their surface
+/// on either side, so that the stores' bounds end about where the segments run: in random
+/// directions from up to 1e4 away (farther, f32 cannot aim a segment that finely), and along
+/// an axis from up to 1e11 away, where the line is exact and only its parameter is large.
+/// Every store must agree with brute force.
+#[test]
+fn segments_grazing_balls_from_near_and_far() {
+    let mut rng = Rng(0x9ab1_7e55);
+    let mut found = 0;
+    for round in 0..6 {
+        let ph = match round % 3 {
+            0 => datasets::room(3000, rng.next_u64()),
+            1 => datasets::uniform(3000, rng.next_u64()),
+            _ => datasets::caustic(3000, rng.next_u64()),
+        };
+        let n = ph.centers.len();
+        let mut segs = Vec::new();
+        for k in 0..400 {
+            let i = rng.below(n);
+            let (c, r) = (Vec3::from(ph.centers[i]), ph.radii[i]);
+            let miss = 1.0 + [-3e-6f32, -1e-6, 0.0, 1e-6, 3e-6][rng.below(5)];
+            let (d, across, far) = if k % 2 == 0 {
+                let d = Vec3::from(rng.unit_vec());
+                let across = d.cross(Vec3::from(rng.unit_vec())).normalize_or_zero();
+                (d, across, [1e1f32, 1e2, 1e4][rng.below(3)])
+            } else {
+                let (a, b) = (rng.below(3), 1 + rng.below(2));
+                let (mut d, mut across) = (Vec3::ZERO, Vec3::ZERO);
+                d[a] = if rng.below(2) == 0 { 1.0 } else { -1.0 };
+                across[(a + b) % 3] = if rng.below(2) == 0 { 1.0 } else { -1.0 };
+                (d, across, [1e2f32, 1e6, 1e9, 1e11][rng.below(4)])
+            };
+            if across == Vec3::ZERO {
+                continue;
+            }
+            let o = c + across * (r * miss) - d * far;
+            segs.push(Segment::new(o, d, 0.0, 2.0 * far));
+            // The same line from next to the ball, and from far with the range about it.
+            segs.push(Segment::new(c + across * (r * miss), d, -far, far));
+            segs.push(Segment::new(o, d, far - 2.0 * r, far + 2.0 * r));
+        }
+        found += check_segments(
+            &ph,
+            default_params(),
+            &segs,
+            &format!("grazing round {round}"),
+        );
+    }
+    assert!(
+        found > 100_000,
+        "the grazing segments met only {found} balls"
+    );
+}
+
 /// A set moved from the origin by 2e4 times its extent keeps its answers exact.
 #[test]
 fn far_from_the_origin() {
