@@ -55,7 +55,7 @@ impl DepthHistogram {
 
     /// The deepest relative depth with leaves.
     fn deepest(&self) -> usize {
-        histogram_deepest(&self.leaves)
+        self.leaves.iter().rposition(|&c| c > 0).unwrap_or(0)
     }
 
     fn sum(mut self, other: DepthHistogram) -> DepthHistogram {
@@ -65,10 +65,6 @@ impl DepthHistogram {
         add(&mut self.leaf_nodes, &other.leaf_nodes);
         self
     }
-}
-
-fn histogram_deepest(leaves_at: &[u64]) -> usize {
-    leaves_at.iter().rposition(|&c| c > 0).unwrap_or(0)
 }
 
 /// A table while it is being planned.
@@ -199,8 +195,7 @@ impl Planner<'_> {
     /// its index and, under the cost model, its cost for a query that reaches it (infinite
     /// under the paper's rule, which does not weigh costs).
     #[allow(clippy::needless_range_loop)] // the relative depth indexes and computes
-    pub(super) fn plan(&mut self, node: u32, level: u8) -> (u32, f64) {
-        let mut node = node;
+    pub(super) fn plan(&mut self, mut node: u32, level: u8) -> (u32, f64) {
         let mut histogram = self.histogram(node);
         // Where its leaves lie deeper than a table may reach, a next-level table lies over
         // the cell of the node below that splits the photons (see [`Planner::frame_node`]).
@@ -215,6 +210,7 @@ impl Planner<'_> {
         }
         let top = &self.kd.nodes[node as usize];
         let dn = top.depth as usize;
+        let deepest = histogram.deepest();
         let DepthHistogram {
             nodes: nodes_at,
             leaves: leaves_at,
@@ -224,7 +220,6 @@ impl Planner<'_> {
         // Every `stride`-th chunk of the subtree (its chunks are consecutive).
         let sample =
             |stride: usize| -> Vec<u32> { subtree_leaves.clone().step_by(stride).collect() };
-        let deepest = histogram_deepest(&leaves_at);
         let max_rel = (self.params.max_table_depth as usize)
             .min(deepest)
             .min(MAX_DEPTH - dn);
