@@ -285,6 +285,27 @@ impl HashTree {
         }
     }
 
+    /// The tables a point at normalised `u` passes on its way down, each handed to
+    /// `at_table` (for its overflow list), and then its cell's list: the table, the cell and
+    /// the list's blocks `first .. end`; `None` where the cell is empty.
+    #[inline(always)]
+    fn descend(
+        &self,
+        u: Vec3,
+        mut at_table: impl FnMut(&Table),
+    ) -> Option<(&Table, [u32; 3], usize, usize)> {
+        let mut t = 0;
+        loop {
+            let tab = &self.tables[t];
+            at_table(tab);
+            let cell = self.cell_of(tab, u);
+            match self.lookup(tab, self.local_key(tab, cell))? {
+                Value::Blocks(first, end) => return Some((tab, cell, first, end)),
+                Value::Table(sub) => t = sub,
+            }
+        }
+    }
+
     #[inline(always)]
     fn cell_of(&self, tab: &Table, u: Vec3) -> [u32; 3] {
         // `u` lies in the store's bounds (the caller tested them), so it is finite: clamped in
@@ -341,9 +362,7 @@ impl PhotonStore for HashTree {
             return;
         }
         let u = self.levels.normalise(p);
-        let mut t = 0;
-        loop {
-            let tab = &self.tables[t];
+        let list = self.descend(u, |tab| {
             if tab.overflow.0 != tab.overflow.1 {
                 self.collect_blocks_point(
                     tab.overflow.0 as usize,
@@ -354,21 +373,9 @@ impl PhotonStore for HashTree {
                     out,
                 );
             }
-            let cell = self.cell_of(tab, u);
-            match self.lookup(tab, self.local_key(tab, cell)) {
-                None => return,
-                Some(Value::Blocks(first, end)) => {
-                    return self.collect_blocks_point(
-                        first,
-                        end,
-                        &Self::cell_frame(tab, cell),
-                        u,
-                        p,
-                        out,
-                    )
-                }
-                Some(Value::Table(sub)) => t = sub,
-            }
+        });
+        if let Some((tab, cell, first, end)) = list {
+            self.collect_blocks_point(first, end, &Self::cell_frame(tab, cell), u, p, out);
         }
     }
 
@@ -500,17 +507,11 @@ impl HashTree {
         if self.tables.is_empty() || !self.bounds.contains(p) {
             return 0;
         }
-        let u = self.levels.normalise(p);
-        let (mut t, mut blocks) = (0, 0);
-        loop {
-            let tab = &self.tables[t];
-            blocks += (tab.overflow.1 - tab.overflow.0) as usize;
-            match self.lookup(tab, self.local_key(tab, self.cell_of(tab, u))) {
-                None => return blocks,
-                Some(Value::Blocks(first, end)) => return blocks + end - first,
-                Some(Value::Table(sub)) => t = sub,
-            }
-        }
+        let mut blocks = 0;
+        let list = self.descend(self.levels.normalise(p), |tab| {
+            blocks += (tab.overflow.1 - tab.overflow.0) as usize
+        });
+        blocks + list.map_or(0, |(_, _, first, end)| end - first)
     }
 
     /// Coordinates along `axis` of the cell faces at `depth` (at most `limit` of them): the
