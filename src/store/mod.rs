@@ -8,6 +8,7 @@
 
 pub mod brute;
 mod dda;
+mod guard;
 pub mod hash_tree;
 pub mod hashed_grid;
 pub mod kd_tree;
@@ -16,6 +17,7 @@ mod scratch;
 
 use crate::geom::{Aabb, Segment, SegmentHit, PRUNE_MARGIN_REL};
 use glam::Vec3;
+pub(crate) use guard::SegmentGuard;
 pub use photons::{PhotonBlocks, PhotonSoa};
 
 /// Which structure a store uses.
@@ -418,76 +420,6 @@ fn first_failing<T: Sync>(v: &[T], bad: impl Fn(&T) -> bool + Sync) -> Option<us
         .min()
 }
 
-/// How far a segment's f64 rounding may reach, relative to a store's bounds' extent, before
-/// the store answers it by testing every photon. The tree stores' walks widen every test by
-/// `eps`, 8e-6 of the extent ([`crate::geom::LocalSegment`]), so they reach every ball that a
-/// segment within this accepts; the hashed grid, whose walk in f64 is not widened, inserts its
-/// photons with a margin of its own 4.4 times this ([`hashed_grid::GRID_MARGIN_REL`]).
-const SEGMENT_REACH_REL: f64 = 2.25e-6;
-
-/// Tells segments whose f64 rounding may reach beyond the pruning margin of a store (coordinates
-/// or `tmin` near 1e30 and beyond, compared with a small store); those are answered by testing
-/// every photon. Computed once per store from its (inflated) bounds.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct SegmentGuard {
-    magnitude: f64,
-    limit: f64,
-    /// The bounds that segments are clipped to.
-    clip: crate::geom::ClipBox,
-}
-
-impl SegmentGuard {
-    pub fn new(bounds: &Aabb) -> SegmentGuard {
-        let clip = crate::geom::ClipBox::new(bounds);
-        if bounds.is_empty() {
-            return SegmentGuard {
-                magnitude: 0.0,
-                limit: 0.0,
-                clip,
-            };
-        }
-        let magnitude = bounds
-            .min
-            .abs()
-            .max(bounds.max.abs())
-            .as_dvec3()
-            .element_sum();
-        SegmentGuard {
-            magnitude,
-            limit: bounds.extent().max_element() as f64 * SEGMENT_REACH_REL,
-            clip,
-        }
-    }
-
-    /// The opening of a tree store's segment query: the segment in f64 and in the local frame
-    /// of the bounds this guard was made for, or `None` when there is nothing left to walk (an
-    /// invalid segment; one this guard exceeds, whose photons are collected here from all of
-    /// `photons`; one that misses the bounds).
-    #[inline(always)]
-    pub fn open_segment(
-        &self,
-        seg: &Segment,
-        photons: &PhotonBlocks,
-        out: &mut Vec<SegmentHit>,
-    ) -> Option<(crate::geom::SegmentF64, crate::geom::LocalSegment)> {
-        if !seg.is_valid() {
-            return None;
-        }
-        let s = seg.to_f64();
-        if self.exceeded(&s) {
-            photons.collect_segment_all(&s, out);
-            return None;
-        }
-        crate::geom::LocalSegment::clip(&s, &self.clip).map(|local| (s, local))
-    }
-
-    #[inline(always)]
-    pub fn exceeded(&self, s: &crate::geom::SegmentF64) -> bool {
-        let reach = s.rounding_reach(self.magnitude);
-        !reach.is_finite() || reach > self.limit
-    }
-}
-
 /// Pools kept per calling thread and thread count.
 const KEPT_POOLS: usize = 2;
 
@@ -606,32 +538,6 @@ pub(crate) fn vec_bytes<T>(v: &Vec<T>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The segment guard's limit is its own, not a share of the pruning margin: the tree
-    /// stores walk segments whose rounding stays within their `eps`, however small the margin,
-    /// and send only those with coordinates far beyond the bounds to the test of every photon;
-    /// the hashed grid's margin stays above the limit.
-    #[test]
-    fn the_segment_guard_walks_ordinary_segments_whatever_the_margin() {
-        let centers = [[0.0f32, 0.0, 0.0], [100.0, 40.0, 7.0]];
-        let radii = [0.5f32, 2.0];
-        let input = validate(&centers, &radii).unwrap();
-        let extent = input.bounds.extent().max_element();
-        assert!(input.margin <= 2e-6 * extent, "{}", input.margin);
-        let guard = SegmentGuard::new(&input.bounds);
-        let seg = |o: Vec3| Segment::new(o, Vec3::new(1.0, 0.2, -0.1), 0.0, 500.0).to_f64();
-        assert!(!guard.exceeded(&seg(Vec3::new(-50.0, 3.0, 1.0))));
-        assert!(!guard.exceeded(&seg(Vec3::new(-1e5, 3.0, 1.0))));
-        assert!(guard.exceeded(&seg(Vec3::new(-1e30, 3.0, 1.0))));
-        let grid = input.with_margin_rel(hashed_grid::GRID_MARGIN_REL);
-        let grid_limit = SegmentGuard::new(&grid.bounds).limit;
-        assert!(
-            grid_limit < 0.25 * grid.margin as f64,
-            "{grid_limit} {}",
-            grid.margin
-        );
-        assert!(grid.bounds.contains(input.bounds.min) && grid.bounds.contains(input.bounds.max));
-    }
 
     /// A build refused for its counts or parameters starts no pool of its thread count; one
     /// refused for a photon does, since that check runs on the build's threads.
