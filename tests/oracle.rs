@@ -326,6 +326,53 @@ fn a_room_inside_bounds_1000x_wider() {
     }
 }
 
+/// A room inside bounds 1e6 times its size, where its photons crowd finer than the split
+/// paths' deepest cells: the deepest kd leaves hold hundreds of photons each, ordered within
+/// along their own split path; answers stay exact, around the room too.
+#[test]
+fn a_room_finer_than_the_deepest_cells() {
+    let ph = datasets::outliers_over(20_000, 12, 5e6);
+    check(&ph, default_params(), 21, 400);
+    let oracle = build_store(
+        &ph.centers,
+        &ph.radii,
+        &StoreParams::new(StoreKind::BruteForce),
+    )
+    .unwrap();
+    let mut rng = Rng(22);
+    let points: Vec<Vec3> = (0..2000)
+        .map(|_| Vec3::from(ph.centers[rng.below(19_800)]) + Vec3::from(rng.unit_vec()) * 0.05)
+        .collect();
+    let segs: Vec<Segment> = points
+        .iter()
+        .map(|&o| Segment::new(o, Vec3::from(rng.unit_vec()), 0.0, rng.range(0.0, 3.0)))
+        .collect();
+    for kind in KINDS {
+        let store = build_store(
+            &ph.centers,
+            &ph.radii,
+            &StoreParams {
+                kind,
+                ..default_params()
+            },
+        )
+        .unwrap();
+        for &p in &points {
+            let (got, want) = (
+                sorted_ids(store.as_ref(), p),
+                sorted_ids(oracle.as_ref(), p),
+            );
+            assert_eq!(got, want, "{} {p}", kind.name());
+        }
+    }
+    check_segments(
+        &ph,
+        default_params(),
+        &segs,
+        "a room finer than the deepest cells",
+    );
+}
+
 /// Where the photons crowd into a small part of their bounds (a room, and 1% of its light
 /// on a box 1000 times as large around it), the next-level table over the room's cell lies
 /// over the cell of the node that splits the room's photons instead, whose depth is about

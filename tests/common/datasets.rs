@@ -223,10 +223,15 @@ pub fn lattice(n: usize, seed: u64) -> Photons {
 /// box 1000 times as large around it (a distant ground or sky), with radii of their own
 /// spacing. The store's bounds are then 1000 times the room's, and the room a small corner.
 pub fn far_outliers(n: usize, seed: u64) -> Photons {
+    outliers_over(n, seed, 5000.0)
+}
+
+/// As [`far_outliers`], with the distant 1% over a box `side` wide. From about 1e5 on, the
+/// room's photons crowd finer than the split paths' deepest cells (2^-20 of the bounds).
+pub fn outliers_over(n: usize, seed: u64, side: f32) -> Photons {
     let far = n / 100;
     let mut ph = room(n - far, seed);
     let mut rng = Rng(seed ^ 0x9e37_79b9_7f4a_7c15);
-    let side = 5000.0f32;
     let spacing = side / (far.max(1) as f32).cbrt();
     for _ in 0..far {
         ph.centers.push([

@@ -112,10 +112,35 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         nodes: Vec::with_capacity(kd::nodes_for(n, params.leaf_size as usize)),
         leaves: Vec::with_capacity(kd::leaves_for(n, params.leaf_size as usize)),
         max_depth: 0,
+        deep_leaves: Vec::new(),
         parallel_split: kd::parallel_split(n),
         leading: leading.as_ref(),
     };
     kd.split(0, n, 0);
+    if !kd.deep_leaves.is_empty() {
+        // The order inside the deepest leaves changes no key: the tree is rebuilt as it was
+        // over the reordered photons.
+        let Kd {
+            nodes,
+            leaves,
+            max_depth,
+            deep_leaves,
+            parallel_split,
+            leaf_size,
+            ..
+        } = kd;
+        kd::order_deep_leaves(&mut keyed, &deep_leaves, input.centers);
+        kd = Kd {
+            sorted: &keyed,
+            leaf_size,
+            nodes,
+            leaves,
+            max_depth,
+            deep_leaves,
+            parallel_split,
+            leading: leading.as_ref(),
+        };
+    }
     laps.lap("split");
     // The photons in split-path order, gathered once in parallel: every later pass over them
     // reads consecutive memory instead of jumping through the sorted indices.

@@ -8,6 +8,8 @@ use super::levels::MAX_DEPTH;
 use super::refs::MAX_LEAF;
 use super::sort::LeadingDigit;
 use crate::geom::Aabb;
+use glam::Vec3;
+use rayon::prelude::*;
 
 /// No child, or no leaf (an inner node).
 pub(super) const NONE: u32 = u32::MAX;
@@ -69,6 +71,9 @@ pub(super) struct Kd<'a> {
     pub(super) nodes: Vec<KdNode>,
     pub(super) leaves: Vec<(u32, u32)>,
     pub(super) max_depth: usize,
+    /// The photon ranges (start, end) of the leaves at `MAX_DEPTH` longer than a chunk, in
+    /// order: their photons share a split path, see [`order_deep_leaves`].
+    pub(super) deep_leaves: Vec<(u32, u32)>,
     /// Nodes of at least this many photons split their halves in parallel.
     pub(super) parallel_split: usize,
     /// The sort's leading digit, which gives the split of the nodes at its depths without a
@@ -94,6 +99,9 @@ impl<'a> Kd<'a> {
             nodes: 1,
         });
         if len <= self.leaf_size || depth == MAX_DEPTH {
+            if depth == MAX_DEPTH && len > MAX_LEAF as usize {
+                self.deep_leaves.push((start as u32, end as u32));
+            }
             // Leaves longer than a reference can describe (only at the deepest level, or with a
             // large `leaf_size`) become several chunks, each a leaf of its own.
             self.nodes[id as usize].leaf = self.leaves.len() as u32;
@@ -175,6 +183,7 @@ impl<'a> Kd<'a> {
             nodes: Vec::with_capacity(nodes_for(photons, self.leaf_size)),
             leaves: Vec::with_capacity(leaves_for(photons, self.leaf_size)),
             max_depth: 0,
+            deep_leaves: Vec::new(),
             ..*self
         }
     }
@@ -194,8 +203,69 @@ impl<'a> Kd<'a> {
             nd
         }));
         self.leaves.extend(sub.leaves);
+        self.deep_leaves.extend(sub.deep_leaves);
         node0
     }
+}
+
+/// Orders the photons of each leaf in `deep_leaves` (ranges of `sorted`, in order) along a
+/// split path of its own, taken in the bounds of the leaf's centres: such a leaf's photons
+/// share the deepest cell (crowded finer than the deepest level, 2^-20 of the extent on a
+/// cube, or duplicates), so their keys give no order, and chunks cut from them in arrival
+/// order each spanned the whole leaf: every point and segment in the cell opened all of them.
+/// Ordered, the chunks are small boxes that the lists' bounds and the segment index prune. The
+/// keys stay as they are (the leaf's photons share theirs), and so does every node.
+pub(super) fn order_deep_leaves(
+    sorted: &mut [(u64, u32)],
+    deep_leaves: &[(u32, u32)],
+    centers: &[[f32; 3]],
+) {
+    let mut leaves = Vec::with_capacity(deep_leaves.len());
+    let mut rest = sorted;
+    let mut at = 0;
+    for &(start, end) in deep_leaves {
+        let (_, tail) = rest.split_at_mut(start as usize - at);
+        let (leaf, tail) = tail.split_at_mut((end - start) as usize);
+        leaves.push(leaf);
+        rest = tail;
+        at = end as usize;
+    }
+    leaves.into_par_iter().for_each(|leaf| {
+        let (lo, hi) = leaf.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &(_, i)| {
+                let c = Vec3::from(centers[i as usize]);
+                (lo.min(c), hi.max(c))
+            },
+        );
+        let side = (hi - lo).max_element();
+        if side <= 0.0 {
+            return; // duplicates: no order to find
+        }
+        // Cubic cells, 2^10 on the longest side: a thin axis has its high bits clear, so the
+        // order splits the longest axis first, as the kd levels do.
+        let scale = (1u32 << LOCAL_BITS) as f32 / side;
+        let max = ((1u32 << LOCAL_BITS) - 1) as f32;
+        let key = |i: u32| {
+            let c = Vec3::from(centers[i as usize]);
+            let q = ((c - lo) * scale).min(Vec3::splat(max)).max(Vec3::ZERO);
+            spread(q.x as u32) | spread(q.y as u32) << 1 | spread(q.z as u32) << 2
+        };
+        leaf.sort_unstable_by_key(|&(_, i)| (key(i), i));
+    });
+}
+
+/// Bits per axis of the order inside a deepest leaf: 2^30 cells, far more than the photons of
+/// any leaf.
+const LOCAL_BITS: u32 = 10;
+
+/// The low 10 bits of `v` moved to every third bit.
+fn spread(v: u32) -> u32 {
+    let mut x = v & 0x3ff;
+    x = (x | x << 16) & 0x0300_00ff;
+    x = (x | x << 8) & 0x0300_f00f;
+    x = (x | x << 4) & 0x030c_30c3;
+    (x | x << 2) & 0x0924_9249
 }
 
 /// Kd nodes of at least this many nodes in their subtree get their bounds as parallel tasks.
@@ -244,6 +314,50 @@ mod tests {
     use super::*;
     use glam::Vec3;
 
+    /// Ordered along a split path of their own, the chunks of a deepest leaf are small boxes
+    /// (cut in arrival order, each spans most of the leaf); photons outside the leaves keep
+    /// their places, and a leaf of duplicates stays as it came.
+    #[test]
+    fn deep_leaves_are_ordered_into_small_chunks() {
+        let mut rng = crate::test_rng::xorshift(0x6a09_e667_f3bc_c908);
+        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let n = 1200u32;
+        let centers: Vec<[f32; 3]> = (0..n)
+            .map(|i| match i {
+                1000.. => [0.5; 3],
+                _ => [next(), next(), 0.3 * next()],
+            })
+            .collect();
+        let arrival: Vec<(u64, u32)> = (0..n).map(|i| (7, i)).collect();
+        let mut sorted = arrival.clone();
+        let spread = 100..612;
+        order_deep_leaves(&mut sorted, &[(100, 612), (1000, 1200)], &centers);
+        assert_eq!(sorted[..100], arrival[..100]);
+        assert_eq!(sorted[612..], arrival[612..]);
+        let mut ids: Vec<u32> = sorted[spread.clone()].iter().map(|p| p.1).collect();
+        ids.sort_unstable();
+        assert_eq!(ids, (100..612).collect::<Vec<u32>>());
+        // Mean volume of the chunks' boxes of centres, as a share of the leaf's.
+        let share = |leaf: &[(u64, u32)]| {
+            let volume = |run: &[(u64, u32)]| {
+                let (lo, hi) = run.iter().fold(
+                    (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+                    |(lo, hi), &(_, i)| {
+                        let c = Vec3::from(centers[i as usize]);
+                        (lo.min(c), hi.max(c))
+                    },
+                );
+                (hi - lo).x * (hi - lo).y * (hi - lo).z
+            };
+            let chunks = leaf.chunks(MAX_LEAF as usize);
+            let sum: f32 = leaf.chunks(MAX_LEAF as usize).map(volume).sum();
+            sum / chunks.len() as f32 / volume(leaf)
+        };
+        let (before, after) = (share(&arrival[spread.clone()]), share(&sorted[spread]));
+        assert!(before > 0.3, "{before}");
+        assert!(after < 0.1, "{after} (before {before})");
+    }
+
     /// Split in parallel, the kd-tree is node for node the serial recursion's.
     #[test]
     fn the_parallel_split_builds_the_serial_tree() {
@@ -276,6 +390,7 @@ mod tests {
                 nodes: Vec::new(),
                 leaves: Vec::new(),
                 max_depth: 0,
+                deep_leaves: Vec::new(),
                 parallel_split,
                 leading,
             };
