@@ -292,6 +292,15 @@ pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
 /// made 1.4x slower in both tree stores. (The hashed grid keeps a larger one of its own.)
 pub const PRUNE_MARGIN_REL: f32 = 1e-6;
 
+/// The tolerance of the tree stores' segment pruning, relative to the bounds' extent `S`
+/// ([`LocalSegment`]): about 17 ulps of `S` (an ulp is at most 2^-23 S). It covers the f32
+/// errors of the walks' tests, a few ulps of `S` (the frame's differences, the rounded unit
+/// direction over a length of a few `S`, the products with the inverse), plus the f64 rounding
+/// that the segment guard lets a walked segment have (2.5e-7 S), with room to spare. It was
+/// 8e-6: in a set whose bounds are thousands of times its photons' spacing that width was
+/// larger than the radii, and segments opened chunks whose balls they passed by several radii.
+pub const SEGMENT_EPS_REL: f32 = 2e-6;
+
 /// The segment in f32 in a frame near where it enters a store's bounds, with a unit direction
 /// and the parameter measured in length, for cheap conservative pruning (eight lanes at a time)
 /// before the exact f64 predicate.
@@ -301,7 +310,7 @@ pub const PRUNE_MARGIN_REL: f32 = 1e-6;
 /// `(c - origin) - start`: the first difference is between two f32 values at most about the
 /// bounds' extent `S` apart, so it is exact or rounds by an ulp of `S`, whatever the magnitude of
 /// the coordinates. Every f32 error is thus a few ulps of `S`, and every test widens by
-/// `eps = 8e-6 S`: pruning is as tight for a set far from the origin as at the origin.
+/// `eps` ([`SEGMENT_EPS_REL`] of `S`): pruning is as tight for a set far from the origin as at the origin.
 #[derive(Clone, Copy, Debug)]
 pub struct LocalSegment {
     pub origin: Vec3,
@@ -338,7 +347,7 @@ impl ClipBox {
             lo: b.min.as_dvec3(),
             hi: b.max.as_dvec3(),
             extent,
-            eps: 8e-6 * extent,
+            eps: SEGMENT_EPS_REL * extent,
         }
     }
 }

@@ -921,6 +921,42 @@ fn segments_grazing_balls_from_near_and_far() {
     );
 }
 
+/// Segments grazing balls only a few ulps of the store's extent wide: the f32 pruning's own
+/// errors, ulps of the extent, are then as large as the balls, and only the walks' tolerance
+/// keeps those hits: with a tolerance of 1e-9 of the extent (and the guard's limit below it)
+/// the hash tree misses some. (It passes at 1e-8: the errors met here are far below the
+/// bound that `SEGMENT_EPS_REL` is chosen for.)
+#[test]
+fn segments_grazing_balls_a_few_ulps_of_the_extent_wide() {
+    let mut rng = Rng(0x51ce_0fe9);
+    let mut found = 0;
+    for side in [1.0f32, 1000.0, 3e5] {
+        let mut ph = datasets::uniform(2000, rng.next_u64());
+        // About 4 ulps of the extent: an ulp of `side` is 2^-24 to 2^-23 of it.
+        let r = side * 2.5e-7;
+        for (c, rad) in ph.centers.iter_mut().zip(ph.radii.iter_mut()) {
+            *c = c.map(|v| v * side);
+            *rad = r;
+        }
+        let mut segs = Vec::new();
+        for k in 0..600 {
+            let c = Vec3::from(ph.centers[rng.below(ph.centers.len())]);
+            let d = Vec3::from(rng.unit_vec());
+            let across = d.cross(Vec3::from(rng.unit_vec())).normalize_or_zero();
+            if across == Vec3::ZERO {
+                continue;
+            }
+            let miss = [0.0f32, 0.5, 0.9, 0.99, 1.0][k % 5];
+            // From inside the box a side away, or from far outside it.
+            let far = side * [1.0f32, 1.7, 1e3][rng.below(3)];
+            let o = c + across * (r * miss) - d * far;
+            segs.push(Segment::new(o, d, 0.0, 2.0 * far));
+        }
+        found += check_segments(&ph, default_params(), &segs, &format!("side {side}"));
+    }
+    assert!(found > 2000, "the grazing segments met only {found} balls");
+}
+
 /// A set moved from the origin by 2e4 times its extent keeps its answers exact.
 #[test]
 fn far_from_the_origin() {

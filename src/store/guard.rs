@@ -5,11 +5,13 @@ use super::PhotonBlocks;
 use crate::geom::{Aabb, ClipBox, LocalSegment, Segment, SegmentF64, SegmentHit};
 
 /// How far a segment's f64 rounding may reach, relative to a store's bounds' extent, before
-/// the store answers it by testing every photon. The tree stores' walks widen every test by
-/// `eps`, 8e-6 of the extent ([`LocalSegment`]), so they reach every ball that a
-/// segment within this accepts; the hashed grid, whose walk in f64 is not widened, inserts its
-/// photons with a margin of its own 4.4 times this ([`super::hashed_grid::GRID_MARGIN_REL`]).
-const SEGMENT_REACH_REL: f64 = 2.25e-6;
+/// the store answers it by testing every photon: 2^-53 of a magnitude about 7e7 times the
+/// extent. The tree stores' walks widen every test by `eps`, 2e-6 of the extent
+/// ([`crate::geom::SEGMENT_EPS_REL`]), which covers this and their own f32 errors, so they
+/// reach every ball that a segment within this accepts; the hashed grid, whose walk in f64 is
+/// not widened, inserts its photons with a margin of its own 20 times this
+/// ([`super::hashed_grid::GRID_MARGIN_REL`]).
+const SEGMENT_REACH_REL: f64 = 5e-7;
 
 /// Tells segments whose f64 rounding may reach beyond what a store's pruning allows for
 /// (coordinates or `tmin` near 1e30 and beyond, compared with a small store); those are

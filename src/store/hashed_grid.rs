@@ -18,7 +18,7 @@ use rayon::prelude::*;
 const EMPTY_KEY: u64 = u64::MAX;
 const AXIS_BITS: u32 = 21;
 const MAX_RES: u32 = 1 << 20;
-/// The grid's pruning margin, relative to the extent of the spheres' bounds: 4.4 times the
+/// The grid's pruning margin, relative to the extent of the spheres' bounds: 20 times the
 /// rounding that the segment guard lets a walked segment have (see `SEGMENT_REACH_REL`).
 pub(crate) const GRID_MARGIN_REL: f32 = 1e-5;
 

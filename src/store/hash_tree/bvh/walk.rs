@@ -2,7 +2,7 @@
 //! against eight child bounds per node, and a stack of the children still to visit.
 
 use super::{steps, BottomNode, UpperNode, WideTree, HIGH, LOW, WIDTH};
-use crate::geom::{per_axis, LocalSegment, SegmentF64, SegmentHit};
+use crate::geom::{per_axis, LocalSegment, SegmentF64, SegmentHit, SEGMENT_EPS_REL};
 use crate::store::hash_tree::refs::unpack;
 use crate::store::photons::SegmentLanes;
 use crate::store::PhotonBlocks;
@@ -28,7 +28,7 @@ const STACK: usize = 64 + 1;
 /// along gets a huge inverse instead of an inside test (a point in the grown slab gives `t` of
 /// both signs, which do not cut the range; outside it, both beyond the segment's ends). `big`
 /// keeps every `t` of a real bound finite: its factors stay within a few extents, which are
-/// `eps / 8e-6`.
+/// `eps / SEGMENT_EPS_REL`.
 #[derive(Clone, Copy)]
 pub(super) struct Planes {
     inv: [f32x8; 3],
@@ -42,7 +42,7 @@ impl Planes {
     #[inline(always)]
     pub(super) fn new(s: &LocalSegment, min: Vec3) -> Planes {
         let eps = s.eps;
-        let big = (8e31 / eps).min(1e37);
+        let big = (1e37 * SEGMENT_EPS_REL / eps).min(1e37);
         let inv = per_axis(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
         // A difference of nearby f32 values (ulps of the extent).
         let o_local = s.origin - min;
