@@ -251,7 +251,17 @@ pub(super) fn order_deep_leaves(
             let q = ((c - lo) * scale).min(Vec3::splat(max)).max(Vec3::ZERO);
             spread(q.x as u32) | spread(q.y as u32) << 1 | spread(q.z as u32) << 2
         };
-        leaf.sort_unstable_by_key(|&(_, i)| (key(i), i));
+        // The leaf's own keys in place of the shared one while the build's radix sort orders
+        // them (a comparison sort computing a key per comparison made the one-thread build of
+        // 1M photons in bounds 1e7 wide 17x as long); runs of a chunk or less stay unsorted.
+        let shared = leaf[0].0;
+        for pair in leaf.iter_mut() {
+            pair.0 = key(pair.1) as u64;
+        }
+        super::sort::sort_pairs_but_small_classes(leaf, MAX_LEAF as usize);
+        for pair in leaf.iter_mut() {
+            pair.0 = shared;
+        }
     });
 }
 
