@@ -333,12 +333,6 @@ fn a_room_inside_bounds_1000x_wider() {
 fn a_room_finer_than_the_deepest_cells() {
     let ph = datasets::outliers_over(20_000, 12, 5e6);
     check(&ph, default_params(), 21, 400);
-    let oracle = build_store(
-        &ph.centers,
-        &ph.radii,
-        &StoreParams::new(StoreKind::BruteForce),
-    )
-    .unwrap();
     let mut rng = Rng(22);
     let points: Vec<Vec3> = (0..2000)
         .map(|_| Vec3::from(ph.centers[rng.below(19_800)]) + Vec3::from(rng.unit_vec()) * 0.05)
@@ -347,30 +341,9 @@ fn a_room_finer_than_the_deepest_cells() {
         .iter()
         .map(|&o| Segment::new(o, Vec3::from(rng.unit_vec()), 0.0, rng.range(0.0, 3.0)))
         .collect();
-    for kind in KINDS {
-        let store = build_store(
-            &ph.centers,
-            &ph.radii,
-            &StoreParams {
-                kind,
-                ..default_params()
-            },
-        )
-        .unwrap();
-        for &p in &points {
-            let (got, want) = (
-                sorted_ids(store.as_ref(), p),
-                sorted_ids(oracle.as_ref(), p),
-            );
-            assert_eq!(got, want, "{} {p}", kind.name());
-        }
-    }
-    check_segments(
-        &ph,
-        default_params(),
-        &segs,
-        "a room finer than the deepest cells",
-    );
+    let what = "a room finer than the deepest cells";
+    assert!(check_points(&ph, default_params(), &points, what) > 2000);
+    assert!(check_segments(&ph, default_params(), &segs, what) > 2000);
 }
 
 /// Where the photons crowd into a small part of their bounds (a room, and 1% of its light
@@ -730,8 +703,20 @@ fn fuzz_sweep() {
     }
 }
 
-/// Every store kind (and the oracle) on one segment; panics with the difference.
-fn check_segments(ph: &Photons, params: StoreParams, segs: &[Segment], what: &str) -> usize {
+/// Every store's answers to `queries`, one at a time (`one`, as sorted keys) and in batches
+/// (`batch`, each hit made a key by `key`), against brute force's; returns how many hits
+/// brute force found.
+#[allow(clippy::too_many_arguments)]
+fn check_kinds<Q: std::fmt::Debug, H, K: Ord + std::fmt::Debug>(
+    ph: &Photons,
+    params: StoreParams,
+    queries: &[Q],
+    what: &str,
+    noun: &str,
+    one: impl Fn(&dyn PhotonStore, &Q) -> Vec<K>,
+    batch: impl Fn(&dyn PhotonStore, &[Q], &mut Vec<H>, &mut Vec<usize>),
+    key: impl Fn(&H) -> K,
+) -> usize {
     let mut found = 0;
     let oracle = build_store(
         &ph.centers,
@@ -741,24 +726,50 @@ fn check_segments(ph: &Photons, params: StoreParams, segs: &[Segment], what: &st
     .unwrap();
     for kind in KINDS {
         let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..params }).unwrap();
-        for (q, s) in segs.iter().enumerate() {
-            let want = sorted_hits(oracle.as_ref(), s);
-            let got = sorted_hits(store.as_ref(), s);
-            assert_eq!(got, want, "{what} {}: segment {q} {s:?}", kind.name());
+        for (k, q) in queries.iter().enumerate() {
+            let want = one(oracle.as_ref(), q);
+            let got = one(store.as_ref(), q);
+            assert_eq!(got, want, "{what} {}: {noun} {k} {q:?}", kind.name());
             found += want.len();
         }
-        // And in batches, where segments that need every photon tested, that miss the store
+        // And in batches, where queries that need every photon tested, that miss the store
         // and that walk it come mixed.
         check_batches(
-            segs,
+            queries,
             &format!("{what} {}", kind.name()),
-            "segment",
-            |batch, out, ends| store.query_segments(batch, out, ends),
-            |h| (h.id, h.t.to_bits()),
-            |s| sorted_hits(oracle.as_ref(), s),
+            noun,
+            |qs, out, ends| batch(store.as_ref(), qs, out, ends),
+            &key,
+            |q| one(oracle.as_ref(), q),
         );
     }
     found
+}
+
+fn check_segments(ph: &Photons, params: StoreParams, segs: &[Segment], what: &str) -> usize {
+    check_kinds(
+        ph,
+        params,
+        segs,
+        what,
+        "segment",
+        sorted_hits,
+        |store, qs, out, ends| store.query_segments(qs, out, ends),
+        |h: &SegmentHit| (h.id, h.t.to_bits()),
+    )
+}
+
+fn check_points(ph: &Photons, params: StoreParams, points: &[Vec3], what: &str) -> usize {
+    check_kinds(
+        ph,
+        params,
+        points,
+        what,
+        "point",
+        |store, &p| sorted_ids(store, p),
+        |store, qs, out, ends| store.query_points(qs, out, ends),
+        |&id: &u32| id,
+    )
 }
 
 #[test]
