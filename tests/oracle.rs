@@ -666,7 +666,7 @@ fn fuzz_sweep() {
     for it in 0..iters {
         let n = [0, 1, 2, 3, 9, 100, 1000, 5000][rng.below(8)];
         let s = rng.next_u64();
-        let mut ph = match rng.below(9) {
+        let mut ph = match rng.below(10) {
             0 => datasets::uniform(n, s),
             1 => datasets::clusters(n, s),
             2 => datasets::room(n, s),
@@ -675,6 +675,8 @@ fn fuzz_sweep() {
             5 => datasets::one_point(n, s),
             6 => datasets::plane(n, s),
             7 => datasets::far_outliers(n, s),
+            // Crowded finer than the deepest cells: deepest leaves of many photons.
+            8 => datasets::outliers_over(n, s, 1e7),
             _ => datasets::lattice(n, s),
         };
         // Scale and shift the whole set: far from the origin, tiny or huge.
