@@ -238,6 +238,27 @@ pub struct SegmentHit {
     pub t: f32,
 }
 
+/// Cells per axis of [`morton_code`].
+pub const MORTON_CELLS: f32 = 1024.0;
+
+/// The Morton code (10 bits an axis, x lowest) of `p`'s cell in a grid of [`MORTON_CELLS`]
+/// per axis with corner `lo` and `scale` cells per unit length; positions beyond the grid
+/// take its border cells.
+#[inline(always)]
+pub fn morton_code(p: Vec3, lo: Vec3, scale: Vec3) -> u32 {
+    let c = ((p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(MORTON_CELLS - 1.0));
+    spread_bits(c.x as u32) | spread_bits(c.y as u32) << 1 | spread_bits(c.z as u32) << 2
+}
+
+/// The low 10 bits of `x`, two zero bits after each.
+fn spread_bits(x: u32) -> u32 {
+    let mut x = x & 0x3ff;
+    x = (x | x << 16) & 0x0300_00ff;
+    x = (x | x << 8) & 0x0300_f00f;
+    x = (x | x << 4) & 0x030c_30c3;
+    (x | x << 2) & 0x0924_9249
+}
+
 /// `[f(0), f(1), f(2)]`: a value per axis. Unlike `[0, 1, 2].map(f)`, which can stay an
 /// out-of-line call per use, this always inlines (the build and the queries call it per
 /// photon and per cell).
@@ -460,6 +481,17 @@ impl LocalSegment {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn morton_codes_interleave_the_cells() {
+        assert_eq!(spread_bits(0b11), 0b1001);
+        assert_eq!(spread_bits(0x3ff), 0x0924_9249);
+        let code = |x, y, z| morton_code(Vec3::new(x, y, z), Vec3::ZERO, Vec3::ONE);
+        assert_eq!(code(1.0, 0.0, 0.0), 1);
+        assert_eq!(code(0.0, 1.5, 0.0), 2);
+        assert_eq!(code(0.0, 0.0, 1.0), 4);
+        assert_eq!(code(-5.0, 2000.0, 0.0), 0x1249_2492);
+    }
 
     /// Segments against a box, from inside, outside, along its faces and far away, with
     /// directions of every sign and size.

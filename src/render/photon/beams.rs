@@ -6,7 +6,7 @@
 use super::camera_pass::VolumePhoton;
 use super::photon_map::RINGS;
 use super::ring_sums::{ring_at, PhotonGain, RingSums};
-use crate::geom::{Segment, SegmentHit};
+use crate::geom::{morton_code, Segment, SegmentHit, MORTON_CELLS};
 use crate::render::medium::Media;
 use crate::render::RenderError;
 use crate::store::{build_store, PhotonStore, StoreParams};
@@ -155,30 +155,16 @@ impl Volume {
 /// a beam's photons, and their sums, then lie close together in memory, not a pixel's width
 /// apart as the camera pass leaves them.
 fn in_space_order(photons: Vec<VolumePhoton>, lo: Vec3, hi: Vec3) -> Vec<VolumePhoton> {
-    const CELLS: f32 = 1024.0;
-    let scale = Vec3::splat(CELLS) / (hi - lo).max(Vec3::splat(f32::MIN_POSITIVE));
+    let scale = Vec3::splat(MORTON_CELLS) / (hi - lo).max(Vec3::splat(f32::MIN_POSITIVE));
     let mut keys: Vec<u64> = photons
         .par_iter()
         .enumerate()
-        .map(|(i, p)| {
-            let c = ((p.position - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(CELLS - 1.0));
-            let code = spread(c.x as u32) | spread(c.y as u32) << 1 | spread(c.z as u32) << 2;
-            (code as u64) << 32 | i as u64
-        })
+        .map(|(i, p)| (morton_code(p.position, lo, scale) as u64) << 32 | i as u64)
         .collect();
     keys.par_sort_unstable();
     keys.par_iter()
         .map(|k| photons[(k & 0xffff_ffff) as usize])
         .collect()
-}
-
-/// The low 10 bits of `x`, two zero bits after each.
-fn spread(x: u32) -> u32 {
-    let mut x = x & 0x3ff;
-    x = (x | x << 16) & 0x0300_00ff;
-    x = (x | x << 8) & 0x0300_f00f;
-    x = (x | x << 4) & 0x030c_30c3;
-    (x | x << 2) & 0x0924_9249
 }
 
 /// Reused buffers of [`Volume::gather`].
@@ -317,8 +303,6 @@ mod tests {
 
     #[test]
     fn volume_photons_are_kept_whole_in_space_order() {
-        assert_eq!(spread(0b11), 0b1001);
-        assert_eq!(spread(0x3ff), 0x0924_9249);
         // A line of photons given backwards comes out forwards, every photon once.
         let photons: Vec<VolumePhoton> = (0..100).rev().map(|i| photon(i as f32, 0.0, 0)).collect();
         let sorted = in_space_order(photons, Vec3::ZERO, Vec3::new(99.0, 0.0, 0.0));

@@ -7,7 +7,7 @@
 use super::levels::MAX_DEPTH;
 use super::refs::MAX_LEAF;
 use super::sort::LeadingDigit;
-use crate::geom::Aabb;
+use crate::geom::{morton_code, Aabb, MORTON_CELLS};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -242,15 +242,10 @@ pub(super) fn order_deep_leaves(
         if side <= 0.0 {
             return; // duplicates: no order to find
         }
-        // Cubic cells, 2^10 on the longest side: a thin axis has its high bits clear, so the
-        // order splits the longest axis first, as the kd levels do.
-        let scale = (1u32 << LOCAL_BITS) as f32 / side;
-        let max = ((1u32 << LOCAL_BITS) - 1) as f32;
-        let key = |i: u32| {
-            let c = Vec3::from(centers[i as usize]);
-            let q = ((c - lo) * scale).min(Vec3::splat(max)).max(Vec3::ZERO);
-            spread(q.x as u32) | spread(q.y as u32) << 1 | spread(q.z as u32) << 2
-        };
+        // Cubic cells, `MORTON_CELLS` on the longest side: a thin axis has its high bits
+        // clear, so the order splits the longest axis first, as the kd levels do.
+        let scale = Vec3::splat(MORTON_CELLS / side);
+        let key = |i: u32| morton_code(Vec3::from(centers[i as usize]), lo, scale);
         // The leaf's own keys in place of the shared one while the build's radix sort orders
         // them (a comparison sort computing a key per comparison made the one-thread build of
         // 1M photons in bounds 1e7 wide 17x as long); runs of a chunk or less stay unsorted.
@@ -263,19 +258,6 @@ pub(super) fn order_deep_leaves(
             pair.0 = shared;
         }
     });
-}
-
-/// Bits per axis of the order inside a deepest leaf: 2^30 cells, far more than the photons of
-/// any leaf.
-const LOCAL_BITS: u32 = 10;
-
-/// The low 10 bits of `v` moved to every third bit.
-fn spread(v: u32) -> u32 {
-    let mut x = v & 0x3ff;
-    x = (x | x << 16) & 0x0300_00ff;
-    x = (x | x << 8) & 0x0300_f00f;
-    x = (x | x << 4) & 0x030c_30c3;
-    (x | x << 2) & 0x0924_9249
 }
 
 /// Kd nodes of at least this many nodes in their subtree get their bounds as parallel tasks.
