@@ -54,8 +54,12 @@ fn main() {
     base.leaf_size = arg("--leaf-size", &base.leaf_size.to_string())
         .parse()
         .unwrap();
-    base.max_table_depth = arg("--table-depth", "24").parse().unwrap();
-    base.max_table_levels = arg("--table-levels", "2").parse().unwrap();
+    base.max_table_depth = arg("--table-depth", &base.max_table_depth.to_string())
+        .parse()
+        .unwrap();
+    base.max_table_levels = arg("--table-levels", &base.max_table_levels.to_string())
+        .parse()
+        .unwrap();
     base.table_entry_budget = arg("--entry-budget", "4").parse().unwrap();
     base.level_rule = LevelRule::from_name(&arg("--level-rule", "cost-model")).expect("level rule");
     // Moves every set by this many times its extent (along (1, -0.3, 0.7)), and scales radii.
@@ -311,6 +315,11 @@ fn make(d: &str, n: usize, seed: u64) -> Photons {
         "lattice" => datasets::lattice(n, seed),
         "far-outliers" => datasets::far_outliers(n, seed),
         "one-point" => datasets::one_point(n, seed),
+        "corridor" => datasets::corridor(n, seed),
+        "fibres" => datasets::fibres(n, seed),
+        "shell" => datasets::shell(n, seed),
+        "spot" => datasets::spot(n, seed),
+        "ground" => datasets::ground(n, seed),
         other => panic!("unknown distribution {other}"),
     }
 }

@@ -99,7 +99,10 @@ pub struct StoreParams {
     /// tree references a leaf in chunks of up to 8 consecutive photons (one SIMD block), each with
     /// its own bounds. 32 is the best setting for both kinds on the benchmark distributions.
     pub leaf_size: u32,
-    /// Hash tree: how many levels of tables at most (1 = a single table).
+    /// Hash tree: how many levels of tables at most (1 = a single table). The default, 3, lets
+    /// the cost model reach photons whose spacing changes by 1e4 or more across a table (the
+    /// ground at a camera's feet and at the horizon); it adds a level only where the model
+    /// finds it cheaper.
     pub max_table_levels: u32,
     /// Hash tree: the deepest level, relative to its node, that a table may be laid on (<= 30).
     pub max_table_depth: u32,
@@ -126,7 +129,7 @@ impl StoreParams {
         StoreParams {
             kind,
             leaf_size: 32,
-            max_table_levels: 2,
+            max_table_levels: 3,
             max_table_depth: 24,
             table_entry_budget: 4.0,
             level_rule: LevelRule::CostModel,
@@ -277,6 +280,8 @@ pub(crate) struct Input<'a> {
     pub margin: f32,
     /// The union of the spheres' bounds without margin.
     raw: Aabb,
+    /// The box of the centres alone.
+    pub centers_box: Aabb,
 }
 
 impl<'a> Input<'a> {
@@ -378,7 +383,7 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
         (c[0].abs() <= MAX_COORD) & (c[1].abs() <= MAX_COORD) & (c[2].abs() <= MAX_COORD)
     };
     let radius_ok = |r: &f32| (*r > 0.0) & (*r <= MAX_COORD);
-    let (valid, raw) = centers
+    let (valid, raw, centers_box) = centers
         .par_chunks(CHUNK)
         .zip(radii.par_chunks(CHUNK))
         .map(|(c, r)| {
@@ -387,9 +392,17 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
                 .zip(r)
                 .fold(true, |ok, (c, r)| ok & center_ok(c) & radius_ok(r));
             let balls = c.iter().zip(r).map(|(&c, &r)| (Vec3::from_array(c), r));
-            (valid, Aabb::inflated_sphere_bounds_union(balls, 0.0))
+            let points = c.iter().map(|&c| (Vec3::from_array(c), 0.0));
+            (
+                valid,
+                Aabb::inflated_sphere_bounds_union(balls, 0.0),
+                Aabb::inflated_sphere_bounds_union(points, 0.0),
+            )
         })
-        .reduce(|| (true, Aabb::EMPTY), |a, b| (a.0 & b.0, a.1.union(&b.1)));
+        .reduce(
+            || (true, Aabb::EMPTY, Aabb::EMPTY),
+            |a, b| (a.0 & b.0, a.1.union(&b.1), a.2.union(&b.2)),
+        );
     if !valid {
         if let Some(i) = first_failing(centers, |c| !center_ok(c)) {
             return Err(BuildError::NonFiniteCenter(i));
@@ -404,6 +417,7 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
         bounds: raw,
         margin: 0.0,
         raw,
+        centers_box,
     };
     Ok(unset.with_margin_rel(PRUNE_MARGIN_REL))
 }

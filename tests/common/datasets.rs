@@ -245,6 +245,144 @@ pub fn outliers_over(n: usize, seed: u64, side: f32) -> Photons {
     ph
 }
 
+/// Camera photons of a corridor 60 x 2.5 x 3 (bounds 24 times longer than wide), traced from
+/// a camera near one end in directions spread evenly over the sphere, as backward photon
+/// mapping places them: their density falls with the square of the distance while their
+/// footprints grow with it, over a 60x range.
+pub fn corridor(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let size = [60.0f32, 2.5, 3.0];
+    let cam = [1.0f32, 1.25, 1.5];
+    // The angle between neighbouring camera rays.
+    let angle = (4.0 * std::f32::consts::PI / n.max(1) as f32).sqrt();
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for _ in 0..n {
+        let d = rng.unit_vec();
+        // The nearest wall the ray meets.
+        let t = (0..3)
+            .map(|a| {
+                let wall = if d[a] > 0.0 { size[a] } else { 0.0 };
+                if d[a] == 0.0 {
+                    f32::INFINITY
+                } else {
+                    (wall - cam[a]) / d[a]
+                }
+            })
+            .fold(f32::INFINITY, f32::min);
+        let p = [0, 1, 2].map(|a| (cam[a] + d[a] * t).clamp(0.0, size[a]));
+        centers.push(p);
+        radii.push(2.0 * angle * t * rng.range(0.8, 1.25));
+    }
+    Photons {
+        name: "corridor",
+        centers,
+        radii,
+    }
+}
+
+/// Camera photons of open ground: a camera 1.7 above a plane 20 km wide, its rays spread evenly
+/// over the lower half of the sphere, each footprint `t * angle / sqrt(cos)` as a pixel's
+/// grows with distance and slant. Near the camera the photons are millimetres apart, 1e-7 of
+/// the bounds; towards the horizon metres.
+pub fn ground(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let (height, half) = (1.7f32, 1.0e4f32);
+    let angle = (2.0 * std::f32::consts::PI / n.max(1) as f32).sqrt();
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    while centers.len() < n {
+        let d = rng.unit_vec();
+        if d[1] >= 0.0 {
+            continue;
+        }
+        let t = height / -d[1];
+        let (x, z) = (d[0] * t, d[2] * t);
+        if x.abs() > half || z.abs() > half {
+            continue;
+        }
+        centers.push([x, 0.0, z]);
+        radii.push(2.0 * angle * t / (-d[1]).sqrt() * rng.range(0.8, 1.25));
+    }
+    Photons {
+        name: "ground",
+        centers,
+        radii,
+    }
+}
+
+/// Photons along 1000 thin fibres (hair, or light along the edges of a guide): straight runs
+/// 0.1-0.6 long in the unit cube, 1e-4 thick, radii of the spacing along a fibre.
+pub fn fibres(n: usize, seed: u64) -> Photons {
+    // The fibres are the same for every seed (a scene), the photons on them not.
+    let mut layout = Rng(0x5eed_f1b5);
+    let k = 1000usize.min(n.max(1));
+    let runs: Vec<([f32; 3], [f32; 3], f32)> = (0..k)
+        .map(|_| {
+            let a = [layout.f32(), layout.f32(), layout.f32()];
+            let len = layout.range(0.1, 0.6);
+            (a, layout.unit_vec(), len)
+        })
+        .collect();
+    let mut rng = Rng(seed);
+    let total: f32 = runs.iter().map(|r| r.2).sum();
+    let spacing = total / n.max(1) as f32;
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for i in 0..n {
+        let (a, d, len) = runs[i % k];
+        let t = rng.f32() * len;
+        centers.push([0, 1, 2].map(|j| a[j] + d[j] * t + 1e-4 * rng.gauss()));
+        radii.push(spacing * rng.range(2.0, 6.0));
+    }
+    Photons {
+        name: "fibres",
+        centers,
+        radii,
+    }
+}
+
+/// Photons on a sphere of radius 1 (a dome seen from inside), radii of their spacing.
+pub fn shell(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let spacing = (4.0 * std::f32::consts::PI / n.max(1) as f32).sqrt();
+    let centers = (0..n).map(|_| rng.unit_vec()).collect();
+    let radii = (0..n).map(|_| spacing * rng.range(1.2, 2.4)).collect();
+    Photons {
+        name: "shell",
+        centers,
+        radii,
+    }
+}
+
+/// A spotlight on a floor 10 x 10: 95% of the photons in a Gaussian pool (sigma 0.3), 5%
+/// spread evenly, each radius adapted to the density where it lies (as progressive radii do),
+/// so radii vary smoothly over a 100x range with the density.
+pub fn spot(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let sigma = 0.3f32;
+    let pool = (n as f32 * 0.95) as usize;
+    let floor_density = (n - pool).max(1) as f32 / 100.0;
+    let peak = pool as f32 / (std::f32::consts::TAU * sigma * sigma);
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for i in 0..n {
+        let (x, z) = if i < pool {
+            (sigma * rng.gauss(), sigma * rng.gauss())
+        } else {
+            (rng.range(-5.0, 5.0), rng.range(-5.0, 5.0))
+        };
+        let density = floor_density + peak * (-(x * x + z * z) / (2.0 * sigma * sigma)).exp();
+        centers.push([x, 0.0, z]);
+        radii.push(2.0 * rng.range(0.8, 1.25) / density.sqrt());
+    }
+    Photons {
+        name: "spot",
+        centers,
+        radii,
+    }
+}
+
 /// Where the benchmarks' volume segments start (light paths in a medium): the box of a set's
 /// centres, padded to a quarter of its largest side on axes where it is thinner.
 pub struct VolumeBox {

@@ -65,14 +65,14 @@ const KEY_BLOCK: usize = 1 << 14;
 
 pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     let n = input.centers.len();
-    let levels = Levels::new(if n > 0 {
-        &input.bounds
+    let levels = if n > 0 {
+        Levels::over(&input.bounds, input.centers_box.extent())
     } else {
-        &Aabb {
+        Levels::new(&Aabb {
             min: Vec3::ZERO,
             max: Vec3::ONE,
-        }
-    });
+        })
+    };
     let mut tree = HashTree {
         levels,
         bounds: input.bounds,

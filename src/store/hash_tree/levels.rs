@@ -1,7 +1,12 @@
 //! The regular grids that the kd levels form.
 //!
 //! Every split passes through the centre of its cell and the axis is the longest one of the cell
-//! (ties: x, then y, then z). All cells of one depth therefore have the same shape, and depth `d`
+//! as far as the photons' centres spread along it (ties: x, then y, then z): the cell's side or
+//! the centres' extent, whichever is smaller. A split along an axis the centres barely spread
+//! along separates nothing, and on a plane of centres (a floor, open ground) whose balls make
+//! the bounds tall, it would lay a cell face through the plane itself: the spheres would spill
+//! into the empty cells beyond, whose lists then hold every chunk of the plane near them. All
+//! cells of one depth have the same shape, and depth `d`
 //! is the regular grid of `2^bits[d][a]` cells along axis `a`. A point's cell at any depth comes
 //! from one normalised coordinate `u = (p - min) / extent`: `floor(u * 2^bits)`, clamped. Since
 //! scaling by a power of two is exact, the cell at a deeper level always lies inside the cell at
@@ -78,8 +83,15 @@ fn whole_clamped(g: f64, max: f64) -> u64 {
 const TWO_52: f64 = (1u64 << 52) as f64;
 
 impl Levels {
+    /// The grids over `bounds`, split as if the centres spread over all of it.
     pub fn new(bounds: &Aabb) -> Levels {
+        Levels::over(bounds, bounds.extent())
+    }
+
+    /// The grids over `bounds` for centres that spread `spread` along each axis.
+    pub fn over(bounds: &Aabb, spread: Vec3) -> Levels {
         let ext = bounds.extent().max(Vec3::splat(f32::MIN_POSITIVE));
+        let spread = spread.as_dvec3();
         let mut lv = Levels {
             min: bounds.min,
             inv_ext: ext.recip(),
@@ -95,8 +107,9 @@ impl Levels {
         for d in 0..MAX_DEPTH {
             let mut bits = lv.bits[d];
             let mut best = 3;
-            for a in 0..3 {
-                if bits[a] < MAX_AXIS_BITS && (best == 3 || cell[a] > cell[best]) {
+            let reach = |a: usize| cell[a].min(spread[a]);
+            for (a, &b) in bits.iter().enumerate() {
+                if b < MAX_AXIS_BITS && (best == 3 || reach(a) > reach(best)) {
                     best = a;
                 }
             }
@@ -625,5 +638,45 @@ mod tests {
             assert_eq!(lv.path_key(b.max), lv.path_key_by_depth(b.max));
             assert_eq!(lv.path_key(b.min), lv.path_key_by_depth(b.min));
         }
+    }
+}
+
+#[cfg(test)]
+mod axis_tests {
+    use super::*;
+
+    fn splits(lv: &Levels) -> Vec<u8> {
+        lv.axis.to_vec()
+    }
+
+    /// Centres on a plane whose balls make the bounds tall: the plane's axis is split only
+    /// once the others are exhausted, so no cell face of the tables' depths lies on the plane.
+    #[test]
+    fn an_axis_the_centres_do_not_spread_along_is_split_last() {
+        let bounds = Aabb {
+            min: Vec3::new(-1e4, -2e3, -1e4),
+            max: Vec3::new(1e4, 2e3, 1e4),
+        };
+        let flat = Levels::over(&bounds, Vec3::new(2e4, 0.0, 2e4));
+        let first_y = flat.axis.iter().position(|&a| a == 1).unwrap();
+        assert_eq!(first_y, 2 * MAX_AXIS_BITS as usize, "{:?}", splits(&flat));
+        assert_eq!(flat.bits[first_y], [MAX_AXIS_BITS, 0, MAX_AXIS_BITS]);
+        // As far as the bounds go, y would have been split seventh, through the plane.
+        let tall = Levels::new(&bounds);
+        assert_eq!(&splits(&tall)[..7], &[0, 2, 0, 2, 0, 2, 1]);
+    }
+
+    /// Where the centres spread over the whole bounds, or over all but the balls' reach past
+    /// them on a cube-like box, the order is that of the bounds alone.
+    #[test]
+    fn centres_spread_over_the_bounds_split_as_the_bounds() {
+        let bounds = Aabb {
+            min: Vec3::new(-0.05, -0.05, -0.05),
+            max: Vec3::new(4.05, 2.65, 5.05),
+        };
+        let by_bounds = Levels::new(&bounds);
+        let by_centres = Levels::over(&bounds, Vec3::new(4.0, 2.6, 5.0));
+        assert_eq!(splits(&by_bounds), splits(&by_centres));
+        assert_eq!(by_bounds.bits, by_centres.bits);
     }
 }

@@ -1,8 +1,8 @@
 //! The paper's photon store: a kd-tree split at cell centres, overlaid with a tree of hash tables.
 //!
 //! # Structure
-//! The kd-tree splits every cell at its centre along its longest axis, so each depth is a regular
-//! grid ([`levels`]). Hash tables are laid on chosen depths: the root table addresses the cells
+//! The kd-tree splits every cell at its centre along its longest axis (as far as the photons'
+//! centres spread along it), so each depth is a regular grid ([`levels`]). Hash tables are laid on chosen depths: the root table addresses the cells
 //! of one depth directly; a table cell holds either a list of leaves or a next-level table for
 //! the kd node at that cell, with its own depth ([`build`] explains the choice). A point query
 //! normalises the point once, hashes its cell at the root table's depth, probes eight keys at a
@@ -221,7 +221,9 @@ impl HashTree {
                 crate::store::prefetch_line(&self.buckets[(tab.bucket_start + b) as usize]);
                 state[k] = Staged::Walk;
             }
-            // 2. Tables down to the cell list.
+            // 2. Tables down to the cell list, noting those with an overflow list on the way.
+            let mut overflows = [[0u32; MAX_LEVELS]; GROUP];
+            let mut passed = [0usize; GROUP];
             for k in 0..group.len() {
                 if matches!(state[k], Staged::Done) {
                     continue;
@@ -230,7 +232,9 @@ impl HashTree {
                 state[k] = loop {
                     let tab = &self.tables[t];
                     if tab.overflow.0 != tab.overflow.1 {
-                        break Staged::Plain;
+                        crate::store::prefetch_all(&self.blocks[tab.overflow.0 as usize]);
+                        overflows[k][passed[k]] = t as u32;
+                        passed[k] += 1;
                     }
                     // The root's cell is the one stage 1 found.
                     let cell = if t == 0 {
@@ -239,7 +243,9 @@ impl HashTree {
                         self.cell_of(tab, u[k])
                     };
                     match self.lookup(tab, self.local_key(tab, cell)) {
-                        None => break Staged::Done,
+                        // An empty cell: the overflow lists passed, if any, are all to read.
+                        None if passed[k] == 0 => break Staged::Done,
+                        None => break Staged::List(t as u32, cell, 0, 0),
                         Some(Value::Blocks(first, end)) => {
                             crate::store::prefetch_all(&self.blocks[first]);
                             break Staged::List(t as u32, cell, first as u32, end as u32);
@@ -248,28 +254,39 @@ impl HashTree {
                     }
                 };
             }
-            // 3. The lists' blocks: the runs they pass, prefetched.
+            // 3. The overflow lists' blocks and then the cell list's (the order of
+            // `query_point`): the runs they pass, prefetched.
             let mut open = [[0u32; OPEN]; GROUP];
             let mut opened = [0usize; GROUP];
             for k in 0..group.len() {
                 let Staged::List(t, cell, first, end) = state[k] else {
                     continue;
                 };
-                let frame = Self::cell_frame(&self.tables[t as usize], cell);
-                let ps = frame.quantise(u[k]).map(u8x16::splat);
-                'blocks: for block in &self.blocks[first as usize..end as usize] {
-                    let mut mask = block.containing(&ps);
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        if opened[k] == OPEN {
-                            state[k] = Staged::Plain;
-                            break 'blocks;
+                let overflow_lists = overflows[k][..passed[k]].iter().map(|&o| {
+                    let tab = &self.tables[o as usize];
+                    let range = tab.overflow.0 as usize..tab.overflow.1 as usize;
+                    (Self::table_frame(tab), range)
+                });
+                let cell_list = (
+                    Self::cell_frame(&self.tables[t as usize], cell),
+                    first as usize..end as usize,
+                );
+                'lists: for (frame, range) in overflow_lists.chain(std::iter::once(cell_list)) {
+                    let ps = frame.quantise(u[k]).map(u8x16::splat);
+                    for block in &self.blocks[range] {
+                        let mut mask = block.containing(&ps);
+                        while mask != 0 {
+                            let lane = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            if opened[k] == OPEN {
+                                state[k] = Staged::Plain;
+                                break 'lists;
+                            }
+                            let r = block.leaf[lane];
+                            self.photons.prefetch_chunk(unpack(r).0);
+                            open[k][opened[k]] = r;
+                            opened[k] += 1;
                         }
-                        let r = block.leaf[lane];
-                        self.photons.prefetch_chunk(unpack(r).0);
-                        open[k][opened[k]] = r;
-                        opened[k] += 1;
                     }
                 }
             }
@@ -332,15 +349,18 @@ impl HashTree {
 const GROUP: usize = 8;
 /// Photon runs a grouped query holds; a query that passes more is answered on its own.
 const OPEN: usize = 32;
+/// Tables a point passes on its way down, at most (`StoreParams::max_table_levels`).
+const MAX_LEVELS: usize = 4;
 
 /// Where a grouped point query stands between stages.
 #[derive(Clone, Copy)]
 enum Staged {
     Done,
     Walk,
-    /// Answered on its own (an overflow list on its path, or many runs).
+    /// Answered on its own (many runs).
     Plain,
-    /// Its cell list: table, cell, blocks `first .. end`.
+    /// Its cell list: table, cell, blocks `first .. end` (none where the cell is empty but an
+    /// overflow list lies on the way).
     List(u32, [u32; 3], u32, u32),
 }
 
