@@ -557,11 +557,11 @@ fn hash_tree_uses_two_levels_on_a_caustic() {
 ///
 /// The cap is shared out down the levels: a next-level table gets what its parent left of it,
 /// so that the first plan's tables already stay near the cap (12 bytes a photon). With the full
-/// cap for every next-level table, the first fill took 31.7 bytes a photon at 1M and 25.1 at 3M,
-/// and both were filled twice. With two table levels it took 12.5 and 14.3 (3M filled twice);
-/// with three, the default, 16.0 and 19.3, both filled twice: the model does not count the
-/// chunks from beyond a node that reach into its table, and tables over smaller regions take
-/// more of them.
+/// cap for every next-level table, the first fill took 31.7 bytes a photon at 1M and 25.1 at 3M
+/// (against 12.5 and 14.3), and both were filled twice. With a third level wherever the model
+/// found it cheaper it took 16.0 and 19.3, both filled twice: the model does not count the
+/// chunks from beyond a node that reach into its table, and smaller tables take more of them.
+/// A third level is now made only where a table's leaves lie deeper than it may reach.
 #[test]
 fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
     for (n, seed) in [
@@ -586,7 +586,7 @@ fn memory_stays_near_the_kd_trees_with_radii_over_1000x() {
         );
         let first = tree.planning().first_fill_bytes as f64 / n as f64;
         assert!(
-            first <= 20.0,
+            first <= 15.0,
             "{n} photons: the first fill's tables {first:.1} bytes a photon, {:?}",
             tree.planning()
         );

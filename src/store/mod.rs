@@ -99,10 +99,11 @@ pub struct StoreParams {
     /// tree references a leaf in chunks of up to 8 consecutive photons (one SIMD block), each with
     /// its own bounds. 32 is the best setting for both kinds on the benchmark distributions.
     pub leaf_size: u32,
-    /// Hash tree: how many levels of tables at most (1 = a single table). The default, 3, lets
-    /// the cost model reach photons whose spacing changes by 1e4 or more across a table (the
-    /// ground at a camera's feet and at the horizon); it adds a level only where the model
-    /// finds it cheaper.
+    /// Hash tree: how many levels of tables at most (1 = a single table). The default, 3,
+    /// reaches photons whose spacing changes by more than `max_table_depth` levels across a
+    /// table (open ground from a camera's feet to the horizon): below the root, a table gets
+    /// next-level tables only where its leaves lie deeper than it may reach, and where the
+    /// cost model finds them cheaper.
     pub max_table_levels: u32,
     /// Hash tree: the deepest level, relative to its node, that a table may be laid on (<= 30).
     pub max_table_depth: u32,

@@ -31,8 +31,9 @@
 //!    their own scale.
 //!
 //!    Inner nodes at the table's depth with at least `SUBTABLE_MIN_LEAVES` chunks get
-//!    next-level tables while `max_table_levels` allows (case 2), under the cost model only
-//!    where the model finds the second probe and the finer lists cheaper than the node's
+//!    next-level tables while `max_table_levels` allows (case 2), below the root only where
+//!    the table's leaves lie deeper than `max_table_depth` below it, and under the cost model
+//!    only where the model finds the second probe and the finer lists cheaper than the node's
 //!    chunks listed; otherwise their chunks are listed in their cell. Segments do not read the
 //!    tables (they use the wide tree), so the levels are a matter of point queries and memory.
 //! 5. Fill ([`super::fill`], which runs steps 4 to 6): every chunk is inserted into each table

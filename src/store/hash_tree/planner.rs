@@ -280,7 +280,14 @@ impl Planner<'_> {
             delta,
             subs: Vec::new(),
         });
-        if level as u32 + 1 < self.params.max_table_levels {
+        // Below the root, a table gets next-level tables only where its leaves lie deeper
+        // than it may reach (the photons' spacing changes by more than `max_table_depth`
+        // levels across it, as on open ground from a camera's feet to the horizon). Elsewhere
+        // a third level found cheaper is the model's error: it does not count the chunks from
+        // beyond a node that reach into its table, which grow as the tables shrink (on
+        // `wide-radii` the first fill overshot the memory cap and was filled again).
+        let may_nest = level == 0 || deepest > self.params.max_table_depth as usize;
+        if may_nest && level as u32 + 1 < self.params.max_table_levels {
             // Inner nodes at the table's depth become next-level tables.
             let mut frontier = vec![node];
             let mut inner = Vec::new();
