@@ -443,6 +443,38 @@ fn open_ground_seen_from_a_camera() {
     }
 }
 
+/// Balls too large for any table's cells (they go to its overflow list) among small ones: a
+/// point in an empty cell finds them from the overflow list alone, and a batch of points reads
+/// the list as a single point does.
+#[test]
+fn overflow_lists_are_read_in_batches_and_from_empty_cells() {
+    let mut ph = datasets::room(20_000, 47);
+    for i in 0..40 {
+        ph.radii[i * 500] = 3.0;
+    }
+    let tree = HashTree::new(&ph.centers, &ph.radii, &default_params()).unwrap();
+    // The room's middle holds no photon; what a point there reads is the overflow list.
+    let middle = tree.blocks_read(Vec3::new(2.0, 1.3, 2.5));
+    assert!(middle > 0, "no overflow list");
+    let mut rng = Rng(48);
+    // Inside the room's box, where most cells hold no photon, and at its photons.
+    let points: Vec<Vec3> = (0..3000)
+        .map(|k| {
+            if k % 2 == 0 {
+                Vec3::new(
+                    rng.range(0.3, 3.7),
+                    rng.range(0.3, 2.3),
+                    rng.range(0.3, 4.7),
+                )
+            } else {
+                Vec3::from(ph.centers[rng.below(20_000)])
+            }
+        })
+        .collect();
+    let found = check_points(&ph, default_params(), &points, "overflow lists");
+    assert!(found > 3000 * 10, "{found} hits");
+}
+
 #[test]
 fn lattice_on_cell_faces_with_duplicates() {
     let mut ph = datasets::lattice(4_096, 8);
