@@ -302,6 +302,20 @@ fn photons_on_one_plane() {
     check(&datasets::plane(5_000, 7), default_params(), 17, 400);
 }
 
+/// Photons on one line (a beam's caustic along x): two axes the centres do not spread along,
+/// split only once x has its 24 bits.
+#[test]
+fn photons_on_one_line() {
+    let mut rng = Rng(18);
+    let n = 5_000;
+    let ph = Photons {
+        name: "line",
+        centers: (0..n).map(|_| [rng.range(-2.0, 3.0), 0.0, 0.0]).collect(),
+        radii: (0..n).map(|_| rng.range(0.002, 0.01)).collect(),
+    };
+    check(&ph, default_params(), 18, 400);
+}
+
 #[test]
 fn a_corridor_24x_longer_than_wide() {
     check(&datasets::corridor(20_000, 41), default_params(), 41, 600);
