@@ -412,31 +412,21 @@ fn a_crowded_corner_gets_tables_of_its_own_scale() {
 
 /// Open ground seen from a camera 1.7 above it: the photons lie on one plane, millimetres apart
 /// at the camera's feet and metres at the horizon, whose balls make the bounds a quarter as
-/// tall as wide. Exact against brute force; and at 1M photons a point at the camera's feet
-/// reads about as many blocks as one further out. Before, the split laid a cell face through
-/// the plane (its balls spilled into the empty cells above, whose lists held every chunk near
-/// the camera: 8,958 blocks a point), and two table levels could not reach millimetres from
-/// cells of 20 km (645 blocks a point at 200k photons, 4.3 times those beyond 4 m).
+/// tall as wide. Exact against brute force; and at 1M photons a point at the camera's feet, and
+/// one beyond 4 m, reads at most 8 times the blocks of a point on an even plane, with the
+/// ground at height 0 and at 4e6 (real-world coordinates). Before, the split laid a cell face
+/// through the plane (its balls spilled into the empty cells above, whose lists held every
+/// chunk near the camera: 8,958 blocks a point; 85.5 at height 4e6 with the centres' box
+/// rounded outwards, which gave the plane an extent), and two table levels could not reach
+/// millimetres from cells of 20 km (3,003 blocks a point).
 #[test]
 fn open_ground_seen_from_a_camera() {
-    check(&datasets::ground(200_000, 45), default_params(), 45, 400);
-    let ph = datasets::ground(1_000_000, 46);
-    let tree = HashTree::new(&ph.centers, &ph.radii, &default_params()).unwrap();
-    let (mut near, mut far) = ((0usize, 0usize), (0usize, 0usize));
-    for c in ph.centers.iter().step_by(100) {
-        let d = (c[0] * c[0] + c[2] * c[2]).sqrt();
-        let blocks = tree.blocks_read(Vec3::from(*c));
-        let tally = if d < 2.0 {
-            &mut near
-        } else if d > 4.0 {
-            &mut far
-        } else {
-            continue;
-        };
-        *tally = (tally.0 + blocks, tally.1 + 1);
-    }
-    let mean = |(b, n): (usize, usize)| b as f64 / n.max(1) as f64;
-    assert!(near.1 > 1000 && far.1 > 1000, "{near:?} {far:?}");
+    let small = datasets::ground(200_000, 45);
+    check(&small, default_params(), 45, 400);
+    // A third table level where the spacing changes most (this set is also built on several
+    // thread counts in `same_structure_for_any_thread_count`).
+    let tree = HashTree::new(&small.centers, &small.radii, &default_params()).unwrap();
+    assert!(tree.stats().tables_per_level[2] > 0, "{:?}", tree.stats());
     // The reference: photons spread evenly over a plane, about 5 blocks a point.
     let plane = datasets::plane(200_000, 46);
     let even = HashTree::new(&plane.centers, &plane.radii, &default_params()).unwrap();
@@ -446,14 +436,34 @@ fn open_ground_seen_from_a_camera() {
         .step_by(100)
         .map(|c| even.blocks_read(Vec3::from(*c)));
     let reference = reference.sum::<usize>() as f64 / 2000.0;
-    for (what, m) in [
-        ("at the camera's feet", mean(near)),
-        ("beyond 4 m", mean(far)),
-    ] {
-        assert!(
-            m <= 8.0 * reference,
-            "{m:.1} blocks a point {what}, {reference:.1} on an even plane"
-        );
+    for height in [0.0f32, 4e6] {
+        let mut ph = datasets::ground(1_000_000, 46);
+        ph.centers.iter_mut().for_each(|c| c[1] += height);
+        let tree = HashTree::new(&ph.centers, &ph.radii, &default_params()).unwrap();
+        let (mut near, mut far) = ((0usize, 0usize), (0usize, 0usize));
+        for c in ph.centers.iter().step_by(100) {
+            let d = (c[0] * c[0] + c[2] * c[2]).sqrt();
+            let blocks = tree.blocks_read(Vec3::from(*c));
+            let tally = if d < 2.0 {
+                &mut near
+            } else if d > 4.0 {
+                &mut far
+            } else {
+                continue;
+            };
+            *tally = (tally.0 + blocks, tally.1 + 1);
+        }
+        let mean = |(b, n): (usize, usize)| b as f64 / n.max(1) as f64;
+        assert!(near.1 > 1000 && far.1 > 1000, "{near:?} {far:?}");
+        for (what, m) in [
+            ("at the camera's feet", mean(near)),
+            ("beyond 4 m", mean(far)),
+        ] {
+            assert!(
+                m <= 8.0 * reference,
+                "height {height}: {m:.1} blocks a point {what}, {reference:.1} on an even plane"
+            );
+        }
     }
 }
 
@@ -664,7 +674,7 @@ fn same_structure_for_any_thread_count() {
         datasets::room(60_000, 24),
         datasets::far_outliers(60_000, 26),
         datasets::outliers_over(60_000, 27, 1e6),
-        datasets::ground(100_000, 28),
+        datasets::ground(200_000, 45),
     ]
     .iter()
     .flat_map(|ph| KINDS.map(|kind| (ph, kind)))

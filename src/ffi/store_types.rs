@@ -135,7 +135,12 @@ impl BpmStoreParams {
             }
         };
         range_u("leaf_size", self.leaf_size, 1, 65_536)?;
-        range_u("max_table_levels", self.max_table_levels, 1, 4)?;
+        range_u(
+            "max_table_levels",
+            self.max_table_levels,
+            1,
+            crate::store::MAX_TABLE_LEVELS,
+        )?;
         range_u("max_table_depth", self.max_table_depth, 1, 30)?;
         range_f("table_entry_budget", self.table_entry_budget, 1.0, 1024.0)?;
         range_u("overflow_cells", self.overflow_cells, 1, 65_536)?;

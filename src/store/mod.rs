@@ -268,6 +268,9 @@ impl std::error::Error for BuildError {}
 /// in f32, so the predicates agree with the geometry that stores prune by.
 pub const MAX_COORD: f32 = 1e18;
 
+/// Most levels of tables a hash tree may have (`StoreParams::max_table_levels`).
+pub const MAX_TABLE_LEVELS: u32 = 4;
+
 /// Ids are u32 and one id value is kept free.
 pub const MAX_PHOTONS: usize = u32::MAX as usize - 1;
 
@@ -281,7 +284,7 @@ pub(crate) struct Input<'a> {
     pub margin: f32,
     /// The union of the spheres' bounds without margin.
     raw: Aabb,
-    /// The box of the centres alone.
+    /// The box of the centres alone, exact.
     pub centers_box: Aabb,
 }
 
@@ -344,7 +347,7 @@ fn check_params(
     if params.leaf_size == 0 || params.leaf_size > 65_536 {
         return Err(BuildError::InvalidParams("leaf_size must be in 1..=65536"));
     }
-    if params.max_table_levels == 0 || params.max_table_levels > 4 {
+    if params.max_table_levels == 0 || params.max_table_levels > MAX_TABLE_LEVELS {
         return Err(BuildError::InvalidParams(
             "max_table_levels must be in 1..=4",
         ));
@@ -393,11 +396,10 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
                 .zip(r)
                 .fold(true, |ok, (c, r)| ok & center_ok(c) & radius_ok(r));
             let balls = c.iter().zip(r).map(|(&c, &r)| (Vec3::from_array(c), r));
-            let points = c.iter().map(|&c| (Vec3::from_array(c), 0.0));
             (
                 valid,
                 Aabb::inflated_sphere_bounds_union(balls, 0.0),
-                Aabb::inflated_sphere_bounds_union(points, 0.0),
+                centers_box(c),
             )
         })
         .reduce(
@@ -421,6 +423,25 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
         centers_box,
     };
     Ok(unset.with_margin_rel(PRUNE_MARGIN_REL))
+}
+
+/// The box of `centers`, exactly (not rounded outwards: centres on one plane far from the
+/// origin must keep an extent of 0 across it, which is what the hash tree's split reads).
+fn centers_box(centers: &[[f32; 3]]) -> Aabb {
+    let (lo, hi) = centers.iter().fold(
+        (glam::Vec3A::INFINITY, glam::Vec3A::NEG_INFINITY),
+        |(lo, hi), &c| {
+            let c = glam::Vec3A::from_array(c);
+            (lo.min(c), hi.max(c))
+        },
+    );
+    if lo.x > hi.x {
+        return Aabb::EMPTY;
+    }
+    Aabb {
+        min: lo.into(),
+        max: hi.into(),
+    }
 }
 
 /// The first index where `bad` holds, checked in parallel chunks. Rayon's `position_first`
@@ -553,6 +574,21 @@ pub(crate) fn vec_bytes<T>(v: &Vec<T>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The centres' box is exact: centres on one plane far from the origin keep no extent
+    /// across it (the hash tree's split reads it), while the sphere bounds are rounded out.
+    #[test]
+    fn the_centres_box_of_a_plane_has_no_height() {
+        let centers: Vec<[f32; 3]> = (0..1000)
+            .map(|i| [i as f32 * 0.37 - 100.0, 4e6, (i % 17) as f32 * 1.3])
+            .collect();
+        let radii = vec![0.5f32; 1000];
+        let input = validate(&centers, &radii).unwrap();
+        assert_eq!(input.centers_box.min.y, 4e6);
+        assert_eq!(input.centers_box.max.y, 4e6);
+        assert_eq!(input.centers_box.min.x, -100.0);
+        assert!(input.bounds.min.y < 4e6 - 0.5 && input.bounds.max.y > 4e6 + 0.5);
+    }
 
     /// A build refused for its counts or parameters starts no pool of its thread count; one
     /// refused for a photon does, since that check runs on the build's threads.

@@ -349,8 +349,8 @@ impl HashTree {
 const GROUP: usize = 8;
 /// Photon runs a grouped query holds; a query that passes more is answered on its own.
 const OPEN: usize = 32;
-/// Tables a point passes on its way down, at most (`StoreParams::max_table_levels`).
-const MAX_LEVELS: usize = 4;
+/// Tables a point passes on its way down, at most.
+const MAX_LEVELS: usize = crate::store::MAX_TABLE_LEVELS as usize;
 
 /// Where a grouped point query stands between stages.
 #[derive(Clone, Copy)]
