@@ -48,6 +48,23 @@ impl Aabb {
         self.max - self.min
     }
 
+    /// The box of `points`, exactly (not rounded outwards: points on one plane keep an extent
+    /// of 0 across it, wherever the plane lies); `EMPTY` for none.
+    #[inline]
+    pub fn of_points(points: impl IntoIterator<Item = Vec3>) -> Aabb {
+        let (lo, hi) =
+            points
+                .into_iter()
+                .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| {
+                    let p = Vec3A::from(p);
+                    (lo.min(p), hi.max(p))
+                });
+        Aabb {
+            min: lo.into(),
+            max: hi.into(),
+        }
+    }
+
     pub fn contains(&self, p: Vec3) -> bool {
         p.cmpge(self.min).all() && p.cmple(self.max).all()
     }

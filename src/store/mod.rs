@@ -399,7 +399,8 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
             (
                 valid,
                 Aabb::inflated_sphere_bounds_union(balls, 0.0),
-                centers_box(c),
+                // Exact: the hash tree's split reads a plane's extent of 0 across it.
+                Aabb::of_points(c.iter().map(|&c| Vec3::from_array(c))),
             )
         })
         .reduce(
@@ -423,25 +424,6 @@ fn validate<'a>(centers: &'a [[f32; 3]], radii: &'a [f32]) -> Result<Input<'a>, 
         centers_box,
     };
     Ok(unset.with_margin_rel(PRUNE_MARGIN_REL))
-}
-
-/// The box of `centers`, exactly (not rounded outwards: centres on one plane far from the
-/// origin must keep an extent of 0 across it, which is what the hash tree's split reads).
-fn centers_box(centers: &[[f32; 3]]) -> Aabb {
-    let (lo, hi) = centers.iter().fold(
-        (glam::Vec3A::INFINITY, glam::Vec3A::NEG_INFINITY),
-        |(lo, hi), &c| {
-            let c = glam::Vec3A::from_array(c);
-            (lo.min(c), hi.max(c))
-        },
-    );
-    if lo.x > hi.x {
-        return Aabb::EMPTY;
-    }
-    Aabb {
-        min: lo.into(),
-        max: hi.into(),
-    }
 }
 
 /// The first index where `bad` holds, checked in parallel chunks. Rayon's `position_first`

@@ -6,7 +6,7 @@
 use super::camera_pass::VolumePhoton;
 use super::photon_map::RINGS;
 use super::ring_sums::{ring_at, PhotonGain, RingSums};
-use crate::geom::{morton_code, Segment, SegmentHit, MORTON_CELLS};
+use crate::geom::{morton_code, Aabb, Segment, SegmentHit, MORTON_CELLS};
 use crate::render::medium::Media;
 use crate::render::RenderError;
 use crate::store::{build_store, PhotonStore, StoreParams};
@@ -49,10 +49,7 @@ impl Volume {
                 reach: 0.0,
             });
         }
-        let (lo, hi) = photons.iter().fold(
-            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-            |(lo, hi), p| (lo.min(p.position), hi.max(p.position)),
-        );
+        let Aabb { min: lo, max: hi } = Aabb::of_points(photons.iter().map(|p| p.position));
         let photons = in_space_order(photons, lo, hi);
         let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
         let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();

@@ -231,14 +231,8 @@ pub(super) fn order_deep_leaves(
         at = end as usize;
     }
     leaves.into_par_iter().for_each(|leaf| {
-        let (lo, hi) = leaf.iter().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), &(_, i)| {
-                let c = Vec3::from(centers[i as usize]);
-                (lo.min(c), hi.max(c))
-            },
-        );
-        let side = (hi - lo).max_element();
+        let bounds = Aabb::of_points(leaf.iter().map(|&(_, i)| Vec3::from(centers[i as usize])));
+        let (lo, side) = (bounds.min, bounds.extent().max_element());
         if side <= 0.0 {
             return; // duplicates: no order to find
         }
@@ -332,14 +326,9 @@ mod tests {
         // Mean volume of the chunks' boxes of centres, as a share of the leaf's.
         let share = |leaf: &[(u64, u32)]| {
             let volume = |run: &[(u64, u32)]| {
-                let (lo, hi) = run.iter().fold(
-                    (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-                    |(lo, hi), &(_, i)| {
-                        let c = Vec3::from(centers[i as usize]);
-                        (lo.min(c), hi.max(c))
-                    },
-                );
-                (hi - lo).x * (hi - lo).y * (hi - lo).z
+                let e = Aabb::of_points(run.iter().map(|&(_, i)| Vec3::from(centers[i as usize])))
+                    .extent();
+                e.x * e.y * e.z
             };
             let chunks = leaf.chunks(MAX_LEAF as usize);
             let sum: f32 = leaf.chunks(MAX_LEAF as usize).map(volume).sum();

@@ -5,12 +5,13 @@
 //! the centres' extent, whichever is smaller. A split along an axis the centres barely spread
 //! along separates nothing, and on a plane of centres (a floor, open ground) whose balls make
 //! the bounds tall, it would lay a cell face through the plane itself: the spheres would spill
-//! into the empty cells beyond, whose lists then hold every chunk of the plane near them. All
-//! cells of one depth have the same shape, and depth `d`
-//! is the regular grid of `2^bits[d][a]` cells along axis `a`. A point's cell at any depth comes
-//! from one normalised coordinate `u = (p - min) / extent`: `floor(u * 2^bits)`, clamped. Since
-//! scaling by a power of two is exact, the cell at a deeper level always lies inside the cell at
-//! a shallower one, bit for bit.
+//! into the empty cells beyond, whose lists then hold every chunk of the plane near them.
+//!
+//! All cells of one depth have the same shape, and depth `d` is the regular grid of
+//! `2^bits[d][a]` cells along axis `a`. A point's cell at any depth comes from one normalised
+//! coordinate `u = (p - min) / extent`: `floor(u * 2^bits)`, clamped. Since scaling by a power
+//! of two is exact, the cell at a deeper level always lies inside the cell at a shallower one,
+//! bit for bit.
 
 use crate::geom::{per_axis, Aabb};
 use glam::Vec3;
@@ -639,11 +640,6 @@ mod tests {
             assert_eq!(lv.path_key(b.min), lv.path_key_by_depth(b.min));
         }
     }
-}
-
-#[cfg(test)]
-mod axis_tests {
-    use super::*;
 
     fn splits(lv: &Levels) -> Vec<u8> {
         lv.axis.to_vec()

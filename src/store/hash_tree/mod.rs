@@ -2,12 +2,13 @@
 //!
 //! # Structure
 //! The kd-tree splits every cell at its centre along its longest axis (as far as the photons'
-//! centres spread along it), so each depth is a regular grid ([`levels`]). Hash tables are laid on chosen depths: the root table addresses the cells
-//! of one depth directly; a table cell holds either a list of leaves or a next-level table for
-//! the kd node at that cell, with its own depth ([`build`] explains the choice). A point query
-//! normalises the point once, hashes its cell at the root table's depth, probes eight keys at a
-//! time ([`table`]), descends into a next-level table if it finds one, and tests the photons of
-//! the listed leaves eight lanes at a time.
+//! centres spread along it), so each depth is a regular grid ([`levels`]). Hash tables are laid
+//! on chosen depths: the root table addresses the cells of one depth directly; a table cell
+//! holds either a list of leaves or a next-level table for the kd node at that cell, with its
+//! own depth ([`build`] explains the choice). A point query normalises the point once, hashes
+//! its cell at the root table's depth, probes eight keys at a time ([`table`]), descends into a
+//! next-level table if it finds one, and tests the photons of the listed leaves eight lanes at
+//! a time.
 //!
 //! # Spheres that cross cell borders
 //! Integration spheres reach beyond their leaf's cell. Every table cell therefore lists every
