@@ -1,6 +1,7 @@
 //! Runs many point (or segment) queries on one store, for profilers.
 //! `cargo run --release --example query_prof -- hash-tree room 100000 point` (env: REPS,
-//! SORTED, RADII=S to scale the radii)
+//! SORTED, RADII=S to scale the radii, HOT=K to repeat each segment K times more, so that
+//! the repeats find its nodes and photons in cache: compute apart from memory)
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 use bpm::*;
@@ -64,13 +65,19 @@ fn main() {
             .map(|v| v.parse().unwrap())
             .unwrap_or(1);
         let volume = datasets::VolumeBox::of(&ph.centers);
+        let hot: usize = std::env::var("HOT")
+            .map(|v| v.parse().unwrap())
+            .unwrap_or(0);
         let mut rng = datasets::Rng(7);
         for i in 0..20000 * reps {
             if i % 20000 == 0 {
                 rng = datasets::Rng(7);
             }
-            sout.clear();
-            s.query_segment(&volume.segment(&mut rng), &mut sout);
+            let seg = volume.segment(&mut rng);
+            for _ in 0..=hot {
+                sout.clear();
+                s.query_segment(&seg, &mut sout);
+            }
             hits += sout.len();
         }
     }

@@ -6,6 +6,7 @@
 //! rounding error of the predicates.
 
 use glam::{DVec3, Vec3, Vec3A};
+use wide::{f64x4, CmpGe, CmpLe};
 
 /// An axis-aligned box. `min > max` on some axis means empty.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -321,6 +322,33 @@ pub fn segment_enters_ball(s: &SegmentF64, c: DVec3, r2: f64) -> Option<f64> {
     }
 }
 
+/// [`segment_enters_ball`] for four balls at once (centres `c`, squared radii `r2`): bit `k`
+/// of the mask is set when the segment enters ball `k`, at `t[k]`. Lane for lane the same f64
+/// operations in the same order as the scalar predicate (IEEE arithmetic rounds each lane as
+/// it rounds a scalar), so the answers are bit-identical; without its branches, so that the
+/// divisions and square roots of several candidates overlap instead of waiting on each other.
+/// A lane with `r2 < 0` never matches.
+#[inline(always)]
+pub fn segment_enters_balls4(s: &SegmentF64, c: [f64x4; 3], r2: f64x4) -> (u32, [f64; 4]) {
+    let splat = f64x4::splat;
+    let dot = |u: [f64x4; 3], v: [f64x4; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+    let d = per_axis(|a| splat(s.d[a]));
+    let oc = per_axis(|a| splat(s.o[a]) - c[a]);
+    let q0 = per_axis(|a| oc[a] + splat(s.d[a] * s.tmin));
+    let inside = dot(q0, q0).cmp_le(r2);
+    // `-(d . oc) / a` as `(d . oc) / -a`: the same value, zero's sign included (a negation
+    // as `0 - x` would turn -0 into +0). With `a = 0` every lane is NaN from here on, and
+    // NaN matches nothing, as the scalar's early return.
+    let a = s.d.dot(s.d);
+    let tc = dot(d, oc) / splat(-a);
+    let q = per_axis(|k| oc[k] + d[k] * tc);
+    let h2 = dot(q, q);
+    let te = tc - ((r2 - h2) / splat(a)).sqrt();
+    let entered = h2.cmp_le(r2) & te.cmp_ge(splat(s.tmin)) & te.cmp_le(splat(s.tmax));
+    let t = inside.blend(splat(s.tmin), te);
+    ((inside | entered).move_mask() as u32, t.to_array())
+}
+
 /// The margin the tree stores add to sphere bounds, relative to the extent of all sphere
 /// bounds: eight ulps of the extent, over the rounding of a point's and a centre's position
 /// relative to the bounds' corner (half an ulp of the extent each), which the hash tree's cells
@@ -577,5 +605,64 @@ mod tests {
             }
         }
         assert!(met > 500, "only {met} segments met the box");
+    }
+
+    #[test]
+    fn four_balls_at_once_give_the_scalar_predicates_answers_bit_for_bit() {
+        let mut rng = crate::test_rng::xorshift(0x51f1_5e7e_c0de_f00d);
+        let mut next = move || (rng() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut list = segments(3000);
+        // No motion at all: the scalar returns early, the lanes run on NaN.
+        list.push(SegmentF64 {
+            o: DVec3::new(0.5, -0.25, 2.0),
+            d: DVec3::ZERO,
+            tmin: -1.0,
+            tmax: 1.0,
+        });
+        let (mut inside, mut entered, mut missed) = (0, 0, 0);
+        for s in &list {
+            let span = (s.d.length() * (s.tmax - s.tmin)).max(1e-30);
+            for _ in 0..8 {
+                let mut c = [[0.0; 4]; 3];
+                let mut r2 = [0.0; 4];
+                for k in 0..4 {
+                    // Near the segment's line, before, on and beyond its range; radii from
+                    // nothing (and the padding's -1) to wider than the segment.
+                    let t = s.tmin + (next() * 1.4 - 0.2) * (s.tmax - s.tmin);
+                    let r = [0.0, 1e-6, 1e-3, 0.05, 0.3, 1.0, 4.0][(next() * 7.0) as usize] * span;
+                    let off = DVec3::new(next(), next(), next()) * 2.0 - 1.0;
+                    let at = s.at(t) + off * r * 1.2;
+                    for a in 0..3 {
+                        c[a][k] = at[a] as f32 as f64;
+                    }
+                    r2[k] = if next() < 0.05 {
+                        -1.0
+                    } else {
+                        (r as f32 * r as f32) as f64
+                    };
+                }
+                let (mask, t) = segment_enters_balls4(s, c.map(f64x4::from), f64x4::from(r2));
+                for k in 0..4 {
+                    let centre = DVec3::new(c[0][k], c[1][k], c[2][k]);
+                    let scalar = segment_enters_ball(s, centre, r2[k]);
+                    let lanes = (mask >> k & 1 == 1).then_some(t[k]);
+                    assert_eq!(
+                        scalar.map(f64::to_bits),
+                        lanes.map(f64::to_bits),
+                        "{s:?}, centre {centre}, r2 {}",
+                        r2[k]
+                    );
+                    match scalar {
+                        Some(t) if t == s.tmin => inside += 1,
+                        Some(_) => entered += 1,
+                        None => missed += 1,
+                    }
+                }
+            }
+        }
+        assert!(
+            inside > 1000 && entered > 1000 && missed > 1000,
+            "{inside} {entered} {missed}"
+        );
     }
 }

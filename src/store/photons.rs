@@ -5,10 +5,12 @@
 //! a kernel load eight lanes from any start without a bounds branch; padding never matches
 //! (`r2 = -1`).
 
-use crate::geom::{point_in_ball, segment_enters_ball, LocalSegment, SegmentF64, SegmentHit};
+use crate::geom::{
+    point_in_ball, segment_enters_ball, segment_enters_balls4, LocalSegment, SegmentF64, SegmentHit,
+};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
-use wide::{f32x8, CmpLe};
+use wide::{f32x8, f64x4, CmpLe};
 
 pub const LANES: usize = 8;
 
@@ -507,14 +509,28 @@ impl PhotonBlocks {
         // square root, wider by a 2^-11 of the radius at most.
         let reach2 = f32x8::from(b.r2).mul_add(f32x8::splat(1.0 + REACH_K), l.eps2);
         let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
+        // The candidates four at a time through the exact predicate, in lane order.
         while mask != 0 {
-            let lane = mask.trailing_zeros() as usize;
-            mask &= mask - 1;
-            let c = DVec3::new(b.x[lane] as f64, b.y[lane] as f64, b.z[lane] as f64);
-            if let Some(t) = segment_enters_ball(seg, c, b.r2[lane] as f64) {
+            let mut lane = [0usize; 4];
+            let (mut c, mut r2) = ([[0.0f64; 4]; 3], [-1.0f64; 4]);
+            let mut taken = 0;
+            while mask != 0 && taken < 4 {
+                let l = mask.trailing_zeros() as usize & (LANES - 1);
+                mask &= mask - 1;
+                lane[taken] = l;
+                c[0][taken] = b.x[l] as f64;
+                c[1][taken] = b.y[l] as f64;
+                c[2][taken] = b.z[l] as f64;
+                r2[taken] = b.r2[l] as f64;
+                taken += 1;
+            }
+            let (mut hit, t) = segment_enters_balls4(seg, c.map(f64x4::from), f64x4::from(r2));
+            while hit != 0 {
+                let k = hit.trailing_zeros() as usize;
+                hit &= hit - 1;
                 out.push(SegmentHit {
-                    id: ids[lane & (LANES - 1)],
-                    t: t as f32,
+                    id: ids[lane[k]],
+                    t: t[k] as f32,
                 });
             }
         }
