@@ -320,6 +320,11 @@ fn make(d: &str, n: usize, seed: u64) -> Photons {
         "shell" => datasets::shell(n, seed),
         "spot" => datasets::spot(n, seed),
         "ground" => datasets::ground(n, seed),
+        "multiscale" => datasets::multiscale(n, seed),
+        "slab" => datasets::slab(n, seed),
+        "object-in-room" => datasets::object_in_room(n, seed),
+        "stripes" => datasets::stripes(n, seed),
+        "falloff" => datasets::falloff(n, seed),
         other => panic!("unknown distribution {other}"),
     }
 }

@@ -337,6 +337,36 @@ fn a_spotlight_pool_with_radii_from_its_density() {
 }
 
 #[test]
+fn clusters_of_clusters_at_three_scales() {
+    check(&datasets::multiscale(20_000, 45), default_params(), 45, 600);
+}
+
+#[test]
+fn ground_fog_in_a_thin_slab() {
+    check(&datasets::slab(20_000, 46), default_params(), 46, 600);
+}
+
+#[test]
+fn a_small_lit_object_on_a_wide_floor() {
+    check(
+        &datasets::object_in_room(20_000, 47),
+        default_params(),
+        47,
+        600,
+    );
+}
+
+#[test]
+fn light_through_blinds_in_stripes() {
+    check(&datasets::stripes(20_000, 48), default_params(), 48, 600);
+}
+
+#[test]
+fn light_falling_off_over_eight_decades_of_density() {
+    check(&datasets::falloff(20_000, 49), default_params(), 49, 600);
+}
+
+#[test]
 fn a_room_inside_bounds_1000x_wider() {
     let ph = datasets::far_outliers(20_000, 9);
     check(&ph, default_params(), 19, 600);
@@ -794,7 +824,7 @@ fn fuzz_sweep() {
     for it in 0..iters {
         let n = [0, 1, 2, 3, 9, 100, 1000, 5000][rng.below(8)];
         let s = rng.next_u64();
-        let mut ph = match rng.below(14) {
+        let mut ph = match rng.below(20) {
             0 => datasets::uniform(n, s),
             1 => datasets::clusters(n, s),
             2 => datasets::room(n, s),
@@ -809,6 +839,12 @@ fn fuzz_sweep() {
             10 => datasets::fibres(n, s),
             11 => datasets::shell(n, s),
             12 => datasets::spot(n, s),
+            13 => datasets::ground(n, s),
+            14 => datasets::multiscale(n, s),
+            15 => datasets::slab(n, s),
+            16 => datasets::object_in_room(n, s),
+            17 => datasets::stripes(n, s),
+            18 => datasets::falloff(n, s),
             _ => datasets::lattice(n, s),
         };
         // Scale and shift the whole set: far from the origin, tiny or huge.

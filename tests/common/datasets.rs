@@ -417,3 +417,132 @@ impl VolumeBox {
         bpm::Segment::new(o, dir, 0.0, rng.f32() * 0.5 * self.diag)
     }
 }
+
+/// Clusters of clusters at three scales, each ten times smaller (12 groups of 12 of 12 in a
+/// 10 m cube, the smallest 5-50 mm wide), radii from the smallest cluster's spacing. The
+/// clusters are the same for every seed (a scene), the photons in them not.
+pub fn multiscale(n: usize, seed: u64) -> Photons {
+    let mut layout = Rng(0x5ca1_e5ca);
+    let mut near = |c: [f32; 3], s: f32| c.map(|v| v + layout.gauss() * s);
+    let tops: Vec<[f32; 3]> = (0..12).map(|_| near([5.0; 3], 2.5)).collect();
+    let mids: Vec<[f32; 3]> = (0..144).map(|i| near(tops[i / 12], 0.5)).collect();
+    let lows: Vec<([f32; 3], f32)> = (0..1728)
+        .map(|i| {
+            (
+                near(mids[i / 12], 0.05),
+                0.005 * (1.0 + 9.0 * (i % 10) as f32 / 9.0),
+            )
+        })
+        .collect();
+    let mut rng = Rng(seed);
+    let per_cluster = (n as f32 / lows.len() as f32).max(1.0);
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for _ in 0..n {
+        let (c, s) = lows[rng.below(lows.len())];
+        centers.push(c.map(|v| v + rng.gauss() * s));
+        radii.push(2.5 * s / per_cluster.cbrt() * rng.range(0.8, 1.25));
+    }
+    Photons {
+        name: "multiscale",
+        centers,
+        radii,
+    }
+}
+
+/// Ground fog: volume photons in a slab 20 x 0.1 x 20, radii of their spacing.
+pub fn slab(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let spacing = (20.0 * 0.1 * 20.0 / n.max(1) as f32).cbrt();
+    let centers = (0..n)
+        .map(|_| {
+            [
+                rng.range(-10.0, 10.0),
+                rng.range(0.0, 0.1),
+                rng.range(-10.0, 10.0),
+            ]
+        })
+        .collect();
+    let radii = (0..n).map(|_| spacing * rng.range(1.5, 3.0)).collect();
+    Photons {
+        name: "slab",
+        centers,
+        radii,
+    }
+}
+
+/// A floor 10 m wide with half the photons on it and half on a ball 5 cm across above its
+/// centre (a small lit object in a large scene: 200 times finer), radii of the local spacing.
+pub fn object_in_room(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let half = (n / 2).max(1) as f32;
+    let floor_spacing = 10.0 / half.sqrt();
+    let ball_spacing = (4.0 * std::f32::consts::PI * 0.025f32 * 0.025 / half).sqrt();
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for i in 0..n {
+        if i % 2 == 0 {
+            let v = rng.unit_vec();
+            centers.push([5.0 + v[0] * 0.025, 1.0 + v[1] * 0.025, 5.0 + v[2] * 0.025]);
+            radii.push(ball_spacing * rng.range(1.5, 3.0));
+        } else {
+            centers.push([rng.range(0.0, 10.0), 0.0, rng.range(0.0, 10.0)]);
+            radii.push(floor_spacing * rng.range(1.5, 3.0));
+        }
+    }
+    Photons {
+        name: "object-in-room",
+        centers,
+        radii,
+    }
+}
+
+/// Light through blinds: 90% of the photons on 40 stripes 2 cm wide across a floor 8 m
+/// wide, the rest spread evenly; radii from the density (18x apart).
+pub fn stripes(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    let lit = n * 9 / 10;
+    let stripe_density = lit.max(1) as f32 / (40.0 * 0.02 * 8.0);
+    let dim_density = (n - lit).max(1) as f32 / 64.0;
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for i in 0..n {
+        let (z, density) = if i < lit {
+            (
+                rng.below(40) as f32 * 0.2 + rng.range(0.0, 0.02),
+                stripe_density,
+            )
+        } else {
+            (rng.range(0.0, 8.0), dim_density)
+        };
+        centers.push([rng.range(0.0, 8.0), 0.0, z]);
+        radii.push(2.0 / density.sqrt() * rng.range(0.8, 1.25));
+    }
+    Photons {
+        name: "stripes",
+        centers,
+        radii,
+    }
+}
+
+/// A lamp at one end of a hall's floor 100 x 2: density falling as `1 / (x + 0.01)^2` over
+/// eight decades, radii from the density (four decades).
+pub fn falloff(n: usize, seed: u64) -> Photons {
+    let mut rng = Rng(seed);
+    // x by inverse transform sampling of the density on [0, 100].
+    let (a, b) = (1.0 / 0.01f32, 1.0 / 100.01f32);
+    let per_unit = n.max(1) as f32 / (a - b) / 2.0;
+    let mut centers = Vec::with_capacity(n);
+    let mut radii = Vec::with_capacity(n);
+    for _ in 0..n {
+        let x = 1.0 / (a - rng.f32() * (a - b)) - 0.01;
+        let density = per_unit / ((x + 0.01) * (x + 0.01));
+        centers.push([x, 0.0, rng.range(0.0, 2.0)]);
+        radii.push(2.0 / density.sqrt() * rng.range(0.8, 1.25));
+    }
+    Photons {
+        name: "falloff",
+        centers,
+        radii,
+    }
+}
