@@ -1,7 +1,8 @@
 //! Small geometry shared by every store: boxes, segments and the two exact predicates.
 //!
-//! Every store decides membership with [`point_in_ball`] and [`segment_enters_ball`], so that all
-//! stores return bit-for-bit the same sets as the brute-force oracle. Stores only prune; pruning
+//! Every store decides membership with [`point_in_ball`] and [`segment_enters_ball`] (or its
+//! four-lane form [`segment_enters_balls4`], which gives the same answers bit for bit), so that
+//! all stores return bit-for-bit the same sets as the brute-force oracle. Stores only prune; pruning
 //! is conservative by [`Aabb::inflated_sphere_bounds`], whose margin is far larger than the
 //! rounding error of the predicates.
 
