@@ -620,26 +620,45 @@ mod tests {
             tmin: -1.0,
             tmax: 1.0,
         });
-        let (mut inside, mut entered, mut missed) = (0, 0, 0);
+        let (mut inside, mut entered, mut missed, mut still) = (0, 0, 0, 0);
         for s in &list {
-            let span = (s.d.length() * (s.tmax - s.tmin)).max(1e-30);
+            let len = s.d.length();
+            let span = (len * (s.tmax - s.tmin)).max(if len == 0.0 { 1.0 } else { 1e-30 });
             for _ in 0..8 {
                 let mut c = [[0.0; 4]; 3];
                 let mut r2 = [0.0; 4];
                 for k in 0..4 {
-                    // Near the segment's line, before, on and beyond its range; radii from
-                    // nothing (and the padding's -1) to wider than the segment.
-                    let t = s.tmin + (next() * 1.4 - 0.2) * (s.tmax - s.tmin);
+                    // Radii from nothing to wider than the segment, kept where their squares
+                    // are normal f32 values.
                     let r = [0.0, 1e-6, 1e-3, 0.05, 0.3, 1.0, 4.0][(next() * 7.0) as usize] * span;
+                    let r = if r == 0.0 { 0.0 } else { r.clamp(1e-18, 1e18) };
                     let off = DVec3::new(next(), next(), next()) * 2.0 - 1.0;
-                    let at = s.at(t) + off * r * 1.2;
+                    let at = match (next() * 8.0) as u32 {
+                        // On the ball's surface through the segment's start: the inside test's
+                        // edge.
+                        0 => s.at(s.tmin) + off.normalize_or(DVec3::X) * r,
+                        // Off a segment without motion, beyond the ball's radius.
+                        1 if len == 0.0 => s.o + off.normalize_or(DVec3::X) * (r * 2.0 + 1.0),
+                        // Near the segment's line, before, on and beyond its range.
+                        _ => {
+                            s.at(s.tmin + (next() * 1.4 - 0.2) * (s.tmax - s.tmin)) + off * r * 1.2
+                        }
+                    };
                     for a in 0..3 {
                         c[a][k] = at[a] as f32 as f64;
                     }
-                    r2[k] = if next() < 0.05 {
-                        -1.0
-                    } else {
-                        (r as f32 * r as f32) as f64
+                    let centre = DVec3::new(c[0][k], c[1][k], c[2][k]);
+                    // The padding's `r2 = -1` too, and radii exactly at the two comparisons'
+                    // edges (the scalar's squared distances at the start and at the closest
+                    // approach), where a last bit computed otherwise turns the answer.
+                    let oc = s.o - centre;
+                    let q0 = oc + s.d * s.tmin;
+                    let q = oc + s.d * (-s.d.dot(oc) / s.d.dot(s.d));
+                    r2[k] = match (next() * 20.0) as u32 {
+                        0 => -1.0,
+                        1 => q0.dot(q0),
+                        2 if len > 0.0 => q.dot(q),
+                        _ => (r as f32 * r as f32) as f64,
                     };
                 }
                 let (mask, t) = segment_enters_balls4(s, c.map(f64x4::from), f64x4::from(r2));
@@ -656,14 +675,15 @@ mod tests {
                     match scalar {
                         Some(t) if t == s.tmin => inside += 1,
                         Some(_) => entered += 1,
+                        None if len == 0.0 => still += 1,
                         None => missed += 1,
                     }
                 }
             }
         }
         assert!(
-            inside > 1000 && entered > 1000 && missed > 1000,
-            "{inside} {entered} {missed}"
+            inside > 1000 && entered > 1000 && missed > 1000 && still > 3,
+            "{inside} inside, {entered} entered, {missed} missed, {still} missed without motion"
         );
     }
 }

@@ -418,9 +418,10 @@ impl VolumeBox {
     }
 }
 
-/// Clusters of clusters at three scales, each ten times smaller (12 groups of 12 of 12 in a
-/// 10 m cube, the smallest 5-50 mm wide), radii from the smallest cluster's spacing. The
-/// clusters are the same for every seed (a scene), the photons in them not.
+/// Clusters of clusters: 12 groups spread 2.5 about the middle of a 10 m cube, 12 clusters
+/// spread 0.5 about each, and 12 spread 0.05 about each of those, whose photons spread 5-50 mm
+/// about them; radii from the smallest clusters' spacing. The clusters are the same for every
+/// seed (a scene), the photons in them not.
 pub fn multiscale(n: usize, seed: u64) -> Photons {
     let mut layout = Rng(0x5ca1_e5ca);
     let mut near = |c: [f32; 3], s: f32| c.map(|v| v + layout.gauss() * s);
@@ -472,7 +473,8 @@ pub fn slab(n: usize, seed: u64) -> Photons {
 }
 
 /// A floor 10 m wide with half the photons on it and half on a ball 5 cm across above its
-/// centre (a small lit object in a large scene: 200 times finer), radii of the local spacing.
+/// centre (a small lit object in a large scene: its photons 113 times closer together), radii
+/// of the local spacing.
 pub fn object_in_room(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
     let half = (n / 2).max(1) as f32;
@@ -498,7 +500,7 @@ pub fn object_in_room(n: usize, seed: u64) -> Photons {
 }
 
 /// Light through blinds: 90% of the photons on 40 stripes 2 cm wide across a floor 8 m
-/// wide, the rest spread evenly; radii from the density (18x apart).
+/// wide, the rest spread evenly; radii from the density (about 9.5x apart).
 pub fn stripes(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
     let lit = n * 9 / 10;
