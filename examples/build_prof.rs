@@ -2,6 +2,11 @@
 //! profilers and for build-time ratios, with the thread counts interleaved round by round:
 //! `cargo run --release --example build_prof -- CAPTURE|room:1000000 [KINDS] [REPS] [THREADS]`
 //! (KINDS and THREADS are comma-separated lists, e.g. `hash-tree,kd-tree` and `1,2`).
+//!
+//! With more than one thread count, each round also times two jobs with no serial part on the
+//! same thread counts, a compute loop and a pass over 64 MB of memory, and prints their
+//! speed-ups beside the builds': on a shared machine the second core is not always there,
+//! and those say how much of it was.
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 use bpm::render::capture::PhaseCapture;
@@ -61,7 +66,36 @@ fn main() {
     // How the hash tree's tables came about: tables past the memory cap are planned again and
     // may be filled twice.
     let mut planning = None;
+    let calibrate = threads.len() > 1;
+    let pools: Vec<rayon::ThreadPool> = threads
+        .iter()
+        .map(|&t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t.max(1) as usize)
+                .build()
+                .unwrap()
+        })
+        .collect();
+    let mut memory = if calibrate {
+        vec![1u64; 8 << 20]
+    } else {
+        Vec::new()
+    };
+    let mut best_job = [
+        vec![f64::INFINITY; threads.len()],
+        vec![f64::INFINITY; threads.len()],
+    ];
     for _ in 0..reps {
+        if calibrate {
+            for (j, pool) in pools.iter().enumerate() {
+                let t = Instant::now();
+                std::hint::black_box(pool.install(compute_job));
+                best_job[0][j] = best_job[0][j].min(t.elapsed().as_secs_f64());
+                let t = Instant::now();
+                std::hint::black_box(pool.install(|| memory_job(&mut memory)));
+                best_job[1][j] = best_job[1][j].min(t.elapsed().as_secs_f64());
+            }
+        }
         for (k, &kind) in kinds.iter().enumerate() {
             for (j, &t) in threads.iter().enumerate() {
                 let params = StoreParams {
@@ -89,6 +123,16 @@ fn main() {
             }
         }
     }
+    if calibrate {
+        for (j, &t) in threads.iter().enumerate().skip(1) {
+            println!(
+                "{:<12} {t} threads: compute loop {:.2}x, memory pass {:.2}x the first thread count (jobs with no serial part, timed in the same rounds)",
+                "machine",
+                best_job[0][0] / best_job[0][j],
+                best_job[1][0] / best_job[1][j]
+            );
+        }
+    }
     for (k, kind) in kinds.iter().enumerate() {
         let one = best[k * threads.len()];
         for (j, &t) in threads.iter().enumerate() {
@@ -114,6 +158,40 @@ fn main() {
             );
         }
     }
+}
+
+/// 64 independent tasks of a dependent integer chain: no memory, no serial part.
+fn compute_job() -> u64 {
+    use rayon::prelude::*;
+    (0..64u64)
+        .into_par_iter()
+        .map(|i| {
+            let mut x = i | 1;
+            for _ in 0..200_000 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+            }
+            x
+        })
+        .sum()
+}
+
+/// One read and write of every word of `memory` (64 MB, beyond the caches), in parallel
+/// chunks: what a build's passes over its photons ask of memory.
+fn memory_job(memory: &mut [u64]) -> u64 {
+    use rayon::prelude::*;
+    memory
+        .par_chunks_mut(1 << 16)
+        .map(|c| {
+            let mut s = 0u64;
+            for w in c.iter_mut() {
+                *w = w.wrapping_mul(3).wrapping_add(1);
+                s = s.wrapping_add(*w);
+            }
+            s
+        })
+        .sum()
 }
 
 fn cpu_seconds() -> f64 {
