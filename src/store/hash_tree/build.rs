@@ -204,28 +204,88 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree
 }
 
+/// Kd subtrees of at most this many chunks (about one upper node over four bottom ones) keep
+/// their kd grouping in the segment index, and the levels above them are regrouped
+/// ([`bvh::regroup`]): regrouped all the way down, `light_guide`'s segments ran 0.94x as fast
+/// as on the kd grouping, since below this size the kd subtrees are tight already (README,
+/// "The wide tree's upper levels regrouped").
+const KD_GROUPED_CHUNKS: u32 = 32;
+
 /// 3b. The segment index: the kd nodes' sphere bounds (children come after their parent), and
-/// the kd-tree collapsed into eight-wide nodes over the chunks (`leaves`: their bounds,
-/// `packed`: their photon references).
+/// the tree collapsed into eight-wide nodes over the chunks (`leaves`: their bounds,
+/// `packed`: their photon references). The collapse reads a binary tree: the kd subtrees of
+/// at most [`KD_GROUPED_CHUNKS`] chunks as they are, under a tree built over their bounds by
+/// the surface area heuristic, each subtree's chunks moved to lie together in that tree's
+/// order.
 fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> bvh::WideTree {
-    let mut node_bounds = vec![Aabb::EMPTY; kd.nodes.len()];
-    subtree_bounds(&kd.nodes, 0, leaves, &mut node_bounds);
-    let children = |i: u32| {
-        let nd = &kd.nodes[i as usize];
-        (nd.leaf == NONE).then(|| nd.children.map(|c| (c != NONE).then_some(c)))
+    let nodes = &kd.nodes;
+    let mut node_bounds = vec![Aabb::EMPTY; nodes.len()];
+    subtree_bounds(nodes, 0, leaves, &mut node_bounds);
+    // The kd subtrees kept whole, in depth-first order.
+    let mut kept = Vec::new();
+    let mut stack = vec![0u32];
+    while let Some(i) = stack.pop() {
+        let nd = &nodes[i as usize];
+        if nd.leaves <= KD_GROUPED_CHUNKS || nd.leaf != NONE {
+            kept.push(i);
+        } else {
+            stack.extend(nd.children.iter().rev().filter(|&&c| c != NONE));
+        }
+    }
+    let mut laps = Laps::start();
+    let kept_bounds: Vec<Aabb> = kept.iter().map(|&k| node_bounds[k as usize]).collect();
+    let upper = bvh::regroup::build(&kept_bounds);
+    laps.lap("segment index: regrouping");
+    // The chunks in the new order, and by how much each kept subtree's chunks moved.
+    let mut chunk_bounds = Vec::with_capacity(leaves.len());
+    let mut chunk_refs = Vec::with_capacity(leaves.len());
+    let mut shift = vec![0i64; nodes.len()];
+    let mut first_chunk = Vec::with_capacity(upper.order.len() + 1);
+    for &item in &upper.order {
+        let root = kept[item as usize] as usize;
+        let nd = &nodes[root];
+        let (from, count) = (nd.first_leaf as usize, nd.leaves as usize);
+        first_chunk.push(chunk_bounds.len() as u32);
+        shift[root..root + nd.nodes as usize].fill(chunk_bounds.len() as i64 - from as i64);
+        chunk_bounds.extend_from_slice(&leaves[from..from + count]);
+        chunk_refs.extend_from_slice(&packed[from..from + count]);
+    }
+    first_chunk.push(chunk_bounds.len() as u32);
+    // Ids: the kd nodes as they are, then the regrouped nodes; a regrouped leaf is its kd
+    // subtree's root.
+    let base = nodes.len() as u32;
+    let id_of = |u: u32| match upper.children[u as usize] {
+        None => kept[upper.order[upper.range[u as usize].0 as usize] as usize],
+        Some(_) => base + u,
     };
-    let chunks = |i: u32| {
-        let nd = &kd.nodes[i as usize];
-        (nd.first_leaf, nd.leaves)
+    let children = |i: u32| match i.checked_sub(base) {
+        Some(u) => upper.children[u as usize].map(|c| c.map(|c| Some(id_of(c)))),
+        None => {
+            let nd = &nodes[i as usize];
+            (nd.leaf == NONE).then(|| nd.children.map(|c| (c != NONE).then_some(c)))
+        }
     };
+    let chunks = |i: u32| match i.checked_sub(base) {
+        Some(u) => {
+            let (f, n) = upper.range[u as usize];
+            let first = first_chunk[f as usize];
+            (first, first_chunk[(f + n) as usize] - first)
+        }
+        None => {
+            let nd = &nodes[i as usize];
+            ((nd.first_leaf as i64 + shift[i as usize]) as u32, nd.leaves)
+        }
+    };
+    node_bounds.extend_from_slice(&upper.bounds);
+    laps.lap("segment index: chunks reordered");
     bvh::build(
         &bvh::KdView {
             children: &children,
             chunks: &chunks,
             node_bounds: &node_bounds,
-            chunk_bounds: leaves,
-            chunk_refs: packed,
+            chunk_bounds: &chunk_bounds,
+            chunk_refs: &chunk_refs,
         },
-        0,
+        id_of(0),
     )
 }

@@ -1,4 +1,5 @@
-//! The segment index of the hash tree: the same kd-tree, collapsed into eight-wide nodes.
+//! The segment index of the hash tree: the same kd-tree, its top regrouped, collapsed into
+//! eight-wide nodes.
 //!
 //! The paper walks a segment through the tables with 3D-DDA and tests every chunk listed in
 //! each cell it crosses. A long segment crosses many cells and meets the same chunks again from
@@ -6,9 +7,9 @@
 //! also get a wide tree over the leaf chunks (as Embree's BVH8): each node holds the sphere
 //! bounds of up to eight children in SoA order, tested against the segment in one 8-lane slab
 //! test with a precomputed inverse direction. It is built from the kd-tree the tables come
-//! from: a node opens the child with the largest bounds (surface area) until it has eight, so
-//! the tree needs no sort and no split search of its own, and every chunk is in exactly one
-//! leaf slot (no mailbox). Runs of chunks too small to fill a node on their own share leaf-only
+//! from, whose levels above small subtrees are first rebuilt by the surface area heuristic
+//! ([`regroup`]): a node opens the child with the largest bounds (surface area) until it has
+//! eight, and every chunk is in exactly one leaf slot (no mailbox). Runs of chunks too small to fill a node on their own share leaf-only
 //! nodes (first fit), so nodes hold 6.2-6.4 children on average.
 //!
 //! Two kinds of node. The bottom level, nodes whose children are all chunks (about 70% of
@@ -25,6 +26,7 @@ use glam::Vec3;
 use wide::{f32x8, i16x8, i32x8, u8x16};
 
 mod builder;
+pub mod regroup;
 mod walk;
 
 pub use builder::{build, KdView};
