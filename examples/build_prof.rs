@@ -69,6 +69,7 @@ fn main() {
     let calibrate = threads.len() > 1;
     let pools: Vec<rayon::ThreadPool> = threads
         .iter()
+        .filter(|_| calibrate)
         .map(|&t| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(t.max(1) as usize)

@@ -221,15 +221,17 @@ fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> bvh::WideTree {
     let nodes = &kd.nodes;
     let mut node_bounds = vec![Aabb::EMPTY; nodes.len()];
     subtree_bounds(nodes, 0, leaves, &mut node_bounds);
-    // The kd subtrees kept whole, in depth-first order.
+    // The kd subtrees kept whole, in depth-first order: the nodes are in that order, so a kept
+    // subtree is skipped over whole, and any other node is followed by its first child.
     let mut kept = Vec::new();
-    let mut stack = vec![0u32];
-    while let Some(i) = stack.pop() {
-        let nd = &nodes[i as usize];
+    let mut i = 0;
+    while i < nodes.len() {
+        let nd = &nodes[i];
         if nd.leaves <= KD_GROUPED_CHUNKS || nd.leaf != NONE {
-            kept.push(i);
+            kept.push(i as u32);
+            i += nd.nodes as usize;
         } else {
-            stack.extend(nd.children.iter().rev().filter(|&&c| c != NONE));
+            i += 1;
         }
     }
     let mut laps = Laps::start();

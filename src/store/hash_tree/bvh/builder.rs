@@ -1,8 +1,7 @@
 //! The segment tree's builder: the kd-tree collapsed into upper and bottom nodes.
 
-use super::{BottomNode, Kind, UpperNode, WideTree, NO_CHILD, WIDTH};
+use super::{area, BottomNode, Kind, UpperNode, WideTree, NO_CHILD, WIDTH};
 use crate::geom::Aabb;
-use glam::Vec3;
 use rayon::prelude::*;
 
 /// Subtrees of at least this many chunks are built as parallel tasks.
@@ -64,11 +63,6 @@ pub struct KdView<'a, C, K> {
     pub chunk_bounds: &'a [Aabb],
     /// Packed photon reference of every chunk.
     pub chunk_refs: &'a [u32],
-}
-
-fn area(b: &Aabb) -> f32 {
-    let e = b.extent().max(Vec3::ZERO);
-    e.x * e.y + e.y * e.z + e.z * e.x
 }
 
 /// What the builder asks of a kd node (closures, so that they inline).

@@ -9,8 +9,9 @@
 //! test with a precomputed inverse direction. It is built from the kd-tree the tables come
 //! from, whose levels above small subtrees are first rebuilt by the surface area heuristic
 //! ([`regroup`]): a node opens the child with the largest bounds (surface area) until it has
-//! eight, and every chunk is in exactly one leaf slot (no mailbox). Runs of chunks too small to fill a node on their own share leaf-only
-//! nodes (first fit), so nodes hold 6.2-6.4 children on average.
+//! eight, and every chunk is in exactly one leaf slot (no mailbox). Runs of chunks too small
+//! to fill a node on their own share leaf-only nodes (first fit), so nodes hold 6.2-6.4
+//! children on average.
 //!
 //! Two kinds of node. The bottom level, nodes whose children are all chunks (about 70% of
 //! the nodes), has its bounds quantised to 8 bits per axis in the node's own box, rounded
@@ -33,6 +34,13 @@ pub use builder::{build, KdView};
 pub use walk::Walker;
 
 pub const WIDTH: usize = 8;
+
+/// Half the surface area of a box (zero for an empty one): what both the collapse and the
+/// regrouping weigh a box by.
+fn area(b: &Aabb) -> f32 {
+    let e = b.extent().max(Vec3::ZERO);
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
 /// Child slot value of an unused lane.
 const NO_CHILD: u32 = u32::MAX;
 

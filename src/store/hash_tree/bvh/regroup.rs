@@ -6,6 +6,7 @@
 //! lie together in memory, so they are kept as they are, and only the tree above them is
 //! built again, by the surface area heuristic over their bounds, as ray-tracing trees are.
 
+use super::area;
 use crate::geom::Aabb;
 use glam::Vec3;
 
@@ -21,11 +22,6 @@ pub struct SahTree {
     pub bounds: Vec<Aabb>,
     /// The items in the tree's order.
     pub order: Vec<u32>,
-}
-
-fn area(b: &Aabb) -> f32 {
-    let e = b.extent().max(Vec3::ZERO);
-    e.x * e.y + e.y * e.z + e.z * e.x
 }
 
 /// An item as the build moves it: its bounds' centre, its bounds, its index, and its bin in
