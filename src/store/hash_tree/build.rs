@@ -214,8 +214,9 @@ const KD_GROUPED_CHUNKS: u32 = 32;
 /// 3b. The segment index: the kd nodes' sphere bounds (children come after their parent), and
 /// the tree collapsed into eight-wide nodes over the chunks (`leaves`: their bounds,
 /// `packed`: their photon references). The collapse reads a binary tree: the kd subtrees of
-/// at most [`KD_GROUPED_CHUNKS`] chunks as they are, under a tree built over their bounds by
-/// the surface area heuristic, each subtree's chunks moved to lie together in that tree's
+/// at most [`KD_GROUPED_CHUNKS`] chunks (or a single kd leaf of any size, as the deepest
+/// level's leaves of coinciding photons are) as they are, under a tree built over their bounds
+/// by the surface area heuristic, each subtree's chunks moved to lie together in that tree's
 /// order.
 fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> bvh::WideTree {
     let nodes = &kd.nodes;
@@ -238,10 +239,12 @@ fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> bvh::WideTree {
     let kept_bounds: Vec<Aabb> = kept.iter().map(|&k| node_bounds[k as usize]).collect();
     let upper = bvh::regroup::build(&kept_bounds);
     laps.lap("segment index: regrouping");
-    // The chunks in the new order, and by how much each kept subtree's chunks moved.
+    // The chunks in the new order, and by how much each kept subtree's chunks moved (the kd
+    // nodes above the kept subtrees are never read: the regrouped tree stands in their place).
     let mut chunk_bounds = Vec::with_capacity(leaves.len());
     let mut chunk_refs = Vec::with_capacity(leaves.len());
-    let mut shift = vec![0i64; nodes.len()];
+    const ABOVE_KEPT: i64 = i64::MIN;
+    let mut shift = vec![ABOVE_KEPT; nodes.len()];
     let mut first_chunk = Vec::with_capacity(upper.order.len() + 1);
     for &item in &upper.order {
         let root = kept[item as usize] as usize;
@@ -275,19 +278,119 @@ fn segment_index(kd: &Kd, leaves: &[Aabb], packed: &[u32]) -> bvh::WideTree {
         }
         None => {
             let nd = &nodes[i as usize];
+            debug_assert_ne!(
+                shift[i as usize], ABOVE_KEPT,
+                "kd node {i} above the kept ones"
+            );
             ((nd.first_leaf as i64 + shift[i as usize]) as u32, nd.leaves)
         }
     };
+    // Bounds by id, as the chunk ranges: the kd nodes', then the regrouped nodes' (those of
+    // its leaves, which stand for kd subtree roots, are never read).
     node_bounds.extend_from_slice(&upper.bounds);
     laps.lap("segment index: chunks reordered");
-    bvh::build(
-        &bvh::KdView {
-            children: &children,
-            chunks: &chunks,
-            node_bounds: &node_bounds,
-            chunk_bounds: &chunk_bounds,
-            chunk_refs: &chunk_refs,
-        },
-        id_of(0),
-    )
+    let view = bvh::KdView {
+        children: &children,
+        chunks: &chunks,
+        node_bounds: &node_bounds,
+        chunk_bounds: &chunk_bounds,
+        chunk_refs: &chunk_refs,
+    };
+    #[cfg(test)]
+    check_view(&view, id_of(0), base, kd, packed);
+    bvh::build(&view, id_of(0))
+}
+
+/// Checks the tree that [`segment_index`] hands the collapse (in test builds, on every hash
+/// tree they build): its chunks are `packed` reordered, every node reached covers its
+/// children's runs side by side and has the exact union of its chunks' bounds, and a kd leaf
+/// finds its own chunks at their new place.
+#[cfg(test)]
+fn check_view<C: bvh::Children, K: bvh::ChunkRange>(
+    view: &bvh::KdView<C, K>,
+    root: u32,
+    base: u32,
+    kd: &Kd,
+    packed: &[u32],
+) {
+    let mut moved = view.chunk_refs.to_vec();
+    let mut given = packed.to_vec();
+    moved.sort_unstable();
+    given.sort_unstable();
+    assert_eq!(moved, given, "the chunks reordered");
+    assert_eq!((view.chunks)(root), (0, packed.len() as u32));
+    let mut stack = vec![root];
+    while let Some(i) = stack.pop() {
+        let (first, count) = (view.chunks)(i);
+        let run = &view.chunk_bounds[first as usize..(first + count) as usize];
+        let union = run.iter().fold(Aabb::EMPTY, |a, b| a.union(b));
+        assert_eq!(union, view.node_bounds[i as usize], "node {i}'s bounds");
+        match (view.children)(i) {
+            Some(children) => {
+                let mut at = first;
+                for c in children.into_iter().flatten() {
+                    let (f, n) = (view.chunks)(c);
+                    assert!(f == at && n > 0, "node {i}'s child {c} at {f}, not {at}");
+                    at += n;
+                    stack.push(c);
+                }
+                assert_eq!(at, first + count, "node {i}'s children cover it");
+            }
+            None => {
+                assert!(i < base, "a regrouped leaf ({i}) stands for its kd subtree");
+                let leaf = kd.nodes[i as usize].first_leaf as usize;
+                let own = &packed[leaf..leaf + count as usize];
+                assert_eq!(
+                    &view.chunk_refs[first as usize..(first + count) as usize],
+                    own
+                );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::store::{build_store, StoreKind, StoreParams};
+
+    /// The segment index's regrouped tree passes [`super::check_view`] on sets that stress it:
+    /// few photons, coinciding ones (one deep leaf, and one more beside it), a geometric
+    /// spread over 40 octaves, a plane, a line and two clusters far apart, at several leaf
+    /// sizes.
+    #[test]
+    fn the_regrouped_tree_covers_its_chunks_in_order() {
+        let mut rng = crate::test_rng::xorshift(0x1234_5678_9abc_def1);
+        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut sets: Vec<Vec<[f32; 3]>> = [1usize, 5, 8, 9, 33, 300, 20_000]
+            .iter()
+            .map(|&n| (0..n).map(|_| [next(), next(), next()]).collect())
+            .collect();
+        let same = vec![[0.3, 0.3, 0.3]; 3000];
+        let mut beside = same.clone();
+        beside.push([0.9, 0.1, 0.5]);
+        sets.extend([same, beside]);
+        let geometric = (0..20_000)
+            .map(|_| {
+                let r = 2f32.powf(-next() * 40.0);
+                [r * next(), r * next(), r * next()]
+            })
+            .collect();
+        let plane = (0..20_000).map(|_| [next(), 0.5, next()]).collect();
+        let line = (0..20_000).map(|_| [next(), 0.5, 0.5]).collect();
+        let apart = (0..20_000)
+            .map(|k| [if k % 2 == 0 { 0.0 } else { 1e6 } + next(), next(), next()])
+            .collect();
+        sets.extend([geometric, plane, line, apart]);
+        for centers in &sets {
+            let radii: Vec<f32> = centers.iter().map(|_| 0.001 + 0.01 * next()).collect();
+            for leaf_size in [1, 4, 8, 32] {
+                let params = StoreParams {
+                    leaf_size,
+                    ..StoreParams::new(StoreKind::HashTree)
+                };
+                // The check runs inside the build.
+                build_store(centers, &radii, &params).unwrap();
+            }
+        }
+    }
 }

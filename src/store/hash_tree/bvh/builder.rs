@@ -1,4 +1,5 @@
-//! The segment tree's builder: the kd-tree collapsed into upper and bottom nodes.
+//! The segment tree's builder: a binary tree over the chunks (the kd-tree, its top regrouped)
+//! collapsed into upper and bottom nodes.
 
 use super::{area, BottomNode, Kind, UpperNode, WideTree, NO_CHILD, WIDTH};
 use crate::geom::Aabb;
@@ -7,7 +8,7 @@ use rayon::prelude::*;
 /// Subtrees of at least this many chunks are built as parallel tasks.
 const PARALLEL_CHUNKS: u32 = 2048;
 
-/// What the builder collapses: a kd node, or a run of chunks of one kd leaf.
+/// What the builder collapses: a node of the binary tree, or a run of consecutive chunks.
 #[derive(Clone, Copy)]
 enum Item {
     Node(u32),
@@ -52,20 +53,21 @@ impl<T: Copy> Few<T> {
     }
 }
 
-/// The kd-tree as the wide builder sees it.
+/// The binary tree as the wide builder sees it, by node id (the kd-tree's, as its name says,
+/// or the kd-tree's subtrees under a regrouped top: `segment_index`).
 pub struct KdView<'a, C, K> {
-    /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of any
-    /// node's subtree: a subtree's chunks are consecutive.
+    /// Children of inner nodes (`None` for a leaf), and the chunk range (first, count) of the
+    /// subtree of any node reached from the root: a subtree's chunks are consecutive.
     pub children: &'a C,
     pub chunks: &'a K,
-    /// Sphere bounds of every kd node and every chunk.
+    /// Sphere bounds of every node and every chunk.
     pub node_bounds: &'a [Aabb],
     pub chunk_bounds: &'a [Aabb],
     /// Packed photon reference of every chunk.
     pub chunk_refs: &'a [u32],
 }
 
-/// What the builder asks of a kd node (closures, so that they inline).
+/// What the builder asks of a node (closures, so that they inline).
 pub trait Children: Fn(u32) -> Option<[Option<u32>; 2]> + Sync {}
 impl<F: Fn(u32) -> Option<[Option<u32>; 2]> + Sync> Children for F {}
 pub trait ChunkRange: Fn(u32) -> (u32, u32) + Sync {}

@@ -31,6 +31,8 @@ pub mod regroup;
 mod walk;
 
 pub use builder::{build, KdView};
+#[cfg(test)]
+pub use builder::{Children, ChunkRange};
 pub use walk::Walker;
 
 pub const WIDTH: usize = 8;

@@ -70,10 +70,12 @@ impl Run {
 }
 
 /// The tree over `items` (bounds, none empty), split down to single items: at each node, the
-/// split of its items' centres into `BINS` bins along their widest axis with the least
-/// `area(low) * count(low) + area(high) * count(high)`; in the middle of the run when the
-/// centres coincide. Built with a stack of its own, since runs of one-sided splits can be as
-/// deep as there are items.
+/// split of its items' centres into bins along their widest axis ([`BINS`], [`SHORT_BINS`]
+/// for runs of at most [`SHORT_RUN`], halves for two) with the least `area(low) * count(low) +
+/// area(high) * count(high)`; in the middle of the run when the centres coincide. Built with a
+/// stack of its own: one-sided splits could in theory go as deep as there are items, though
+/// the kd cells under the items keep it shallow in practice (the collapse above recurses
+/// once per eight-wide level).
 pub fn build(items: &[Aabb]) -> SahTree {
     let mut t = SahTree {
         children: Vec::new(),
@@ -111,6 +113,8 @@ pub fn build(items: &[Aabb]) -> SahTree {
             continue;
         }
         let (mid, low_run, high_run) = split(&mut work[first..first + count], &centres);
+        // Both sides hold items, or the stack would never empty.
+        debug_assert!(0 < mid && mid < count, "split {mid} of {count}");
         let low = node(&mut t, first, mid, low_run.bounds);
         let high = node(&mut t, first + mid, count - mid, high_run.bounds);
         t.children[id as usize] = Some([low, high]);
