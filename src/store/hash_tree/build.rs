@@ -9,6 +9,8 @@
 //!    is a leaf, cut into chunks of up to 8 consecutive photons. Consecutive photons follow
 //!    the split path, so each chunk is spatially tight. Empty halves are simply absent (the
 //!    paper's case 1).
+//!    Where a sample of the leaves shows it worth it, a leaf's photons are then ordered by
+//!    radius, largest first, where that shrinks its chunks' boxes ([`kd::group_radii`]).
 //! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
 //! 4. Levels ([`super::planner`]): a table for node `N` is laid on a depth below `N`, no deeper
 //!    than `max_table_depth`, chosen by `level_rule` from counters per depth of `N`'s subtree:
@@ -119,37 +121,26 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     };
     kd.split(0, n, 0);
     if !kd.deep_leaves.is_empty() {
-        // The order inside the deepest leaves changes no key: the tree is rebuilt as it was
-        // over the reordered photons.
-        let Kd {
-            nodes,
-            leaves,
-            max_depth,
-            deep_leaves,
-            parallel_split,
-            leaf_size,
-            ..
-        } = kd;
-        kd::order_deep_leaves(&mut keyed, &deep_leaves, input.centers);
-        kd = Kd {
-            sorted: &keyed,
-            leaf_size,
-            nodes,
-            leaves,
-            max_depth,
-            deep_leaves,
-            parallel_split,
-            leading: leading.as_ref(),
-        };
+        // The order inside the deepest leaves changes no key: the tree is the same over the
+        // reordered photons.
+        let lists = kd.into_lists();
+        kd::order_deep_leaves(&mut keyed, lists.deep_leaves(), input.centers);
+        kd = lists.over(&keyed, leading.as_ref());
     }
     laps.lap("split");
     // The photons in split-path order, gathered once in parallel: every later pass over them
     // reads consecutive memory instead of jumping through the sorted indices.
-    let gathered: Vec<([f32; 3], f32)> = keyed
+    let mut gathered: Vec<([f32; 3], f32)> = keyed
         .par_iter()
         .map(|&(_, i)| (input.centers[i as usize], input.radii[i as usize]))
         .collect();
     laps.lap("gather");
+    // Leaves' photons grouped by radius where that shrinks their chunks (the order inside a
+    // leaf changes no key: the tree is the same over the reordered photons).
+    let lists = kd.into_lists();
+    kd::group_radii(lists.nodes(), &mut keyed, &mut gathered);
+    kd = lists.over(&keyed, leading.as_ref());
+    laps.lap("radii grouped");
 
     // 3. Chunk sphere bounds, relative to the root cell's corner `levels.min`: differences of
     // nearby f32 coordinates are exact or round by an ulp of the extent, so the bounds stay as

@@ -35,6 +35,11 @@ fn fill_blocks(
 /// Largest table whose next-level cells are marked in a bit set for the fill (128 KB).
 const BITSET_CELLS: u64 = 1 << 20;
 
+/// The most fills of the tables under the cost model's memory cap (see [`Tables::build`]): the
+/// 3M `wide-radii` set's second fill, planned under a cap smaller by the first's overshoot,
+/// still took 13.0 bytes a photon against the cap's 12.
+const MAX_FILLS: u32 = 3;
+
 /// Where one leaf goes: cell entries `(rank, leaf)` (see [`Region::first_cell`]) and overflow
 /// entries `(table, leaf)`.
 #[derive(Default)]
@@ -192,13 +197,13 @@ impl Tables {
     /// The tables over the chunks of `kd` (`leaves`: their bounds, `packed`: their photon
     /// references), and how they came about.
     ///
-    /// Under the cost model, its memory cap is checked once on the tables as built: the model
+    /// Under the cost model, its memory cap is checked on the tables as built: the model
     /// does not see every chunk that a next-level table's lists hold (those from beyond its node
     /// that reach into it), so where the built tables outgrow the cap, the levels are planned
-    /// once more under a cap smaller by the same factor, and filled again if that plan differs;
-    /// the smaller of the two is kept. (Where spheres cover many cells, and in stores of a few
-    /// dozen photons, whose fixed overhead is a large share; none of the shipped sets or
-    /// captures of 20k photons and more outgrows it.)
+    /// again under a cap smaller by the same factor, and filled again if that plan differs,
+    /// up to [`MAX_FILLS`] fills; the smallest is kept. (Where spheres cover many cells, and in
+    /// stores of a few dozen photons, whose fixed overhead is a large share; none of the
+    /// shipped sets or captures of 20k photons and more outgrows it.)
     pub(super) fn build(
         kd: &Kd,
         leaves: &[Aabb],
@@ -241,26 +246,32 @@ impl Tables {
             first_fill_bytes: bytes,
             bytes,
         };
-        let per_photon = bytes as f64 / kd.nodes[0].photons.max(1) as f64;
-        if params.level_rule != LevelRule::CostModel || per_photon <= cap {
+        if params.level_rule != LevelRule::CostModel {
             return (tables, once);
         }
-        let tighter = plan(cap * cap / per_photon);
-        if tighter == plans {
-            return (tables, once);
+        let (mut tables, mut plans, mut planning) = (tables, plans, once);
+        let mut planned_cap = cap;
+        while planning.fills < MAX_FILLS {
+            let per_photon = planning.bytes as f64 / kd.nodes[0].photons.max(1) as f64;
+            if per_photon <= cap {
+                break;
+            }
+            // The model's estimate fell short by `per_photon / cap` at least: plan for that
+            // much less.
+            planned_cap *= cap / per_photon;
+            let tighter = plan(planned_cap);
+            if tighter == plans {
+                break;
+            }
+            let refilled = Tables::fill(packed, levels, params, cells, &tighter);
+            let refilled_bytes = refilled.bytes();
+            planning.fills += 1;
+            if refilled_bytes >= planning.bytes {
+                break;
+            }
+            (tables, plans, planning.bytes) = (refilled, tighter, refilled_bytes);
         }
-        let refilled = Tables::fill(packed, levels, params, cells, &tighter);
-        let refilled_bytes = refilled.bytes();
-        let twice = TablePlanning {
-            fills: 2,
-            bytes: refilled_bytes.min(bytes),
-            ..once
-        };
-        if refilled_bytes < bytes {
-            (refilled, twice)
-        } else {
-            (tables, twice)
-        }
+        (tables, planning)
     }
 
     /// The bytes of the tables and their lists by their lengths: a vector's capacity can
