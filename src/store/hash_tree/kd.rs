@@ -430,7 +430,7 @@ fn group_leaf(leaf_s: &mut [(u64, u32)], leaf_g: &mut [([f32; 3], f32)]) {
 }
 
 /// The sum of the box areas of the chunks that the leaf's `len` balls, in this order, are cut
-/// into (as [`Kd::split`] cuts a leaf), in f64 so that equal orders compare equal.
+/// into (as [`Kd::split`] cuts a leaf): the extents in f32, their products summed in f64.
 fn chunk_areas(balls: impl Iterator<Item = ([f32; 3], f32)>, len: usize) -> f64 {
     let mut balls = balls;
     let mut sum = 0.0;
