@@ -702,13 +702,15 @@ fn hash_tree_lists_a_room_in_one_level() {
 #[test]
 fn same_structure_for_any_thread_count() {
     // The crowded room too, whose next-level tables lie over nodes below their own, one
-    // crowded finer than the deepest cells, whose deepest leaves are ordered in parallel, and
-    // open ground, whose tables reach three levels.
+    // crowded finer than the deepest cells, whose deepest leaves are ordered in parallel, open
+    // ground, whose tables reach three levels, and radii over a 1000x range, whose leaves are
+    // grouped by radius in parallel.
     for (ph, kind) in [
         datasets::room(60_000, 24),
         datasets::far_outliers(60_000, 26),
         datasets::outliers_over(60_000, 27, 1e6),
         datasets::ground(200_000, 45),
+        datasets::wide_radii(60_000, 28),
     ]
     .iter()
     .flat_map(|ph| KINDS.map(|kind| (ph, kind)))
