@@ -10,7 +10,7 @@
 //!    the split path, so each chunk is spatially tight. Empty halves are simply absent (the
 //!    paper's case 1).
 //!    Where a sample of the leaves shows it worth it, a leaf's photons are then ordered by
-//!    radius, largest first, where that shrinks its chunks' boxes ([`kd::group_radii`]).
+//!    radius, largest first, where that shrinks its chunks' boxes ([`super::radii`]).
 //! 3. Chunk bounds: the box of the chunk photons' balls, grown by the pruning margin (parallel).
 //! 4. Levels ([`super::planner`]): a table for node `N` is laid on a depth below `N`, no deeper
 //!    than `max_table_depth`, chosen by `level_rule` from counters per depth of `N`'s subtree:
@@ -55,6 +55,7 @@ use super::kd::{self, subtree_bounds, Kd, NONE};
 use super::kept::SCRATCH;
 use super::laps::Laps;
 use super::levels::Levels;
+use super::radii;
 use super::refs;
 use super::sort;
 use super::HashTree;
@@ -138,7 +139,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     // Leaves' photons grouped by radius where that shrinks their chunks (the order inside a
     // leaf changes no key: the tree is the same over the reordered photons).
     let lists = kd.into_lists();
-    kd::group_radii(lists.nodes(), &mut keyed, &mut gathered);
+    radii::group_radii(lists.nodes(), &mut keyed, &mut gathered);
     kd = lists.over(&keyed, leading.as_ref());
     laps.lap("radii grouped");
 

@@ -40,6 +40,7 @@ pub(crate) mod kept;
 mod laps;
 mod levels;
 mod planner;
+mod radii;
 mod refs;
 mod sort;
 mod table;
