@@ -21,15 +21,7 @@ fn main() {
     let (centers, radii) = match src.split_once(':') {
         Some((set, n)) => {
             let n: usize = n.parse().expect(usage);
-            let ph = match set {
-                "room" => datasets::room(n, 1),
-                "caustic" => datasets::caustic(n, 1),
-                "uniform" => datasets::uniform(n, 1),
-                "clusters" => datasets::clusters(n, 1),
-                "wide-radii" => datasets::wide_radii(n, 1),
-                "far-outliers" => datasets::far_outliers(n, 1),
-                _ => panic!("{usage}"),
-            };
+            let ph = datasets::by_name(set, n, 1).expect(usage);
             (ph.centers, ph.radii)
         }
         None => {

@@ -1,5 +1,6 @@
 //! Runs many point (or segment) queries on one store, for profilers.
-//! `cargo run --release --example query_prof -- hash-tree room 100000 point` (env: REPS,
+//! `cargo run --release --example query_prof -- hash-tree room 100000 point` (any set that
+//! `store_bench` knows; env: REPS,
 //! SORTED, RADII=S to scale the radii, HOT=K to repeat each segment K times more, so that
 //! the repeats find its nodes and photons in cache: compute apart from memory)
 #[path = "../tests/common/datasets.rs"]
@@ -9,10 +10,9 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let kind = StoreKind::from_name(&a[1]).unwrap();
     let n: usize = a[3].parse().unwrap();
-    let (ph, probe) = match a[2].as_str() {
-        "room" => (datasets::room(n, 1), datasets::room(50_000, 2)),
-        _ => (datasets::caustic(n, 1), datasets::caustic(50_000, 2)),
-    };
+    // Any set `store_bench` knows (`datasets::by_name`), and probe points from another seed.
+    let set = |n, seed| datasets::by_name(&a[2], n, seed).expect("unknown set");
+    let (ph, probe) = (set(n, 1), set(50_000, 2));
     let mut probe = probe;
     // RADII=S scales every radius (S < 1: few hits per query).
     let mut ph = ph;

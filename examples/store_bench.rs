@@ -82,8 +82,8 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for d in &dists {
         for &n in &sizes {
-            let ph = transform(make(d, n, 1), shift_extents, radius_scale);
-            let probe = transform(
+            let ph = datasets::moved(make(d, n, 1), shift_extents, radius_scale);
+            let probe = datasets::moved(
                 make(d, points.max(segments), 2),
                 shift_extents,
                 radius_scale,
@@ -296,55 +296,9 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
         .collect()
 }
 
-/// A distribution by name; `NAME@F` moves it by F times its extent, `NAME~S` scales its radii
-/// by S (e.g. `room@20000`, `room~0.3`).
+/// A distribution by name (`datasets::by_name`: `NAME@F` moved, `NAME~S` radii scaled).
 fn make(d: &str, n: usize, seed: u64) -> Photons {
-    if let Some((base, f)) = d.split_once('@') {
-        return transform(make(base, n, seed), f.parse().expect("shift"), 1.0);
-    }
-    if let Some((base, f)) = d.split_once('~') {
-        return transform(make(base, n, seed), 0.0, f.parse().expect("radius scale"));
-    }
-    match d {
-        "room" => datasets::room(n, seed),
-        "caustic" => datasets::caustic(n, seed),
-        "uniform" => datasets::uniform(n, seed),
-        "clusters" => datasets::clusters(n, seed),
-        "wide-radii" => datasets::wide_radii(n, seed),
-        "plane" => datasets::plane(n, seed),
-        "lattice" => datasets::lattice(n, seed),
-        "far-outliers" => datasets::far_outliers(n, seed),
-        "one-point" => datasets::one_point(n, seed),
-        "corridor" => datasets::corridor(n, seed),
-        "fibres" => datasets::fibres(n, seed),
-        "shell" => datasets::shell(n, seed),
-        "spot" => datasets::spot(n, seed),
-        "ground" => datasets::ground(n, seed),
-        "multiscale" => datasets::multiscale(n, seed),
-        "slab" => datasets::slab(n, seed),
-        "object-in-room" => datasets::object_in_room(n, seed),
-        "stripes" => datasets::stripes(n, seed),
-        "falloff" => datasets::falloff(n, seed),
-        other => panic!("unknown distribution {other}"),
-    }
-}
-
-/// Moves the photons by `shift` times the extent of their centres (along (1, -0.3, 0.7), as a
-/// scene in real-world coordinates) and scales the radii.
-fn transform(mut ph: Photons, shift: f32, radius_scale: f32) -> Photons {
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for c in &ph.centers {
-        lo = lo.min(Vec3::from(*c));
-        hi = hi.max(Vec3::from(*c));
-    }
-    let offset = Vec3::new(1.0, -0.3, 0.7) * (hi - lo).max_element() * shift;
-    for c in ph.centers.iter_mut() {
-        *c = (Vec3::from(*c) + offset).to_array();
-    }
-    for r in ph.radii.iter_mut() {
-        *r *= radius_scale;
-    }
-    ph
+    datasets::by_name(d, n, seed).unwrap_or_else(|| panic!("unknown distribution {d}"))
 }
 
 fn fmt_rate(r: f64) -> String {

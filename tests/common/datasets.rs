@@ -49,6 +49,59 @@ pub struct Photons {
     pub radii: Vec<f32>,
 }
 
+/// A distribution by name, as the benchmarks and profilers take it: `NAME@F` moves it by F
+/// times its extent, `NAME~S` scales its radii by S (e.g. `room@20000`, `room~0.3`); `None`
+/// for a name it does not know.
+pub fn by_name(name: &str, n: usize, seed: u64) -> Option<Photons> {
+    if let Some((base, f)) = name.split_once('@') {
+        return Some(moved(by_name(base, n, seed)?, f.parse().ok()?, 1.0));
+    }
+    if let Some((base, f)) = name.split_once('~') {
+        return Some(moved(by_name(base, n, seed)?, 0.0, f.parse().ok()?));
+    }
+    Some(match name {
+        "room" => room(n, seed),
+        "caustic" => caustic(n, seed),
+        "uniform" => uniform(n, seed),
+        "clusters" => clusters(n, seed),
+        "wide-radii" => wide_radii(n, seed),
+        "plane" => plane(n, seed),
+        "lattice" => lattice(n, seed),
+        "far-outliers" => far_outliers(n, seed),
+        "one-point" => one_point(n, seed),
+        "corridor" => corridor(n, seed),
+        "fibres" => fibres(n, seed),
+        "shell" => shell(n, seed),
+        "spot" => spot(n, seed),
+        "ground" => ground(n, seed),
+        "multiscale" => multiscale(n, seed),
+        "slab" => slab(n, seed),
+        "object-in-room" => object_in_room(n, seed),
+        "stripes" => stripes(n, seed),
+        "falloff" => falloff(n, seed),
+        _ => return None,
+    })
+}
+
+/// The set moved by `shift` times its extent (along a fixed direction), its radii scaled by
+/// `radius_scale`.
+pub fn moved(mut ph: Photons, shift: f32, radius_scale: f32) -> Photons {
+    use glam::Vec3;
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    for c in &ph.centers {
+        lo = lo.min(Vec3::from(*c));
+        hi = hi.max(Vec3::from(*c));
+    }
+    let offset = Vec3::new(1.0, -0.3, 0.7) * (hi - lo).max_element() * shift;
+    for c in ph.centers.iter_mut() {
+        *c = (Vec3::from(*c) + offset).to_array();
+    }
+    for r in ph.radii.iter_mut() {
+        *r *= radius_scale;
+    }
+    ph
+}
+
 /// Uniform in the unit cube; radii 0.5..2 times the mean spacing times `k`.
 pub fn uniform(n: usize, seed: u64) -> Photons {
     let mut rng = Rng(seed);
