@@ -62,7 +62,8 @@ int run(int argc, char** argv) {
             std::printf("usage: bpm-store-peer [--reps N] CAPTURE...\n"
                         "Answers each capture's light hits (point queries) and light path segments with bpm's\n"
                         "hash tree, kd-tree and hashed grid and with Embree 3, checks that the answers are equal,\n"
-                        "and prints single-threaded queries per second (best of N runs, default 3).\n");
+                        "and prints single-threaded queries per second (best of N rounds, each timing every store in\n"
+                        "turn; default 3).\n");
             return 0;
         } else if (!a.empty() && a[0] == '-') {
             throw UsageError("unknown option '" + a + "' (see --help)");
@@ -100,7 +101,11 @@ int run(int argc, char** argv) {
                     kd_ok ? "yes" : "NO");
         all_equal &= kd_ok;
 
+        // Every store built (best of `reps` builds each) and checked first; then their queries are
+        // timed in `reps` rounds, each round timing every store in turn, so that a slow spell of
+        // the shared machine falls on all of them alike rather than on one store's runs.
         std::vector<Row> rows;
+        std::vector<BpmStore*> stores;
         for (uint32_t kind : {BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE, BPM_STORE_HASHED_GRID}) {
             Row row;
             row.name = store_name(kind);
@@ -111,39 +116,52 @@ int run(int argc, char** argv) {
             });
             row.points_equal = bpm_points(s, cap, ids, offsets) == want_points;
             row.segments_equal = bpm_segments(s, cap, ids, ts, offsets) == want_segments;
-            // Timed: the batch calls alone, into buffers already large enough.
-            size_t total = 0;
-            offsets.resize(std::max(np, ns) + 1);
-            ts.resize(ids.size());
-            row.point_s = best_seconds(reps, [&] {
-                bpm_store_query_points(s, cap.points.data(), 12, np, offsets.data(), ids.data(), ids.size(), &total);
-            });
-            row.segment_s = best_seconds(reps, [&] {
-                bpm_store_query_segments(s, cap.segments.data(), ns, offsets.data(), ids.data(), ts.data(), ids.size(),
-                                         &total);
-            });
-            bpm_store_release(s);
+            stores.push_back(s);
             rows.push_back(row);
         }
-        {
-            Row row;
-            row.name = "embree";
-            EmbreeSpheres e;
-            row.build = best_seconds(reps, [&] {
-                if (e.scene) {
-                    rtcReleaseScene(e.scene);
-                    rtcReleaseDevice(e.device);
-                }
-                e = build_embree(cap);
-            });
-            row.points_equal = embree_points(e, cap) == want_points;
-            row.segments_equal = embree_segments(e, cap) == want_segments;
-            row.point_s = best_seconds(reps, [&] { embree_points(e, cap); });
-            row.segment_s = best_seconds(reps, [&] { embree_segments(e, cap); });
-            rtcReleaseScene(e.scene);
-            rtcReleaseDevice(e.device);
-            rows.push_back(row);
+        Row embree_row;
+        embree_row.name = "embree";
+        EmbreeSpheres e;
+        embree_row.build = best_seconds(reps, [&] {
+            if (e.scene) {
+                rtcReleaseScene(e.scene);
+                rtcReleaseDevice(e.device);
+            }
+            e = build_embree(cap);
+        });
+        embree_row.points_equal = embree_points(e, cap) == want_points;
+        embree_row.segments_equal = embree_segments(e, cap) == want_segments;
+        rows.push_back(embree_row);
+        // Timed: bpm's batch calls alone, into buffers already large enough.
+        size_t total = 0;
+        offsets.resize(std::max(np, ns) + 1);
+        ts.resize(ids.size());
+        for (Row& r : rows) r.point_s = r.segment_s = INFINITY;
+        for (int round = 0; round < reps; ++round) {
+            for (size_t k = 0; k < rows.size(); ++k) {
+                Row& row = rows[k];
+                const bool is_embree = k == stores.size();
+                row.point_s = std::min(row.point_s, best_seconds(1, [&] {
+                    if (is_embree) {
+                        embree_points(e, cap);
+                    } else {
+                        bpm_store_query_points(stores[k], cap.points.data(), 12, np, offsets.data(), ids.data(),
+                                               ids.size(), &total);
+                    }
+                }));
+                row.segment_s = std::min(row.segment_s, best_seconds(1, [&] {
+                    if (is_embree) {
+                        embree_segments(e, cap);
+                    } else {
+                        bpm_store_query_segments(stores[k], cap.segments.data(), ns, offsets.data(), ids.data(),
+                                                 ts.data(), ids.size(), &total);
+                    }
+                }));
+            }
         }
+        for (BpmStore* s : stores) bpm_store_release(s);
+        rtcReleaseScene(e.scene);
+        rtcReleaseDevice(e.device);
         std::printf("%-12s %10s %14s %10s %14s %10s %8s\n", "store", "build ms", "points q/s", "ht / this",
                     "segments q/s", "ht / this", "equal");
         const Row& ht = rows[0];
@@ -157,7 +175,8 @@ int run(int argc, char** argv) {
                         ratio(ns, r.segment_s, ht.segment_s), equal ? "yes" : "NO");
         }
     }
-    std::printf("\nSingle-threaded, best of %d runs; 'ht / this' is the hash tree's rate over this row's. 'equal':\n"
+    std::printf("\nSingle-threaded, best of %d rounds, each timing every store in turn; 'ht / this' is the hash\n"
+                "tree's rate over this row's. 'equal':\n"
                 "every query's set equals the reference's. The queries of bpm go through its batch calls,\n"
                 "Embree's through rtcPointQuery and rtcIntersect1 per query.\n",
                 reps);
