@@ -11,3 +11,9 @@ pub fn xorshift(seed: u64) -> impl FnMut() -> u64 {
         state
     }
 }
+
+/// Uniform values in [0, 1) from the stream after `seed`: the top 24 bits of each value.
+pub fn unit_f32s(seed: u64) -> impl FnMut() -> f32 {
+    let mut rng = xorshift(seed);
+    move || (rng() >> 40) as f32 / (1u64 << 24) as f32
+}

@@ -465,8 +465,7 @@ mod tests {
         // every material, mixed, some between photons and some off the line.
         let photons = grid(40, |i| [0, 1, 3][i % 3]);
         let params = StoreParams::default();
-        let mut rng = crate::test_rng::xorshift(7);
-        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(7);
         let queries: Vec<(u32, Vec3)> = (0..300)
             .map(|_| {
                 (

@@ -351,8 +351,7 @@ mod tests {
     /// sizes.
     #[test]
     fn the_regrouped_tree_covers_its_chunks_in_order() {
-        let mut rng = crate::test_rng::xorshift(0x1234_5678_9abc_def1);
-        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0x1234_5678_9abc_def1);
         let mut sets: Vec<Vec<[f32; 3]>> = [1usize, 5, 8, 9, 33, 300, 20_000]
             .iter()
             .map(|&n| (0..n).map(|_| [next(), next(), next()]).collect())

@@ -356,8 +356,7 @@ mod tests {
     /// their places, and a leaf of duplicates stays as it came.
     #[test]
     fn deep_leaves_are_ordered_into_small_chunks() {
-        let mut rng = crate::test_rng::xorshift(0x6a09_e667_f3bc_c908);
-        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0x6a09_e667_f3bc_c908);
         let n = 1200u32;
         let centers: Vec<[f32; 3]> = (0..n)
             .map(|i| match i {

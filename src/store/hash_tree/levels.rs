@@ -612,8 +612,7 @@ mod tests {
                 max: Vec3::new(1e5, -99_999.0, 1e5),
             },
         ];
-        let mut rng = crate::test_rng::xorshift(0x9e37_79b9_7f4a_7c15);
-        let mut next = || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0x9e37_79b9_7f4a_7c15);
         for b in &boxes {
             let lv = Levels::new(b);
             let e = b.extent();

@@ -167,8 +167,7 @@ mod tests {
     /// it came, and so does one whose order by radius would make larger chunks.
     #[test]
     fn a_leaf_of_mixed_radii_groups_its_large_balls() {
-        let mut rng = crate::test_rng::xorshift(0xbb67_ae85_84ca_a73b);
-        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0xbb67_ae85_84ca_a73b);
         let n = 32;
         let balls: Vec<([f32; 3], f32)> = (0..n)
             .map(|k| {

@@ -290,8 +290,7 @@ mod tests {
 
     impl SyntheticKd {
         fn new(chunks: u32, leaf: u32, seed: u64) -> SyntheticKd {
-            let mut rng = crate::test_rng::xorshift(seed);
-            let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+            let mut next = crate::test_rng::unit_f32s(seed);
             let chunk_bounds: Vec<Aabb> = (0..chunks)
                 .map(|c| {
                     // Chunks along a curve, so that subtrees are spatially coherent.
@@ -448,8 +447,7 @@ mod tests {
     /// inside and outside the store, through stores near and far from the origin.
     #[test]
     fn the_slab_tests_are_conservative() {
-        let mut rng = crate::test_rng::xorshift(0x0bad_cafe_f00d_1234);
-        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0x0bad_cafe_f00d_1234);
         let (mut met, mut tested) = (0usize, 0usize);
         for (scale, shift) in [
             (1.0f32, 0.0f32),
@@ -539,8 +537,7 @@ mod tests {
 
     #[test]
     fn quantised_bounds_contain_the_children() {
-        let mut rng = crate::test_rng::xorshift(0x1234_5678_9abc_def0);
-        let mut next = || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0x1234_5678_9abc_def0);
         for (scale, far) in [1e-6f32, 1.0, 3e4, 1e12]
             .into_iter()
             .flat_map(|s| [(s, 0.0), (s, 1.0)])

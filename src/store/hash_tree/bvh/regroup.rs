@@ -207,8 +207,7 @@ mod tests {
     /// single item.
     #[test]
     fn the_tree_holds_every_item_once_in_runs() {
-        let mut rng = crate::test_rng::xorshift(0x5a11_7ee5_f00d_b0c5);
-        let mut next = move || (rng() >> 40) as f32 / (1u64 << 24) as f32;
+        let mut next = crate::test_rng::unit_f32s(0x5a11_7ee5_f00d_b0c5);
         for n in [1usize, 2, 3, 17, 300, 2000] {
             for same in [false, true] {
                 let items: Vec<Aabb> = (0..n)
