@@ -12,10 +12,8 @@ fn main() {
     let n: usize = a[3].parse().unwrap();
     // Any set `store_bench` knows (`datasets::by_name`), and probe points from another seed.
     let set = |n, seed| datasets::by_name(&a[2], n, seed).expect("unknown set");
-    let (ph, probe) = (set(n, 1), set(50_000, 2));
-    let mut probe = probe;
-    // RADII=S scales every radius (S < 1: few hits per query).
-    let mut ph = ph;
+    let (mut ph, mut probe) = (set(n, 1), set(50_000, 2));
+    // RADII=S scales every radius (S < 1: few hits per query), as the set name `NAME~S` does.
     if let Ok(scale) = std::env::var("RADII") {
         let scale: f32 = scale.parse().unwrap();
         ph.radii.iter_mut().for_each(|r| *r *= scale);
