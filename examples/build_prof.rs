@@ -1,7 +1,8 @@
 //! Builds store kinds many times over a captured phase's photons or a benchmark set, for
 //! profilers and for build-time ratios, with the thread counts interleaved round by round:
 //! `cargo run --release --example build_prof -- CAPTURE|room:1000000 [KINDS] [REPS] [THREADS]`
-//! (KINDS and THREADS are comma-separated lists, e.g. `hash-tree,kd-tree` and `1,2`).
+//! (KINDS and THREADS are comma-separated lists, e.g. `hash-tree,kd-tree` and `1,2`; a kind
+//! may name the queries its store is built for, `hash-tree/points` or `hash-tree/segments`).
 //!
 //! With more than one thread count, each round also times two jobs with no serial part on the
 //! same thread counts, a compute loop and a pass over 64 MB of memory, and prints their
@@ -32,12 +33,19 @@ fn main() {
             (cap.centers, cap.radii)
         }
     };
-    let kinds: Vec<StoreKind> = a
+    // A kind may name the queries its store is built for: `hash-tree/points`.
+    let kinds: Vec<(StoreKind, Queries)> = a
         .get(2)
         .map(|s| s.as_str())
         .unwrap_or("hash-tree,kd-tree,hashed-grid")
         .split(',')
-        .map(|k| StoreKind::from_name(k).expect("a store kind"))
+        .map(|k| {
+            let (kind, queries) = k.split_once('/').unwrap_or((k, "points-and-segments"));
+            (
+                StoreKind::from_name(kind).expect("a store kind"),
+                Queries::from_name(queries).expect("points, segments or points-and-segments"),
+            )
+        })
         .collect();
     let reps: usize = a.get(3).map(|s| s.parse().unwrap()).unwrap_or(20);
     let threads: Vec<u32> = a
@@ -89,10 +97,11 @@ fn main() {
                 best_job[1][j] = best_job[1][j].min(t.elapsed().as_secs_f64());
             }
         }
-        for (k, &kind) in kinds.iter().enumerate() {
+        for (k, &(kind, queries)) in kinds.iter().enumerate() {
             for (j, &t) in threads.iter().enumerate() {
                 let params = StoreParams {
                     threads: t,
+                    queries,
                     ..StoreParams::new(kind)
                 };
                 let (start, cpu0) = (Instant::now(), cpu_seconds());
@@ -126,13 +135,17 @@ fn main() {
             );
         }
     }
-    for (k, kind) in kinds.iter().enumerate() {
+    for (k, &(kind, queries)) in kinds.iter().enumerate() {
+        let name = match queries {
+            Queries::PointsAndSegments => kind.name().to_string(),
+            q => format!("{}/{}", kind.name(), q.name()),
+        };
         let one = best[k * threads.len()];
         for (j, &t) in threads.iter().enumerate() {
             let b = best[k * threads.len() + j];
             println!(
                 "{:<12} {t} threads: best build {:8.2} ms ({:.2}x the first thread count), CPU {:8.2} ms, {:.1} bytes a photon, digest {:016x}",
-                kind.name(),
+                name,
                 b * 1e3,
                 one / b,
                 best_cpu[k * threads.len() + j] * 1e3,
@@ -140,11 +153,11 @@ fn main() {
                 digest[k]
             );
         }
-        if let Some(p) = planning.filter(|_| *kind == StoreKind::HashTree) {
+        if let Some(p) = planning.filter(|_| kind == StoreKind::HashTree && queries.points()) {
             let per = |b: usize| b as f64 / centers.len().max(1) as f64;
             println!(
                 "{:<12} tables filled {}x: {:.1} bytes a photon as first filled, {:.1} kept",
-                kind.name(),
+                name,
                 p.fills,
                 per(p.first_fill_bytes),
                 per(p.bytes)

@@ -113,6 +113,22 @@
 #define BPM_STORE_BRUTE_FORCE 3
 
 /**
+ * Queries for `bpm_store_build_for`: an index for point and for segment queries (what
+ * `bpm_store_build` builds).
+ */
+#define BPM_QUERIES_POINTS_AND_SEGMENTS 0
+
+/**
+ * Queries for `bpm_store_build_for`: an index for point queries only.
+ */
+#define BPM_QUERIES_POINTS 1
+
+/**
+ * Queries for `bpm_store_build_for`: an index for segment queries only.
+ */
+#define BPM_QUERIES_SEGMENTS 2
+
+/**
  * Most photons any store holds (ids are `uint32_t` and one value is kept free). A kind may hold
  * fewer (the hash tree holds at most 2^28 - 1); `bpm_store_build` reports a count
  * above the kind's limit as `BPM_ERROR_COUNT_OVERFLOW`, with the limit in the message.
@@ -916,6 +932,32 @@ enum BpmStatus bpm_store_build(const float *centers,
                                size_t count,
                                const struct BpmStoreParams *params,
                                struct BpmStore **out_store);
+
+/**
+ * `bpm_store_build` for a store that is asked only the queries `queries` (one of the
+ * `BPM_QUERIES_*` constants). The hash tree answers points from its tables and segments from
+ * a second index over the same photons; built for one kind it skips the other's index, which
+ * takes a sixth to a third of its build time and memory: for a renderer's surface photons,
+ * asked at light hits, and its volume photons, asked by beams. The other kind of query is
+ * still answered exactly, by testing every photon (in time linear in the photons). Other store
+ * kinds have one structure for both and build it whatever `queries` says.
+ *
+ * Returns what `bpm_store_build` returns, and `BPM_ERROR_INVALID_ARGUMENT` for an unknown
+ * `queries`.
+ *
+ * Thread safety: as `bpm_store_build`.
+ *
+ * # Safety
+ * As `bpm_store_build`.
+ */
+enum BpmStatus bpm_store_build_for(const float *centers,
+                                   size_t center_stride_bytes,
+                                   const float *radii,
+                                   size_t radius_stride_bytes,
+                                   size_t count,
+                                   const struct BpmStoreParams *params,
+                                   uint32_t queries,
+                                   struct BpmStore **out_store);
 
 /**
  * Destroys a store and frees its memory. NULL is accepted and does nothing.

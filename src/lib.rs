@@ -20,4 +20,6 @@ pub mod store;
 mod test_rng;
 
 pub use geom::{Segment, SegmentHit};
-pub use store::{build_store, BuildError, PhotonStore, StoreKind, StoreParams, StoreStats};
+pub use store::{
+    build_store, BuildError, PhotonStore, Queries, StoreKind, StoreParams, StoreStats,
+};

@@ -302,6 +302,100 @@ fn every_kind_matches_brute_force_through_the_c_abi() {
     }
 }
 
+/// `bpm_store_build_for`: `queries` as built (`None` for an unknown value, to see it refused).
+fn build_for(kind: u32, ph: &Photons, queries: u32) -> Result<Store, BpmStatus> {
+    let p = params(kind);
+    let mut out = null_mut();
+    // SAFETY: packed arrays of `len` elements; valid out-parameter.
+    let st = unsafe {
+        bpm_store_build_for(
+            ph.centers.as_ptr().cast(),
+            12,
+            ph.radii.as_ptr(),
+            4,
+            ph.centers.len(),
+            &p,
+            queries,
+            &mut out,
+        )
+    };
+    if st != BpmStatus::BPM_OK {
+        assert!(out.is_null(), "out_store written on failure");
+        return Err(st);
+    }
+    Ok(Store(out))
+}
+
+fn stats_of(store: &Store) -> BpmStoreStats {
+    let mut stats = BpmStoreStats::default();
+    // SAFETY: valid handle and out-parameter.
+    assert_eq!(
+        unsafe { bpm_store_stats(store.0, &mut stats) },
+        BpmStatus::BPM_OK
+    );
+    stats
+}
+
+#[test]
+fn stores_built_for_one_query_kind_answer_both_exactly() {
+    let ph = photons(2000, 4);
+    let pts = query_points(&ph, 300, 5);
+    let segs = segments(150, 6);
+    let reference = build(BPM_STORE_BRUTE_FORCE, &ph);
+    for kind in KINDS {
+        let full = stats_of(&build(kind, &ph));
+        for queries in [
+            BPM_QUERIES_POINTS_AND_SEGMENTS,
+            BPM_QUERIES_POINTS,
+            BPM_QUERIES_SEGMENTS,
+        ] {
+            let store = build_for(kind, &ph, queries).expect("built");
+            for (k, &p) in pts.iter().enumerate() {
+                assert_eq!(
+                    sorted(point_hits(&store, p)),
+                    sorted(point_hits(&reference, p)),
+                    "kind {kind}, queries {queries}, point {k} {p:?}"
+                );
+            }
+            for (k, s) in segs.iter().enumerate() {
+                assert_eq!(
+                    sorted(segment_hits(&store, s)),
+                    sorted(segment_hits(&reference, s)),
+                    "kind {kind}, queries {queries}, segment {k} {s:?}"
+                );
+            }
+            let stats = stats_of(&store);
+            // Only the hash tree has two indexes: built for one kind, it holds less.
+            let skips = kind == BPM_STORE_HASH_TREE && queries != BPM_QUERIES_POINTS_AND_SEGMENTS;
+            assert_eq!(
+                stats.bytes < full.bytes,
+                skips,
+                "kind {kind}, queries {queries}"
+            );
+            let tables = stats.tables_per_level.iter().sum::<u32>();
+            if skips && queries == BPM_QUERIES_SEGMENTS {
+                assert_eq!(tables, 0, "a segment store without tables");
+            } else {
+                assert_eq!(stats.tables_per_level, full.tables_per_level);
+            }
+        }
+    }
+    // Unknown queries: refused, with the values named.
+    for queries in [3, u32::MAX] {
+        let st = build_for(BPM_STORE_HASH_TREE, &ph, queries).err();
+        expect_failure(
+            st.expect("refused"),
+            BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+            "BPM_QUERIES_POINTS",
+        );
+        assert!(
+            message().starts_with("bpm_store_build_for"),
+            "{}",
+            message()
+        );
+    }
+}
+
 #[test]
 fn build_rejects_each_bad_input_with_its_own_status() {
     let ph = photons(10, 4);

@@ -5,7 +5,7 @@ use common::datasets::{self, Photons, Rng};
 
 use bpm::store::hash_tree::HashTree;
 use bpm::store::LevelRule;
-use bpm::{build_store, PhotonStore, Segment, SegmentHit, StoreKind, StoreParams};
+use bpm::{build_store, PhotonStore, Queries, Segment, SegmentHit, StoreKind, StoreParams};
 use glam::Vec3;
 
 const KINDS: [StoreKind; 3] = [
@@ -208,23 +208,29 @@ fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
     let pts = query_points(ph, &tree, &mut rng, count);
     let segs = query_segments(ph, &mut rng, count / 2);
     let mut found = 0usize;
-    for kind in KINDS {
-        let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..params }).unwrap();
+    // Every kind, and the hash tree also built for one kind of query: the other kind is then
+    // answered by testing every photon, and must still be exact.
+    let variants = KINDS
+        .map(|kind| (kind, Queries::PointsAndSegments))
+        .into_iter()
+        .chain([Queries::Points, Queries::Segments].map(|q| (StoreKind::HashTree, q)));
+    for (kind, queries) in variants {
+        let params = StoreParams {
+            kind,
+            queries,
+            ..params
+        };
+        let store = build_store(&ph.centers, &ph.radii, &params).unwrap();
         assert_eq!(store.len(), ph.centers.len());
+        let kind = format!("{} ({})", kind.name(), queries.name());
         for (q, p) in pts.iter().enumerate() {
             let want = sorted_ids(oracle.as_ref(), *p);
             found += want.len();
             let got = sorted_ids(store.as_ref(), *p);
-            assert_eq!(
-                got,
-                want,
-                "{} {}: point query {q} at {p:?}",
-                ph.name,
-                kind.name()
-            );
+            assert_eq!(got, want, "{} {}: point query {q} at {p:?}", ph.name, kind);
         }
         // The batch calls, in batches of uneven sizes: each query's set as alone.
-        let label = format!("{} {}", ph.name, kind.name());
+        let label = format!("{} {kind}", ph.name);
         check_batches(
             &pts,
             &label,
@@ -245,13 +251,7 @@ fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
             let want = sorted_hits(oracle.as_ref(), s);
             found += want.len();
             let got = sorted_hits(store.as_ref(), s);
-            assert_eq!(
-                got,
-                want,
-                "{} {}: segment query {q} {s:?}",
-                ph.name,
-                kind.name()
-            );
+            assert_eq!(got, want, "{} {}: segment query {q} {s:?}", ph.name, kind);
         }
     }
     if ph.centers.len() > 2 {

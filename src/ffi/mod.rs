@@ -61,10 +61,11 @@ pub use scene::{
 };
 pub use status::{bpm_status_name, BpmStatus};
 pub use store::{
-    bpm_store_build, bpm_store_for_each_point, bpm_store_for_each_segment,
+    bpm_store_build, bpm_store_build_for, bpm_store_for_each_point, bpm_store_for_each_segment,
     bpm_store_params_default, bpm_store_query_point, bpm_store_query_points,
     bpm_store_query_segment, bpm_store_query_segments, bpm_store_release,
     bpm_store_release_build_scratch, bpm_store_stats, BpmStore, BPM_MAX_COORD, BPM_MAX_PHOTONS,
+    BPM_QUERIES_POINTS, BPM_QUERIES_POINTS_AND_SEGMENTS, BPM_QUERIES_SEGMENTS,
     BPM_STORE_BRUTE_FORCE, BPM_STORE_HASHED_GRID, BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE,
 };
 pub use store_types::{BpmPointHitFn, BpmSegment, BpmSegmentHitFn, BpmStoreParams, BpmStoreStats};

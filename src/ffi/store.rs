@@ -17,7 +17,7 @@ use super::status::BpmStatus;
 use super::store_types::{
     kind_from_u32, BpmPointHitFn, BpmSegment, BpmSegmentHitFn, BpmStoreParams, BpmStoreStats,
 };
-use crate::store::{build_store, BuildError, PhotonStore, StoreParams, MAX_PHOTONS};
+use crate::store::{build_store, BuildError, PhotonStore, Queries, StoreParams, MAX_PHOTONS};
 use std::ffi::c_void;
 use std::mem::size_of;
 
@@ -29,6 +29,14 @@ pub const BPM_STORE_KD_TREE: u32 = 1;
 pub const BPM_STORE_HASHED_GRID: u32 = 2;
 /// Store kind: every photon tested on every query (the reference answer).
 pub const BPM_STORE_BRUTE_FORCE: u32 = 3;
+
+/// Queries for `bpm_store_build_for`: an index for point and for segment queries (what
+/// `bpm_store_build` builds).
+pub const BPM_QUERIES_POINTS_AND_SEGMENTS: u32 = 0;
+/// Queries for `bpm_store_build_for`: an index for point queries only.
+pub const BPM_QUERIES_POINTS: u32 = 1;
+/// Queries for `bpm_store_build_for`: an index for segment queries only.
+pub const BPM_QUERIES_SEGMENTS: u32 = 2;
 
 /// Most photons any store holds (ids are `uint32_t` and one value is kept free). A kind may hold
 /// fewer (the hash tree holds at most 2^28 - 1); `bpm_store_build` reports a count
@@ -142,13 +150,84 @@ pub unsafe extern "C" fn bpm_store_build(
     params: *const BpmStoreParams,
     out_store: *mut *mut BpmStore,
 ) -> BpmStatus {
+    let input = (
+        centers,
+        center_stride_bytes,
+        radii,
+        radius_stride_bytes,
+        count,
+    );
+    let queries = BPM_QUERIES_POINTS_AND_SEGMENTS;
+    // SAFETY: the contract above is the helper's.
+    unsafe { build_from_c("bpm_store_build", input, params, queries, out_store) }
+}
+
+/// `bpm_store_build` for a store that is asked only the queries `queries` (one of the
+/// `BPM_QUERIES_*` constants). The hash tree answers points from its tables and segments from
+/// a second index over the same photons; built for one kind it skips the other's index, which
+/// takes a sixth to a third of its build time and memory: for a renderer's surface photons,
+/// asked at light hits, and its volume photons, asked by beams. The other kind of query is
+/// still answered exactly, by testing every photon (in time linear in the photons). Other store
+/// kinds have one structure for both and build it whatever `queries` says.
+///
+/// Returns what `bpm_store_build` returns, and `BPM_ERROR_INVALID_ARGUMENT` for an unknown
+/// `queries`.
+///
+/// Thread safety: as `bpm_store_build`.
+///
+/// # Safety
+/// As `bpm_store_build`.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)] // bpm_store_build's, and the queries
+pub unsafe extern "C" fn bpm_store_build_for(
+    centers: *const f32,
+    center_stride_bytes: usize,
+    radii: *const f32,
+    radius_stride_bytes: usize,
+    count: usize,
+    params: *const BpmStoreParams,
+    queries: u32,
+    out_store: *mut *mut BpmStore,
+) -> BpmStatus {
+    let input = (
+        centers,
+        center_stride_bytes,
+        radii,
+        radius_stride_bytes,
+        count,
+    );
+    // SAFETY: the contract above is the helper's.
+    unsafe { build_from_c("bpm_store_build_for", input, params, queries, out_store) }
+}
+
+/// Centres, their stride, radii, their stride and the count, as the build calls take them.
+type PhotonArrays = (*const f32, usize, *const f32, usize, usize);
+
+/// The body of `bpm_store_build` and `bpm_store_build_for`, whose messages name `function`.
+///
+/// # Safety
+/// As `bpm_store_build`.
+unsafe fn build_from_c(
+    function: &str,
+    (centers, center_stride_bytes, radii, radius_stride_bytes, count): PhotonArrays,
+    params: *const BpmStoreParams,
+    queries: u32,
+    out_store: *mut *mut BpmStore,
+) -> BpmStatus {
     ffi_guard!(BpmStatus::BPM_ERROR_INTERNAL, {
-        status_of("bpm_store_build", || {
+        status_of(function, || {
             require(out_store.cast_const(), "out_store")?;
             require(params, "params")?;
             // SAFETY: `params` is non-null and points to a `BpmStoreParams` by the contract;
             // every bit pattern of its plain fields is a valid value.
             let params = unsafe { read_at::<BpmStoreParams>(params.cast(), 0) }.to_params()?;
+            let queries = Queries::try_from(queries).map_err(|q| {
+                fail(
+                    BpmStatus::BPM_ERROR_INVALID_ARGUMENT,
+                    format!("unknown queries {q}; they are BPM_QUERIES_POINTS_AND_SEGMENTS (0), BPM_QUERIES_POINTS (1) and BPM_QUERIES_SEGMENTS (2)"),
+                )
+            })?;
+            let params = params.for_queries(queries);
             check_strided(
                 count,
                 center_stride_bytes,
@@ -541,6 +620,12 @@ mod tests {
         assert_eq!(BPM_STORE_KD_TREE, StoreKind::KdTree as u32);
         assert_eq!(BPM_STORE_HASHED_GRID, StoreKind::HashedGrid as u32);
         assert_eq!(BPM_STORE_BRUTE_FORCE, StoreKind::BruteForce as u32);
+        assert_eq!(
+            BPM_QUERIES_POINTS_AND_SEGMENTS,
+            Queries::PointsAndSegments as u32
+        );
+        assert_eq!(BPM_QUERIES_POINTS, Queries::Points as u32);
+        assert_eq!(BPM_QUERIES_SEGMENTS, Queries::Segments as u32);
         assert_eq!(BPM_MAX_PHOTONS as usize, MAX_PHOTONS);
         assert_eq!(BPM_MAX_COORD, MAX_COORD);
         for kind in StoreKind::ALL {

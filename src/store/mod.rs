@@ -91,6 +91,65 @@ impl LevelRule {
     }
 }
 
+/// The queries a store is built to answer fast. The hash tree answers points from its tables
+/// and segments from a second index over the same chunks; a store that is only ever asked one
+/// kind (a renderer's surface photons, asked at light hits, and its volume photons, asked by
+/// beams) skips the other's build, a sixth to a third of it. The other kind is still answered,
+/// exactly, by testing every photon: correct, but in linear time. The other store kinds build
+/// one structure for both and ignore this.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum Queries {
+    #[default]
+    PointsAndSegments = 0,
+    Points = 1,
+    Segments = 2,
+}
+
+impl Queries {
+    /// Whether point queries get their index.
+    pub fn points(self) -> bool {
+        self != Queries::Segments
+    }
+
+    /// Whether segment queries get their index.
+    pub fn segments(self) -> bool {
+        self != Queries::Points
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Queries::PointsAndSegments => "points-and-segments",
+            Queries::Points => "points",
+            Queries::Segments => "segments",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Queries> {
+        [
+            Queries::PointsAndSegments,
+            Queries::Points,
+            Queries::Segments,
+        ]
+        .into_iter()
+        .find(|q| q.name() == s)
+    }
+}
+
+impl TryFrom<u32> for Queries {
+    type Error = u32;
+    fn try_from(v: u32) -> Result<Self, u32> {
+        [
+            Queries::PointsAndSegments,
+            Queries::Points,
+            Queries::Segments,
+        ]
+        .into_iter()
+        .find(|q| *q as u32 == v)
+        .ok_or(v)
+    }
+}
+
 /// Build parameters. Each kind reads the fields that concern it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StoreParams {
@@ -123,6 +182,8 @@ pub struct StoreParams {
     /// builds with that count (two counts at most; [`release_build_scratch`] drops them). The
     /// structure does not depend on it.
     pub threads: u32,
+    /// Hash tree: which queries get an index (see [`Queries`]).
+    pub queries: Queries,
 }
 
 impl StoreParams {
@@ -137,7 +198,15 @@ impl StoreParams {
             overflow_cells: 512,
             grid_cell_scale: 1.0,
             threads: 0,
+            queries: Queries::PointsAndSegments,
         }
+    }
+}
+
+impl StoreParams {
+    /// These parameters, for stores asked only `queries` (where the caller knows which).
+    pub fn for_queries(&self, queries: Queries) -> StoreParams {
+        StoreParams { queries, ..*self }
     }
 }
 

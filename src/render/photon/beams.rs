@@ -9,7 +9,7 @@ use super::ring_sums::{ring_at, PhotonGain, RingSums};
 use crate::geom::{morton_code, Aabb, Segment, SegmentHit, MORTON_CELLS};
 use crate::render::medium::Media;
 use crate::render::RenderError;
-use crate::store::{build_store, PhotonStore, StoreParams};
+use crate::store::{build_store, PhotonStore, Queries, StoreParams};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -54,8 +54,10 @@ impl Volume {
         let centers: Vec<[f32; 3]> = photons.iter().map(|p| p.position.to_array()).collect();
         let radii: Vec<f32> = photons.iter().map(|p| p.radius).collect();
         let r_max = radii.iter().fold(0.0f32, |a, &r| a.max(r));
+        // Volume photons are asked by beams only.
+        let params = params.for_queries(Queries::Segments);
         Ok(Volume {
-            store: Some(build_store(&centers, &radii, params).map_err(RenderError::Store)?),
+            store: Some(build_store(&centers, &radii, &params).map_err(RenderError::Store)?),
             photons,
             centers,
             radii,
@@ -213,6 +215,23 @@ mod tests {
             flux: Vec3::ONE,
             half,
         }
+    }
+
+    /// Volume photons are asked by beams only: their hash tree has no tables.
+    #[test]
+    fn the_volume_store_is_built_for_segments() {
+        let photons = (0..400).map(|i| photon(i as f32 * 0.3, 0.0, 0)).collect();
+        let volume = Volume::new(photons, &StoreParams::default()).unwrap();
+        let built = |queries| {
+            let params = StoreParams::default().for_queries(queries);
+            build_store(&volume.centers, &volume.radii, &params)
+                .unwrap()
+                .stats()
+        };
+        let stats = volume.store.as_ref().unwrap().stats();
+        assert_eq!(stats, built(Queries::Segments));
+        assert_eq!(stats.tables_per_level, [0; 4]);
+        assert!(stats.bytes < built(Queries::PointsAndSegments).bytes);
     }
 
     #[test]

@@ -8,7 +8,7 @@ use super::surface_limits::{disc_share, SurfaceLimits, Walls};
 use crate::render::bsdf::Bsdf;
 use crate::render::params::RenderParams;
 use crate::render::RenderError;
-use crate::store::{build_store, PhotonStore, StoreParams, StoreStats};
+use crate::store::{build_store, PhotonStore, Queries, StoreParams, StoreStats};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -36,6 +36,8 @@ impl PhotonMap {
         materials: usize,
         grouped: bool,
     ) -> Result<PhotonMap, RenderError> {
+        // Surface photons are asked at light hits only.
+        let params = &params.for_queries(Queries::Points);
         let store_of = |idx: &[u32]| {
             let centers: Vec<[f32; 3]> = idx.iter().map(|&i| photons.centers[i as usize]).collect();
             let radii: Vec<f32> = idx.iter().map(|&i| photons.radii[i as usize]).collect();
@@ -342,8 +344,9 @@ pub(crate) fn adapt_radii(
     photons: &mut SurfacePhotons,
     params: &RenderParams,
 ) -> Result<(), RenderError> {
+    let store_params = params.store.for_queries(Queries::Points);
     let store =
-        build_store(&photons.centers, &photons.radii, &params.store).map_err(RenderError::Store)?;
+        build_store(&photons.centers, &photons.radii, &store_params).map_err(RenderError::Store)?;
     let k = PI * params.radius_scale * params.radius_scale * params.samples_per_pixel.max(1) as f32;
     // In batches through `query_points`, which overlaps the misses of neighbouring queries.
     let mut counts = vec![0usize; photons.centers.len()];
@@ -435,6 +438,23 @@ mod tests {
             2,
             "0: always the full radius"
         );
+    }
+
+    /// Surface photons are asked at light hits only: their hash tree has no segment index.
+    #[test]
+    fn the_surface_store_is_built_for_points() {
+        let photons = grid(400, |_| 0);
+        let params = StoreParams::default();
+        let limits = SurfaceLimits::of(&photons, (400, 1));
+        let map = PhotonMap::build(&photons, limits, &params, 1, false).unwrap();
+        let built = |queries| {
+            let params = params.for_queries(queries);
+            build_store(&photons.centers, &photons.radii, &params)
+                .unwrap()
+                .stats()
+        };
+        assert_eq!(map.stats(), built(Queries::Points));
+        assert!(map.stats().bytes < built(Queries::PointsAndSegments).bytes);
     }
 
     #[test]

@@ -90,6 +90,7 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
         photons: PhotonBlocks::default(),
         max_depth: 0,
         planning: Default::default(),
+        queries: params.queries,
     };
     if n == 0 {
         return tree;
@@ -173,25 +174,36 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     laps.lap("photon blocks, chunk bounds");
 
     // The segment index and the tables read the same chunks and build apart: side by side,
-    // so that the parts of each that run on one thread overlap with the other's.
-    let (wide_nodes, (tables, planning)) = rayon::join(
+    // so that the parts of each that run on one thread overlap with the other's. Each only
+    // where its queries are asked.
+    let queries = params.queries;
+    let (wide_nodes, tables) = rayon::join(
         || {
-            let mut laps = Laps::start();
-            let wide = segment_index(&kd, &leaves, &packed);
-            laps.lap("segment index");
-            wide
+            queries.segments().then(|| {
+                let mut laps = Laps::start();
+                let wide = segment_index(&kd, &leaves, &packed);
+                laps.lap("segment index");
+                wide
+            })
         },
-        || Tables::build(&kd, &leaves, &packed, levels, params),
+        || {
+            queries
+                .points()
+                .then(|| Tables::build(&kd, &leaves, &packed, levels, params))
+        },
     );
     tree.max_depth = kd.max_depth as u32;
     tree.leaves = leaves.len();
     tree.photons = photons;
-    tree.tables = tables.tables;
-    tree.buckets = tables.buckets;
-    tree.long_lists = tables.long_lists;
-    tree.blocks = tables.blocks;
-    tree.planning = planning;
-    tree.wide = wide_nodes;
+    tree.queries = queries;
+    if let Some((tables, planning)) = tables {
+        tree.tables = tables.tables;
+        tree.buckets = tables.buckets;
+        tree.long_lists = tables.long_lists;
+        tree.blocks = tables.blocks;
+        tree.planning = planning;
+    }
+    tree.wide = wide_nodes.unwrap_or_default();
     SCRATCH.give(keyed);
     tree
 }

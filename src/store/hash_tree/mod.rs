@@ -98,6 +98,8 @@ pub struct HashTree {
     leaves: usize,
     max_depth: u32,
     planning: TablePlanning,
+    /// The queries it has an index for; the others test every photon.
+    queries: super::Queries,
 }
 
 /// How a build's tables came about: under the cost model, tables that outgrow the memory cap
@@ -115,7 +117,14 @@ impl HashTree {
     /// Appends the hits of segment `seg`, walked by `walker`.
     #[inline(always)]
     fn walk_segment(&self, seg: &Segment, walker: &mut bvh::Walker, out: &mut Vec<SegmentHit>) {
-        if self.tables.is_empty() {
+        if self.photons.is_empty() {
+            return;
+        }
+        if !self.queries.segments() {
+            // Built without the segment index: every photon by the exact predicate.
+            if seg.is_valid() {
+                self.photons.collect_segment_all(&seg.to_f64(), out);
+            }
             return;
         }
         if let Some((s, local)) = self.guard.open_segment(seg, &self.photons, out) {
@@ -376,10 +385,24 @@ impl PhotonStore for HashTree {
     }
 
     fn query_points(&self, points: &[Vec3], out: &mut Vec<u32>, ends: &mut Vec<usize>) {
+        if !self.queries.points() {
+            for &p in points {
+                self.query_point(p, out);
+                ends.push(out.len());
+            }
+            return;
+        }
         self.query_points_grouped(points, out, ends)
     }
 
     fn query_point(&self, p: Vec3, out: &mut Vec<u32>) {
+        if !self.queries.points() {
+            // Built without the tables: every photon (unused slots never match).
+            if self.bounds.contains(p) {
+                self.photons.collect_point(0, self.photons.slots(), p, out);
+            }
+            return;
+        }
         if self.tables.is_empty() || !self.bounds.contains(p) {
             return;
         }
