@@ -107,6 +107,12 @@ pub enum Queries {
 }
 
 impl Queries {
+    pub const ALL: [Queries; 3] = [
+        Queries::PointsAndSegments,
+        Queries::Points,
+        Queries::Segments,
+    ];
+
     /// Whether point queries get their index.
     pub fn points(self) -> bool {
         self != Queries::Segments
@@ -126,27 +132,14 @@ impl Queries {
     }
 
     pub fn from_name(s: &str) -> Option<Queries> {
-        [
-            Queries::PointsAndSegments,
-            Queries::Points,
-            Queries::Segments,
-        ]
-        .into_iter()
-        .find(|q| q.name() == s)
+        Queries::ALL.into_iter().find(|q| q.name() == s)
     }
 }
 
 impl TryFrom<u32> for Queries {
     type Error = u32;
     fn try_from(v: u32) -> Result<Self, u32> {
-        [
-            Queries::PointsAndSegments,
-            Queries::Points,
-            Queries::Segments,
-        ]
-        .into_iter()
-        .find(|q| *q as u32 == v)
-        .ok_or(v)
+        Queries::ALL.into_iter().find(|q| *q as u32 == v).ok_or(v)
     }
 }
 

@@ -195,7 +195,6 @@ pub(super) fn build(input: &Input, params: &StoreParams) -> HashTree {
     tree.max_depth = kd.max_depth as u32;
     tree.leaves = leaves.len();
     tree.photons = photons;
-    tree.queries = queries;
     if let Some((tables, planning)) = tables {
         tree.tables = tables.tables;
         tree.buckets = tables.buckets;
