@@ -426,6 +426,42 @@ static void test_short_single_buffer(BpmStore *store) {
     CHECK(m == n, "%zu hits, then %zu", n, m);
 }
 
+/* A hash tree built for one kind of query answers both, exactly; an unknown kind is refused. */
+static void test_built_for_queries(BpmStore *reference) {
+    static const uint32_t queries[2] = {BPM_QUERIES_POINTS, BPM_QUERIES_SEGMENTS};
+    BpmStoreParams params;
+    BpmStoreStats full, one;
+    BpmStore *store = NULL;
+    int q;
+    CHECK_STATUS(bpm_store_params_default(BPM_STORE_HASH_TREE, &params), BPM_OK);
+    store = build(BPM_STORE_HASH_TREE);
+    CHECK_STATUS(bpm_store_stats(store, &full), BPM_OK);
+    bpm_store_release(store);
+    for (q = 0; q < 2; q++) {
+        store = NULL;
+        CHECK_STATUS(bpm_store_build_for(&centers[0][0], sizeof centers[0], radii, sizeof radii[0],
+                                         N_PHOTONS, &params, queries[q], &store),
+                     BPM_OK);
+        CHECK(store != NULL, "queries %u", (unsigned)queries[q]);
+        if (store == NULL) {
+            continue;
+        }
+        test_points(store, BPM_STORE_HASH_TREE);
+        test_segments(store, reference, BPM_STORE_HASH_TREE);
+        CHECK_STATUS(bpm_store_stats(store, &one), BPM_OK);
+        CHECK(one.bytes < full.bytes, "queries %u: %llu bytes, both kinds %llu",
+              (unsigned)queries[q], (unsigned long long)one.bytes,
+              (unsigned long long)full.bytes);
+        bpm_store_release(store);
+    }
+    store = NULL;
+    CHECK_STATUS(bpm_store_build_for(&centers[0][0], 12, radii, 4, N_PHOTONS, &params, 3, &store),
+                 BPM_ERROR_INVALID_ARGUMENT);
+    CHECK(store == NULL, "a refused build writes no store");
+    CHECK(strstr(bpm_last_error_message(), "BPM_QUERIES_POINTS") != NULL, "%s",
+          bpm_last_error_message());
+}
+
 int main(void) {
     static const uint32_t kinds[4] = {BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE,
                                       BPM_STORE_HASHED_GRID, BPM_STORE_BRUTE_FORCE};
@@ -454,6 +490,7 @@ int main(void) {
         test_short_single_buffer(store);
         bpm_store_release(store);
     }
+    test_built_for_queries(reference);
     bpm_store_release(reference);
     test_bad_input();
 
