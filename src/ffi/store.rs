@@ -164,9 +164,10 @@ pub unsafe extern "C" fn bpm_store_build(
 
 /// `bpm_store_build` for a store that is asked only the queries `queries` (one of the
 /// `BPM_QUERIES_*` constants). The hash tree answers points from its tables and segments from
-/// a second index over the same photons; built for one kind it skips the other's index, which
-/// takes a sixth to a third of its build time and memory: for a renderer's surface photons,
-/// asked at light hits, and its volume photons, asked by beams. The other kind of query is
+/// a second index over the same photons; built for one kind it skips the other's index (on
+/// the captured phases of the shipped scenes, 12-17% of the build time and 14-16% of the bytes
+/// for points, 28-33% and 23% for segments): for a renderer's surface photons, asked at light
+/// hits, and its volume photons, asked by beams. The other kind of query is
 /// still answered exactly, by testing every photon (in time linear in the photons). Other store
 /// kinds have one structure for both and build it whatever `queries` says.
 ///

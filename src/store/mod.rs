@@ -94,9 +94,10 @@ impl LevelRule {
 /// The queries a store is built to answer fast. The hash tree answers points from its tables
 /// and segments from a second index over the same chunks; a store that is only ever asked one
 /// kind (a renderer's surface photons, asked at light hits, and its volume photons, asked by
-/// beams) skips the other's build, a sixth to a third of it. The other kind is still answered,
-/// exactly, by testing every photon: correct, but in linear time. The other store kinds build
-/// one structure for both and ignore this.
+/// beams) skips the other's build (12-17% of it for points, 28-33% for segments, on the
+/// captured phases). The other kind is still answered exactly, by testing every photon:
+/// correct, but in linear time. The other store kinds build one structure for both and ignore
+/// this.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[repr(u32)]
 pub enum Queries {
