@@ -196,6 +196,15 @@ fn check_batches<Q: std::fmt::Debug, H, K: Ord + std::fmt::Debug>(
     }
 }
 
+/// Every kind, and the hash tree also built for one kind of query: the other kind is then
+/// answered by testing every photon, and must still be exact.
+fn variants() -> impl Iterator<Item = (StoreKind, Queries)> {
+    KINDS
+        .map(|kind| (kind, Queries::PointsAndSegments))
+        .into_iter()
+        .chain([Queries::Points, Queries::Segments].map(|q| (StoreKind::HashTree, q)))
+}
+
 fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
     let oracle = build_store(
         &ph.centers,
@@ -208,13 +217,7 @@ fn check(ph: &Photons, params: StoreParams, seed: u64, count: usize) {
     let pts = query_points(ph, &tree, &mut rng, count);
     let segs = query_segments(ph, &mut rng, count / 2);
     let mut found = 0usize;
-    // Every kind, and the hash tree also built for one kind of query: the other kind is then
-    // answered by testing every photon, and must still be exact.
-    let variants = KINDS
-        .map(|kind| (kind, Queries::PointsAndSegments))
-        .into_iter()
-        .chain([Queries::Points, Queries::Segments].map(|q| (StoreKind::HashTree, q)));
-    for (kind, queries) in variants {
+    for (kind, queries) in variants() {
         let params = StoreParams {
             kind,
             queries,
@@ -900,19 +903,25 @@ fn check_kinds<Q: std::fmt::Debug, H, K: Ord + std::fmt::Debug>(
         &StoreParams::new(StoreKind::BruteForce),
     )
     .unwrap();
-    for kind in KINDS {
-        let store = build_store(&ph.centers, &ph.radii, &StoreParams { kind, ..params }).unwrap();
+    for (kind, queries_built) in variants() {
+        let params = StoreParams {
+            kind,
+            queries: queries_built,
+            ..params
+        };
+        let store = build_store(&ph.centers, &ph.radii, &params).unwrap();
+        let kind = format!("{} ({})", kind.name(), queries_built.name());
         for (k, q) in queries.iter().enumerate() {
             let want = one(oracle.as_ref(), q);
             let got = one(store.as_ref(), q);
-            assert_eq!(got, want, "{what} {}: {noun} {k} {q:?}", kind.name());
+            assert_eq!(got, want, "{what} {kind}: {noun} {k} {q:?}");
             found += want.len();
         }
         // And in batches, where queries that need every photon tested, that miss the store
         // and that walk it come mixed.
         check_batches(
             queries,
-            &format!("{what} {}", kind.name()),
+            &format!("{what} {kind}"),
             noun,
             |qs, out, ends| batch(store.as_ref(), qs, out, ends),
             &key,
