@@ -1,0 +1,190 @@
+//! What a store is built from: its kind, the queries it is built for, how the hash tree
+//! chooses its table levels, and the build parameters.
+
+/// Which structure a store uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum StoreKind {
+    /// The paper's kd-tree split at cell centres, overlaid with multi-level hash tables.
+    HashTree = 0,
+    /// A binary kd-tree over the centres with sphere bounds per node (the paper's baseline).
+    KdTree = 1,
+    /// One uniform grid stored as a hash table (pbrt's SPPM grid).
+    HashedGrid = 2,
+    /// Every photon tested: the oracle.
+    BruteForce = 3,
+}
+
+impl StoreKind {
+    pub const ALL: [StoreKind; 4] = [
+        StoreKind::HashTree,
+        StoreKind::KdTree,
+        StoreKind::HashedGrid,
+        StoreKind::BruteForce,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            StoreKind::HashTree => "hash-tree",
+            StoreKind::KdTree => "kd-tree",
+            StoreKind::HashedGrid => "hashed-grid",
+            StoreKind::BruteForce => "brute-force",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<StoreKind> {
+        StoreKind::ALL.into_iter().find(|k| k.name() == s)
+    }
+}
+
+impl TryFrom<u32> for StoreKind {
+    type Error = u32;
+    fn try_from(v: u32) -> Result<Self, u32> {
+        StoreKind::ALL.into_iter().find(|k| *k as u32 == v).ok_or(v)
+    }
+}
+
+/// How the hash tree chooses the depths of its tables.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum LevelRule {
+    /// The least expected point-query cost (probes, list lengths) plus memory, from the
+    /// build's counters per depth, with the tables' bytes per photon capped.
+    #[default]
+    CostModel = 0,
+    /// The paper's rule: the depth with the most leaves no deeper than `max_table_depth`,
+    /// capped by `table_entry_budget`.
+    Paper = 1,
+}
+
+impl LevelRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            LevelRule::CostModel => "cost-model",
+            LevelRule::Paper => "paper",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<LevelRule> {
+        [LevelRule::CostModel, LevelRule::Paper]
+            .into_iter()
+            .find(|r| r.name() == s)
+    }
+}
+
+/// The queries a store is built to answer fast. The hash tree answers points from its tables
+/// and segments from a second index over the same chunks; a store that is only ever asked one
+/// kind (a renderer's surface photons, asked at light hits, and its volume photons, asked by
+/// beams) skips the other's build (12-17% of it for points, 28-33% for segments, on the
+/// captured phases). The other kind is still answered exactly, by testing every photon:
+/// correct, but in linear time. The other store kinds build one structure for both and ignore
+/// this.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum Queries {
+    #[default]
+    PointsAndSegments = 0,
+    Points = 1,
+    Segments = 2,
+}
+
+impl Queries {
+    pub const ALL: [Queries; 3] = [
+        Queries::PointsAndSegments,
+        Queries::Points,
+        Queries::Segments,
+    ];
+
+    /// Whether point queries get their index.
+    pub fn points(self) -> bool {
+        self != Queries::Segments
+    }
+
+    /// Whether segment queries get their index.
+    pub fn segments(self) -> bool {
+        self != Queries::Points
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Queries::PointsAndSegments => "points-and-segments",
+            Queries::Points => "points",
+            Queries::Segments => "segments",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Queries> {
+        Queries::ALL.into_iter().find(|q| q.name() == s)
+    }
+}
+
+impl TryFrom<u32> for Queries {
+    type Error = u32;
+    fn try_from(v: u32) -> Result<Self, u32> {
+        Queries::ALL.into_iter().find(|q| *q as u32 == v).ok_or(v)
+    }
+}
+
+/// Build parameters. Each kind reads the fields that concern it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StoreParams {
+    pub kind: StoreKind,
+    /// Hash tree and kd-tree: a node with at most this many photons becomes a leaf. The hash
+    /// tree references a leaf in chunks of up to 8 consecutive photons (one SIMD block), each with
+    /// its own bounds. 32 is the best setting for both kinds on the benchmark distributions.
+    pub leaf_size: u32,
+    /// Hash tree: how many levels of tables at most (1 = a single table). The default, 3,
+    /// reaches photons whose spacing changes by more than `max_table_depth` levels across a
+    /// table (open ground from a camera's feet to the horizon): below the root, a table gets
+    /// next-level tables only where its leaves lie deeper than it may reach, and where the
+    /// cost model finds them cheaper.
+    pub max_table_levels: u32,
+    /// Hash tree: the deepest level, relative to its node, that a table may be laid on (<= 30).
+    pub max_table_depth: u32,
+    /// Hash tree: a table level is admissible while its estimated cell entries stay within this
+    /// many per leaf of the subtree (guards against shallow leaves covering 2^k cells). Read
+    /// by the paper's level rule only.
+    pub table_entry_budget: f32,
+    /// Hash tree: how the table depths are chosen.
+    pub level_rule: LevelRule,
+    /// Hash tree: a leaf whose sphere bounds cover more cells of a table than this goes into the
+    /// table's overflow list (tested by every query reaching that table) instead.
+    pub overflow_cells: u32,
+    /// Hashed grid: cell edge as a multiple of the largest radius (pbrt uses 1).
+    pub grid_cell_scale: f32,
+    /// Build threads; 0 uses the current rayon pool (the global one outside any). Another count
+    /// runs on a pool that the calling thread, if it is not a rayon worker, keeps for its later
+    /// builds with that count (two counts at most; [`super::release_build_scratch`] drops
+    /// them). The structure does not depend on it.
+    pub threads: u32,
+    /// Hash tree: which queries get an index (see [`Queries`]).
+    pub queries: Queries,
+}
+
+impl StoreParams {
+    pub fn new(kind: StoreKind) -> Self {
+        StoreParams {
+            kind,
+            leaf_size: 32,
+            max_table_levels: 3,
+            max_table_depth: 24,
+            table_entry_budget: 4.0,
+            level_rule: LevelRule::CostModel,
+            overflow_cells: 512,
+            grid_cell_scale: 1.0,
+            threads: 0,
+            queries: Queries::PointsAndSegments,
+        }
+    }
+
+    /// These parameters, for stores asked only `queries` (where the caller knows which).
+    pub fn for_queries(&self, queries: Queries) -> StoreParams {
+        StoreParams { queries, ..*self }
+    }
+}
+
+impl Default for StoreParams {
+    fn default() -> Self {
+        StoreParams::new(StoreKind::HashTree)
+    }
+}
