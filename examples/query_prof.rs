@@ -2,7 +2,9 @@
 //! `cargo run --release --example query_prof -- hash-tree room 100000 point` (any set that
 //! `store_bench` knows; env: REPS,
 //! SORTED, RADII=S to scale the radii, HOT=K to repeat each segment K times more, so that
-//! the repeats find its nodes and photons in cache: compute apart from memory)
+//! the repeats find its nodes and photons in cache: compute apart from memory; SEG=chord for
+//! segments between two photons, as `store_bench --segment-kind chord`, and COUNT=N of them
+//! a pass instead of 20000)
 #[path = "../tests/common/datasets.rs"]
 mod datasets;
 use bpm::*;
@@ -67,11 +69,24 @@ fn main() {
             .map(|v| v.parse().unwrap())
             .unwrap_or(0);
         let mut rng = datasets::Rng(7);
-        for i in 0..20000 * reps {
-            if i % 20000 == 0 {
+        let chord = std::env::var("SEG").is_ok_and(|k| k == "chord");
+        let count: usize = std::env::var("COUNT")
+            .map(|v| v.parse().unwrap())
+            .unwrap_or(20000);
+        for i in 0..count * reps {
+            if i % count == 0 {
                 rng = datasets::Rng(7);
             }
-            let seg = volume.segment(&mut rng);
+            // SEG=chord: between two probe photons, as `store_bench --segment-kind chord`.
+            let seg = if chord {
+                let pick = |rng: &mut datasets::Rng| {
+                    glam::Vec3::from(probe.centers[rng.below(probe.centers.len())])
+                };
+                let (a, b) = (pick(&mut rng), pick(&mut rng));
+                Segment::new(a, b - a, 0.0, 1.0)
+            } else {
+                volume.segment(&mut rng)
+            };
             for _ in 0..=hot {
                 sout.clear();
                 s.query_segment(&seg, &mut sout);

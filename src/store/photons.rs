@@ -152,8 +152,9 @@ impl PhotonSoa {
     }
 }
 
-/// The `k` of the reach bound in [`PhotonBlocks::collect_segment`].
-const REACH_K: f32 = 1.0 / 1024.0;
+/// The widening of a segment test's squared reach, `(r + eps)^2`, over its four f32
+/// roundings (each under 2^-24 of it; the square doubles the first two): 2^-20 of it.
+const REACH_GROW: f32 = 1.0 + 1.0 / (1u32 << 20) as f32;
 
 /// A [`LocalSegment`] in eight lanes, for the photon tests of one query.
 #[derive(Clone, Copy, Debug)]
@@ -163,8 +164,7 @@ pub struct SegmentLanes {
     dir: [f32x8; 3],
     inv_len2: f32x8,
     t_end: f32x8,
-    /// `eps^2 (1 + 1/k)`.
-    eps2: f32x8,
+    eps: f32x8,
 }
 
 impl SegmentLanes {
@@ -177,7 +177,7 @@ impl SegmentLanes {
             dir: splat(l.dir),
             inv_len2: f32x8::splat(l.inv_len2),
             t_end: f32x8::splat(l.t_end),
-            eps2: f32x8::splat(l.eps * l.eps * (1.0 + 1.0 / REACH_K)),
+            eps: f32x8::splat(l.eps),
         }
     }
 }
@@ -505,9 +505,13 @@ impl PhotonBlocks {
         let qy = t.mul_neg_add(dy, cy);
         let qz = t.mul_neg_add(dz, cz);
         let d2 = qz.mul_add(qz, qy.mul_add(qy, qx * qx));
-        // `(r + eps)^2 <= r^2 (1 + k) + eps^2 (1 + 1/k)` for any k > 0: the reach without a
-        // square root, wider by a 2^-11 of the radius at most.
-        let reach2 = f32x8::from(b.r2).mul_add(f32x8::splat(1.0 + REACH_K), l.eps2);
+        // The reach `r + eps`, squared. (The square root-free bound `r^2 (1 + k) + eps^2 (1 +
+        // 1/k)` is as tight only where `r` is near `eps / k`: with `k = 2^-10`, the caustic
+        // set's small photons, a few `eps` wide, were 1.36 candidates a hit on chords, against
+        // 1.02 now, and the exact tests of the others took 10% of those queries.) Unused lanes,
+        // `r2 = -1`, have a NaN reach, which no distance is within.
+        let reach = f32x8::from(b.r2).sqrt() + l.eps;
+        let reach2 = (reach * reach) * f32x8::splat(REACH_GROW);
         let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
         // The candidates four at a time through the exact predicate, in lane order.
         while mask != 0 {
@@ -624,5 +628,75 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The block test keeps every ball that the exact predicate finds a segment entering,
+    /// for radii from a thousandth of the tolerance `eps` to ten thousand of it (where the
+    /// reach is most of the radius, or almost none of it), with segments passing at the
+    /// radius, just inside and just outside, through stores at and far from the origin.
+    #[test]
+    fn the_segment_block_test_keeps_every_ball_entered() {
+        use crate::geom::{
+            segment_enters_ball, Aabb, ClipBox, LocalSegment, Segment, SEGMENT_EPS_REL,
+        };
+        let mut next = crate::test_rng::unit_f32s(0x0dd_ba11_5eed);
+        let (mut entered, mut near) = (0usize, 0usize);
+        for (side, shift) in [(1.0f32, 0.0f32), (1e3, 0.0), (1.0, 2e4), (3e5, -1e6)] {
+            let corner = Vec3::new(0.3, -0.7, 0.1) * shift;
+            let eps_of = |b: &Aabb| SEGMENT_EPS_REL * b.extent().max_element();
+            let cube = Aabb {
+                min: corner,
+                max: corner + Vec3::splat(side),
+            };
+            for round in 0..300 {
+                let centers: Vec<[f32; 3]> = (0..LANES)
+                    .map(|_| (corner + Vec3::new(next(), next(), next()) * side).to_array())
+                    .collect();
+                let radii: Vec<f32> = (0..LANES)
+                    .map(|_| eps_of(&cube) * 10f32.powf(next() * 7.0 - 3.0))
+                    .collect();
+                // The store's bounds hold every ball, as a store's do.
+                let bounds = centers.iter().zip(&radii).fold(cube, |b, (c, r)| {
+                    let c = Vec3::from(*c);
+                    b.union(&Aabb {
+                        min: c - Vec3::splat(r * 1.001),
+                        max: c + Vec3::splat(r * 1.001),
+                    })
+                });
+                let (clip, eps) = (ClipBox::new(&bounds), eps_of(&bounds));
+                let order: Vec<u32> = (0..LANES as u32).collect();
+                let (pb, _) = PhotonBlocks::from_runs(&centers, &radii, &order, &[(0, 8)]);
+                // Aimed past one ball at its radius times `pass` from its centre.
+                let k = round % LANES;
+                let c = Vec3::from(centers[k]);
+                let d = Vec3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize_or(Vec3::X);
+                let across = d.any_orthonormal_vector();
+                let pass = [0.0, 0.5, 0.999, 1.0, 1.001, 1.5][round % 6];
+                let back = side * [0.0, 0.5, 2.0][round % 3];
+                let o = c + across * (radii[k] * pass) - d * back;
+                let seg = Segment::new(o, d, 0.0, back + side * next()).to_f64();
+                let Some(local) = LocalSegment::clip(&seg, &clip) else {
+                    continue;
+                };
+                let mut out = Vec::new();
+                pb.collect_segment_chunk(0, LANES, &seg, &SegmentLanes::new(&local), &mut out);
+                let found: Vec<u32> = out.iter().map(|h| h.id).collect();
+                for (i, (c, r)) in centers.iter().zip(&radii).enumerate() {
+                    let r2 = (r * r) as f64;
+                    if segment_enters_ball(&seg, Vec3::from(*c).as_dvec3(), r2).is_some() {
+                        entered += 1;
+                        near += (pass >= 0.999 && i == k) as usize;
+                        assert!(
+                            found.contains(&(i as u32)),
+                            "ball {i} (r = {r}, eps {eps}) lost"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            entered > 400 && near > 150,
+            "{entered} balls entered, {near} at the radius"
+        );
     }
 }
