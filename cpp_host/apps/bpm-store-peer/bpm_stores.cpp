@@ -19,13 +19,14 @@ Answers sorted_answers(const std::vector<uint32_t>& ids, const std::vector<size_
 
 }  // namespace
 
-BpmStore* build_bpm(uint32_t kind, const Capture& cap) {
+BpmStore* build_bpm(uint32_t kind, const Capture& cap, uint32_t queries) {
     BpmStoreParams params;
     bpm_store_params_default(kind, &params);
     params.threads = 1;
     BpmStore* s = nullptr;
-    BpmStatus st = bpm_store_build(cap.centers.data(), 12, cap.radii.data(), 4, cap.photons(), &params, &s);
-    if (st != BPM_OK) throw std::runtime_error(std::string("bpm_store_build: ") + bpm_last_error_message());
+    BpmStatus st =
+        bpm_store_build_for(cap.centers.data(), 12, cap.radii.data(), 4, cap.photons(), &params, queries, &s);
+    if (st != BPM_OK) throw std::runtime_error(std::string("bpm_store_build_for: ") + bpm_last_error_message());
     return s;
 }
 

@@ -129,6 +129,22 @@ int run(int argc, char** argv) {
             }
             e = build_embree(cap);
         });
+        // The hash tree built for one kind of query, as the renderer builds its stores (the
+        // surface photons for points, the volume photons for segments): best of `reps` builds,
+        // and the answers to that kind checked.
+        double build_for[2] = {0.0, 0.0};
+        bool built_for_equal = true;
+        const uint32_t one_kind[2] = {BPM_QUERIES_POINTS, BPM_QUERIES_SEGMENTS};
+        for (int q = 0; q < 2; ++q) {
+            BpmStore* s = nullptr;
+            build_for[q] = best_seconds(reps, [&] {
+                bpm_store_release(s);
+                s = build_bpm(BPM_STORE_HASH_TREE, cap, one_kind[q]);
+            });
+            built_for_equal &= q == 0 ? bpm_points(s, cap, ids, offsets) == want_points
+                                      : bpm_segments(s, cap, ids, ts, offsets) == want_segments;
+            bpm_store_release(s);
+        }
         embree_row.points_equal = embree_points(e, cap) == want_points;
         embree_row.segments_equal = embree_segments(e, cap) == want_segments;
         rows.push_back(embree_row);
@@ -174,10 +190,17 @@ int run(int argc, char** argv) {
                         rate(np, r.point_s), ratio(np, r.point_s, ht.point_s), rate(ns, r.segment_s),
                         ratio(ns, r.segment_s, ht.segment_s), equal ? "yes" : "NO");
         }
+        all_equal &= built_for_equal;
+        const double kd_build = rows[1].build;
+        std::printf("hash-tree built for points only %.2f ms (%.2fx the full build, %.2fx the kd-tree's), for segments "
+                    "only %.2f ms (%.2fx, %.2fx); their answers equal: %s\n",
+                    1e3 * build_for[0], build_for[0] / ht.build, build_for[0] / kd_build, 1e3 * build_for[1],
+                    build_for[1] / ht.build, build_for[1] / kd_build, built_for_equal ? "yes" : "NO");
     }
     std::printf("\nSingle-threaded, best of %d rounds, each timing every store in turn; 'ht / this' is the hash\n"
                 "tree's rate over this row's. 'equal':\n"
-                "every query's set equals the reference's. The queries of bpm go through its batch calls,\n"
+                "every query's set equals the reference's. The build column is bpm_store_build_for with both\n"
+                "query kinds; the line under each table, with one. The queries of bpm go through its batch calls,\n"
                 "Embree's through rtcPointQuery and rtcIntersect1 per query.\n",
                 reps);
     return all_equal ? 0 : 1;

@@ -39,8 +39,9 @@ Answers embree_points(const EmbreeSpheres& e, const Capture& cap);
 // rtcIntersect1 per segment, with a callback that records and rejects every sphere it meets.
 Answers embree_segments(const EmbreeSpheres& e, const Capture& cap);
 
-// A store of `kind` over the capture's photons, built on one thread.
-BpmStore* build_bpm(uint32_t kind, const Capture& cap);
+// A store of `kind` over the capture's photons, built on one thread for `queries` (one of
+// BPM_QUERIES_*; it answers both kinds either way).
+BpmStore* build_bpm(uint32_t kind, const Capture& cap, uint32_t queries = BPM_QUERIES_POINTS_AND_SEGMENTS);
 // The batch queries; `ids`, `ts` and `offsets` are reused buffers (grown when too small).
 Answers bpm_points(const BpmStore* s, const Capture& cap, std::vector<uint32_t>& ids, std::vector<size_t>& offsets);
 Answers bpm_segments(const BpmStore* s, const Capture& cap, std::vector<uint32_t>& ids, std::vector<float>& ts,
