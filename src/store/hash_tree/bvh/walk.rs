@@ -17,8 +17,10 @@ const STACK: usize = 64 + 1;
 
 /// The segment as the nodes' slab tests read it, set up once per query: per axis the inverse
 /// direction, and where the segment starts relative to the store's corner moved by `+eps`
-/// (for the low planes) and by `-eps` (for the high ones), times the inverse, in eight lanes.
-/// A child's plane is then one fused multiply-subtract, `t = b * inv - from * inv`: `o -
+/// (for the low planes) and by `-eps` (for the high ones), times the inverse: ten scalars, each
+/// splat to eight lanes where a node's test reads it. (Held as eight-lane vectors, set up per
+/// segment, the walks took 1.07x the instructions on `fog_caustic` and 1.14x on the 1M uniform
+/// set's chords, under cachegrind.) A child's plane is then one fused multiply-subtract, `t = b * inv - from * inv`: `o -
 /// corner` is a difference of nearby f32 values (ulps of the extent), and the start's residual,
 /// `eps` and the products round by ulps of the extent times the inverse, far inside `eps`.
 ///
@@ -31,10 +33,10 @@ const STACK: usize = 64 + 1;
 /// `eps / SEGMENT_EPS_REL`.
 #[derive(Clone, Copy)]
 pub(super) struct Planes {
-    inv: [f32x8; 3],
-    from_low: [f32x8; 3],
-    from_high: [f32x8; 3],
-    t_end: f32x8,
+    inv: [f32; 3],
+    from_low: [f32; 3],
+    from_high: [f32; 3],
+    t_end: f32,
 }
 
 impl Planes {
@@ -46,12 +48,12 @@ impl Planes {
         let inv = per_axis(|a| if s.dir[a] == 0.0 { big } else { s.inv_dir[a] });
         // A difference of nearby f32 values (ulps of the extent).
         let o_local = s.origin - min;
-        let from = |a: usize, grow: f32| f32x8::splat(((o_local[a] + s.start[a]) + grow) * inv[a]);
+        let from = |a: usize, grow: f32| ((o_local[a] + s.start[a]) + grow) * inv[a];
         Planes {
-            inv: inv.map(f32x8::splat),
+            inv,
             from_low: per_axis(|a| from(a, eps)),
             from_high: per_axis(|a| from(a, -eps)),
-            t_end: f32x8::splat(s.t_end),
+            t_end: s.t_end,
         }
     }
 
@@ -60,13 +62,16 @@ impl Planes {
     fn boxes_met(&self, planes: impl Fn(usize) -> (f32x8, f32x8)) -> u32 {
         let [(n0, f0), (n1, f1), (n2, f2)] = per_axis(|a| {
             let (lo, hi) = planes(a);
-            let t_lo = lo.mul_sub(self.inv[a], self.from_low[a]);
-            let t_hi = hi.mul_sub(self.inv[a], self.from_high[a]);
+            let inv = f32x8::splat(self.inv[a]);
+            let t_lo = lo.mul_sub(inv, f32x8::splat(self.from_low[a]));
+            let t_hi = hi.mul_sub(inv, f32x8::splat(self.from_high[a]));
             (t_lo.fast_min(t_hi), t_lo.fast_max(t_hi))
         });
         // As trees of two levels, not chains of three: the test is on the walk's critical path.
         let t0 = n0.fast_max(n1).fast_max(n2.fast_max(f32x8::ZERO));
-        let t1 = f0.fast_min(f1).fast_min(f2.fast_min(self.t_end));
+        let t1 = f0
+            .fast_min(f1)
+            .fast_min(f2.fast_min(f32x8::splat(self.t_end)));
         t0.cmp_le(t1).move_mask() as u32
     }
 
