@@ -79,11 +79,7 @@ fn main() {
             }
             // SEG=chord: between two probe photons, as `store_bench --segment-kind chord`.
             let seg = if chord {
-                let pick = |rng: &mut datasets::Rng| {
-                    glam::Vec3::from(probe.centers[rng.below(probe.centers.len())])
-                };
-                let (a, b) = (pick(&mut rng), pick(&mut rng));
-                Segment::new(a, b - a, 0.0, 1.0)
+                datasets::chord(&probe.centers, &mut rng)
             } else {
                 volume.segment(&mut rng)
             };

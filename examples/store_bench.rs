@@ -286,11 +286,7 @@ fn make_segments(kind: &str, probe: &Photons, count: usize, rng: &mut Rng) -> Ve
                 let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
                 Segment::new(a, Vec3::from(rng.unit_vec()), 0.0, rng.f32() * 4.0 * mean_r)
             }
-            "chord" => {
-                let a = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
-                let b = Vec3::from(probe.centers[rng.below(probe.centers.len())]);
-                Segment::new(a, b - a, 0.0, 1.0)
-            }
+            "chord" => datasets::chord(&probe.centers, rng),
             _ => volume.segment(rng),
         })
         .collect()

@@ -656,13 +656,11 @@ mod tests {
                     .map(|_| eps_of(&cube) * 10f32.powf(next() * 7.0 - 3.0))
                     .collect();
                 // The store's bounds hold every ball, as a store's do.
-                let bounds = centers.iter().zip(&radii).fold(cube, |b, (c, r)| {
-                    let c = Vec3::from(*c);
-                    b.union(&Aabb {
-                        min: c - Vec3::splat(r * 1.001),
-                        max: c + Vec3::splat(r * 1.001),
-                    })
-                });
+                let balls = centers
+                    .iter()
+                    .zip(&radii)
+                    .map(|(c, &r)| (Vec3::from(*c), r));
+                let bounds = Aabb::inflated_sphere_bounds_union(balls, 0.0).union(&cube);
                 let (clip, eps) = (ClipBox::new(&bounds), eps_of(&bounds));
                 let order: Vec<u32> = (0..LANES as u32).collect();
                 let (pb, _) = PhotonBlocks::from_runs(&centers, &radii, &order, &[(0, 8)]);

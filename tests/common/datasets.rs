@@ -471,6 +471,13 @@ impl VolumeBox {
     }
 }
 
+/// A chord: the segment between two of `centers` picked at random (often along a wall).
+pub fn chord(centers: &[[f32; 3]], rng: &mut Rng) -> bpm::Segment {
+    let a = glam::Vec3::from(centers[rng.below(centers.len())]);
+    let b = glam::Vec3::from(centers[rng.below(centers.len())]);
+    bpm::Segment::new(a, b - a, 0.0, 1.0)
+}
+
 /// Clusters of clusters: 12 groups spread 2.5 about the middle of a 10 m cube, 12 clusters
 /// spread 0.5 about each, and 12 spread 0.05 about each of those, whose photons spread 5-50 mm
 /// about them; radii from the smallest clusters' spacing. The clusters are the same for every
