@@ -1,6 +1,34 @@
 //! What a store is built from: its kind, the queries it is built for, how the hash tree
 //! chooses its table levels, and the build parameters.
 
+/// For a `#[repr(u32)]` enum, every value (`ALL`), each value's name as the command lines and
+/// benchmarks spell it, the value of a name, and the value of a number (as the C ABI passes
+/// it; the number back as the error when no value has it).
+macro_rules! named_values {
+    ($ty:ident { $($value:ident = $name:literal),+ $(,)? }) => {
+        impl $ty {
+            pub const ALL: [$ty; [$($ty::$value),+].len()] = [$($ty::$value),+];
+
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($ty::$value => $name,)+
+                }
+            }
+
+            pub fn from_name(s: &str) -> Option<$ty> {
+                $ty::ALL.into_iter().find(|v| v.name() == s)
+            }
+        }
+
+        impl TryFrom<u32> for $ty {
+            type Error = u32;
+            fn try_from(v: u32) -> Result<Self, u32> {
+                $ty::ALL.into_iter().find(|k| *k as u32 == v).ok_or(v)
+            }
+        }
+    };
+}
+
 /// Which structure a store uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[repr(u32)]
@@ -15,34 +43,12 @@ pub enum StoreKind {
     BruteForce = 3,
 }
 
-impl StoreKind {
-    pub const ALL: [StoreKind; 4] = [
-        StoreKind::HashTree,
-        StoreKind::KdTree,
-        StoreKind::HashedGrid,
-        StoreKind::BruteForce,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            StoreKind::HashTree => "hash-tree",
-            StoreKind::KdTree => "kd-tree",
-            StoreKind::HashedGrid => "hashed-grid",
-            StoreKind::BruteForce => "brute-force",
-        }
-    }
-
-    pub fn from_name(s: &str) -> Option<StoreKind> {
-        StoreKind::ALL.into_iter().find(|k| k.name() == s)
-    }
-}
-
-impl TryFrom<u32> for StoreKind {
-    type Error = u32;
-    fn try_from(v: u32) -> Result<Self, u32> {
-        StoreKind::ALL.into_iter().find(|k| *k as u32 == v).ok_or(v)
-    }
-}
+named_values!(StoreKind {
+    HashTree = "hash-tree",
+    KdTree = "kd-tree",
+    HashedGrid = "hashed-grid",
+    BruteForce = "brute-force",
+});
 
 /// How the hash tree chooses the depths of its tables.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -57,20 +63,10 @@ pub enum LevelRule {
     Paper = 1,
 }
 
-impl LevelRule {
-    pub fn name(self) -> &'static str {
-        match self {
-            LevelRule::CostModel => "cost-model",
-            LevelRule::Paper => "paper",
-        }
-    }
-
-    pub fn from_name(s: &str) -> Option<LevelRule> {
-        [LevelRule::CostModel, LevelRule::Paper]
-            .into_iter()
-            .find(|r| r.name() == s)
-    }
-}
+named_values!(LevelRule {
+    CostModel = "cost-model",
+    Paper = "paper",
+});
 
 /// The queries a store is built to answer fast. The hash tree answers points from its tables
 /// and segments from a second index over the same chunks; a store that is only ever asked one
@@ -88,13 +84,13 @@ pub enum Queries {
     Segments = 2,
 }
 
-impl Queries {
-    pub const ALL: [Queries; 3] = [
-        Queries::PointsAndSegments,
-        Queries::Points,
-        Queries::Segments,
-    ];
+named_values!(Queries {
+    PointsAndSegments = "points-and-segments",
+    Points = "points",
+    Segments = "segments",
+});
 
+impl Queries {
     /// Whether point queries get their index.
     pub fn points(self) -> bool {
         self != Queries::Segments
@@ -103,25 +99,6 @@ impl Queries {
     /// Whether segment queries get their index.
     pub fn segments(self) -> bool {
         self != Queries::Points
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Queries::PointsAndSegments => "points-and-segments",
-            Queries::Points => "points",
-            Queries::Segments => "segments",
-        }
-    }
-
-    pub fn from_name(s: &str) -> Option<Queries> {
-        Queries::ALL.into_iter().find(|q| q.name() == s)
-    }
-}
-
-impl TryFrom<u32> for Queries {
-    type Error = u32;
-    fn try_from(v: u32) -> Result<Self, u32> {
-        Queries::ALL.into_iter().find(|q| *q as u32 == v).ok_or(v)
     }
 }
 

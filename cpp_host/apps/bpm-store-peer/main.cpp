@@ -47,6 +47,7 @@ double best_seconds(int reps, F f) {
 
 struct Row {
     std::string name;
+    uint32_t kind = UINT32_MAX;  // a BPM_STORE_* kind; none for Embree
     double build = 0.0, point_s = 0.0, segment_s = 0.0;
     bool points_equal = true, segments_equal = true;
 };
@@ -109,6 +110,7 @@ int run(int argc, char** argv) {
         for (uint32_t kind : {BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE, BPM_STORE_HASHED_GRID}) {
             Row row;
             row.name = store_name(kind);
+            row.kind = kind;
             BpmStore* s = nullptr;
             row.build = best_seconds(reps, [&] {
                 bpm_store_release(s);
@@ -180,7 +182,10 @@ int run(int argc, char** argv) {
         rtcReleaseDevice(e.device);
         std::printf("%-12s %10s %14s %10s %14s %10s %8s\n", "store", "build ms", "points q/s", "ht / this",
                     "segments q/s", "ht / this", "equal");
-        const Row& ht = rows[0];
+        auto row_of = [&](uint32_t kind) -> const Row& {
+            return *std::find_if(rows.begin(), rows.end(), [&](const Row& r) { return r.kind == kind; });
+        };
+        const Row& ht = row_of(BPM_STORE_HASH_TREE);
         auto rate = [](size_t n, double s) { return n > 0 && s > 0.0 ? double(n) / s : 0.0; };
         auto ratio = [](size_t n, double s, double ht_s) { return n > 0 && ht_s > 0.0 ? s / ht_s : 0.0; };
         for (const Row& r : rows) {
@@ -191,7 +196,7 @@ int run(int argc, char** argv) {
                         ratio(ns, r.segment_s, ht.segment_s), equal ? "yes" : "NO");
         }
         all_equal &= built_for_equal;
-        const double kd_build = rows[1].build;
+        const double kd_build = row_of(BPM_STORE_KD_TREE).build;
         std::printf("hash-tree built for points only %.2f ms (%.2fx the full build, %.2fx the kd-tree's), for segments "
                     "only %.2f ms (%.2fx, %.2fx); their answers equal: %s\n",
                     1e3 * build_for[0], build_for[0] / ht.build, build_for[0] / kd_build, 1e3 * build_for[1],

@@ -1,192 +1,12 @@
-//! Photons in structure-of-arrays order, and the 8-wide kernels that test them.
-//!
-//! Each store keeps its photons once, permuted into the order its structure walks them, as
-//! separate `x`, `y`, `z`, `r2` arrays plus the original ids. Eight padding slots at the end let
-//! a kernel load eight lanes from any start without a bounds branch; padding never matches
-//! (`r2 = -1`).
+//! Photons in blocks of eight, a chunk's photons in one block, and the kernels that test a
+//! block against a point or a segment: the layout of the tree stores.
 
-use crate::geom::{
-    point_in_ball, segment_enters_ball, segment_enters_balls4, LocalSegment, SegmentF64, SegmentHit,
-};
+use super::placement::place_runs;
+use super::{SegmentLanes, LANES, REACH_GROW};
+use crate::geom::{segment_enters_ball, segment_enters_balls4, SegmentF64, SegmentHit};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use wide::{f32x8, f64x4, CmpLe};
-
-pub const LANES: usize = 8;
-
-#[derive(Clone, Debug, Default)]
-pub struct PhotonSoa {
-    pub x: Vec<f32>,
-    pub y: Vec<f32>,
-    pub z: Vec<f32>,
-    /// Squared radius, `r * r` in f32: the only radius the predicates read.
-    pub r2: Vec<f32>,
-    /// Original id of the photon in each slot.
-    pub ids: Vec<u32>,
-}
-
-impl PhotonSoa {
-    /// Gathers the photons `order[k]` into slots `k`.
-    pub fn gather(centers: &[[f32; 3]], radii: &[f32], order: &[u32]) -> Self {
-        let n = order.len() + LANES;
-        let mut s = PhotonSoa {
-            x: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
-            z: Vec::with_capacity(n),
-            r2: Vec::with_capacity(n),
-            ids: Vec::with_capacity(n),
-        };
-        for &i in order {
-            let c = centers[i as usize];
-            let r = radii[i as usize];
-            s.x.push(c[0]);
-            s.y.push(c[1]);
-            s.z.push(c[2]);
-            s.r2.push(r * r);
-            s.ids.push(i);
-        }
-        for _ in 0..LANES {
-            s.x.push(0.0);
-            s.y.push(0.0);
-            s.z.push(0.0);
-            s.r2.push(-1.0);
-            s.ids.push(u32::MAX);
-        }
-        s
-    }
-
-    /// Photons held (padding excluded).
-    pub fn len(&self) -> usize {
-        self.ids.len() - LANES
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    pub fn bytes(&self) -> usize {
-        use super::vec_bytes;
-        vec_bytes(&self.x)
-            + vec_bytes(&self.y)
-            + vec_bytes(&self.z)
-            + vec_bytes(&self.r2)
-            + vec_bytes(&self.ids)
-    }
-
-    pub fn center(&self, slot: usize) -> Vec3 {
-        Vec3::new(self.x[slot], self.y[slot], self.z[slot])
-    }
-
-    /// Appends the ids of slots `start..start+len` whose balls contain `p`, eight lanes at a time.
-    #[inline]
-    pub fn collect_point(&self, start: usize, len: usize, p: Vec3, out: &mut Vec<u32>) {
-        let px = f32x8::splat(p.x);
-        let py = f32x8::splat(p.y);
-        let pz = f32x8::splat(p.z);
-        let mut s = start;
-        let end = start + len;
-        while s < end {
-            let mut mask = self.point_mask8(s, px, py, pz);
-            let left = end - s;
-            if left < LANES {
-                mask &= (1u32 << left) - 1;
-            }
-            while mask != 0 {
-                let lane = mask.trailing_zeros() as usize;
-                out.push(self.ids[s + lane]);
-                mask &= mask - 1;
-            }
-            s += LANES;
-        }
-    }
-
-    /// Bit `k` set when slot `s + k` contains the point. Same operations, same order as
-    /// [`point_in_ball`], so the answer is bit-identical to the scalar predicate.
-    #[inline(always)]
-    fn point_mask8(&self, s: usize, px: f32x8, py: f32x8, pz: f32x8) -> u32 {
-        let x = load8(&self.x, s);
-        let y = load8(&self.y, s);
-        let z = load8(&self.z, s);
-        let r2 = load8(&self.r2, s);
-        let dx = px - x;
-        let dy = py - y;
-        let dz = pz - z;
-        let d2 = dx * dx + dy * dy + dz * dz;
-        d2.cmp_le(r2).move_mask() as u32
-    }
-
-    /// Scalar form for one slot (used where slots are gathered by reference).
-    #[inline(always)]
-    pub fn slot_contains(&self, slot: usize, p: Vec3) -> bool {
-        point_in_ball(p, self.center(slot), self.r2[slot])
-    }
-
-    /// Segment test of one slot.
-    #[inline(always)]
-    pub fn slot_segment(&self, slot: usize, seg: &SegmentF64) -> Option<SegmentHit> {
-        let c = DVec3::new(
-            self.x[slot] as f64,
-            self.y[slot] as f64,
-            self.z[slot] as f64,
-        );
-        segment_enters_ball(seg, c, self.r2[slot] as f64).map(|t| SegmentHit {
-            id: self.ids[slot],
-            t: t as f32,
-        })
-    }
-
-    /// Appends the hits of slots `start..start+len` on the segment.
-    #[inline]
-    pub fn collect_segment(
-        &self,
-        start: usize,
-        len: usize,
-        seg: &SegmentF64,
-        out: &mut Vec<SegmentHit>,
-    ) {
-        for slot in start..start + len {
-            if let Some(h) = self.slot_segment(slot, seg) {
-                out.push(h);
-            }
-        }
-    }
-}
-
-/// The widening of a segment test's squared reach, `(r + eps)^2`, over its four f32
-/// roundings (each under 2^-24 of it; the square doubles the first two): 2^-20 of it.
-const REACH_GROW: f32 = 1.0 + 1.0 / (1u32 << 20) as f32;
-
-/// A [`LocalSegment`] in eight lanes, for the photon tests of one query.
-#[derive(Clone, Copy, Debug)]
-pub struct SegmentLanes {
-    origin: [f32x8; 3],
-    start: [f32x8; 3],
-    dir: [f32x8; 3],
-    inv_len2: f32x8,
-    t_end: f32x8,
-    eps: f32x8,
-}
-
-impl SegmentLanes {
-    #[inline(always)]
-    pub fn new(l: &LocalSegment) -> SegmentLanes {
-        let splat = |v: Vec3| v.to_array().map(f32x8::splat);
-        SegmentLanes {
-            origin: splat(l.origin),
-            start: splat(l.start),
-            dir: splat(l.dir),
-            inv_len2: f32x8::splat(l.inv_len2),
-            t_end: f32x8::splat(l.t_end),
-            eps: f32x8::splat(l.eps),
-        }
-    }
-}
-
-#[inline(always)]
-fn load8(v: &[f32], s: usize) -> f32x8 {
-    let a: [f32; LANES] = v[s..s + LANES].try_into().expect("padded array");
-    f32x8::from(a)
-}
 
 /// Eight photons in one 128-byte, cache-line-aligned block.
 #[derive(Clone, Copy, Debug)]
@@ -218,69 +38,6 @@ pub struct PhotonBlocks {
     /// Original id per slot (`ids[block][lane]`); `u32::MAX` in unused slots.
     ids: Vec<[u32; LANES]>,
     photons: usize,
-}
-
-/// Blocks that a run of at most one block's length may still go into.
-const OPEN_BLOCKS: usize = 4;
-
-/// First slots of the runs, and where each slot's photon comes from: `source[slot]` is the
-/// index `start + i` of a run's `i`-th photon, `u32::MAX` for an unused slot, and the blocks
-/// taken are `source.len() / LANES`. A run of at most eight photons goes into one block: the
-/// first of the few most recently opened blocks with room for it (so that runs that follow one
-/// another stay close), else a new one. A longer run starts a block and fills consecutive
-/// ones; the room left in its last block stays open for short runs.
-fn place_runs(runs: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
-    let mut firsts = Vec::with_capacity(runs.len());
-    let photons: usize = runs.iter().map(|r| r.1 as usize).sum();
-    let mut source = Vec::with_capacity(photons + photons / 4 + LANES);
-    // (block, lanes used) of the blocks still open, oldest first: at most `OPEN_BLOCKS` between
-    // runs, one more while a run is placed.
-    let mut open = [(0usize, 0usize); OPEN_BLOCKS + 1];
-    let mut n_open = 0;
-    for &(start, len) in runs {
-        let len = len as usize;
-        // The open block the run went into or opened, if any: the only one that can fill up.
-        let (first, touched) = if len > LANES {
-            let first = source.len();
-            source.resize(first + len.next_multiple_of(LANES), u32::MAX);
-            if len % LANES != 0 {
-                open[n_open] = (source.len() / LANES - 1, len % LANES);
-                n_open += 1;
-            }
-            (first, None)
-        } else if let Some(k) = open[..n_open].iter().position(|o| o.1 + len <= LANES) {
-            open[k].1 += len;
-            (open[k].0 * LANES + open[k].1 - len, Some(k))
-        } else {
-            let first = source.len();
-            source.resize(first + LANES, u32::MAX);
-            open[n_open] = (first / LANES, len);
-            n_open += 1;
-            (first, Some(n_open - 1))
-        };
-        for (s, k) in source[first..first + len].iter_mut().zip(start..) {
-            *s = k;
-        }
-        firsts.push(first as u32);
-        // A full block closes; beyond `OPEN_BLOCKS`, the oldest.
-        if let Some(k) = touched.filter(|&k| open[k].1 == LANES) {
-            close_open(&mut open, &mut n_open, k);
-        }
-        if n_open > OPEN_BLOCKS {
-            close_open(&mut open, &mut n_open, 0);
-        }
-    }
-    (firsts, source)
-}
-
-/// Removes open block `k` of the first `n_open`, the later ones moved down one by one
-/// (`copy_within` of these few entries was a call).
-#[inline(always)]
-fn close_open(open: &mut [(usize, usize)], n_open: &mut usize, k: usize) {
-    for i in k..*n_open - 1 {
-        open[i] = open[i + 1];
-    }
-    *n_open -= 1;
 }
 
 /// `n` copies of `value`, set out in parallel where there are threads to share it: at 1M
@@ -375,7 +132,7 @@ impl PhotonBlocks {
     }
 
     pub fn bytes(&self) -> usize {
-        super::vec_bytes(&self.blocks) + super::vec_bytes(&self.ids)
+        crate::store::vec_bytes(&self.blocks) + crate::store::vec_bytes(&self.ids)
     }
 
     /// Hints the cache to fetch the block and the ids of the chunk at `slot` (a run of at most
@@ -385,9 +142,9 @@ impl PhotonBlocks {
     pub fn prefetch_chunk(&self, slot: usize) {
         let block = slot / LANES;
         let at = self.blocks.as_ptr() as usize + block * std::mem::size_of::<PhotonBlock>();
-        super::prefetch_address(at);
-        super::prefetch_address(at + 64);
-        super::prefetch_address(
+        crate::store::prefetch_address(at);
+        crate::store::prefetch_address(at + 64);
+        crate::store::prefetch_address(
             self.ids.as_ptr() as usize + block * std::mem::size_of::<[u32; LANES]>(),
         );
     }
@@ -561,58 +318,14 @@ impl PhotonBlocks {
 
 #[cfg(test)]
 mod tests {
+    use super::super::placement::tests::some_runs;
     use super::*;
 
+    /// The blocks hold each run's photons at the slots `place_runs` gave it.
     #[test]
-    fn runs_are_placed_whole_without_overlap_and_with_little_room_left() {
-        let mut rng = crate::test_rng::xorshift(0x2545_f491_4f6c_dd1d);
-        let mut next = move |n: u32| (rng() % n as u64) as u32 + 1;
-        // Mostly short runs of any length, some longer than a block.
-        let mut runs = Vec::new();
-        let mut start = 0;
-        for k in 0..5000 {
-            let len = if k % 17 == 0 { next(40) } else { next(8) };
-            runs.push((start, len));
-            start += len;
-        }
-        let (firsts, source) = place_runs(&runs);
-        let blocks = source.len() / LANES;
-        let mut used = vec![false; blocks * LANES];
-        for (&(start, len), &f) in runs.iter().zip(&firsts) {
-            let (f, len) = (f as usize, len as usize);
-            let from: Vec<u32> = (start..start + len as u32).collect();
-            assert_eq!(source[f..f + len], from[..], "the slots' sources");
-            if len <= LANES {
-                assert_eq!(f / LANES, (f + len - 1) / LANES, "a short run straddles");
-            } else {
-                assert_eq!(f % LANES, 0, "a long run starts a block");
-            }
-            for s in &mut used[f..f + len] {
-                assert!(!*s, "slots overlap");
-                *s = true;
-            }
-        }
-        // Against packing in order, where a run that does not fit the current block starts a
-        // new one.
-        let mut in_order = 0usize;
-        for &(_, len) in &runs {
-            let lane = in_order % LANES;
-            if lane != 0 && lane + len as usize > LANES {
-                in_order += LANES - lane;
-            }
-            in_order += len as usize;
-        }
-        let per_photon = |slots: usize| slots as f64 / start as f64;
-        let (now, before) = (
-            per_photon(blocks * LANES),
-            per_photon(in_order.div_ceil(LANES) * LANES),
-        );
-        assert!(
-            now < 1.1 && now < before - 0.1,
-            "{now} slots per photon, {before} in order"
-        );
-
-        // The blocks hold each run's photons at its slots.
+    fn the_blocks_hold_each_runs_photons_at_its_slots() {
+        let (runs, start) = some_runs();
+        let (firsts, _) = place_runs(&runs);
         let centers: Vec<[f32; 3]> = (0..start).map(|i| [i as f32, 0.0, 0.0]).collect();
         let radii = vec![1.0; start as usize];
         let order: Vec<u32> = (0..start).collect();
