@@ -165,3 +165,44 @@ impl Default for StoreParams {
         StoreParams::new(StoreKind::HashTree)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every value's name and number lead back to it; names and numbers of no value lead to
+    /// none, the number coming back as the error.
+    #[test]
+    fn names_and_numbers_give_back_each_value() {
+        fn check<T: Copy + PartialEq + std::fmt::Debug + TryFrom<u32, Error = u32>>(
+            all: &[T],
+            name: fn(T) -> &'static str,
+            from_name: fn(&str) -> Option<T>,
+            number: fn(T) -> u32,
+        ) {
+            for &v in all {
+                assert_eq!(from_name(name(v)), Some(v));
+                assert_eq!(T::try_from(number(v)), Ok(v));
+            }
+            let names: std::collections::HashSet<_> = all.iter().map(|&v| name(v)).collect();
+            assert_eq!(names.len(), all.len(), "names repeat");
+            assert_eq!(from_name("no-such-name"), None);
+            assert_eq!(T::try_from(all.len() as u32), Err(all.len() as u32));
+        }
+        check(
+            &StoreKind::ALL,
+            StoreKind::name,
+            StoreKind::from_name,
+            |v| v as u32,
+        );
+        check(
+            &LevelRule::ALL,
+            LevelRule::name,
+            LevelRule::from_name,
+            |v| v as u32,
+        );
+        check(&Queries::ALL, Queries::name, Queries::from_name, |v| {
+            v as u32
+        });
+    }
+}
