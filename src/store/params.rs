@@ -2,8 +2,8 @@
 //! chooses its table levels, and the build parameters.
 
 /// For a `#[repr(u32)]` enum, every value (`ALL`), each value's name as the command lines and
-/// benchmarks spell it, the value of a name, and the value of a number (as the C ABI passes
-/// it; the number back as the error when no value has it).
+/// benchmarks spell it, the value of a name, and the value of a number (where the C ABI passes
+/// one; the number back as the error when no value has it).
 macro_rules! named_values {
     ($ty:ident { $($value:ident = $name:literal),+ $(,)? }) => {
         impl $ty {
@@ -170,39 +170,54 @@ impl Default for StoreParams {
 mod tests {
     use super::*;
 
-    /// Every value's name and number lead back to it; names and numbers of no value lead to
-    /// none, the number coming back as the error.
+    /// The names and numbers that the command lines, the benchmarks and the C ABI use, value by
+    /// value and in the order of `ALL`; each leads back to its value, and a name or number of
+    /// no value leads to none (the number coming back as the error).
     #[test]
     fn names_and_numbers_give_back_each_value() {
         fn check<T: Copy + PartialEq + std::fmt::Debug + TryFrom<u32, Error = u32>>(
             all: &[T],
+            expected: &[(T, &str, u32)],
             name: fn(T) -> &'static str,
             from_name: fn(&str) -> Option<T>,
-            number: fn(T) -> u32,
         ) {
-            for &v in all {
-                assert_eq!(from_name(name(v)), Some(v));
-                assert_eq!(T::try_from(number(v)), Ok(v));
+            assert_eq!(all, expected.iter().map(|e| e.0).collect::<Vec<_>>());
+            for &(v, n, k) in expected {
+                assert_eq!(name(v), n);
+                assert_eq!(from_name(n), Some(v));
+                assert_eq!(T::try_from(k), Ok(v));
             }
-            let names: std::collections::HashSet<_> = all.iter().map(|&v| name(v)).collect();
-            assert_eq!(names.len(), all.len(), "names repeat");
             assert_eq!(from_name("no-such-name"), None);
-            assert_eq!(T::try_from(all.len() as u32), Err(all.len() as u32));
+            let unused = expected.iter().map(|e| e.2).max().unwrap() + 1;
+            assert_eq!(T::try_from(unused), Err(unused));
         }
+        use {LevelRule as L, Queries as Q, StoreKind as K};
         check(
-            &StoreKind::ALL,
-            StoreKind::name,
-            StoreKind::from_name,
-            |v| v as u32,
+            &K::ALL,
+            &[
+                (K::HashTree, "hash-tree", 0),
+                (K::KdTree, "kd-tree", 1),
+                (K::HashedGrid, "hashed-grid", 2),
+                (K::BruteForce, "brute-force", 3),
+            ],
+            K::name,
+            K::from_name,
         );
         check(
-            &LevelRule::ALL,
-            LevelRule::name,
-            LevelRule::from_name,
-            |v| v as u32,
+            &L::ALL,
+            &[(L::CostModel, "cost-model", 0), (L::Paper, "paper", 1)],
+            L::name,
+            L::from_name,
         );
-        check(&Queries::ALL, Queries::name, Queries::from_name, |v| {
-            v as u32
-        });
+        check(
+            &Q::ALL,
+            &[
+                (Q::PointsAndSegments, "points-and-segments", 0),
+                (Q::Points, "points", 1),
+                (Q::Segments, "segments", 2),
+            ],
+            Q::name,
+            Q::from_name,
+        );
     }
 }

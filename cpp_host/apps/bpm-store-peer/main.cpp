@@ -48,6 +48,7 @@ double best_seconds(int reps, F f) {
 struct Row {
     std::string name;
     uint32_t kind = UINT32_MAX;  // a BPM_STORE_* kind; none for Embree
+    BpmStore* store = nullptr;   // null for Embree
     double build = 0.0, point_s = 0.0, segment_s = 0.0;
     bool points_equal = true, segments_equal = true;
 };
@@ -106,7 +107,6 @@ int run(int argc, char** argv) {
         // timed in `reps` rounds, each round timing every store in turn, so that a slow spell of
         // the shared machine falls on all of them alike rather than on one store's runs.
         std::vector<Row> rows;
-        std::vector<BpmStore*> stores;
         for (uint32_t kind : {BPM_STORE_HASH_TREE, BPM_STORE_KD_TREE, BPM_STORE_HASHED_GRID}) {
             Row row;
             row.name = store_name(kind);
@@ -118,7 +118,7 @@ int run(int argc, char** argv) {
             });
             row.points_equal = bpm_points(s, cap, ids, offsets) == want_points;
             row.segments_equal = bpm_segments(s, cap, ids, ts, offsets) == want_segments;
-            stores.push_back(s);
+            row.store = s;
             rows.push_back(row);
         }
         Row embree_row;
@@ -156,14 +156,13 @@ int run(int argc, char** argv) {
         ts.resize(ids.size());
         for (Row& r : rows) r.point_s = r.segment_s = INFINITY;
         for (int round = 0; round < reps; ++round) {
-            for (size_t k = 0; k < rows.size(); ++k) {
-                Row& row = rows[k];
-                const bool is_embree = k == stores.size();
+            for (Row& row : rows) {
+                const bool is_embree = row.store == nullptr;
                 row.point_s = std::min(row.point_s, best_seconds(1, [&] {
                     if (is_embree) {
                         embree_points(e, cap);
                     } else {
-                        bpm_store_query_points(stores[k], cap.points.data(), 12, np, offsets.data(), ids.data(),
+                        bpm_store_query_points(row.store, cap.points.data(), 12, np, offsets.data(), ids.data(),
                                                ids.size(), &total);
                     }
                 }));
@@ -171,19 +170,22 @@ int run(int argc, char** argv) {
                     if (is_embree) {
                         embree_segments(e, cap);
                     } else {
-                        bpm_store_query_segments(stores[k], cap.segments.data(), ns, offsets.data(), ids.data(),
+                        bpm_store_query_segments(row.store, cap.segments.data(), ns, offsets.data(), ids.data(),
                                                  ts.data(), ids.size(), &total);
                     }
                 }));
             }
         }
-        for (BpmStore* s : stores) bpm_store_release(s);
+        for (Row& r : rows) bpm_store_release(r.store);
         rtcReleaseScene(e.scene);
         rtcReleaseDevice(e.device);
         std::printf("%-12s %10s %14s %10s %14s %10s %8s\n", "store", "build ms", "points q/s", "ht / this",
                     "segments q/s", "ht / this", "equal");
+        // Every kind in the list above has its row.
         auto row_of = [&](uint32_t kind) -> const Row& {
-            return *std::find_if(rows.begin(), rows.end(), [&](const Row& r) { return r.kind == kind; });
+            const auto it = std::find_if(rows.begin(), rows.end(), [&](const Row& r) { return r.kind == kind; });
+            if (it == rows.end()) std::abort();
+            return *it;
         };
         const Row& ht = row_of(BPM_STORE_HASH_TREE);
         auto rate = [](size_t n, double s) { return n > 0 && s > 0.0 ? double(n) / s : 0.0; };

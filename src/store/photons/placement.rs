@@ -69,7 +69,7 @@ fn close_open(open: &mut [(usize, usize)], n_open: &mut usize, k: usize) {
 pub(super) mod tests {
     use super::*;
 
-    /// Mostly short runs of any length, some longer than a block; and the photons they hold.
+    /// Mostly short runs of any length, some longer than a block; and how many photons they hold.
     pub(in crate::store::photons) fn some_runs() -> (Vec<(u32, u32)>, u32) {
         let mut rng = crate::test_rng::xorshift(0x2545_f491_4f6c_dd1d);
         let mut next = move |n: u32| (rng() % n as u64) as u32 + 1;

@@ -1,5 +1,6 @@
-//! Photons as separate `x`, `y`, `z`, `r2` arrays plus ids, eight padding slots at the end:
-//! the layout of the brute-force oracle and the hashed grid.
+//! Photons as separate `x`, `y`, `z`, `r2` arrays plus ids: the layout of the brute-force
+//! oracle and the hashed grid. Eight padding slots at the end let a kernel load eight lanes
+//! from any start without a bounds branch.
 
 use super::LANES;
 use crate::geom::{point_in_ball, segment_enters_ball, SegmentF64, SegmentHit};
