@@ -21,8 +21,9 @@ const STACK: usize = 64 + 1;
 /// splat to eight lanes where a node's test reads it. (Held as eight-lane vectors, set up per
 /// segment, the walks took 1.07x the instructions on `fog_caustic` and 1.14x on the 1M uniform
 /// set's chords, under cachegrind.) A child's plane is then one fused multiply-subtract,
-/// `t = b * inv - from * inv`: `o - corner` is a difference of nearby f32 values (ulps of the extent), and the start's residual,
-/// `eps` and the products round by ulps of the extent times the inverse, far inside `eps`.
+/// `t = b * inv - from * inv`: `o - corner` is a difference of nearby f32 values (ulps of the
+/// extent), and the start's residual, `eps` and the products round by ulps of the extent times
+/// the inverse, far inside `eps`.
 ///
 /// Nothing in a node's test depends on the segment's signs: per axis the entry is the smaller
 /// of the two planes' `t` and the exit the larger (an index per axis chosen by sign cost five
