@@ -221,21 +221,6 @@ impl PhotonBlocks {
         });
     }
 
-    /// [`PhotonBlocks::collect_segment`] for a chunk (a run of at most eight photons,
-    /// which lies in one block).
-    #[inline(always)]
-    pub fn collect_segment_chunk(
-        &self,
-        slot: usize,
-        len: usize,
-        seg: &SegmentF64,
-        l: &SegmentLanes,
-        out: &mut Vec<SegmentHit>,
-    ) {
-        let (block, lanes) = Self::chunk_lanes(slot, len);
-        self.segment_block(block, lanes, seg, l, out);
-    }
-
     /// The segment test of the lanes of block `bi` set in `lanes`.
     #[inline(always)]
     fn segment_block(
@@ -247,29 +232,7 @@ impl PhotonBlocks {
         out: &mut Vec<SegmentHit>,
     ) {
         let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
-        // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
-        let cx = (f32x8::from(b.x) - l.origin[0]) - l.start[0];
-        let cy = (f32x8::from(b.y) - l.origin[1]) - l.start[1];
-        let cz = (f32x8::from(b.z) - l.origin[2]) - l.start[2];
-        let [dx, dy, dz] = l.dir;
-        // Closest point of the segment to each centre (finite values: the clamp needs no NaN
-        // handling), with fused multiply-adds where they shorten the chain: this test only
-        // prunes, with a margin of `eps` that dwarfs either rounding.
-        let t = (cz.mul_add(dz, cy.mul_add(dy, cx * dx)) * l.inv_len2)
-            .fast_max(f32x8::ZERO)
-            .fast_min(l.t_end);
-        let qx = t.mul_neg_add(dx, cx);
-        let qy = t.mul_neg_add(dy, cy);
-        let qz = t.mul_neg_add(dz, cz);
-        let d2 = qz.mul_add(qz, qy.mul_add(qy, qx * qx));
-        // The reach `r + eps`, squared. (The square root-free bound `r^2 (1 + k) + eps^2 (1 +
-        // 1/k)` is as tight only where `r` is near `eps / k`: with `k = 2^-10`, the caustic
-        // set's small photons, a few `eps` wide, were 1.36 candidates a hit on chords, against
-        // 1.02 now, and the exact tests of the others took 10% of those queries.) Unused lanes,
-        // `r2 = -1`, have a NaN reach, which no distance is within.
-        let reach = f32x8::from(b.r2).sqrt() + l.eps;
-        let reach2 = (reach * reach) * f32x8::splat(REACH_GROW);
-        let mut mask = d2.cmp_le(reach2).move_mask() as u32 & lanes;
+        let mut mask = Self::segment_mask(b, l) & lanes;
         // The candidates four at a time through the exact predicate, in lane order.
         while mask != 0 {
             let mut lane = [0usize; 4];
@@ -297,6 +260,82 @@ impl PhotonBlocks {
         }
     }
 
+    /// The f32 test of the lanes of block `bi` set in `lanes`; the candidates go into `cand`,
+    /// through the exact test whenever four are there.
+    #[inline(always)]
+    fn segment_block_batched(
+        &self,
+        bi: usize,
+        lanes: u32,
+        seg: &SegmentF64,
+        l: &SegmentLanes,
+        cand: &mut Candidates,
+        out: &mut Vec<SegmentHit>,
+    ) {
+        let (b, ids) = (&self.blocks[bi], &self.ids[bi]);
+        let mut mask = Self::segment_mask(b, l) & lanes;
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize & (LANES - 1);
+            mask &= mask - 1;
+            let n = cand.n;
+            cand.c[0][n] = b.x[lane] as f64;
+            cand.c[1][n] = b.y[lane] as f64;
+            cand.c[2][n] = b.z[lane] as f64;
+            cand.r2[n] = b.r2[lane] as f64;
+            cand.id[n] = ids[lane];
+            cand.n = n + 1;
+            if cand.n == 4 {
+                cand.flush(seg, out);
+            }
+        }
+    }
+
+    /// The segment test of a chunk (a run of at most eight photons, which lies in one block),
+    /// whose candidates join those waiting in `cand` for the exact test: the caller flushes
+    /// `cand` once its query's chunks are tested.
+    #[inline(always)]
+    pub fn collect_segment_chunk(
+        &self,
+        slot: usize,
+        len: usize,
+        seg: &SegmentF64,
+        l: &SegmentLanes,
+        cand: &mut Candidates,
+        out: &mut Vec<SegmentHit>,
+    ) {
+        let (bi, lanes) = Self::chunk_lanes(slot, len);
+        self.segment_block_batched(bi, lanes, seg, l, cand, out);
+    }
+
+    /// The lanes of block `b` whose balls the segment may meet: an f32 distance test in the
+    /// local frame that rejects every ball the segment certainly misses.
+    #[inline(always)]
+    fn segment_mask(b: &PhotonBlock, l: &SegmentLanes) -> u32 {
+        // Centre minus frame origin first: exact or an ulp of the extent (see LocalSegment).
+        let cx = (f32x8::from(b.x) - l.origin[0]) - l.start[0];
+        let cy = (f32x8::from(b.y) - l.origin[1]) - l.start[1];
+        let cz = (f32x8::from(b.z) - l.origin[2]) - l.start[2];
+        let [dx, dy, dz] = l.dir;
+        // Closest point of the segment to each centre (finite values: the clamp needs no NaN
+        // handling), with fused multiply-adds where they shorten the chain: this test only
+        // prunes, with a margin of `eps` that dwarfs either rounding.
+        let t = (cz.mul_add(dz, cy.mul_add(dy, cx * dx)) * l.inv_len2)
+            .fast_max(f32x8::ZERO)
+            .fast_min(l.t_end);
+        let qx = t.mul_neg_add(dx, cx);
+        let qy = t.mul_neg_add(dy, cy);
+        let qz = t.mul_neg_add(dz, cz);
+        let d2 = qz.mul_add(qz, qy.mul_add(qy, qx * qx));
+        // The reach `r + eps`, squared. (The square root-free bound `r^2 (1 + k) + eps^2 (1 +
+        // 1/k)` is as tight only where `r` is near `eps / k`: with `k = 2^-10`, the caustic
+        // set's small photons, a few `eps` wide, were 1.36 candidates a hit on chords, against
+        // 1.02 now, and the exact tests of the others took 10% of those queries.) Unused lanes,
+        // `r2 = -1`, have a NaN reach, which no distance is within.
+        let reach = f32x8::from(b.r2).sqrt() + l.eps;
+        let reach2 = (reach * reach) * f32x8::splat(REACH_GROW);
+        d2.cmp_le(reach2).move_mask() as u32
+    }
+
     /// Appends the hits on the segment among all photons, by the exact predicate alone (for
     /// segments whose rounding reaches beyond a store's pruning margin).
     #[allow(clippy::needless_range_loop)] // the lane indexes five arrays
@@ -313,6 +352,45 @@ impl PhotonBlocks {
                 }
             }
         }
+    }
+}
+
+/// Candidates of a segment's exact test waiting for its four lanes to fill, across the chunks
+/// of one query. A block holds one or two candidates where it holds any (on the 1M room, 16.8
+/// candidates in 8.4 blocks tested a segment), so tested block by block the four-lane test
+/// ran mostly empty: its two f64 divisions and square root cost the same for one lane as for
+/// four. Gathered across the hash tree's chunks, segments ran 1.03-1.10x as fast on the
+/// captures, 1.05-1.16x on the 1M sets' volume segments and 1.04-1.09x on their chords, each
+/// against the block-by-block test in the same process (README, "The candidates four at a time
+/// across chunks"). The kd-tree, whose leaves are tested between the steps of its walk, keeps
+/// the block-by-block test: gathered across its leaves, its segments ran 1.00-1.04x slower.
+#[derive(Clone, Copy, Default)]
+pub struct Candidates {
+    c: [[f64; 4]; 3],
+    r2: [f64; 4],
+    id: [u32; 4],
+    n: usize,
+}
+
+impl Candidates {
+    /// The exact test of the candidates waiting; appends the hits.
+    #[inline(always)]
+    pub fn flush(&mut self, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {
+        if self.n == 0 {
+            return;
+        }
+        let (hit, t) = segment_enters_balls4(seg, self.c.map(f64x4::from), f64x4::from(self.r2));
+        // Lanes past `n` hold earlier candidates, already answered.
+        let mut hit = hit & ((1u32 << self.n) - 1);
+        while hit != 0 {
+            let k = hit.trailing_zeros() as usize & 3;
+            hit &= hit - 1;
+            out.push(SegmentHit {
+                id: self.id[k],
+                t: t[k] as f32,
+            });
+        }
+        self.n = 0;
     }
 }
 
@@ -389,8 +467,10 @@ mod tests {
                 let Some(local) = LocalSegment::clip(&seg, &clip) else {
                     continue;
                 };
-                let mut out = Vec::new();
-                pb.collect_segment_chunk(0, LANES, &seg, &SegmentLanes::new(&local), &mut out);
+                let (mut out, mut cand) = (Vec::new(), Candidates::default());
+                let lanes = SegmentLanes::new(&local);
+                pb.collect_segment_chunk(0, LANES, &seg, &lanes, &mut cand, &mut out);
+                cand.flush(&seg, &mut out);
                 let found: Vec<u32> = out.iter().map(|h| h.id).collect();
                 for (i, (c, r)) in centers.iter().zip(&radii).enumerate() {
                     let r2 = (r * r) as f64;

@@ -9,7 +9,7 @@ mod placement;
 mod soa;
 
 pub(crate) use blocks::filled;
-pub use blocks::PhotonBlocks;
+pub use blocks::{Candidates, PhotonBlocks};
 pub use soa::PhotonSoa;
 
 use crate::geom::LocalSegment;

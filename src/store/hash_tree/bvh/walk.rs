@@ -4,7 +4,7 @@
 use super::{steps, BottomNode, UpperNode, WideTree, HIGH, LOW, WIDTH};
 use crate::geom::{per_axis, LocalSegment, SegmentF64, SegmentHit, SEGMENT_EPS_REL};
 use crate::store::hash_tree::refs::unpack;
-use crate::store::photons::SegmentLanes;
+use crate::store::photons::{Candidates, SegmentLanes};
 use crate::store::PhotonBlocks;
 use glam::Vec3;
 use wide::{f32x8, CmpLe};
@@ -114,6 +114,7 @@ struct Walk {
     next: Option<u32>,
     held: [u32; HELD],
     count: usize,
+    cand: Candidates,
 }
 
 /// Chunks a walk holds before their photons are tested.
@@ -144,6 +145,7 @@ impl Walk {
             next: Some(0),
             held: [0; HELD],
             count: 0,
+            cand: Candidates::default(),
         }
     }
 
@@ -154,12 +156,15 @@ impl Walk {
         self.count + 2 * WIDTH > HELD
     }
 
-    /// Tests the photons of the chunks held, in the order they were met.
+    /// Tests the photons of the chunks held, in the order they were met; their candidates for
+    /// the exact test wait in `cand` until four are there, across chunks and calls (the walk
+    /// flushes it at its end).
     #[inline(always)]
     fn open(&mut self, photons: &PhotonBlocks, out: &mut Vec<SegmentHit>) {
         for &r in &self.held[..self.count] {
             let (slot, len) = unpack(r);
-            photons.collect_segment_chunk(slot, len, &self.exact, &self.lanes, out);
+            let (exact, lanes) = (&self.exact, &self.lanes);
+            photons.collect_segment_chunk(slot, len, exact, lanes, &mut self.cand, out);
         }
         self.count = 0;
     }
@@ -254,6 +259,7 @@ impl Walk {
             }
         }
         self.open(photons, out);
+        self.cand.flush(&self.exact, out);
     }
 }
 
