@@ -277,7 +277,8 @@ impl PhotonBlocks {
         while mask != 0 {
             let lane = mask.trailing_zeros() as usize & (LANES - 1);
             mask &= mask - 1;
-            let n = cand.n;
+            // Below four: a full buffer was flushed (the mask lets the bounds checks go).
+            let n = cand.n & 3;
             cand.c[0][n] = b.x[lane] as f64;
             cand.c[1][n] = b.y[lane] as f64;
             cand.c[2][n] = b.z[lane] as f64;
@@ -356,9 +357,9 @@ impl PhotonBlocks {
 }
 
 /// Candidates of a segment's exact test waiting for its four lanes to fill, across the chunks
-/// of one query. A block holds one or two candidates where it holds any (on the 1M room, 16.8
-/// candidates in 8.4 blocks tested a segment), so tested block by block the four-lane test
-/// ran mostly empty: its two f64 divisions and square root cost the same for one lane as for
+/// of one query. The blocks tested hold about two candidates each on average (on the 1M room,
+/// 16.8 candidates in 8.4 blocks tested a segment), so tested block by block the four-lane
+/// test ran mostly empty: its two f64 divisions and square root cost the same for one lane as for
 /// four. Gathered across the hash tree's chunks, segments ran 1.03-1.10x as fast on the
 /// captures, 1.05-1.16x on the 1M sets' volume segments and 1.04-1.09x on their chords, each
 /// against the block-by-block test in the same process (README, "The candidates four at a time
@@ -373,6 +374,11 @@ pub struct Candidates {
 }
 
 impl Candidates {
+    /// Whether no candidate waits (so between queries).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
     /// The exact test of the candidates waiting; appends the hits.
     #[inline(always)]
     pub fn flush(&mut self, seg: &SegmentF64, out: &mut Vec<SegmentHit>) {

@@ -125,6 +125,10 @@ impl Walk {
     /// and `count` are ever read.
     #[inline(always)]
     fn restart(&mut self, min: Vec3, exact: &SegmentF64, s: &LocalSegment) {
+        debug_assert!(
+            self.cand.is_empty(),
+            "the last query's candidates were flushed"
+        );
         self.planes = Planes::new(s, min);
         self.lanes = SegmentLanes::new(s);
         self.exact = *exact;
